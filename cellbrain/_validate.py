@@ -1,0 +1,65 @@
+"""Collects every problem of a definition before raising, with positions and suggestions."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable
+from pathlib import Path
+from typing import NoReturn
+
+from ._yaml import Node
+from .errors import ConfigError, Problem, suggest
+
+IDENTIFIER = re.compile(r"[a-z][a-z0-9_]*\Z")
+
+
+class Problems:
+    """A list of problems in one file, raised together as one ``ConfigError``."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = str(path)
+        self.items: list[Problem] = []
+
+    def add(self, at: Node | tuple[int, int], message: str) -> None:
+        line, col = (at.line, at.column) if isinstance(at, Node) else at
+        self.items.append(Problem(self.path, line, col, message))
+
+    def fail(self, at: Node | tuple[int, int], message: str) -> NoReturn:
+        self.add(at, message)
+        self.raise_if_any()
+        raise AssertionError("unreachable")
+
+    def raise_if_any(self) -> None:
+        if self.items:
+            ordered = sorted(self.items, key=lambda p: (p.line, p.column))
+            raise ConfigError(ordered)
+
+    def check_keys(self, node: Node, allowed: Iterable[str], what: str, required: Iterable[str] = ()) -> None:
+        """Report keys of mapping ``node`` not in ``allowed`` and ``required`` keys it lacks."""
+        allowed = list(allowed)
+        for key in node.value:
+            if key not in allowed:
+                hint = suggest(key, allowed)
+                tip = f"did you mean {hint!r}?" if hint else f"expected one of: {', '.join(allowed)}"
+                self.add(node.key_pos[key], f"unknown key {key!r} in {what}; {tip}")
+        for key in required:
+            if key not in node.value:
+                self.add(node, f"{what} has no {key!r}; add it")
+
+    def check_name(self, node: Node, what: str) -> str | None:
+        """A snake_case identifier, or ``None`` after reporting what was found instead."""
+        value = node.value
+        if isinstance(value, str) and IDENTIFIER.match(value):
+            return value
+        self.add(node, f"expected {what} as a snake_case name, found {node.type_name()}")
+        return None
+
+    def check_known(self, node: Node, name: str, known: Iterable[str], what: str) -> bool:
+        """Report ``name`` if it is not in ``known``, suggesting the closest."""
+        known = list(known)
+        if name in known:
+            return True
+        hint = suggest(name, known)
+        tip = f"did you mean {hint!r}?" if hint else f"known: {', '.join(sorted(known))}"
+        self.add(node, f"unknown {what} {name!r}; {tip}")
+        return False

@@ -1,0 +1,164 @@
+"""Safe YAML reading that keeps the position of every value.
+
+PyYAML is used only to parse and compose; values are built here, so no tag can run code,
+``yes``/``no``/``on``/``off`` stay strings (YAML 1.2 booleans only), duplicate keys are
+errors, and alias expansion is bounded (a "billion laughs" file fails fast).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .errors import ConfigError, Problem
+
+MAX_VALUES = 100_000
+MAX_DEPTH = 64
+_STANDARD_TAGS = {"tag:yaml.org,2002:" + t for t in ("str", "int", "float", "bool", "null", "map", "seq")}
+_INT = re.compile(r"[-+]?[0-9]+\Z")
+_FLOAT = re.compile(r"[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?\Z")
+_SPECIAL_FLOAT = {".inf": float("inf"), "+.inf": float("inf"), "-.inf": float("-inf")}
+
+
+@dataclass
+class Node:
+    """A YAML value with its 1-based position; mappings also keep their keys' positions."""
+
+    value: Any
+    line: int
+    column: int
+    key_pos: dict[str, tuple[int, int]] = field(default_factory=dict)
+
+    def plain(self) -> Any:
+        """The value with positions stripped (nested dicts, lists and scalars)."""
+        if isinstance(self.value, dict):
+            return {k: v.plain() for k, v in self.value.items()}
+        if isinstance(self.value, list):
+            return [v.plain() for v in self.value]
+        return self.value
+
+    def type_name(self) -> str:
+        """The YAML name of this value's type, for error messages."""
+        return describe(self.value)
+
+
+def describe(value: Any) -> str:
+    """Name a value's YAML type: mapping, list, string, number, boolean, null."""
+    if isinstance(value, dict):
+        return "a mapping"
+    if isinstance(value, list):
+        return "a list"
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, (int, float)):
+        return f"the number {value!r}"
+    if value is None:
+        return "nothing (null)"
+    return f"the string {value!r}"
+
+
+def read_text(path: str | Path) -> str:
+    """Read a definition file as UTF-8 text; a missing, binary or unreadable file is a ConfigError."""
+    p = Path(path)
+    try:
+        data = p.read_bytes()
+    except FileNotFoundError:
+        raise ConfigError("file not found", path=p) from None
+    except IsADirectoryError:
+        raise ConfigError("is a directory, expected a YAML file", path=p) from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read file: {exc.strerror}", path=p) from None
+    if b"\x00" in data:
+        raise ConfigError("binary file, expected YAML text", path=p)
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"not UTF-8 text (byte {exc.start})", path=p) from None
+
+
+def parse(text: str, path: str | Path) -> Node | None:
+    """Parse one YAML document into a ``Node`` tree; ``None`` if the document is empty."""
+    name = str(path)
+    try:
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        line, col = (mark.line + 1, mark.column + 1) if mark else (1, 1)
+        what = exc.problem or exc.context or "syntax error"
+        raise ConfigError([Problem(name, line, col, f"invalid YAML: {what}")]) from None
+    except yaml.YAMLError as exc:
+        raise ConfigError([Problem(name, 1, 1, f"invalid YAML: {exc}")]) from None
+    if root is None:
+        return None
+    return _Builder(name).build(root)
+
+
+class _Builder:
+    def __init__(self, path: str) -> None:
+        self.path = path
+        self.count = 0
+
+    def fail(self, node: yaml.Node, message: str) -> ConfigError:
+        mark = node.start_mark
+        return ConfigError([Problem(self.path, mark.line + 1, mark.column + 1, message)])
+
+    def build(self, node: yaml.Node, depth: int = 0) -> Node:
+        self.count += 1
+        if self.count > MAX_VALUES:
+            raise self.fail(
+                node,
+                f"document expands to more than {MAX_VALUES} values "
+                "(aliases nested too deep?); write the values out",
+            )
+        if depth > MAX_DEPTH:
+            raise self.fail(node, f"nesting deeper than {MAX_DEPTH} levels")
+        if node.tag not in _STANDARD_TAGS:
+            raise self.fail(node, f"YAML tag {node.tag!r} is not allowed; write plain values")
+        line, col = node.start_mark.line + 1, node.start_mark.column + 1
+        if isinstance(node, yaml.MappingNode):
+            out = Node({}, line, col)
+            for key_node, value_node in node.value:
+                if not isinstance(key_node, yaml.ScalarNode):
+                    raise self.fail(key_node, "mapping keys must be plain names")
+                key = str(key_node.value)
+                if key in out.value:
+                    first = out.key_pos[key]
+                    raise self.fail(
+                        key_node,
+                        f"duplicate key {key!r} (first defined at line {first[0]}); remove or rename one",
+                    )
+                out.key_pos[key] = (key_node.start_mark.line + 1, key_node.start_mark.column + 1)
+                out.value[key] = self.build(value_node, depth + 1)
+            return out
+        if isinstance(node, yaml.SequenceNode):
+            return Node([self.build(v, depth + 1) for v in node.value], line, col)
+        assert isinstance(node, yaml.ScalarNode)
+        return Node(_scalar(node), line, col)
+
+
+def _scalar(node: yaml.ScalarNode) -> Any:
+    text = node.value
+    if node.style is not None:  # quoted or block scalar: always a string
+        return text
+    if text in ("", "~", "null", "Null", "NULL"):
+        return None
+    if text in ("true", "True", "TRUE"):
+        return True
+    if text in ("false", "False", "FALSE"):
+        return False
+    if _INT.match(text):
+        return int(text)
+    if _FLOAT.match(text) and any(ch.isdigit() for ch in text):
+        return float(text)
+    if text.lower() in _SPECIAL_FLOAT:
+        return _SPECIAL_FLOAT[text.lower()]
+    return text
+
+
+def load(path: str | Path) -> Node | None:
+    """Read and parse a YAML file (see ``read_text`` and ``parse``)."""
+    return parse(read_text(path), path)

@@ -1,0 +1,33 @@
+"""Finds the packaged defaults (flags, rules, sim assets) from a checkout or an installed wheel."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+_PACKAGE = Path(__file__).resolve().parent
+ASSET_DIRS = ("flags", "rules", "sim", "models")
+
+
+def asset_root(kind: str) -> Path:
+    """The folder holding ``kind`` assets: inside the wheel if installed, else the checkout's."""
+    if kind not in ASSET_DIRS:
+        raise ValueError(f"unknown asset kind {kind!r}; expected one of {ASSET_DIRS}")
+    bundled = _PACKAGE / "_assets" / kind
+    if bundled.is_dir():
+        return bundled
+    return _PACKAGE.parent / kind
+
+
+def asset(kind: str, name: str) -> Path:
+    """Path of a packaged asset file, e.g. ``asset("flags", "default.yaml")``."""
+    return asset_root(kind) / name
+
+
+def default_flags_path() -> Path:
+    """``flags/default.yaml``: the thesis's 14 flags and 10-block inventory."""
+    return asset("flags", "default.yaml")
+
+
+def default_rules_path() -> Path:
+    """``rules/default.yaml``: rules covering the default flags."""
+    return asset("rules", "default.yaml")

@@ -1,0 +1,138 @@
+"""A cell: the tick loop from perception through the engine and state machine to the arm."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import structlog
+
+from ._experta import Fact, Rule
+from .arm import Arm
+from .engine import Engine
+from .flags import FlagSet
+from .memory import TaskMemory
+from .observations import Observation, PerceptionSource
+from .policies.base import Policy
+from .statemachine import Delivered, Event, StateMachine, TickInput, Transition
+from .workspace import Workspace
+
+log = structlog.get_logger("cellbrain.cell")
+
+
+class Clock(Protocol):
+    """Anything with ``now()`` in seconds (simulated or wall time)."""
+
+    def now(self) -> float: ...
+
+
+class ManualClock:
+    """A clock that moves only when told to (simulations and tests)."""
+
+    def __init__(self, t: float = 0.0) -> None:
+        self.t = t
+
+    def now(self) -> float:
+        return self.t
+
+    def advance(self, dt: float) -> None:
+        self.t += dt
+
+
+@dataclass(frozen=True)
+class TickRecord:
+    """What happened in one tick: the snapshot, the decisions, the machine's events."""
+
+    t: float
+    observation: Observation
+    decisions: tuple[Fact, ...]
+    events: tuple[Event, ...]
+    transitions: tuple[Transition, ...]
+    state: str
+
+
+class Cell:
+    """Runs one tick at a time on an injected clock; build offline, then ``setup()``."""
+
+    def __init__(
+        self,
+        *,
+        engine: Engine,
+        machine: StateMachine,
+        perception: PerceptionSource,
+        clock: Clock,
+        memory: TaskMemory | None = None,
+    ) -> None:
+        self.engine = engine
+        self.machine = machine
+        self.perception = perception
+        self.clock = clock
+        self.memory = memory or TaskMemory()
+        self.records: list[TickRecord] = []
+        self.keep_records = True
+
+    @classmethod
+    def build(
+        cls,
+        *,
+        flags: FlagSet,
+        policy: Policy,
+        arm: Arm,
+        perception: PerceptionSource,
+        clock: Clock,
+        workspace: Workspace | None = None,
+        machine: type[StateMachine] = StateMachine,
+        extra_rules: Mapping[str, Rule] | Iterable[Rule] = (),
+    ) -> Cell:
+        """The usual wiring: an engine over ``policy`` and a state machine over ``arm``."""
+        ws = workspace or Workspace.grid(flags)
+        return cls(
+            engine=Engine(policy, extra_rules=extra_rules),
+            machine=machine(arm, ws),
+            perception=perception,
+            clock=clock,
+        )
+
+    def setup(self) -> None:
+        """Build the engine's Rete network (no other I/O happens in the cell itself)."""
+        self.engine.setup()
+
+    def new_flag(self) -> None:
+        """Start a new flag: forget accepted stripes, refusals and requests."""
+        self.memory.new_flag()
+
+    def tick(self) -> TickRecord:
+        """Observe, decide, act, once."""
+        t = self.clock.now()
+        obs = self.perception.observe(t)
+        decisions = self.engine.tick(obs, self.memory, self.machine.snapshot())
+        for decision in decisions:
+            self.memory.apply(decision)
+        before = len(self.machine.transitions)
+        status = self.machine.arm.status()
+        events = self.machine.step(TickInput(t, decisions, obs, status))
+        for event in events:
+            if isinstance(event, Delivered):
+                self.memory.accept(event.color)
+            log.info(type(event).__name__.lower(), t=round(t, 3), **vars(event))
+        record = TickRecord(
+            t,
+            obs,
+            tuple(decisions),
+            tuple(events),
+            tuple(self.machine.transitions[before:]),
+            self.machine.state,
+        )
+        if self.keep_records:
+            self.records.append(record)
+        return record
+
+    def run(self, ticks: int, dt: float, step: Sequence[object] = ()) -> None:
+        """Tick ``ticks`` times, advancing a ``ManualClock`` and anything with ``advance(dt)``."""
+        for _ in range(ticks):
+            self.tick()
+            for thing in step:
+                thing.advance(dt)  # type: ignore[attr-defined]
+            if isinstance(self.clock, ManualClock):
+                self.clock.advance(dt)

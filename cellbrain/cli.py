@@ -1,0 +1,196 @@
+"""The ``cellbrain`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import NoReturn
+
+from . import __version__
+from .errors import CellbrainError, ConfigError, Problem
+from .logs import LEVELS, configure
+
+EXIT_BAD_INPUT = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (exit 2) instead of a usage block."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` via a temporary file, so a failure leaves the old file intact."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+# -- validate ---------------------------------------------------------------------------
+
+
+def _kind(path: Path) -> str | None:
+    """'flags' or 'rules' from the file's top-level keys, ``None`` if it cannot tell."""
+    from . import _yaml
+
+    root = _yaml.load(path)
+    if root is None or not isinstance(root.value, dict):
+        return None
+    keys = set(root.value)
+    if "rules" in keys and not keys & {"inventory", "flags"}:
+        return "rules"
+    if keys & {"inventory", "flags"} and "rules" not in keys:
+        return "flags"
+    return None
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from .flags import load_flags
+    from .rules import load_rules
+
+    problems: list[Problem] = []
+    flag_sets = []
+    kinds: dict[Path, str] = {}
+    for path in map(Path, args.paths):
+        try:
+            kind = _kind(path)
+        except ConfigError as exc:
+            problems.extend(exc.problems)
+            continue
+        if kind is None:
+            problems.append(
+                Problem(
+                    str(path),
+                    1,
+                    1,
+                    "cannot tell the file's kind: expected 'inventory' and 'flags' "
+                    "(a flag file) or 'rules' (a rule file) at the top level",
+                )
+            )
+            continue
+        kinds[path] = kind
+    for path, kind in kinds.items():
+        if kind != "flags":
+            continue
+        try:
+            fs = load_flags(path)
+            flag_sets.append(fs)
+            print(f"{path}: ok ({len(fs.flags)} flags, {sum(fs.inventory.values())} blocks)")
+        except ConfigError as exc:
+            problems.extend(exc.problems)
+    against = flag_sets[0] if len(flag_sets) == 1 else None
+    for path, kind in kinds.items():
+        if kind != "rules":
+            continue
+        try:
+            rs = load_rules(path, flags=against)
+            note = f" against {against.source}" if against else ""
+            print(f"{path}: ok ({len(rs)} rules{note})")
+        except ConfigError as exc:
+            problems.extend(exc.problems)
+    for p in problems:
+        print(p, file=sys.stderr)
+    return EXIT_BAD_INPUT if problems else 0
+
+
+# -- rules ------------------------------------------------------------------------------
+
+
+def cmd_rules_generate(args: argparse.Namespace) -> int:
+    from .flags import load_flags
+    from .generate import render
+
+    flags = load_flags(args.flags)
+    text = render(flags, include_first=not args.no_first)
+    if args.output is None:
+        sys.stdout.write(text)
+        return 0
+    out = Path(args.output)
+    if out.resolve() == Path(args.flags).resolve():
+        raise ConfigError(f"refusing to overwrite the flag file {args.flags} with rules", path=out)
+    write_atomic(out, text)
+    print(f"wrote {out}", file=sys.stderr)
+    return 0
+
+
+def cmd_policies(args: argparse.Namespace) -> int:
+    from .policies import POLICIES, POLICY_HELP
+
+    width = max(len(n) for n in POLICIES)
+    for name in POLICIES:
+        print(f"{name:<{width}}  {POLICY_HELP.get(name, '')}")
+    return 0
+
+
+def cmd_schema(args: argparse.Namespace) -> int:
+    from .schema import SCHEMAS
+
+    print(json.dumps(SCHEMAS[args.format](), indent=2))
+    return 0
+
+
+# -- parser -----------------------------------------------------------------------------
+
+Command = Callable[[argparse.Namespace], int]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="cellbrain", description="Run a human-robot collaborative cell from a rule engine.")
+    parser.add_argument("--version", action="version", version=f"cellbrain {__version__}")
+    parser.add_argument("--log-level", choices=LEVELS, default="warning", help="log level (default: warning)")
+    parser.add_argument("--log-json", action="store_true", help="log JSON lines instead of key=value")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("validate", help="check flag and rule files (rules against the flags given)")
+    p.add_argument("paths", nargs="+", metavar="PATH")
+    p.set_defaults(func=cmd_validate)
+
+    rules = sub.add_parser("rules", help="work with rule files")
+    rsub = rules.add_subparsers(dest="rules_command", required=True, parser_class=_Parser)
+    g = rsub.add_parser("generate", help="write rules that rank like the probability table")
+    g.add_argument("flags", metavar="FLAGS")
+    g.add_argument("-o", "--output", metavar="OUT", help="write here (atomically) instead of stdout")
+    g.add_argument("--no-first", action="store_true", help="no rules for the first stripe")
+    g.set_defaults(func=cmd_rules_generate)
+
+    p = sub.add_parser("policies", help="list the registered anticipation policies")
+    p.set_defaults(func=cmd_policies)
+
+    p = sub.add_parser("schema", help="print the JSON Schema of a file format")
+    p.add_argument("format", choices=("flags", "rules"))
+    p.set_defaults(func=cmd_schema)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    configure(args.log_level, json=args.log_json)
+    func: Command = args.func
+    try:
+        return func(args)
+    except ConfigError as exc:
+        for p in exc.problems:
+            print(p, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except CellbrainError as exc:
+        print(f"cellbrain: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

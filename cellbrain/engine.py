@@ -1,0 +1,210 @@
+"""The knowledge engine of a cell: snapshot in, rules fire, decisions out."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import structlog
+
+from ._experta import Fact, KnowledgeEngine, Rule
+from .facts import (
+    DECISION_FACTS,
+    Accepted,
+    Anticipate,
+    Candidate,
+    Grasped,
+    Hover,
+    InHand,
+    Rejected,
+    Request,
+    Robot,
+    Safety,
+    Stock,
+    Task,
+    Tick,
+    UserSide,
+)
+from .memory import TaskMemory
+from .observations import Observation
+from .orchestration import BUILTIN_RULES
+from .policies.base import Policy, eligible
+
+log = structlog.get_logger("cellbrain.engine")
+FactKey = tuple[str, frozenset[tuple[Any, Any]]]
+
+
+@dataclass(frozen=True)
+class RobotSnapshot:
+    """What the state machine reports to the engine each tick."""
+
+    state: str = "idle"
+    fetching: str = ""
+    holding: str = ""
+    side: str = ""
+
+
+def build_engine(rules: Mapping[str, Rule]) -> KnowledgeEngine:
+    """An Experta engine whose rules are ``rules`` (rules cannot be added to a live engine)."""
+    cls = type("CellbrainEngine", (KnowledgeEngine,), dict(rules))
+    return cls()
+
+
+def _key(fact: Fact) -> FactKey:
+    return type(fact).__name__, frozenset((k, v) for k, v in fact.items() if not fact.is_special(k))
+
+
+class Engine:
+    """Wraps an Experta engine: syncs facts from snapshots, runs rules, returns decisions.
+
+    Perception and memory facts that stop being true are retracted; facts derived during a
+    tick (candidates, decisions) are retracted after it, so nothing stale can fire a rule.
+    """
+
+    def __init__(
+        self,
+        policy: Policy | None = None,
+        *,
+        extra_rules: Mapping[str, Rule] | Iterable[Rule] = (),
+        builtin_rules: bool = True,
+    ) -> None:
+        self.policy = policy
+        if isinstance(extra_rules, Mapping):
+            self.extra_rules = dict(extra_rules)
+        else:
+            self.extra_rules = {getattr(r, "__name__", f"extra_{i}"): r for i, r in enumerate(extra_rules)}
+        self.builtin_rules = builtin_rules
+        self._engine: KnowledgeEngine | None = None
+        self._synced: dict[FactKey, Fact] = {}
+        self._ticks = 0
+        self._last: list[Fact] | None = None
+        self.skipped = 0
+
+    # -- lifecycle ----------------------------------------------------------------------
+
+    def rules(self) -> dict[str, Rule]:
+        """Every rule the engine runs: built-in, policy (if it embeds rules), then extra."""
+        rules: dict[str, Rule] = dict(BUILTIN_RULES) if self.builtin_rules else {}
+        engine_rules = getattr(self.policy, "engine_rules", None)
+        if callable(engine_rules):
+            rules.update(engine_rules())
+        rules.update(self.extra_rules)
+        return rules
+
+    def setup(self) -> None:
+        """Build the Rete network (done on first tick if not called)."""
+        self._engine = build_engine(self.rules())
+        self._engine.reset()
+        snapshot = list(self._synced.items())
+        self._synced = {}
+        self._last = None
+        for key, fact in snapshot:
+            declared = self._engine.declare(fact.copy())
+            if declared is not None:
+                self._synced[key] = declared
+
+    def reload(self, policy: Policy | None = None) -> None:
+        """Hot reload: rebuild the engine (optionally with a new policy), keep working memory."""
+        if policy is not None:
+            self.policy = policy
+        self.setup()
+        log.info("engine reloaded", rules=len(self.rules()), facts=len(self._synced))
+
+    @property
+    def embeds_policy(self) -> bool:
+        return callable(getattr(self.policy, "engine_rules", None))
+
+    # -- one tick -----------------------------------------------------------------------
+
+    def snapshot_facts(self, obs: Observation, memory: TaskMemory, robot: RobotSnapshot) -> list[Fact]:
+        """The perception and task-memory facts that are true now."""
+        facts: list[Fact] = [Stock(color=c, count=n) for c, n in sorted(obs.stock.items())]
+        facts += [Hover(color=h.color, seq=h.seq) for h in obs.hovers]
+        if obs.user_side:
+            facts.append(UserSide(side=obs.user_side))
+        if obs.grasped is not None:
+            facts.append(Grasped(object=obs.grasped.object, confidence=obs.grasped.confidence))
+        if obs.in_hand:
+            facts.append(InHand(color=obs.in_hand))
+        facts.append(Safety(clear=obs.safety_clear, reason=obs.safety_reason))
+        delivered = tuple(memory.delivered)
+        facts.append(Task(delivered=delivered, rejected=tuple(sorted(set(memory.rejected)))))
+        facts += [Accepted(color=c, position=i) for i, c in enumerate(delivered)]
+        facts += [Rejected(color=c) for c in memory.rejected]
+        facts += [Request(color=c) for c in memory.requests]
+        facts.append(
+            Robot(state=robot.state, fetching=robot.fetching, holding=robot.holding, side=robot.side)
+        )
+        if self.policy is not None and (delivered or self.policy.anticipates_first):
+            facts.append(Anticipate())
+            if not self.embeds_policy:
+                context = {
+                    "grasped": obs.grasped.object if obs.grasped else None,
+                    "confidence": obs.grasped.confidence if obs.grasped else 0.0,
+                    "user_side": obs.user_side,
+                    "holding": obs.in_hand,
+                }
+                rejected = tuple(memory.rejected)
+                ranked = self.policy.candidates(
+                    delivered=delivered, rejected=rejected, stock=obs.stock, **context
+                )
+                best = eligible(ranked, rejected, obs.stock)[:1]
+                facts += [
+                    Candidate(
+                        color=c.color, score=float(c.score), source=c.source or self.policy.name, rank=(0,)
+                    )
+                    for c in best
+                ]
+        return facts
+
+    def _sync(self, facts: list[Fact]) -> bool:
+        """Make working memory hold exactly ``facts``; True if anything changed."""
+        assert self._engine is not None
+        wanted = {_key(f): f for f in facts}
+        changed = False
+        # FactList-level changes are matched in one Rete pass when ``run()`` starts.
+        factlist = self._engine.facts
+        for key in [k for k in self._synced if k not in wanted]:
+            factlist.retract(self._synced.pop(key))
+            changed = True
+        for key, fact in wanted.items():
+            if key not in self._synced:
+                declared = factlist.declare(fact)
+                changed = True
+                if declared is not None:
+                    self._synced[key] = declared
+        return changed
+
+    def tick(self, obs: Observation, memory: TaskMemory, robot: RobotSnapshot | None = None) -> list[Fact]:
+        """Sync working memory to this snapshot, run the rules, return the decisions made."""
+        if self._engine is None:
+            self.setup()
+        engine = self._engine
+        assert engine is not None
+        self._ticks += 1
+        changed = self._sync(self.snapshot_facts(obs, memory, robot or RobotSnapshot()))
+        if not changed and self._last is not None:
+            # Same working memory as last tick: the rules would decide the same again.
+            self.skipped += 1
+            return [d.copy() for d in self._last]
+        engine.facts.declare(Tick(n=self._ticks, t=float(obs.t)))
+        engine.run()
+        keep = {id(f) for f in self._synced.values()}
+        decisions: list[Fact] = []
+        for fact in list(engine.facts.values()):
+            if id(fact) in keep:
+                continue
+            if isinstance(fact, DECISION_FACTS):
+                decisions.append(fact.copy())
+            engine.facts.retract(fact)
+        order = {cls: i for i, cls in enumerate(DECISION_FACTS)}
+        decisions.sort(key=lambda d: order[type(d)])
+        self._last = decisions
+        return [d.copy() for d in decisions]
+
+    def working_memory(self) -> list[Fact]:
+        """A copy of the facts in working memory (between ticks: perception and memory facts)."""
+        if self._engine is None:
+            return [f.copy() for f in self._synced.values()]
+        return [f.copy() for f in self._engine.facts.values()]

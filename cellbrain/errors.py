@@ -1,0 +1,81 @@
+"""The one exception hierarchy of cellbrain, and did-you-mean suggestions."""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+
+class CellbrainError(Exception):
+    """Root of every error cellbrain raises on purpose."""
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One problem found in a definition file, at a 1-based line and column."""
+
+    path: str
+    line: int
+    column: int
+    message: str
+
+    def __str__(self) -> str:
+        return f"{self.path}:{self.line}:{self.column}: {self.message}"
+
+
+class ConfigError(CellbrainError, ValueError):
+    """A definition (flags, rules, layout, model or dataset file) is invalid.
+
+    Carries every problem found; ``.path``, ``.line`` and ``.column`` are the first one's.
+    """
+
+    def __init__(self, problems: Sequence[Problem] | str, *, path: str | Path = "<input>") -> None:
+        if isinstance(problems, str):
+            problems = [Problem(str(path), 1, 1, problems)]
+        if not problems:
+            raise ValueError("ConfigError needs at least one problem")
+        self.problems: tuple[Problem, ...] = tuple(problems)
+        first = self.problems[0]
+        self.path = first.path
+        self.line = first.line
+        self.column = first.column
+        super().__init__("\n".join(str(p) for p in self.problems))
+
+
+class UnknownNameError(CellbrainError, LookupError):
+    """A name (policy, perception source, state, ...) is not in its registry."""
+
+    def __init__(self, kind: str, name: str, valid: Iterable[str]) -> None:
+        self.kind = kind
+        self.name = name
+        self.valid = sorted(valid)
+        super().__init__(unknown_message(kind, name, self.valid))
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
+class CellRuntimeError(CellbrainError, RuntimeError):
+    """Something went wrong while a cell was running (not a definition problem)."""
+
+
+class ArmError(CellRuntimeError):
+    """The arm backend could not do what it was asked (unreachable target, lost block)."""
+
+
+def suggest(name: str, valid: Iterable[str]) -> str | None:
+    """The closest valid name to ``name``, if one is close enough."""
+    matches = difflib.get_close_matches(name, list(valid), n=1, cutoff=0.6)
+    return matches[0] if matches else None
+
+
+def unknown_message(kind: str, name: str, valid: Iterable[str]) -> str:
+    """``unknown policy 'probabilty'; did you mean 'probability'? (valid: ...)``."""
+    valid = sorted(valid)
+    hint = suggest(name, valid)
+    text = f"unknown {kind} {name!r}"
+    if hint:
+        text += f"; did you mean {hint!r}?"
+    return f"{text} (valid: {', '.join(valid)})"

@@ -1,0 +1,46 @@
+"""Observations: what perception reports at one instant (validated, immutable)."""
+
+from __future__ import annotations
+
+from typing import Literal, Protocol, runtime_checkable
+
+from pydantic import BaseModel, ConfigDict, Field
+
+Side = Literal["left", "right"]
+
+
+class HoverEvent(BaseModel):
+    """One hover gesture over a signal block; ``seq`` numbers gestures so equal ones stay apart."""
+
+    model_config = ConfigDict(frozen=True)
+    color: str
+    seq: int = Field(ge=0)
+
+
+class GraspedObject(BaseModel):
+    """The object the operator holds and the classifier's confidence."""
+
+    model_config = ConfigDict(frozen=True)
+    object: str
+    confidence: float = Field(ge=0.0, le=1.0)
+
+
+class Observation(BaseModel):
+    """A perception snapshot at simulated time ``t`` (seconds)."""
+
+    model_config = ConfigDict(frozen=True)
+    t: float = 0.0
+    stock: dict[str, int] = Field(default_factory=dict)
+    hovers: tuple[HoverEvent, ...] = ()
+    user_side: Side | None = None
+    grasped: GraspedObject | None = None
+    in_hand: str | None = None
+    safety_clear: bool = True
+    safety_reason: str = ""
+
+
+@runtime_checkable
+class PerceptionSource(Protocol):
+    """Anything that can report an ``Observation`` at time ``t``."""
+
+    def observe(self, t: float) -> Observation: ...

@@ -1,0 +1,78 @@
+"""Anticipation policies behind one interface, registered by name."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+from ..flags import FlagSet
+from ..registry import Registry
+from ..rules import RuleSet
+from .base import Candidate, Policy, eligible, rank
+from .probability import ProbabilityPolicy, ProbabilityTable
+from .rulebased import RulePolicy, compile_rule, compile_rules
+from .simple import OraclePolicy, ReactivePolicy
+
+PolicyFactory = Callable[..., Policy]
+F = TypeVar("F", bound=PolicyFactory)
+POLICIES: Registry[PolicyFactory] = Registry("policy")
+POLICY_HELP: dict[str, str] = {}
+
+
+def register_policy(name: str, help: str = "") -> Callable[[F], F]:
+    """Decorator registering a policy factory ``f(flags=..., rules=..., **options)``."""
+
+    def add(factory: F) -> F:
+        POLICY_HELP[name] = help or (factory.__doc__ or "").strip().splitlines()[0]
+        POLICIES.register(name)(factory)
+        return factory
+
+    return add
+
+
+@register_policy("reactive", "never anticipates: every stripe is requested by the operator")
+def _reactive(flags: FlagSet | None = None, **options: Any) -> ReactivePolicy:
+    return ReactivePolicy(flags)
+
+
+@register_policy("probability", "P(next | accepted prefix) from the flag set's weights")
+def _probability(flags: FlagSet | None = None, **options: Any) -> ProbabilityPolicy:
+    if flags is None:
+        raise TypeError("the probability policy needs flags=")
+    return ProbabilityPolicy(flags, anticipate_first=options.get("anticipate_first", False))
+
+
+@register_policy("rules", "the YAML rules (compiled into Experta rules)")
+def _rules(flags: FlagSet | None = None, rules: RuleSet | None = None, **options: Any) -> RulePolicy:
+    if rules is None:
+        raise TypeError("the rules policy needs rules=")
+    return RulePolicy(rules, flags, anticipate_first=options.get("anticipate_first", False))
+
+
+@register_policy("oracle", "knows the target flag (upper bound for comparisons)")
+def _oracle(flags: FlagSet | None = None, **options: Any) -> OraclePolicy:
+    return OraclePolicy(flags, target=options.get("target"))
+
+
+def make_policy(name: str, **kwargs: Any) -> Policy:
+    """Build the policy registered as ``name`` (``reactive``, ``probability``, ``rules``, ``oracle``)."""
+    policy: Policy = POLICIES.get(name)(**kwargs)
+    return policy
+
+
+__all__ = [
+    "POLICIES",
+    "Candidate",
+    "OraclePolicy",
+    "Policy",
+    "ProbabilityPolicy",
+    "ProbabilityTable",
+    "ReactivePolicy",
+    "RulePolicy",
+    "compile_rule",
+    "compile_rules",
+    "eligible",
+    "make_policy",
+    "rank",
+    "register_policy",
+]

@@ -1,0 +1,119 @@
+"""The rule policy: YAML rules compiled into Experta rules (built from data, no source code)."""
+
+from __future__ import annotations
+
+from collections.abc import Collection, Mapping, Sequence
+from typing import Any
+
+from .._experta import NOT, Fact, P, Rule
+from ..facts import Candidate as CandidateFact
+from ..facts import Grasped, InHand, Rejected, Stock, Task, Tick, UserSide
+from ..flags import FlagSet
+from ..rules import MAX_RULES, SALIENCE_RANGE, RuleSet, RuleSpec
+from .base import Candidate, eligible
+
+_in_stock = P(lambda n: n > 0)
+
+
+def engine_salience(spec: RuleSpec, index: int) -> int:
+    """Experta salience ordering rules by (YAML salience desc, file order), above built-ins."""
+    return (spec.salience - SALIENCE_RANGE[0] + 1) * MAX_RULES + (MAX_RULES - 1 - index)
+
+
+def compile_rule(spec: RuleSpec, index: int, *, exclusive: bool = True) -> Rule:
+    """One YAML rule as an Experta rule that declares a ``Candidate`` fact.
+
+    ``exclusive`` rules also require the colour to be in stock and not refused, and fire
+    only while no candidate exists: the first to fire (highest salience) is the best.
+    """
+    when = spec.when
+    patterns: list[Any] = []
+    task: dict[str, tuple[str, ...]] = {}
+    if when.delivered is not None:
+        task["delivered"] = when.delivered
+    if when.rejected is not None:
+        task["rejected"] = when.rejected
+    if task:
+        patterns.append(Task(**task))
+    if when.grasped is not None:
+        threshold = when.min_confidence or 0.0
+        patterns.append(Grasped(object=when.grasped, confidence=P(lambda c, m=threshold: c >= m)))
+    if when.user_side is not None:
+        patterns.append(UserSide(side=when.user_side))
+    if when.holding is not None:
+        patterns.append(InHand(color=when.holding))
+    if exclusive:
+        patterns += [Stock(color=spec.fetch, count=_in_stock), NOT(Rejected(color=spec.fetch))]
+        patterns.append(NOT(CandidateFact()))
+    if not patterns:
+        patterns.append(Tick())
+    patterns.append(Tick())  # last: the stable joins above stay cached between ticks
+    candidate = CandidateFact(
+        color=spec.fetch,
+        score=float(spec.salience),
+        source=f"rule:{spec.name}",
+        rank=(-spec.salience, index),
+    )
+
+    def propose(engine: Any) -> None:
+        engine.declare(candidate.copy())
+
+    propose.__name__ = propose.__qualname__ = spec.name
+    return Rule(*patterns, salience=engine_salience(spec, index))(propose)
+
+
+def compile_rules(rules: RuleSet, *, exclusive: bool = True) -> dict[str, Rule]:
+    """All rules of a file, keyed by engine attribute name."""
+    return {f"yaml_rule_{i}": compile_rule(r, i, exclusive=exclusive) for i, r in enumerate(rules.rules)}
+
+
+class RulePolicy:
+    """Proposes what the YAML rules say; the best is the highest salience, then file order."""
+
+    name = "rules"
+
+    def __init__(
+        self, rules: RuleSet, flags: FlagSet | None = None, *, anticipate_first: bool = False
+    ) -> None:
+        self.rules = rules
+        self.flags = flags
+        self.anticipates_first = anticipate_first
+        self.compiled = compile_rules(rules)
+        self._all = compile_rules(rules, exclusive=False)
+        self._engine: Any = None
+
+    def engine_rules(self) -> dict[str, Rule]:
+        """The compiled rules, to be run inside a cell's engine."""
+        return self.compiled
+
+    def candidates(
+        self,
+        *,
+        delivered: Sequence[str] = (),
+        rejected: Collection[str] = (),
+        stock: Mapping[str, int] | None = None,
+        **context: Any,
+    ) -> list[Candidate]:
+        if self._engine is None:
+            from ..engine import build_engine
+
+            self._engine = build_engine(self._all)
+        engine = self._engine
+        engine.reset()
+        facts: list[Fact] = [
+            Tick(n=0),
+            Task(delivered=tuple(delivered), rejected=tuple(sorted(set(rejected)))),
+        ]
+        if context.get("grasped"):
+            facts.append(Grasped(object=context["grasped"], confidence=float(context.get("confidence", 1.0))))
+        if context.get("user_side"):
+            facts.append(UserSide(side=context["user_side"]))
+        if context.get("holding"):
+            facts.append(InHand(color=context["holding"]))
+        engine.declare(*facts)
+        engine.run()
+        found = sorted(
+            (f for f in engine.facts.values() if isinstance(f, CandidateFact)), key=lambda f: f["rank"]
+        )
+        out = [Candidate(f["color"], f["score"], f["source"]) for f in found]
+        return eligible(out, rejected, stock)

@@ -1,0 +1,240 @@
+"""Rule files: anticipation rules ("when this situation, fetch that") as data."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from . import _yaml
+from ._validate import Problems
+from .flags import FlagSet
+
+SIDES = ("left", "right")
+WHEN_KEYS = ("delivered", "rejected", "grasped", "min_confidence", "user_side", "holding")
+RULE_KEYS = ("name", "when", "then", "salience")
+THEN_KEYS = ("fetch",)
+SALIENCE_RANGE = (-1000, 1000)
+MAX_RULES = 100_000
+
+
+@dataclass(frozen=True)
+class Condition:
+    """The situation a rule matches; ``None`` means "any"."""
+
+    delivered: tuple[str, ...] | None = None
+    rejected: tuple[str, ...] | None = None  # sorted: matched as a set
+    grasped: str | None = None
+    min_confidence: float | None = None
+    user_side: str | None = None
+    holding: str | None = None
+
+
+@dataclass(frozen=True)
+class RuleSpec:
+    """One anticipation rule: when ``when`` holds, propose fetching ``fetch``."""
+
+    name: str
+    when: Condition
+    fetch: str
+    salience: int = 0
+    line: int = field(default=0, compare=False)
+
+
+@dataclass(frozen=True)
+class RuleSet:
+    """The rules of one file, in file order."""
+
+    rules: tuple[RuleSpec, ...]
+    source: str = field(default="<memory>", compare=False)
+
+    def __len__(self) -> int:
+        return len(self.rules)
+
+    def to_yaml(self) -> str:
+        """These rules in the rules YAML format."""
+        return yaml.safe_dump(
+            {"rules": [_rule_doc(r) for r in self.rules]},
+            sort_keys=False,
+            default_flow_style=None,
+            width=100,
+        )
+
+
+def _rule_doc(rule: RuleSpec) -> dict[str, Any]:
+    when = {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(rule.when).items()}
+    doc: dict[str, Any] = {"name": rule.name, "when": {k: v for k, v in when.items() if v is not None}}
+    doc["then"] = {"fetch": rule.fetch}
+    if rule.salience:
+        doc["salience"] = rule.salience
+    return doc
+
+
+def load_rules(path: str | Path, flags: FlagSet | None = None) -> RuleSet:
+    """Load and validate a rules YAML file; with ``flags``, colours are checked against it."""
+    return parse_rules(_yaml.read_text(path), path, flags=flags)
+
+
+def parse_rules(text: str, path: str | Path = "<string>", flags: FlagSet | None = None) -> RuleSet:
+    """Validate rules YAML text (see ``load_rules``)."""
+    problems = Problems(path)
+    root = _yaml.parse(text, path)
+    if root is None:
+        problems.fail((1, 1), "file is empty; expected a mapping with a 'rules' list")
+    if not isinstance(root.value, dict):
+        problems.fail(
+            root, f"expected a mapping with a 'rules' list at the top level, found {root.type_name()}"
+        )
+    problems.check_keys(root, ("rules",), "the rule file", required=("rules",))
+    items = root.value.get("rules")
+    rules: list[RuleSpec] = []
+    if items is not None and not isinstance(items.value, list):
+        problems.add(items, f"expected 'rules' as a list of rules, found {items.type_name()}")
+    elif items is not None:
+        seen: dict[str, int] = {}
+        colors = flags.colors if flags is not None else None
+        for item in items.value:
+            rule = _rule(item, problems, colors)
+            if rule is None:
+                continue
+            if rule.name in seen:
+                problems.add(
+                    item.value["name"],
+                    f"duplicate rule name {rule.name!r} (first used at line {seen[rule.name]}); "
+                    "rule names must be unique",
+                )
+                continue
+            seen[rule.name] = item.line
+            rules.append(rule)
+        if len(items.value) > MAX_RULES:
+            problems.add(items, f"{len(items.value)} rules; at most {MAX_RULES} fit in one file")
+    problems.raise_if_any()
+    return RuleSet(tuple(rules), source=str(path))
+
+
+def _rule(item: _yaml.Node, problems: Problems, colors: tuple[str, ...] | None) -> RuleSpec | None:
+    if not isinstance(item.value, dict):
+        problems.add(
+            item, f"expected a rule (a mapping with 'name', 'when', 'then'), found {item.type_name()}"
+        )
+        return None
+    raw_name = item.value.get("name")
+    label = (
+        f"rule {raw_name.value!r}" if raw_name is not None and isinstance(raw_name.value, str) else "a rule"
+    )
+    before = len(problems.items)
+    problems.check_keys(item, RULE_KEYS, label, required=("name", "when", "then"))
+    name = _rule_name(raw_name, problems)
+    when = _when(item.value.get("when"), problems, colors, label)
+    fetch = _then(item.value.get("then"), problems, colors, label)
+    salience = 0
+    if "salience" in item.value:
+        node = item.value["salience"]
+        lo, hi = SALIENCE_RANGE
+        if isinstance(node.value, bool) or not isinstance(node.value, int) or not lo <= node.value <= hi:
+            problems.add(
+                node,
+                f"expected salience of {label} as a whole number from {lo} to {hi}, found {node.type_name()}",
+            )
+        else:
+            salience = node.value
+    if when is not None and fetch is not None and when.rejected and fetch in when.rejected:
+        problems.add(item.value["then"], f"{label} fetches {fetch!r}, which its 'rejected' list refuses")
+    if len(problems.items) > before or name is None or when is None or fetch is None:
+        return None
+    return RuleSpec(name, when, fetch, salience, line=item.line)
+
+
+def _rule_name(node: _yaml.Node | None, problems: Problems) -> str | None:
+    if node is None:
+        return None
+    if isinstance(node.value, str) and node.value.strip():
+        return node.value
+    problems.add(node, f"expected the rule name as text, found {node.type_name()}")
+    return None
+
+
+def _color(node: _yaml.Node, problems: Problems, colors: tuple[str, ...] | None, what: str) -> str | None:
+    color = problems.check_name(node, what)
+    if color is None:
+        return None
+    if colors is not None and not problems.check_known(node, color, colors, "colour"):
+        return None
+    return color
+
+
+def _color_list(
+    node: _yaml.Node, problems: Problems, colors: tuple[str, ...] | None, key: str
+) -> tuple[str, ...] | None:
+    if not isinstance(node.value, list):
+        problems.add(node, f"expected '{key}' as a list of colours, found {node.type_name()}")
+        return None
+    out = [_color(item, problems, colors, f"a colour in '{key}'") for item in node.value]
+    if any(c is None for c in out):
+        return None
+    return tuple(c for c in out if c is not None)
+
+
+def _when(
+    node: _yaml.Node | None, problems: Problems, colors: tuple[str, ...] | None, label: str
+) -> Condition | None:
+    if node is None:
+        return None
+    if node.value is None:
+        return Condition()
+    if not isinstance(node.value, dict):
+        problems.add(node, f"expected 'when' of {label} as a mapping, found {node.type_name()}")
+        return None
+    problems.check_keys(node, WHEN_KEYS, f"'when' of {label}")
+    v = node.value
+    fields: dict[str, Any] = {}
+    ok = True
+    if "delivered" in v:
+        fields["delivered"] = _color_list(v["delivered"], problems, colors, "delivered")
+        ok &= fields["delivered"] is not None
+    if "rejected" in v:
+        rejected = _color_list(v["rejected"], problems, colors, "rejected")
+        fields["rejected"] = tuple(sorted(set(rejected))) if rejected is not None else None
+        ok &= rejected is not None
+    if "holding" in v:
+        fields["holding"] = _color(v["holding"], problems, colors, "the colour in 'holding'")
+        ok &= fields["holding"] is not None
+    if "grasped" in v:
+        fields["grasped"] = problems.check_name(v["grasped"], "the object in 'grasped'")
+        ok &= fields["grasped"] is not None
+    if "min_confidence" in v:
+        c = v["min_confidence"]
+        if isinstance(c.value, bool) or not isinstance(c.value, (int, float)) or not 0 <= c.value <= 1:
+            problems.add(c, f"expected 'min_confidence' between 0 and 1, found {c.type_name()}")
+            ok = False
+        elif "grasped" not in v:
+            problems.add(c, "'min_confidence' needs 'grasped' beside it (the object it applies to)")
+            ok = False
+        else:
+            fields["min_confidence"] = float(c.value)
+    if "user_side" in v:
+        s = v["user_side"]
+        if s.value not in SIDES:
+            problems.add(s, f"expected 'user_side' to be 'left' or 'right', found {s.type_name()}")
+            ok = False
+        else:
+            fields["user_side"] = s.value
+    return Condition(**fields) if ok else None
+
+
+def _then(
+    node: _yaml.Node | None, problems: Problems, colors: tuple[str, ...] | None, label: str
+) -> str | None:
+    if node is None:
+        return None
+    if not isinstance(node.value, dict):
+        problems.add(
+            node, f"expected 'then' of {label} as a mapping like {{fetch: red}}, found {node.type_name()}"
+        )
+        return None
+    problems.check_keys(node, THEN_KEYS, f"'then' of {label}", required=("fetch",))
+    if "fetch" not in node.value:
+        return None
+    return _color(node.value["fetch"], problems, colors, "the colour to fetch")
