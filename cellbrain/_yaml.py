@@ -49,9 +49,9 @@ class Node:
 def describe(value: Any) -> str:
     """Name a value's YAML type: mapping, list, string, number, boolean, null."""
     if isinstance(value, dict):
-        return "a mapping"
+        return "a mapping" if value else "an empty mapping"
     if isinstance(value, list):
-        return "a list"
+        return "a list" if value else "an empty list"
     if isinstance(value, bool):
         return "a boolean"
     if isinstance(value, (int, float)):

@@ -41,19 +41,26 @@ def write_atomic(path: Path, text: str) -> None:
 # -- validate ---------------------------------------------------------------------------
 
 
-def _kind(path: Path) -> str | None:
-    """'flags' or 'rules' from the file's top-level keys, ``None`` if it cannot tell."""
+_KINDS = "a flag file ('inventory' and 'flags') or a rule file ('rules')"
+
+
+def _kind(path: Path) -> str:
+    """'flags' or 'rules' from the file's top-level keys; a ``ConfigError`` if it cannot tell."""
     from . import _yaml
 
     root = _yaml.load(path)
-    if root is None or not isinstance(root.value, dict):
-        return None
+    if root is None:
+        raise ConfigError(f"file is empty; expected {_KINDS}", path=path)
+    if not isinstance(root.value, dict):
+        raise ConfigError(
+            [Problem(str(path), root.line, root.column, f"expected {_KINDS}, found {root.type_name()}")]
+        )
     keys = set(root.value)
     if "rules" in keys and not keys & {"inventory", "flags"}:
         return "rules"
     if keys & {"inventory", "flags"} and "rules" not in keys:
         return "flags"
-    return None
+    raise ConfigError(f"cannot tell the file's kind from its keys; expected {_KINDS}", path=path)
 
 
 def cmd_validate(args: argparse.Namespace) -> int:

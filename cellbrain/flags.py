@@ -75,19 +75,21 @@ def parse_flags(text: str, path: str | Path = "<string>") -> FlagSet:
     if not isinstance(root.value, dict):
         problems.fail(root, f"expected {expected} at the top level, found {root.type_name()}")
     problems.check_keys(root, ("inventory", "flags"), "the flag file", required=("inventory", "flags"))
-    inventory = _inventory(root.value.get("inventory"), problems)
-    flags = _flags(root.value.get("flags"), inventory, problems)
+    inventory, names = _inventory(root.value.get("inventory"), problems)
+    flags = _flags(root.value.get("flags"), inventory, names, problems)
     problems.raise_if_any()
     return FlagSet(inventory=inventory, flags=flags, source=str(path))
 
 
-def _inventory(node: _yaml.Node | None, problems: Problems) -> dict[str, int]:
+def _inventory(node: _yaml.Node | None, problems: Problems) -> tuple[dict[str, int], list[str]]:
+    """The valid inventory entries, and every validly named colour (even with a bad count)."""
     inventory: dict[str, int] = {}
+    names: list[str] = []
     if node is None:
-        return inventory
+        return inventory, names
     if not isinstance(node.value, dict) or not node.value:
         problems.add(node, f"expected 'inventory' as a mapping colour -> count, found {node.type_name()}")
-        return inventory
+        return inventory, names
     for color, count in node.value.items():
         at = node.key_pos[color]
         key = _yaml.Node(color, *at)
@@ -96,6 +98,7 @@ def _inventory(node: _yaml.Node | None, problems: Problems) -> dict[str, int]:
         if color == WRONG_BLOCK:
             problems.add(at, f"colour {WRONG_BLOCK!r} is reserved for the wrong-block signal; rename it")
             continue
+        names.append(color)
         value = count.value
         if isinstance(value, bool) or not isinstance(value, int):
             problems.add(count, f"expected a whole number of {color!r} blocks, found {count.type_name()}")
@@ -103,10 +106,12 @@ def _inventory(node: _yaml.Node | None, problems: Problems) -> dict[str, int]:
             problems.add(count, f"negative count {value} for {color!r}; use 0 or more")
         else:
             inventory[color] = value
-    return inventory
+    return inventory, names
 
 
-def _flags(node: _yaml.Node | None, inventory: Mapping[str, int], problems: Problems) -> dict[str, Flag]:
+def _flags(
+    node: _yaml.Node | None, inventory: Mapping[str, int], names: list[str], problems: Problems
+) -> dict[str, Flag]:
     flags: dict[str, Flag] = {}
     if node is None:
         return flags
@@ -114,13 +119,15 @@ def _flags(node: _yaml.Node | None, inventory: Mapping[str, int], problems: Prob
         problems.add(node, f"expected 'flags' as a mapping name -> stripes, found {node.type_name()}")
         return flags
     for name, spec in node.value.items():
-        flag = _flag(name, spec, inventory, problems)
+        flag = _flag(name, spec, inventory, names, problems)
         if flag is not None:
             flags[name] = flag
     return flags
 
 
-def _flag(name: str, spec: _yaml.Node, inventory: Mapping[str, int], problems: Problems) -> Flag | None:
+def _flag(
+    name: str, spec: _yaml.Node, inventory: Mapping[str, int], names: list[str], problems: Problems
+) -> Flag | None:
     weight: float = 1.0
     stripes_node = spec
     if isinstance(spec.value, dict):
@@ -148,13 +155,13 @@ def _flag(name: str, spec: _yaml.Node, inventory: Mapping[str, int], problems: P
         color = problems.check_name(item, "a stripe colour")
         if color is None:
             return None
-        if inventory and not problems.check_known(item, color, inventory, "colour"):
+        if names and not problems.check_known(item, color, names, "colour"):
             return None
         stripes.append(color)
     flag = Flag(name, tuple(stripes), weight)
-    for color, needed in sorted(flag.needs().items()) if inventory else ():
-        held = inventory.get(color, 0)
-        if needed > held:
+    for color, needed in sorted(flag.needs().items()):
+        held = inventory.get(color)
+        if held is not None and needed > held:
             problems.add(
                 stripes_node,
                 f"flag {name!r} needs {needed} {color!r} blocks but the inventory holds {held}; "

@@ -97,17 +97,19 @@ def parse_rules(text: str, path: str | Path = "<string>", flags: FlagSet | None 
         colors = flags.colors if flags is not None else None
         for item in items.value:
             rule = _rule(item, problems, colors)
-            if rule is None:
-                continue
-            if rule.name in seen:
-                problems.add(
-                    item.value["name"],
-                    f"duplicate rule name {rule.name!r} (first used at line {seen[rule.name]}); "
-                    "rule names must be unique",
-                )
-                continue
-            seen[rule.name] = item.line
-            rules.append(rule)
+            name_node = item.value.get("name") if isinstance(item.value, dict) else None
+            name = name_node.value if name_node is not None else None
+            if isinstance(name, str):
+                if name in seen:
+                    problems.add(
+                        name_node,
+                        f"duplicate rule name {name!r} (first used at line {seen[name]}); "
+                        "rule names must be unique",
+                    )
+                    continue
+                seen[name] = name_node.line
+            if rule is not None:
+                rules.append(rule)
         if len(items.value) > MAX_RULES:
             problems.add(items, f"{len(items.value)} rules; at most {MAX_RULES} fit in one file")
     problems.raise_if_any()

@@ -1,0 +1,108 @@
+from __future__ import annotations
+
+import time
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from cellbrain import _yaml
+from cellbrain.errors import ConfigError
+
+
+def messages(text: str) -> list[str]:
+    with pytest.raises(ConfigError) as info:
+        _yaml.parse(text, "f.yaml")
+    return [str(p) for p in info.value.problems]
+
+
+def test_positions_are_one_based():
+    root = _yaml.parse("a:\n  b: [1, x]\n", "f.yaml")
+    assert root is not None
+    b = root.value["a"].value["b"]
+    assert (b.line, b.column) == (2, 6)
+    assert root.value["a"].key_pos["b"] == (2, 3)
+    assert root.plain() == {"a": {"b": [1, "x"]}}
+
+
+@pytest.mark.parametrize("word", ["yes", "no", "on", "off", "y", "n", "Yes", "OFF"])
+def test_yaml11_booleans_stay_strings(word):
+    root = _yaml.parse(f"k: {word}\n{word}: 1\n", "f.yaml")
+    assert root.plain() == {"k": word, word: 1}
+
+
+@pytest.mark.parametrize(
+    ("text", "value"),
+    [("true", True), ("false", False), ("~", None), ("", None), ("12", 12), ("-3", -3), ("1.5", 1.5),
+     ("1e3", 1000.0), ("'12'", "12"), ("0x10", "0x10"), ("1_000", "1_000")],
+)
+def test_scalars(text, value):
+    assert _yaml.parse(f"k: {text}\n", "f.yaml").plain() == {"k": value}
+
+
+def test_duplicate_key_is_an_error():
+    assert messages("a: 1\nb: 2\na: 3\n") == [
+        "f.yaml:3:1: duplicate key 'a' (first defined at line 1); remove or rename one"
+    ]
+
+
+def test_python_tags_are_refused():
+    assert messages("a: !!python/object/apply:os.system ['echo hi']\n") == [
+        "f.yaml:1:4: YAML tag 'tag:yaml.org,2002:python/object/apply:os.system' is not allowed; "
+        "write plain values"
+    ]
+
+
+def test_custom_tags_are_refused():
+    assert messages("a: !thing 1\n") == ["f.yaml:1:4: YAML tag '!thing' is not allowed; write plain values"]
+
+
+def test_alias_bomb_fails_fast():
+    lines = ['a: &a ["x","x","x","x","x","x","x","x","x"]']
+    for prev, name in zip("abcdefgh", "bcdefghi", strict=True):
+        lines.append(f"{name}: &{name} [{','.join(['*' + prev] * 9)}]")
+    start = time.perf_counter()
+    (msg,) = messages("\n".join(lines) + "\n")
+    assert time.perf_counter() - start < 2.0  # 9**9 values if expanded
+    assert msg.endswith("document expands to more than 100000 values (aliases nested too deep?); write the values out")
+
+
+def test_small_aliases_work():
+    assert _yaml.parse("a: &x [1, 2]\nb: *x\n", "f.yaml").plain() == {"a": [1, 2], "b": [1, 2]}
+
+
+def test_syntax_error_has_position():
+    assert messages("a: [1, 2\n") == ["f.yaml:2:1: invalid YAML: expected ',' or ']', but got '<stream end>'"]
+
+
+def test_several_documents_are_an_error():
+    (msg,) = messages("a: 1\n---\nb: 2\n")
+    assert msg.startswith("f.yaml:2:1: invalid YAML:")
+
+
+def test_empty_document_is_none():
+    assert _yaml.parse("# only a comment\n", "f.yaml") is None
+
+
+def test_binary_and_missing_files(tmp_path):
+    binary = tmp_path / "b.yaml"
+    binary.write_bytes(b"\x00\x01\x02")
+    with pytest.raises(ConfigError, match="binary file, expected YAML text") as info:
+        _yaml.load(binary)
+    assert (info.value.line, info.value.column) == (1, 1)
+    latin = tmp_path / "l.yaml"
+    latin.write_bytes("a: caf\xe9\n".encode("latin-1"))
+    with pytest.raises(ConfigError, match=r"not UTF-8 text \(byte 6\)"):
+        _yaml.load(latin)
+    with pytest.raises(ConfigError, match="file not found"):
+        _yaml.load(tmp_path / "missing.yaml")
+    with pytest.raises(ConfigError, match="is a directory"):
+        _yaml.load(tmp_path)
+
+
+@given(st.text(max_size=300))
+def test_arbitrary_text_only_raises_config_error(text):
+    try:
+        _yaml.parse(text, "f.yaml")
+    except ConfigError as exc:
+        assert exc.line >= 1 and exc.column >= 1
