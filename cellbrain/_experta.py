@@ -38,6 +38,7 @@ from experta import (  # noqa: E402
     Rule,
     W,
 )
+from experta.fact import InitialFact  # noqa: E402
 from experta.fieldconstraint import P  # noqa: E402
 
-__all__ = ["AND", "MATCH", "NOT", "TEST", "Fact", "Field", "KnowledgeEngine", "P", "Rule", "W"]
+__all__ = ["AND", "MATCH", "NOT", "TEST", "Fact", "Field", "InitialFact", "KnowledgeEngine", "P", "Rule", "W"]

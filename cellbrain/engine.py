@@ -21,6 +21,7 @@ from .facts import (
     Request,
     Robot,
     Safety,
+    Situation,
     Stock,
     Task,
     Tick,
@@ -33,6 +34,9 @@ from .policies.base import Policy, eligible
 
 log = structlog.get_logger("cellbrain.engine")
 FactKey = tuple[str, frozenset[tuple[Any, Any]]]
+SITUATION_FACTS = frozenset(
+    {"Task", "Accepted", "Rejected", "Stock", "Grasped", "UserSide", "InHand", "Anticipate"}
+)
 
 
 @dataclass(frozen=True)
@@ -79,6 +83,8 @@ class Engine:
         self._synced: dict[FactKey, Fact] = {}
         self._ticks = 0
         self._last: list[Fact] | None = None
+        self._situation: frozenset[FactKey] | None = None
+        self._situation_n = 0
         self.skipped = 0
 
     # -- lifecycle ----------------------------------------------------------------------
@@ -99,6 +105,7 @@ class Engine:
         snapshot = list(self._synced.items())
         self._synced = {}
         self._last = None
+        self._situation = None
         for key, fact in snapshot:
             declared = self._engine.declare(fact.copy())
             if declared is not None:
@@ -188,12 +195,22 @@ class Engine:
             # Same working memory as last tick: the rules would decide the same again.
             self.skipped += 1
             return [d.copy() for d in self._last]
+        situation = frozenset(k for k in self._synced if k[0] in SITUATION_FACTS)
+        if situation != self._situation:
+            # Anticipation rules re-derive their candidates from the new situation.
+            self._situation = situation
+            self._situation_n += 1
+            synced = {id(f) for f in self._synced.values()}
+            for fact in [f for f in engine.facts.values() if isinstance(f, (Situation, Candidate))]:
+                if id(fact) not in synced:
+                    engine.facts.retract(fact)
+            engine.facts.declare(Situation(n=self._situation_n))
         engine.facts.declare(Tick(n=self._ticks, t=float(obs.t)))
         engine.run()
         keep = {id(f) for f in self._synced.values()}
         decisions: list[Fact] = []
         for fact in list(engine.facts.values()):
-            if id(fact) in keep:
+            if id(fact) in keep or isinstance(fact, (Situation, Candidate)):
                 continue
             if isinstance(fact, DECISION_FACTS):
                 decisions.append(fact.copy())
@@ -204,7 +221,5 @@ class Engine:
         return [d.copy() for d in decisions]
 
     def working_memory(self) -> list[Fact]:
-        """A copy of the facts in working memory (between ticks: perception and memory facts)."""
-        if self._engine is None:
-            return [f.copy() for f in self._synced.values()]
-        return [f.copy() for f in self._engine.facts.values()]
+        """Copies of the perception and task-memory facts in working memory."""
+        return [f.copy() for f in self._synced.values()]

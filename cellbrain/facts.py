@@ -19,6 +19,15 @@ class Tick(Fact):
     t = Field(float, default=0.0)
 
 
+class Situation(Fact):
+    """Re-declared when the task situation changes (stripes, refusals, stock, grasp, side, hand).
+
+    Anticipation rules match it instead of ``Tick``, so they re-evaluate only then.
+    """
+
+    n = Field(int, mandatory=True)
+
+
 # --- perception ------------------------------------------------------------------------
 
 

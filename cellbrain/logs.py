@@ -10,6 +10,11 @@ import structlog
 LEVELS = ("debug", "info", "warning", "error")
 
 
+def _stderr_logger(*args: object) -> structlog.PrintLogger:
+    """A logger printing to whatever ``sys.stderr`` is now (it may be replaced, e.g. by tests)."""
+    return structlog.PrintLogger(sys.stderr)
+
+
 def configure(level: str = "warning", *, json: bool = False) -> None:
     """Configure cellbrain's logging once (the CLI calls this; libraries may call it too)."""
     processors: list[structlog.typing.Processor] = [
@@ -24,7 +29,7 @@ def configure(level: str = "warning", *, json: bool = False) -> None:
     structlog.configure(
         processors=[*processors, renderer],
         wrapper_class=structlog.make_filtering_bound_logger(getattr(logging, level.upper())),
-        logger_factory=structlog.PrintLoggerFactory(file=sys.stderr),
+        logger_factory=_stderr_logger,
         cache_logger_on_first_use=False,
     )
 

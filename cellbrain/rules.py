@@ -99,7 +99,7 @@ def parse_rules(text: str, path: str | Path = "<string>", flags: FlagSet | None 
             rule = _rule(item, problems, colors)
             name_node = item.value.get("name") if isinstance(item.value, dict) else None
             name = name_node.value if name_node is not None else None
-            if isinstance(name, str):
+            if name_node is not None and isinstance(name, str):
                 if name in seen:
                     problems.add(
                         name_node,

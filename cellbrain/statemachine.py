@@ -204,7 +204,7 @@ class StateMachine:
     # -- states -------------------------------------------------------------------------
 
     def idle(self, inp: TickInput) -> None:
-        if inp.first(Halt):
+        if inp.first(Halt) is not None:
             self._suspend(inp)
             return
         fetch = inp.first(Fetch)
@@ -265,7 +265,7 @@ class StateMachine:
             )
 
     def stop_wrong_guess(self, inp: TickInput) -> None:
-        if inp.first(Halt):
+        if inp.first(Halt) is not None:
             self._suspend(inp)
             return
         if inp.arm.busy or not self.plan_done:
@@ -289,7 +289,7 @@ class StateMachine:
         self.enter("idle", "stopped, not holding a block")
 
     def protective_stop(self, inp: TickInput) -> None:
-        if inp.first(Resume) and not inp.arm.busy and self._suspended is not None:
+        if inp.first(Resume) is not None and not inp.arm.busy and self._suspended is not None:
             resume = self._suspended
             self._suspended = None
             self.enter(resume.state, "separation restored, resuming", resume.steps)
@@ -298,7 +298,7 @@ class StateMachine:
 
     def _preempt(self, inp: TickInput) -> bool:
         """Halt -> protective stop; Abort -> stop and return the block. True if preempted."""
-        if inp.first(Halt):
+        if inp.first(Halt) is not None:
             self._suspend(inp)
             return True
         abort = inp.first(Abort)
@@ -314,7 +314,8 @@ class StateMachine:
         halt = inp.first(Halt)
         self.halt_arm()
         self._suspended = _Suspended(state, steps)
-        self.enter("protective_stop", f"protective stop: {halt['reason'] if halt else 'requested'}")
+        reason = halt["reason"] if halt is not None else "requested"
+        self.enter("protective_stop", f"protective stop: {reason}")
 
     def _fail(self, reason: str) -> None:
         color = self.fetching.color if self.fetching else ""

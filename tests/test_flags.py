@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import contextlib
+
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -16,7 +18,13 @@ def problems(text: str) -> list[str]:
 
 def test_default_flags_are_the_thesis_set(flags):
     assert dict(flags.inventory) == {
-        "red": 2, "dark_blue": 2, "light_blue": 2, "white": 1, "yellow": 1, "green": 1, "orange": 1,
+        "red": 2,
+        "dark_blue": 2,
+        "light_blue": 2,
+        "white": 1,
+        "yellow": 1,
+        "green": 1,
+        "orange": 1,
     }
     assert len(flags.flags) == 14
     assert "Nigeria" not in flags.flags
@@ -26,7 +34,9 @@ def test_default_flags_are_the_thesis_set(flags):
 
 
 def test_weighted_form():
-    fs = parse_flags("inventory: {red: 2, white: 1}\nflags:\n  Peru: {stripes: [red, white, red], weight: 2.5}\n")
+    fs = parse_flags(
+        "inventory: {red: 2, white: 1}\nflags:\n  Peru: {stripes: [red, white, red], weight: 2.5}\n"
+    )
     assert fs.flags["Peru"] == Flag("Peru", ("red", "white", "red"), 2.5)
 
 
@@ -42,7 +52,12 @@ def test_any_stripe_count_and_new_colours():
     ("text", "expected"),
     [
         ("", ["flags.yaml:1:1: file is empty; expected a mapping with 'inventory' and 'flags'"]),
-        ("- a\n", ["flags.yaml:1:1: expected a mapping with 'inventory' and 'flags' at the top level, found a list"]),
+        (
+            "- a\n",
+            [
+                "flags.yaml:1:1: expected a mapping with 'inventory' and 'flags' at the top level, found a list"
+            ],
+        ),
         (
             "inventory: {red: 1}\nflag:\n  A: [red]\n",
             [
@@ -52,8 +67,10 @@ def test_any_stripe_count_and_new_colours():
         ),
         (
             "inventory: {green: 1, white: 1}\nflags:\n  Nigeria: [green, white, green]\n",
-            ["flags.yaml:3:12: flag 'Nigeria' needs 2 'green' blocks but the inventory holds 1; "
-             "add blocks or drop the flag"],
+            [
+                "flags.yaml:3:12: flag 'Nigeria' needs 2 'green' blocks but the inventory holds 1; "
+                "add blocks or drop the flag"
+            ],
         ),
         (
             "inventory: {red: 1}\nflags:\n  A: [red, gren]\n",
@@ -63,7 +80,10 @@ def test_any_stripe_count_and_new_colours():
             "inventory: {red: 1, green: 1}\nflags:\n  A: [red, gren]\n",
             ["flags.yaml:3:12: unknown colour 'gren'; did you mean 'green'?"],
         ),
-        ("inventory: {red: -1}\nflags: {A: [red]}\n", ["flags.yaml:1:18: negative count -1 for 'red'; use 0 or more"]),
+        (
+            "inventory: {red: -1}\nflags: {A: [red]}\n",
+            ["flags.yaml:1:18: negative count -1 for 'red'; use 0 or more"],
+        ),
         (
             "inventory: {red: 1.5}\nflags: {A: [red]}\n",
             ["flags.yaml:1:18: expected a whole number of 'red' blocks, found the number 1.5"],
@@ -72,7 +92,10 @@ def test_any_stripe_count_and_new_colours():
             "inventory: {red: yes}\nflags: {A: [red]}\n",
             ["flags.yaml:1:18: expected a whole number of 'red' blocks, found the string 'yes'"],
         ),
-        ("inventory: {red: 1}\nflags:\n  A: []\n", ["flags.yaml:3:6: flag 'A' has no stripes; list at least one colour"]),
+        (
+            "inventory: {red: 1}\nflags:\n  A: []\n",
+            ["flags.yaml:3:6: flag 'A' has no stripes; list at least one colour"],
+        ),
         (
             "inventory: {red: 1}\nflags:\n  A: red\n",
             ["flags.yaml:3:6: expected flag 'A' as a list of stripe colours, found the string 'red'"],
@@ -85,7 +108,10 @@ def test_any_stripe_count_and_new_colours():
             "inventory: {red: 1}\nflags:\n  A: {stripes: [red], weight: -1}\n",
             ["flags.yaml:3:31: expected a positive weight for flag 'A', found the number -1"],
         ),
-        ("inventory: {red: 1}\nflags:\n  A: {weight: 2}\n", ["flags.yaml:3:6: flag 'A' has no 'stripes'; add it"]),
+        (
+            "inventory: {red: 1}\nflags:\n  A: {weight: 2}\n",
+            ["flags.yaml:3:6: flag 'A' has no 'stripes'; add it"],
+        ),
         (
             "inventory: {Red: 1}\nflags: {A: [red]}\n",
             ["flags.yaml:1:13: expected a colour as a snake_case name, found the string 'Red'"],
@@ -94,10 +120,14 @@ def test_any_stripe_count_and_new_colours():
             "inventory: {red: 1, violet: 1}\nflags: {A: [red]}\n",
             ["flags.yaml:1:21: colour 'violet' is reserved for the wrong-block signal; rename it"],
         ),
-        ("inventory: {}\nflags: {A: [red]}\n",
-         ["flags.yaml:1:12: expected 'inventory' as a mapping colour -> count, found an empty mapping"]),
-        ("inventory: {red: 1}\nflags: []\n",
-         ["flags.yaml:2:8: expected 'flags' as a mapping name -> stripes, found an empty list"]),
+        (
+            "inventory: {}\nflags: {A: [red]}\n",
+            ["flags.yaml:1:12: expected 'inventory' as a mapping colour -> count, found an empty mapping"],
+        ),
+        (
+            "inventory: {red: 1}\nflags: []\n",
+            ["flags.yaml:2:8: expected 'flags' as a mapping name -> stripes, found an empty list"],
+        ),
         (
             "inventory: {red: 1}\nflags:\n  A: [red]\n  A: [red]\n",
             ["flags.yaml:4:3: duplicate key 'A' (first defined at line 3); remove or rename one"],
@@ -146,12 +176,22 @@ def flag_sets(draw: st.DrawFn) -> FlagSet:
     if not usable:
         inventory[colours[0]] = 1
         usable = [colours[0]]
-    names = draw(st.lists(st.text(st.characters(codec="utf-8", exclude_categories=("Cs", "Cc")), min_size=1,
-                                  max_size=12).filter(lambda s: s.strip() == s), min_size=1, max_size=5, unique=True))
+    names = draw(
+        st.lists(
+            st.text(
+                st.characters(codec="utf-8", exclude_categories=("Cs", "Cc")), min_size=1, max_size=12
+            ).filter(lambda s: s.strip() == s),
+            min_size=1,
+            max_size=5,
+            unique=True,
+        )
+    )
     flags = {}
     for name in names:
         stripes = draw(st.lists(st.sampled_from(usable), min_size=1, max_size=6))
-        stripes = [c for i, c in enumerate(stripes) if stripes[: i + 1].count(c) <= inventory[c]] or [usable[0]]
+        stripes = [c for i, c in enumerate(stripes) if stripes[: i + 1].count(c) <= inventory[c]] or [
+            usable[0]
+        ]
         weight = draw(st.sampled_from([1.0, 0.5, 2.0, 3.25]))
         flags[name] = Flag(name, tuple(stripes), weight)
     return FlagSet(inventory, flags)
@@ -168,20 +208,20 @@ def test_valid_flag_sets_round_trip(fs):
 @settings(max_examples=300, deadline=None)
 @given(st.text(max_size=400))
 def test_arbitrary_text_raises_only_config_error(text):
-    try:
+    with contextlib.suppress(cellbrain.ConfigError):
         parse_flags(text, "x.yaml")
-    except cellbrain.ConfigError:
-        pass
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.recursive(st.none() | st.booleans() | st.integers() | st.text(max_size=5),
-                    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=5), inner, max_size=3),
-                    max_leaves=12))
+@given(
+    st.recursive(
+        st.none() | st.booleans() | st.integers() | st.text(max_size=5),
+        lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=5), inner, max_size=3),
+        max_leaves=12,
+    )
+)
 def test_arbitrary_structures_raise_only_config_error(value):
     import yaml
 
-    try:
+    with contextlib.suppress(cellbrain.ConfigError):
         parse_flags(yaml.safe_dump({"inventory": value, "flags": value}), "x.yaml")
-    except cellbrain.ConfigError:
-        pass

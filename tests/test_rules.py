@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import contextlib
+
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -32,7 +34,9 @@ rules:
 """
     rs = parse_rules(text, flags=flags)
     assert rs.rules[0] == RuleSpec("red-then-white", Condition(delivered=("red",), rejected=()), "white", 0)
-    assert rs.rules[1].when == Condition(grasped="cube", min_confidence=0.8, user_side="left", holding="green")
+    assert rs.rules[1].when == Condition(
+        grasped="cube", min_confidence=0.8, user_side="left", holding="green"
+    )
     assert rs.rules[1].salience == -3
 
 
@@ -62,8 +66,13 @@ def test_colours_checked_only_against_given_flags(flags):
     [
         ("", ["rules.yaml:1:1: file is empty; expected a mapping with a 'rules' list"]),
         ("rules: {}\n", ["rules.yaml:1:8: expected 'rules' as a list of rules, found an empty mapping"]),
-        ("rule: []\n", ["rules.yaml:1:1: unknown key 'rule' in the rule file; did you mean 'rules'?",
-                        "rules.yaml:1:1: the rule file has no 'rules'; add it"]),
+        (
+            "rule: []\n",
+            [
+                "rules.yaml:1:1: unknown key 'rule' in the rule file; did you mean 'rules'?",
+                "rules.yaml:1:1: the rule file has no 'rules'; add it",
+            ],
+        ),
         (
             "rules:\n  - name: a\n    when: {delivered: [red]}\n",
             ["rules.yaml:2:5: rule 'a' has no 'then'; add it"],
@@ -82,13 +91,17 @@ def test_colours_checked_only_against_given_flags(flags):
         ),
         (
             "rules:\n  - {name: a, when: {}, then: {fetch: red}, salience: high}\n",
-            ["rules.yaml:2:55: expected salience of rule 'a' as a whole number from -1000 to 1000, "
-             "found the string 'high'"],
+            [
+                "rules.yaml:2:55: expected salience of rule 'a' as a whole number from -1000 to 1000, "
+                "found the string 'high'"
+            ],
         ),
         (
             "rules:\n  - {name: a, when: {}, then: {fetch: red}, salience: 1.5}\n",
-            ["rules.yaml:2:55: expected salience of rule 'a' as a whole number from -1000 to 1000, "
-             "found the number 1.5"],
+            [
+                "rules.yaml:2:55: expected salience of rule 'a' as a whole number from -1000 to 1000, "
+                "found the number 1.5"
+            ],
         ),
         (
             "rules:\n  - {name: a, when: {}, then: {fetch: red}}\n  - {name: a, when: {}, then: {fetch: white}}\n",
@@ -114,8 +127,12 @@ def test_colours_checked_only_against_given_flags(flags):
             "rules:\n  - {name: a, when: {delivered: red}, then: {fetch: red}}\n",
             ["rules.yaml:2:33: expected 'delivered' as a list of colours, found the string 'red'"],
         ),
-        ("rules:\n  - just text\n",
-         ["rules.yaml:2:5: expected a rule (a mapping with 'name', 'when', 'then'), found the string 'just text'"]),
+        (
+            "rules:\n  - just text\n",
+            [
+                "rules.yaml:2:5: expected a rule (a mapping with 'name', 'when', 'then'), found the string 'just text'"
+            ],
+        ),
         (
             "rules:\n  - {name: 7, when: {}, then: {fetch: red}}\n",
             ["rules.yaml:2:12: expected the rule name as text, found the number 7"],
@@ -146,27 +163,41 @@ def test_round_trip(rules, flags):
 @settings(max_examples=300, deadline=None)
 @given(st.text(max_size=400))
 def test_arbitrary_text_raises_only_config_error(text):
-    try:
+    with contextlib.suppress(cellbrain.ConfigError):
         parse_rules(text, "x.yaml")
-    except cellbrain.ConfigError:
-        pass
 
 
 @settings(max_examples=200, deadline=None)
 @given(
     st.dictionaries(
         st.sampled_from(["name", "when", "then", "salience", "other"]),
-        st.recursive(st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=5),
-                     lambda inner: st.lists(inner, max_size=3)
-                     | st.dictionaries(st.sampled_from(["delivered", "rejected", "fetch", "grasped", "min_confidence",
-                                                        "user_side", "holding", "x"]), inner, max_size=3),
-                     max_leaves=10),
+        st.recursive(
+            st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=5),
+            lambda inner: (
+                st.lists(inner, max_size=3)
+                | st.dictionaries(
+                    st.sampled_from(
+                        [
+                            "delivered",
+                            "rejected",
+                            "fetch",
+                            "grasped",
+                            "min_confidence",
+                            "user_side",
+                            "holding",
+                            "x",
+                        ]
+                    ),
+                    inner,
+                    max_size=3,
+                )
+            ),
+            max_leaves=10,
+        ),
     )
 )
 def test_arbitrary_rules_raise_only_config_error(rule):
     import yaml
 
-    try:
+    with contextlib.suppress(cellbrain.ConfigError):
         parse_rules(yaml.safe_dump({"rules": [rule]}), "x.yaml")
-    except cellbrain.ConfigError:
-        pass

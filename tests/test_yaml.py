@@ -33,8 +33,19 @@ def test_yaml11_booleans_stay_strings(word):
 
 @pytest.mark.parametrize(
     ("text", "value"),
-    [("true", True), ("false", False), ("~", None), ("", None), ("12", 12), ("-3", -3), ("1.5", 1.5),
-     ("1e3", 1000.0), ("'12'", "12"), ("0x10", "0x10"), ("1_000", "1_000")],
+    [
+        ("true", True),
+        ("false", False),
+        ("~", None),
+        ("", None),
+        ("12", 12),
+        ("-3", -3),
+        ("1.5", 1.5),
+        ("1e3", 1000.0),
+        ("'12'", "12"),
+        ("0x10", "0x10"),
+        ("1_000", "1_000"),
+    ],
 )
 def test_scalars(text, value):
     assert _yaml.parse(f"k: {text}\n", "f.yaml").plain() == {"k": value}
@@ -64,7 +75,9 @@ def test_alias_bomb_fails_fast():
     start = time.perf_counter()
     (msg,) = messages("\n".join(lines) + "\n")
     assert time.perf_counter() - start < 2.0  # 9**9 values if expanded
-    assert msg.endswith("document expands to more than 100000 values (aliases nested too deep?); write the values out")
+    assert msg.endswith(
+        "document expands to more than 100000 values (aliases nested too deep?); write the values out"
+    )
 
 
 def test_small_aliases_work():

@@ -7,7 +7,7 @@ from typing import Any
 
 from .._experta import NOT, Fact, P, Rule
 from ..facts import Candidate as CandidateFact
-from ..facts import Grasped, InHand, Rejected, Stock, Task, Tick, UserSide
+from ..facts import Grasped, InHand, Rejected, Situation, Stock, Task, UserSide
 from ..flags import FlagSet
 from ..rules import MAX_RULES, SALIENCE_RANGE, RuleSet, RuleSpec
 from .base import Candidate, eligible
@@ -45,9 +45,8 @@ def compile_rule(spec: RuleSpec, index: int, *, exclusive: bool = True) -> Rule:
     if exclusive:
         patterns += [Stock(color=spec.fetch, count=_in_stock), NOT(Rejected(color=spec.fetch))]
         patterns.append(NOT(CandidateFact()))
-    if not patterns:
-        patterns.append(Tick())
-    patterns.append(Tick())  # last: the stable joins above stay cached between ticks
+    # Last: the joins above stay cached; the rule re-evaluates when the situation changes.
+    patterns.append(Situation())
     candidate = CandidateFact(
         color=spec.fetch,
         score=float(spec.salience),
@@ -101,7 +100,7 @@ class RulePolicy:
         engine = self._engine
         engine.reset()
         facts: list[Fact] = [
-            Tick(n=0),
+            Situation(n=0),
             Task(delivered=tuple(delivered), rejected=tuple(sorted(set(rejected)))),
         ]
         if context.get("grasped"):

@@ -19,8 +19,11 @@ def policy(flags):
 def test_first_stripe_distribution(policy):
     got = policy.candidates(delivered=(), rejected=())
     assert scores(got) == {
-        "green": round(5 / 14, 6), "dark_blue": round(4 / 14, 6), "red": round(3 / 14, 6),
-        "light_blue": round(1 / 14, 6), "orange": round(1 / 14, 6),
+        "green": round(5 / 14, 6),
+        "dark_blue": round(4 / 14, 6),
+        "red": round(3 / 14, 6),
+        "light_blue": round(1 / 14, 6),
+        "orange": round(1 / 14, 6),
     }
     assert [c.color for c in got] == ["green", "dark_blue", "red", "light_blue", "orange"]
 

@@ -39,7 +39,11 @@ def test_salience_then_file_order():
     )
     policy = cellbrain.make_policy("rules", rules=rs)
     got = policy.candidates(delivered=("a",))
-    assert [(c.color, c.source) for c in got] == [("c", "rule:high"), ("b", "rule:low"), ("d", "rule:also-low")]
+    assert [(c.color, c.source) for c in got] == [
+        ("c", "rule:high"),
+        ("b", "rule:low"),
+        ("d", "rule:also-low"),
+    ]
 
 
 def test_context_conditions():

@@ -1,0 +1,163 @@
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from cellbrain.assets import default_flags_path, default_rules_path
+from cellbrain.cli import main
+
+FLAGS = str(default_flags_path())
+RULES = str(default_rules_path())
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:  # argparse
+        code = exc.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_validate_defaults(capsys):
+    code, out, err = run(capsys, "validate", FLAGS, RULES)
+    assert code == 0, err
+    assert out.splitlines() == [
+        f"{FLAGS}: ok (14 flags, 10 blocks)",
+        f"{RULES}: ok (30 rules against {FLAGS})",
+    ]
+
+
+def test_validate_reports_every_problem_of_every_file(capsys, write):
+    flags = write("f.yaml", "inventory: {red: 1}\nflags:\n  A: [red, blu]\n  B: [red, red]\n")
+    rules = write("r.yaml", "rules:\n  - {name: x, when: {delivered: [grean]}, then: {fetch: red}}\n")
+    code, out, err = run(capsys, "validate", str(flags), str(rules))
+    assert code == 2
+    assert err.splitlines() == [
+        f"{flags}:3:12: unknown colour 'blu'; known: red",
+        f"{flags}:4:6: flag 'B' needs 2 'red' blocks but the inventory holds 1; add blocks or drop the flag",
+    ]
+    # the flag file is broken, so the rules can only be checked for their structure
+    assert out.splitlines() == [f"{rules}: ok (1 rules)"]
+
+
+def test_rules_checked_against_flags_given(capsys, write):
+    rules = write("r.yaml", "rules:\n  - {name: x, when: {delivered: [grean]}, then: {fetch: red}}\n")
+    code, _, err = run(capsys, "validate", FLAGS, str(rules))
+    assert code == 2
+    assert err.splitlines() == [f"{rules}:2:34: unknown colour 'grean'; did you mean 'green'?"]
+    code, out, err = run(capsys, "validate", str(rules))
+    assert code == 0 and out.strip() == f"{rules}: ok (1 rules)"
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("", "1:1: file is empty; expected a flag file ('inventory' and 'flags') or a rule file ('rules')"),
+        (
+            "[1, 2]\n",
+            "1:1: expected a flag file ('inventory' and 'flags') or a rule file ('rules'), found a list",
+        ),
+        (
+            "rules: []\nflags: {}\n",
+            "1:1: cannot tell the file's kind from its keys; expected a flag file "
+            "('inventory' and 'flags') or a rule file ('rules')",
+        ),
+        ("a: [\n", "2:1: invalid YAML: expected the node content, but found '<stream end>'"),
+    ],
+)
+def test_validate_bad_files(capsys, write, text, message):
+    path = write("x.yaml", text)
+    code, _, err = run(capsys, "validate", str(path))
+    assert code == 2
+    assert err.splitlines() == [f"{path}:{message}"]
+
+
+def test_validate_missing_file(capsys, tmp_path):
+    code, _, err = run(capsys, "validate", str(tmp_path / "nope.yaml"))
+    assert (code, err.strip()) == (2, f"{tmp_path / 'nope.yaml'}:1:1: file not found")
+
+
+def test_generate_to_stdout_matches_default(capsys):
+    code, out, _ = run(capsys, "rules", "generate", FLAGS)
+    assert code == 0
+    assert out == default_rules_path().read_text()
+
+
+def test_generate_writes_atomically_and_keeps_old_file_on_error(capsys, tmp_path, write):
+    out = tmp_path / "gen.yaml"
+    assert run(capsys, "rules", "generate", FLAGS, "-o", str(out))[0] == 0
+    assert out.read_text() == default_rules_path().read_text()
+    out.write_text("precious\n")
+    bad = write("bad.yaml", "inventory: {red: 1}\nflags: {A: [blue]}\n")
+    code, _, err = run(capsys, "rules", "generate", str(bad), "-o", str(out))
+    assert code == 2 and err.strip() == f"{bad}:2:13: unknown colour 'blue'; known: red"
+    assert out.read_text() == "precious\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.yaml", "gen.yaml"]
+
+
+def test_generate_refuses_to_overwrite_its_input(capsys, tmp_path):
+    flags = tmp_path / "f.yaml"
+    flags.write_text(default_flags_path().read_text())
+    code, _, err = run(capsys, "rules", "generate", str(flags), "-o", str(flags))
+    assert code == 2 and "refusing to overwrite the flag file" in err
+    assert flags.read_text() == default_flags_path().read_text()
+
+
+def test_policies_lists_the_registry(capsys):
+    code, out, _ = run(capsys, "policies")
+    assert code == 0
+    assert [line.split()[0] for line in out.splitlines()] == ["oracle", "probability", "reactive", "rules"]
+
+
+@pytest.mark.parametrize("fmt", ["flags", "rules"])
+def test_schema_is_json(capsys, fmt):
+    code, out, _ = run(capsys, "schema", fmt)
+    schema = json.loads(out)
+    assert code == 0 and schema["type"] == "object" and schema["additionalProperties"] is False
+
+
+def test_schema_accepts_the_defaults(capsys):
+    jsonschema = pytest.importorskip("jsonschema")
+    import yaml
+
+    for fmt, path in (("flags", FLAGS), ("rules", RULES)):
+        run(capsys, "schema", fmt)
+        jsonschema.validate(yaml.safe_load(Path(path).read_text()), json.loads(run(capsys, "schema", fmt)[1]))
+
+
+def test_bad_arguments_exit_2_on_one_line(capsys):
+    code, _, err = run(capsys, "schema", "nope")
+    assert code == 2
+    assert err.splitlines() == [
+        "cellbrain schema: error: argument format: invalid choice: 'nope' (choose from 'flags', 'rules') "
+        "(see cellbrain schema --help)"
+    ]
+
+
+def test_version(capsys):
+    code, out, _ = run(capsys, "--version")
+    assert code == 0 and out.startswith("cellbrain 0.")
+
+
+def test_console_script_has_no_traceback_on_bad_input(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_bytes(b"\x89PNG\r\n\x1a\n\x00\x00")
+    proc = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "validate", str(bad)], capture_output=True, text=True
+    )
+    assert proc.returncode == 2
+    assert proc.stderr == f"{bad}:1:1: binary file, expected YAML text\n"
+
+
+def test_log_json(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "--log-json", "--log-level", "info", "validate", FLAGS],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0

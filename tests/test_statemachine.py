@@ -1,0 +1,229 @@
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import pytest
+
+from cellbrain.arm import Pose
+from cellbrain.facts import Abort, Fetch, Halt, Resume, Retarget
+from cellbrain.observations import Observation
+from cellbrain.statemachine import Delivered, Failed, Returned, StateMachine, TickInput
+from cellbrain.testing import FakeArm
+from cellbrain.workspace import Workspace
+
+DT = 0.1
+
+
+@dataclass
+class Rig:
+    """A state machine over a fake arm, driven tick by tick with hand-made decisions."""
+
+    ws: Workspace
+    arm: FakeArm
+    machine: StateMachine
+    t: float = 0.0
+    events: list = field(default_factory=list)
+
+    def tick(self, *decisions, side="right") -> None:
+        inp = TickInput(self.t, list(decisions), Observation(t=self.t, user_side=side), self.arm.status())
+        self.events += self.machine.step(inp)
+        self.arm.advance(DT)
+        self.t += DT
+
+    def until(self, state: str, limit: int = 400, side="right") -> None:
+        for _ in range(limit):
+            if self.machine.state == state:
+                return
+            self.tick(side=side)
+        raise AssertionError(f"never reached {state}; in {self.machine.state}")
+
+    def states(self) -> list[str]:
+        return [tr.target for tr in self.machine.transitions]
+
+
+@pytest.fixture
+def rig(flags) -> Rig:
+    ws = Workspace.grid(flags)
+    arm = FakeArm(ws)
+    return Rig(ws, arm, StateMachine(arm, ws))
+
+
+def fetch(color: str) -> Fetch:
+    return Fetch(color=color, why="test")
+
+
+def test_full_fetch_cycle(rig):
+    rig.tick(fetch("white"))
+    assert rig.machine.state == "picking_up"
+    rig.until("idle")
+    assert rig.states() == ["picking_up", "moving_closer", "putting_down", "idle"]
+    assert rig.events == [Delivered("white#1", "white", "right")]
+    assert rig.arm.blocks["white#1"] == rig.ws.handover["right"]
+    assert rig.machine.ledger.counts()["white"] == 0
+    names = [c.name for c in rig.machine.commands]
+    assert names == ["move", "move", "grasp", "move", "move", "move", "release", "move"]
+    assert rig.machine.commands[0].cause == "fetch white (test)"
+
+
+def test_first_free_block_of_a_colour(rig):
+    rig.tick(fetch("red"))
+    rig.until("idle")
+    rig.tick(fetch("red"))
+    rig.until("idle")
+    assert [e.block for e in rig.events] == ["red#1", "red#2"]
+    rig.tick(fetch("red"))
+    assert rig.events[-1] == Failed("no block of this colour in stock", "red")
+    assert rig.machine.state == "idle"
+
+
+def _abort_when(rig: Rig, state: str, after_grasp: bool) -> None:
+    rig.tick(fetch("white"))
+    for _ in range(400):
+        holding = rig.machine.holding is not None
+        if rig.machine.state == state and holding == after_grasp:
+            break
+        rig.tick()
+    else:
+        raise AssertionError("state not reached")
+    rig.tick(Abort(reason="wrong_guess", color="white"))
+    assert rig.machine.state == "stop_wrong_guess"
+    assert rig.arm.log[-1] == ("stop", None)
+    rig.until("idle")
+
+
+@pytest.mark.parametrize(
+    ("state", "after_grasp"),
+    [("picking_up", False), ("picking_up", True), ("moving_closer", True), ("putting_down", True)],
+)
+def test_wrong_guess_returns_block_to_its_own_slot(rig, state, after_grasp):
+    _abort_when(rig, state, after_grasp)
+    slot = rig.ws.slot("white#1")
+    assert rig.arm.blocks["white#1"] == slot.pose
+    assert rig.arm.holding is None
+    assert rig.machine.ledger.counts()["white"] == 1
+    assert rig.machine.fetching is None
+    returned = [e for e in rig.events if isinstance(e, Returned)]
+    assert returned == ([Returned("white#1", "white")] if after_grasp else [])
+    assert not any(isinstance(e, Delivered) for e in rig.events)
+    # the arm ends above the slot, clear of the stock
+    assert rig.arm.pose == slot.pose.above(rig.ws.approach)
+
+
+def test_abort_after_release_is_too_late(rig):
+    rig.tick(fetch("white"))
+    for _ in range(400):
+        if rig.machine.state == "putting_down" and rig.arm.holding is None:
+            break
+        rig.tick()
+    rig.tick(Abort(reason="wrong_guess", color="white"))
+    rig.until("idle")
+    assert "stop_wrong_guess" not in rig.states()
+    assert rig.events == [Delivered("white#1", "white", "right")]
+
+
+def test_side_switch_retargets_the_handover(rig):
+    rig.tick(fetch("green"))
+    rig.until("moving_closer")
+    rig.tick()
+    rig.tick(Retarget(side="left"), side="left")
+    assert rig.machine.state == "stop_side_switch"
+    rig.until("idle", side="left")
+    assert rig.states() == [
+        "picking_up",
+        "moving_closer",
+        "stop_side_switch",
+        "moving_closer",
+        "putting_down",
+        "idle",
+    ]
+    assert rig.events == [Delivered("green#1", "green", "left")]
+    assert rig.arm.blocks["green#1"] == rig.ws.handover["left"]
+
+
+def test_side_is_taken_when_the_block_is_picked(rig):
+    rig.tick(fetch("green"), side="left")
+    rig.until("idle", side="left")
+    assert rig.events == [Delivered("green#1", "green", "left")]
+
+
+def test_protective_stop_suspends_and_resumes(rig):
+    rig.tick(fetch("orange"))
+    rig.until("moving_closer")
+    rig.tick()
+    pose_before = rig.arm.pose
+    rig.tick(Halt(reason="too close"))
+    assert rig.machine.state == "protective_stop"
+    for _ in range(20):
+        rig.tick()
+    assert rig.machine.state == "protective_stop"
+    assert not rig.arm.status().busy
+    assert rig.arm.pose.distance(pose_before) < 0.2
+    rig.tick(Resume())
+    assert rig.machine.state == "moving_closer"
+    rig.until("idle")
+    assert rig.events == [Delivered("orange#1", "orange", "right")]
+
+
+def test_halt_in_idle_blocks_fetching(rig):
+    rig.tick(Halt(reason="too close"))
+    rig.tick(fetch("red"))
+    assert rig.machine.state == "protective_stop"
+    rig.tick(Resume())
+    assert rig.machine.state == "idle"
+
+
+def test_unreachable_pose_fails_cleanly(rig):
+    slot = rig.ws.slot("yellow#1")
+    rig.arm.unreachable.add(slot.pose)
+    rig.tick(fetch("yellow"))
+    rig.until("idle")
+    assert any(isinstance(e, Failed) and "unreachable" in e.reason for e in rig.events)
+    assert rig.machine.ledger.counts()["yellow"] == 1
+
+
+def test_arm_error_while_holding_returns_block(rig):
+    rig.tick(fetch("yellow"))
+    rig.until("moving_closer")
+    rig.arm.unreachable.add(rig.ws.handover["right"])
+    rig.until("idle")
+    assert rig.arm.blocks["yellow#1"] == rig.ws.slot("yellow#1").pose
+    assert "stop_wrong_guess" in rig.states()
+
+
+class CarefulMachine(StateMachine):
+    """Overrides one state: never fetches orange."""
+
+    def idle(self, inp: TickInput) -> None:
+        if any(isinstance(d, Fetch) and d["color"] == "orange" for d in inp.decisions):
+            return
+        super().idle(inp)
+
+
+def test_subclass_overrides_one_state(flags):
+    ws = Workspace.grid(flags)
+    arm = FakeArm(ws)
+    rig = Rig(ws, arm, CarefulMachine(arm, ws))
+    rig.tick(fetch("orange"))
+    assert rig.machine.state == "idle"
+    rig.tick(fetch("red"))
+    assert rig.machine.state == "picking_up"
+
+
+def test_listed_state_needs_a_method(flags):
+    class Broken(StateMachine):
+        STATES = (*StateMachine.STATES, "dancing")
+
+    ws = Workspace.grid(flags)
+    with pytest.raises(TypeError, match="Broken lists state 'dancing' but has no method of that name"):
+        Broken(FakeArm(ws), ws)
+
+
+def test_fake_arm_stop_is_not_instant(flags):
+    ws = Workspace.grid(flags)
+    arm = FakeArm(ws)
+    arm.move(Pose(0, 0, 1))
+    arm.advance(DT)
+    arm.stop()
+    assert arm.status().busy
+    arm.advance(arm.stop_time)
+    assert not arm.status().busy
