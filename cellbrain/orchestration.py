@@ -33,7 +33,7 @@ from .facts import (
 )
 from .flags import WRONG_BLOCK
 
-MOVING_STATES = ("picking_up", "moving_closer", "putting_down", "stop_side_switch")
+MOVING_STATES = ("picking_up", "moving_closer", "putting_down", "stop_side_switch", "protective_stop")
 _moving = P(lambda s: s in MOVING_STATES)
 _colour_request = P(lambda c: c != WRONG_BLOCK)
 _in_stock = P(lambda n: n > 0)

@@ -198,6 +198,10 @@ class StateMachine:
         a = self.workspace.approach
         return [Move(pose), Release(), Move(pose.above(a))]
 
+    def handover_plan(self, pose: Pose) -> list[Step]:
+        """Put down, then retreat home, out of the operator's workspace."""
+        return [*self.place_plan(pose), Move(self.workspace.home)]
+
     def handover_pose(self, side: str) -> Pose:
         return self.workspace.handover[side]
 
@@ -244,7 +248,9 @@ class StateMachine:
             return
         if self.plan_done:
             self.enter(
-                "putting_down", f"at the {self.side} handover", self.place_plan(self.handover_pose(self.side))
+                "putting_down",
+                f"at the {self.side} handover",
+                self.handover_plan(self.handover_pose(self.side)),
             )
 
     def putting_down(self, inp: TickInput) -> None:
@@ -289,6 +295,10 @@ class StateMachine:
         self.enter("idle", "stopped, not holding a block")
 
     def protective_stop(self, inp: TickInput) -> None:
+        abort = inp.first(Abort)
+        if abort is not None and self.fetching is not None and self._suspended is not None:
+            # refused while stopped: on resuming, put the block back instead of delivering it
+            self._suspended = _Suspended("stop_wrong_guess")
         if inp.first(Resume) is not None and not inp.arm.busy and self._suspended is not None:
             resume = self._suspended
             self._suspended = None

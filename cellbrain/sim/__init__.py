@@ -1,0 +1,12 @@
+"""The simulated flag cell: pybullet UR10e, ruckig motion, a simulated operator, metrics.
+
+Importing this package is cheap; pybullet and ruckig load when a simulation is set up.
+"""
+
+from __future__ import annotations
+
+from .episode import SimConfig, Simulation, run, summarize
+from .layout import Layout, load_layout
+from .operator import Profile, load_profiles, profile
+
+__all__ = ["Layout", "Profile", "SimConfig", "Simulation", "load_layout", "load_profiles", "profile", "run", "summarize"]

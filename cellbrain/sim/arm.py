@@ -1,0 +1,330 @@
+"""The UR10e arm backend in pybullet: checked IK, ruckig trajectories, smooth stops, grasping.
+
+Limits chosen (documented, within the data sheet): joint speeds are ``speed_scale`` (0.6)
+of the UR10e maxima (base/shoulder 2.094 rad/s, others 3.142 rad/s); acceleration
+2.0 rad/s^2 and jerk 15 rad/s^3 on every joint (the data sheet publishes none; URScript's
+default movej acceleration is 1.4 rad/s^2). Stops use the same limits.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..arm import ArmStatus, Pose
+from . import kinematics as K
+from .world import PHYSICS_HZ, SimWorld
+
+MAX_ACCELERATION = 2.0
+MAX_JERK = 15.0
+GRIP_TIME = 0.3  # s to close or open the gripper
+IK_POSITION_TOL = 1e-3  # m
+IK_ANGLE_TOL = math.radians(0.5)
+HOME_SEED = np.array([0.0, -1.9, 1.9, -1.57, -1.57, 0.0])
+FINGER_OPEN = 0.07
+
+
+@dataclass
+class _Plan:
+    traj: Any
+    t0: float
+    stopping: bool = False
+
+
+class PybulletArm:
+    """Implements the ``Arm`` protocol on the pybullet UR10e of a ``SimWorld``."""
+
+    def __init__(self, world: SimWorld, *, speed_scale: float = 0.6) -> None:
+        self.world = world
+        self.max_velocity = K.MAX_VELOCITY * speed_scale
+        self.max_acceleration = np.full(6, MAX_ACCELERATION)
+        self.max_jerk = np.full(6, MAX_JERK)
+        self.q = np.zeros(6)
+        self.dq = np.zeros(6)
+        self.ddq = np.zeros(6)
+        self.plan: _Plan | None = None
+        self.grip_until = 0.0
+        self.holding: str | None = None
+        self.constraint = -1
+        self.error: str | None = None
+        self.stopped = False
+        self.last_target: Pose | None = None
+        self.ik_checks: list[tuple[float, float]] = []  # (position error m, angle error rad) per solution
+
+    # -- set-up -------------------------------------------------------------------------
+
+    def setup(self) -> None:
+        """Find the joints, put the arm at its home pose (called after ``world.setup()``)."""
+        from ruckig import Ruckig
+
+        w = self.world
+        p, c = w.p, w.client
+        info = [
+            p.getJointInfo(w.robot, j, physicsClientId=c)
+            for j in range(p.getNumJoints(w.robot, physicsClientId=c))
+        ]
+        by_name = {i[1].decode(): i[0] for i in info}
+        self.joints = [by_name[n] for n in K.JOINTS]
+        self.fingers = [by_name["finger_left_joint"], by_name["finger_right_joint"]]
+        self.tcp = next(i[0] for i in info if i[12].decode() == "tcp")
+        self.movable = [i[0] for i in info if i[2] != p.JOINT_FIXED]
+        self.otg = Ruckig(6)
+        home = w.layout.home
+        q = self.solve(Pose(*home), HOME_SEED)
+        if q is None:
+            raise RuntimeError(f"home pose {home} is unreachable")
+        for j, v in zip(self.joints, q, strict=True):
+            p.resetJointState(w.robot, j, float(v), physicsClientId=c)
+        for j in self.fingers:
+            p.resetJointState(w.robot, j, FINGER_OPEN, physicsClientId=c)
+        self.q, self.dq, self.ddq = q.copy(), np.zeros(6), np.zeros(6)
+        self.plan, self.holding, self.constraint, self.error = None, None, -1, None
+        self.grip_until, self.stopped, self.last_target = 0.0, False, None
+        self._command(self.q, self.dq)
+        self._fingers(FINGER_OPEN)
+
+    # -- kinematics ---------------------------------------------------------------------
+
+    def solve(self, pose: Pose, current: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """Joint angles reaching ``pose`` (tool down), checked by DH forward kinematics.
+
+        IK starts from an elbow-up configuration facing the target (base angle nearest the
+        current one), so the arm turns its base rather than folding over the table.
+        """
+        position = np.array([pose.x, pose.y, pose.z])
+        base = math.atan2(pose.y, pose.x)
+        pans = sorted(
+            (base + 2 * math.pi * k for k in (-1, 0, 1) if abs(base + 2 * math.pi * k) < 1.9 * math.pi),
+            key=lambda a: abs(a - current[0]),
+        )
+        for pan in pans:
+            seed = HOME_SEED.copy()
+            seed[0] = pan
+            seed[5] = current[5] - 2 * math.pi * round(current[5] / (2 * math.pi))
+            q = self._solve_from(position, pose.yaw, seed, current)
+            if q is not None:
+                return q
+        return None
+
+    def _solve_from(
+        self,
+        position: NDArray[np.float64],
+        yaw0: float,
+        seed: NDArray[np.float64],
+        current: NDArray[np.float64],
+    ) -> NDArray[np.float64] | None:
+        w = self.world
+        p, c = w.p, w.client
+        best: NDArray[np.float64] | None = None
+        for yaw in (yaw0, yaw0 + math.pi):
+            rot = K.down_rotation(yaw)
+            quat = _quaternion(rot)
+            q = np.array(seed, dtype=float)
+            for _ in range(3):
+                full = [*q.tolist(), FINGER_OPEN, FINGER_OPEN]
+                sol = p.calculateInverseKinematics(
+                    w.robot,
+                    self.tcp,
+                    position.tolist(),
+                    quat,
+                    lowerLimits=[*K.LOWER, 0, 0],
+                    upperLimits=[*K.UPPER, 0.07, 0.07],
+                    jointRanges=[*(K.UPPER - K.LOWER), 0.07, 0.07],
+                    restPoses=full,
+                    jointDamping=[0.001] * len(self.movable),
+                    currentPositions=full,
+                    maxNumIterations=200,
+                    residualThreshold=1e-7,
+                    physicsClientId=c,
+                )
+                q = np.clip(np.array(sol[:6]), K.LOWER, K.UPPER)
+                dp, da = K.pose_error(K.forward(q), position, rot)
+                if dp <= IK_POSITION_TOL and da <= IK_ANGLE_TOL and -math.pi <= q[1] <= 0:
+                    break
+            else:
+                continue
+            self.ik_checks.append((dp, da))
+            if best is None or np.abs(q - current).sum() < np.abs(best - current).sum():
+                best = q
+        return best
+
+    def tcp_pose(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Measured TCP position and rotation matrix (from the physics state)."""
+        w = self.world
+        state = w.p.getLinkState(w.robot, self.tcp, computeForwardKinematics=True, physicsClientId=w.client)
+        rot = np.array(w.p.getMatrixFromQuaternion(state[5])).reshape(3, 3)
+        return np.array(state[4]), rot
+
+    def measured(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        w = self.world
+        states = w.p.getJointStates(w.robot, self.joints, physicsClientId=w.client)
+        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+
+    # -- the Arm protocol ---------------------------------------------------------------
+
+    def move(self, pose: Pose) -> None:
+        self.error, self.stopped, self.last_target = None, False, pose
+        q = self.solve(pose, self.q)
+        if q is None:
+            self.error = (
+                f"no joint solution within 1 mm / 0.5 deg for {pose} from {np.round(self.q, 3).tolist()}"
+            )
+            self.plan = None
+            return
+        self._plan_to(q)
+
+    def grasp(self) -> None:
+        self.error, self.stopped = None, False
+        self.grip_until = self.world.t + GRIP_TIME
+        block = self._block_between_fingers()
+        half = self.world.layout.block_size / 2
+        self._fingers(half + 0.001 if block else 0.0)
+        if block is not None and self.holding is None:
+            self._attach(block)
+
+    def release(self) -> None:
+        self.error, self.stopped = None, False
+        self.grip_until = self.world.t + GRIP_TIME
+        if self.constraint >= 0:
+            self.world.p.removeConstraint(self.constraint, physicsClientId=self.world.client)
+        self.constraint, self.holding = -1, None
+        self._fingers(FINGER_OPEN)
+
+    def stop(self) -> None:
+        """Come to rest smoothly (ruckig's velocity interface), from any point of any motion."""
+        from ruckig import ControlInterface, InputParameter, Result, Synchronization, Trajectory
+
+        if self.plan is None:
+            return
+        inp = InputParameter(6)
+        inp.control_interface = ControlInterface.Velocity
+        inp.synchronization = Synchronization.No
+        inp.current_position, inp.current_velocity, inp.current_acceleration = self.q, self.dq, self.ddq
+        inp.target_velocity, inp.target_acceleration = np.zeros(6), np.zeros(6)
+        inp.max_velocity, inp.max_acceleration, inp.max_jerk = (
+            self.max_velocity,
+            self.max_acceleration,
+            self.max_jerk,
+        )
+        traj = Trajectory(6)
+        if self.otg.calculate(inp, traj) in (Result.Working, Result.Finished):
+            self.plan = _Plan(traj, self.world.t, stopping=True)
+        self.stopped = True
+
+    def status(self) -> ArmStatus:
+        busy = self.plan is not None or self.world.t < self.grip_until
+        return ArmStatus(busy=busy, holding=self.holding, error=self.error, stopped=self.stopped)
+
+    # -- physics ------------------------------------------------------------------------
+
+    def control(self) -> None:
+        """Advance the commanded state to the world's time and send it to the motors."""
+        if self.plan is not None:
+            t = self.world.t - self.plan.t0
+            if t >= self.plan.traj.duration:
+                pos, vel, acc = self.plan.traj.at_time(self.plan.traj.duration)
+                self.q, self.dq, self.ddq = np.array(pos), np.zeros(6), np.zeros(6)
+                self.plan = None
+            else:
+                pos, vel, acc = self.plan.traj.at_time(t)
+                self.q, self.dq, self.ddq = np.array(pos), np.array(vel), np.array(acc)
+        self._command(self.q, self.dq)
+
+    def _plan_to(self, q: NDArray[np.float64]) -> None:
+        from ruckig import InputParameter, Result, Trajectory
+
+        inp = InputParameter(6)
+        inp.current_position, inp.current_velocity, inp.current_acceleration = self.q, self.dq, self.ddq
+        inp.target_position, inp.target_velocity, inp.target_acceleration = q, np.zeros(6), np.zeros(6)
+        inp.max_velocity, inp.max_acceleration, inp.max_jerk = (
+            self.max_velocity,
+            self.max_acceleration,
+            self.max_jerk,
+        )
+        traj = Trajectory(6)
+        result = self.otg.calculate(inp, traj)
+        if result not in (Result.Working, Result.Finished):
+            self.error = f"trajectory planning failed ({result})"
+            self.plan = None
+            return
+        self.plan = _Plan(traj, self.world.t)
+
+    def _command(self, q: NDArray[np.float64], dq: NDArray[np.float64]) -> None:
+        w = self.world
+        w.p.setJointMotorControlArray(
+            w.robot,
+            self.joints,
+            w.p.POSITION_CONTROL,
+            targetPositions=q.tolist(),
+            targetVelocities=dq.tolist(),
+            forces=K.MAX_TORQUE.tolist(),
+            positionGains=[0.4] * 6,
+            velocityGains=[1.0] * 6,
+            physicsClientId=w.client,
+        )
+
+    def _fingers(self, opening: float) -> None:
+        w = self.world
+        w.p.setJointMotorControlArray(
+            w.robot,
+            self.fingers,
+            w.p.POSITION_CONTROL,
+            targetPositions=[opening] * 2,
+            forces=[60.0, 60.0],
+            physicsClientId=w.client,
+        )
+
+    def _block_between_fingers(self) -> str | None:
+        pos, _ = self.tcp_pose()
+        for name, block in self.world.blocks.items():
+            if math.dist(self.world.position(block.body), pos) < 0.02:
+                return name
+        return None
+
+    def _attach(self, name: str) -> None:
+        w = self.world
+        p, c = w.p, w.client
+        body = w.blocks[name].body
+        state = p.getLinkState(w.robot, self.tcp, computeForwardKinematics=True, physicsClientId=c)
+        tcp_pos, tcp_orn = state[4], state[5]
+        block_pos, block_orn = p.getBasePositionAndOrientation(body, physicsClientId=c)
+        inv_pos, inv_orn = p.invertTransform(tcp_pos, tcp_orn)
+        rel_pos, rel_orn = p.multiplyTransforms(inv_pos, inv_orn, block_pos, block_orn)
+        self.constraint = p.createConstraint(
+            w.robot,
+            self.tcp,
+            body,
+            -1,
+            p.JOINT_FIXED,
+            (0, 0, 0),
+            rel_pos,
+            (0, 0, 0),
+            rel_orn,
+            physicsClientId=c,
+        )
+        p.changeConstraint(self.constraint, maxForce=500, physicsClientId=c)
+        self.holding = name
+
+
+def _quaternion(r: NDArray[np.float64]) -> list[float]:
+    """(x, y, z, w) of a rotation matrix."""
+    t = np.trace(r)
+    if t > 0:
+        s = math.sqrt(t + 1.0) * 2
+        return [(r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s, 0.25 * s]
+    i = int(np.argmax(np.diag(r)))
+    j, k = (i + 1) % 3, (i + 2) % 3
+    s = math.sqrt(1.0 + r[i, i] - r[j, j] - r[k, k]) * 2
+    q = [0.0, 0.0, 0.0, 0.0]
+    q[i] = 0.25 * s
+    q[j] = (r[j, i] + r[i, j]) / s
+    q[k] = (r[k, i] + r[i, k]) / s
+    q[3] = (r[k, j] - r[j, k]) / s
+    return q
+
+
+STEPS_PER_TICK = PHYSICS_HZ // 10

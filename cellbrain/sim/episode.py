@@ -1,0 +1,278 @@
+"""Flag-assembly episodes in the pybullet cell, measured with collaboration metrics."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import structlog
+
+from .. import make_policy
+from ..cell import Cell
+from ..engine import Engine
+from ..flags import Flag, FlagSet
+from ..rules import RuleSet
+from ..statemachine import StateMachine
+from .arm import PybulletArm
+from .layout import Layout, load_layout
+from .metrics import fluency, intervals_from_samples
+from .operator import Operator, Profile, profile
+from .perception import HandNoise, OraclePerception
+from .world import PHYSICS_HZ, SimWorld
+
+log = structlog.get_logger("cellbrain.sim")
+TICK = 0.1
+STEPS = int(PHYSICS_HZ * TICK)
+
+
+@dataclass
+class SimConfig:
+    """What to simulate; building it does no I/O."""
+
+    flags: FlagSet
+    rules: RuleSet | None = None
+    policy: str = "rules"
+    perception: str = "oracle"
+    layout: Layout | None = None
+    operator: Profile | None = None
+    noise: bool = False
+    gui: bool = False
+    max_time: float = 240.0
+    speed_scale: float = 0.6
+
+
+class _SimClock:
+    def __init__(self, world: SimWorld) -> None:
+        self.world = world
+
+    def now(self) -> float:
+        return self.world.t
+
+
+@dataclass
+class Episode:
+    """One running episode: the cell, the operator and what was logged."""
+
+    index: int
+    seed: int
+    flag: Flag
+    cell: Cell
+    operator: Operator
+    perception: OraclePerception
+    robot_samples: list[tuple[float, bool]] = field(default_factory=list)
+    wrong_fetches: int = 0
+    failure: str | None = None
+    finished_at: float | None = None
+
+
+class Simulation:
+    """Runs episodes of the flag cell. ``setup()`` connects to pybullet; ``close()`` disconnects."""
+
+    def __init__(self, config: SimConfig) -> None:
+        self.config = config
+        self.layout = config.layout or load_layout()
+        self.profile = config.operator or profile("default")
+        self.world = SimWorld(self.layout, config.flags, gui=config.gui)
+        self.arm = PybulletArm(self.world, speed_scale=config.speed_scale)
+        self.on_tick: list[Callable[[Episode, Any], None]] = []
+
+    def setup(self) -> None:
+        self.world.setup()
+        self.arm.setup()
+
+    def close(self) -> None:
+        self.world.close()
+
+    def __enter__(self) -> Simulation:
+        self.setup()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- one episode --------------------------------------------------------------------
+
+    def choose_flag(self, rng: np.random.Generator, target: str | None) -> Flag:
+        flags = self.config.flags
+        if target is not None:
+            return flags.flag(target)
+        names = list(flags.flags)
+        weights = np.array([flags.flags[n].weight for n in names], dtype=float)
+        return flags.flags[names[int(rng.choice(len(names), p=weights / weights.sum()))]]
+
+    def start(self, index: int, seed: int, target: str | None = None) -> Episode:
+        rng = np.random.default_rng([seed, index])
+        flag = self.choose_flag(rng, target)
+        self.world.reset()
+        self.arm.setup()
+        cfg = self.config
+        policy = make_policy(cfg.policy, flags=cfg.flags, rules=cfg.rules, target=flag.name)
+        machine = StateMachine(self.arm, self.world.workspace)
+
+        def intent() -> str:
+            f = machine.fetching
+            return f.color if f is not None and machine.state != "idle" else ""
+
+        operator = Operator(self.world, flag, self.profile, rng, intent, self._tcp_position)
+        perception = OraclePerception(
+            self.world, operator, self._tcp_motion, noise=HandNoise() if cfg.noise else None, rng=rng
+        )
+        cell = Cell(
+            engine=Engine(policy), machine=machine, perception=perception, clock=_SimClock(self.world)
+        )
+        cell.keep_records = False
+        cell.setup()
+        return Episode(index, seed, flag, cell, operator, perception)
+
+    def _tcp_position(self) -> tuple[float, float, float]:
+        pos, _ = self.arm.tcp_pose()
+        return (float(pos[0]), float(pos[1]), float(pos[2]))
+
+    def _tcp_motion(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        w = self.world
+        state = w.p.getLinkState(
+            w.robot,
+            self.arm.tcp,
+            computeLinkVelocity=1,
+            computeForwardKinematics=True,
+            physicsClientId=w.client,
+        )
+        return (state[4][0], state[4][1], state[4][2]), (state[6][0], state[6][1], state[6][2])
+
+    def step(self, ep: Episode) -> None:
+        """One control tick: perceive, decide, act; then the operator and 24 physics steps."""
+        machine = ep.cell.machine
+        before = len(machine.transitions)
+        position = len(ep.cell.memory.delivered)
+        record = ep.cell.tick()
+        for tr in machine.transitions[before:]:
+            if tr.source == "idle" and tr.target == "picking_up" and machine.fetching is not None:
+                stripes = ep.flag.stripes
+                if position >= len(stripes) or machine.fetching.color != stripes[position]:
+                    ep.wrong_fetches += 1
+        t = self.world.t
+        ep.operator.update(t, TICK)
+        ep.robot_samples.append((t, self.arm.status().busy))
+        for _ in range(STEPS):
+            self.arm.control()
+            self.world.step()
+        for hook in self.on_tick:
+            hook(ep, record)
+        ep.failure = ep.failure or self.misplaced_block(ep)
+        if ep.operator.done and ep.finished_at is None:
+            ep.finished_at = ep.operator.placed_times[-1]
+
+    def misplaced_block(self, ep: Episode) -> str | None:
+        """The block-conservation invariant: every block is in exactly one known place."""
+        w, op = self.world, ep.operator
+        for name, block in w.blocks.items():
+            if name in (self.arm.holding, op.carrying) or w.in_stock(name):
+                continue
+            x, y, z = w.position(block.body)
+            if name in op.on_flag:
+                i = op.on_flag.index(name)
+                if math.dist((x, y, z), w.layout.flag_position(i, len(ep.flag.stripes))) < 0.02:
+                    continue
+                return f"{name} moved off the flag to ({x:.2f}, {y:.2f}, {z:.2f})"
+            if any(
+                abs(x - hx) < 0.09 and abs(y - hy) < 0.09 and z < 0.06
+                for hx, hy in w.layout.handover.values()
+            ):
+                continue
+            if z < -0.05:
+                return f"{name} fell off the table"
+            for other in w.blocks.values():
+                if (
+                    other.name != name
+                    and math.dist((x, y, z), (other.slot.x, other.slot.y, other.slot.z)) < 0.03
+                ):
+                    return f"{name} is in the stock slot of {other.name}"
+            return f"{name} was left at ({x:.2f}, {y:.2f}, {z:.2f})"
+        return None
+
+    def run_episode(self, index: int, seed: int, target: str | None = None) -> dict[str, Any]:
+        """Run one episode to completion (or failure, or ``max_time``); return its metrics."""
+        ep = self.start(index, seed, target)
+        while ep.failure is None and ep.finished_at is None and self.world.t < self.config.max_time:
+            self.step(ep)
+        return self.metrics(ep)
+
+    def metrics(self, ep: Episode) -> dict[str, Any]:
+        machine = ep.cell.machine
+        states = [tr.target for tr in machine.transitions]
+        completed = ep.finished_at is not None and ep.failure is None
+        makespan = ep.finished_at if ep.finished_at is not None else self.world.t
+        human = [(s, e) for s, e, _ in ep.operator.activity]
+        robot = intervals_from_samples(ep.robot_samples, TICK)
+        fl = fluency(human, robot, makespan)
+        failure = ep.failure or (None if completed else f"not finished within {self.config.max_time:g} s")
+        return {
+            "episode": ep.index,
+            "seed": ep.seed,
+            "flag": ep.flag.name,
+            "policy": self.config.policy,
+            "completed": completed,
+            "failure": failure,
+            "makespan_s": round(makespan, 3),
+            "explicit_requests": ep.cell.memory.explicit_requests,
+            "wrong_fetches": ep.wrong_fetches,
+            "aborts": states.count("stop_wrong_guess"),
+            "side_switches": states.count("stop_side_switch"),
+            "safety_stops": states.count("protective_stop"),
+            "operator_walks": ep.operator.walks,
+            **fl,
+            "built": ep.operator.placed,
+        }
+
+
+def summarize(episodes: list[dict[str, Any]]) -> dict[str, Any]:
+    """Means over episodes (completed fraction, makespan, requests, fluency)."""
+    if not episodes:
+        return {"episodes": 0}
+    keys = (
+        "makespan_s",
+        "explicit_requests",
+        "wrong_fetches",
+        "aborts",
+        "side_switches",
+        "safety_stops",
+        "human_idle",
+        "robot_idle",
+        "concurrent_activity",
+        "functional_delay",
+    )
+    out: dict[str, Any] = {
+        "episodes": len(episodes),
+        "completed": round(sum(e["completed"] for e in episodes) / len(episodes), 4),
+    }
+    for k in keys:
+        out[f"mean_{k}"] = round(float(np.mean([e[k] for e in episodes])), 4)
+    stripes = sum(len(e["built"]) for e in episodes) or 1
+    out["explicit_requests_per_stripe"] = round(sum(e["explicit_requests"] for e in episodes) / stripes, 4)
+    return out
+
+
+def run(
+    config: SimConfig,
+    episodes: int,
+    seed: int,
+    target: str | None = None,
+    progress: Callable[[dict[str, Any]], None] | None = None,
+) -> dict[str, Any]:
+    """Run ``episodes`` episodes; the JSON document of ``cellbrain simulate --json``."""
+    results = []
+    with Simulation(config) as sim:
+        for i in range(episodes):
+            m = sim.run_episode(i, seed, target)
+            results.append(m)
+            log.info("episode", **{k: v for k, v in m.items() if k != "built"})
+            if progress is not None:
+                progress(m)
+    return {"episodes": results, "summary": summarize(results)}
+
+
+__all__ = ["Path", "SimConfig", "Simulation", "run", "summarize"]

@@ -1,0 +1,71 @@
+"""UR10e kinematics from its published DH parameters, and its joint limits."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+# DH parameters (m, rad); base frame = ROS base_link_inertia, i.e. base_link turned by pi about z.
+D = (0.1807, 0.0, 0.0, 0.17415, 0.11985, 0.11655)
+A = (0.0, -0.6127, -0.57155, 0.0, 0.0, 0.0)
+ALPHA = (math.pi / 2, 0.0, 0.0, math.pi / 2, -math.pi / 2, 0.0)
+
+JOINTS = (
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+)
+LOWER = np.array([-2 * math.pi, -2 * math.pi, -math.pi, -2 * math.pi, -2 * math.pi, -2 * math.pi])
+UPPER = -LOWER
+MAX_VELOCITY = np.array([2.0944, 2.0944, 3.1416, 3.1416, 3.1416, 3.1416])  # rad/s, data sheet
+MAX_TORQUE = np.array([330.0, 330.0, 150.0, 54.0, 54.0, 54.0])  # N m
+TCP_OFFSET = 0.19  # m from tool0 along its z axis to the point between the fingertips
+
+Matrix = NDArray[np.float64]
+
+
+def _dh(theta: float, d: float, a: float, alpha: float) -> Matrix:
+    ct, st, ca, sa = math.cos(theta), math.sin(theta), math.cos(alpha), math.sin(alpha)
+    return np.array(
+        [[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0, sa, ca, d], [0, 0, 0, 1]]
+    )
+
+
+_BASE = np.diag([-1.0, -1.0, 1.0, 1.0])  # base_link -> base_link_inertia (pi about z)
+
+
+def forward(q: NDArray[np.float64] | list[float], tcp: float = TCP_OFFSET) -> Matrix:
+    """4x4 pose of the TCP (``tcp`` metres out of tool0) in base_link, for joint angles ``q``."""
+    t = _BASE.copy()
+    for i in range(6):
+        t = t @ _dh(float(q[i]), D[i], A[i], ALPHA[i])
+    tool = np.eye(4)
+    tool[2, 3] = tcp
+    out: Matrix = t @ tool
+    return out
+
+
+def pose_error(t: Matrix, position: NDArray[np.float64], rotation: Matrix) -> tuple[float, float]:
+    """(position error in m, orientation error in rad) between a pose and a target."""
+    dp = float(np.linalg.norm(t[:3, 3] - position))
+    r = t[:3, :3].T @ rotation
+    angle = math.acos(max(-1.0, min(1.0, (np.trace(r) - 1) / 2)))
+    return dp, angle
+
+
+def down_rotation(yaw: float) -> Matrix:
+    """Tool z pointing down (-z of the base), turned by ``yaw`` about the base's z."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    rx = np.array([[1.0, 0, 0], [0, -1.0, 0], [0, 0, -1.0]])
+    out: Matrix = rz @ rx
+    return out
+
+
+def within_limits(q: NDArray[np.float64]) -> bool:
+    return bool(np.all(q >= LOWER - 1e-9) and np.all(q <= UPPER + 1e-9))

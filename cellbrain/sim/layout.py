@@ -1,0 +1,228 @@
+"""The cell layout file (sim/cell.yaml): table, stock grid, signal blocks, handover, palette."""
+
+from __future__ import annotations
+
+import colorsys
+import hashlib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .. import _yaml
+from .._validate import Problems
+from ..arm import Pose
+from ..assets import asset
+from ..flags import WRONG_BLOCK, FlagSet
+from ..workspace import Slot, Workspace
+
+Vec2 = tuple[float, float]
+Vec3 = tuple[float, float, float]
+RGB = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Safety:
+    reaction_time: float = 0.1
+    stopping_time: float = 0.3
+    intrusion: float = 0.1
+    uncertainty: float = 0.05
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Positions and sizes of everything in the cell (metres, robot base frame)."""
+
+    table_center: Vec2
+    table_size: Vec2
+    table_thickness: float
+    home: Vec3
+    block_size: float
+    block_mass: float
+    approach: float
+    stock_origin: Vec2
+    stock_rows: int
+    row_step: float
+    column_step: float
+    signal_origin: Vec2
+    signal_step: float
+    signal_size: float
+    handover: Mapping[str, Vec2]
+    flag_area: Vec2
+    operator: Mapping[str, Vec2]
+    hand_rest: Vec3
+    palette: Mapping[str, RGB]
+    safety: Safety
+    source: str = "<memory>"
+
+    def slot_position(self, i: int) -> Vec3:
+        row, column = i % self.stock_rows, i // self.stock_rows
+        x = self.stock_origin[0] + row * self.row_step
+        y = self.stock_origin[1] + column * self.column_step
+        return (x, y, self.block_size / 2)
+
+    def signal_position(self, i: int) -> Vec3:
+        return (self.signal_origin[0], self.signal_origin[1] + i * self.signal_step, self.signal_size / 2)
+
+    def flag_position(self, i: int, n: int) -> Vec3:
+        gap = self.block_size * 1.1
+        return (self.flag_area[0], self.flag_area[1] + (i - (n - 1) / 2) * gap, self.block_size / 2)
+
+    def workspace(self, flags: FlagSet) -> Workspace:
+        """Stock slots for the flag set's inventory (in file order) and the handover poses."""
+        slots, i = [], 0
+        for color, count in flags.inventory.items():
+            for k in range(count):
+                x, y, z = self.slot_position(i)
+                slots.append(Slot(f"{color}#{k + 1}", color, Pose(x, y, z)))
+                i += 1
+        z = self.block_size / 2
+        handover = {side: Pose(x, y, z) for side, (x, y) in self.handover.items()}
+        return Workspace(tuple(slots), handover, Pose(*self.home), self.approach)
+
+    def signal_colors(self, flags: FlagSet) -> list[str]:
+        """One signal block per inventory colour, then violet."""
+        return [*flags.inventory, WRONG_BLOCK]
+
+    def color(self, name: str) -> RGB:
+        """The RGB of a colour name; names not in the palette get a stable generated colour."""
+        if name in self.palette:
+            return self.palette[name]
+        digest = hashlib.sha256(name.encode()).digest()
+        hue = digest[0] / 255
+        taken = [colorsys.rgb_to_hsv(*rgb)[0] for rgb in self.palette.values()]
+        for _ in range(64):  # move away from hues already in use
+            if all(min(abs(hue - h), 1 - abs(hue - h)) > 0.06 for h in taken):
+                break
+            hue = (hue + 0.137) % 1.0
+        sat = 0.55 + 0.4 * digest[1] / 255
+        val = 0.55 + 0.4 * digest[2] / 255
+        return colorsys.hsv_to_rgb(hue, sat, val)
+
+
+def _numbers(node: _yaml.Node | None, n: int, problems: Problems, what: str) -> tuple[float, ...] | None:
+    if node is None:
+        return None
+    v = node.value
+    if (
+        not isinstance(v, list)
+        or len(v) != n
+        or any(isinstance(x.value, bool) or not isinstance(x.value, (int, float)) for x in v)
+    ):
+        problems.add(node, f"expected {what} as a list of {n} numbers, found {node.type_name()}")
+        return None
+    return tuple(float(x.value) for x in v)
+
+
+def _number(node: _yaml.Node | None, problems: Problems, what: str, positive: bool = True) -> float | None:
+    if node is None:
+        return None
+    v = node.value
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or (positive and v <= 0):
+        problems.add(node, f"expected {what} as a positive number, found {node.type_name()}")
+        return None
+    return float(v)
+
+
+SECTIONS: dict[str, tuple[str, ...]] = {
+    "table": ("center", "size", "thickness"),
+    "robot": ("home",),
+    "block": ("size", "mass"),
+    "approach": (),
+    "stock": ("origin", "rows", "row_step", "column_step"),
+    "signal_blocks": ("origin", "step", "size"),
+    "handover": ("left", "right"),
+    "flag_area": (),
+    "operator": ("left", "right", "hand_rest"),
+    "palette": (),
+    "safety": ("reaction_time", "stopping_time", "intrusion", "uncertainty"),
+}
+
+
+def load_layout(path: str | Path | None = None) -> Layout:
+    """Load and validate a cell layout file (default: the packaged ``sim/cell.yaml``)."""
+    path = Path(path) if path is not None else asset("sim", "cell.yaml")
+    problems = Problems(path)
+    root = _yaml.load(path)
+    if root is None:
+        problems.fail((1, 1), "file is empty; expected a cell layout mapping")
+    if not isinstance(root.value, dict):
+        problems.fail(root, f"expected a cell layout mapping, found {root.type_name()}")
+    problems.check_keys(root, SECTIONS, "the cell layout", required=[k for k in SECTIONS if k != "palette"])
+    top: dict[str, Any] = root.value
+    sec: dict[str, dict[str, _yaml.Node]] = {}
+    for name, keys in SECTIONS.items():
+        node = top.get(name)
+        if not keys or node is None:
+            continue
+        if not isinstance(node.value, dict):
+            problems.add(node, f"expected '{name}' as a mapping, found {node.type_name()}")
+            continue
+        problems.check_keys(node, keys, f"'{name}'", required=keys)
+        sec[name] = node.value
+
+    def g(section: str, key: str) -> _yaml.Node | None:
+        return sec.get(section, {}).get(key)
+
+    palette: dict[str, RGB] = {}
+    pal: _yaml.Node | None = top.get("palette")
+    if pal is not None and isinstance(pal.value, dict):
+        for color, rgb in pal.value.items():
+            rgb_values = _numbers(rgb, 3, problems, f"colour {color!r}")
+            if rgb_values is not None:
+                if not all(0 <= c <= 1 for c in rgb_values):
+                    problems.add(rgb, f"colour {color!r} needs RGB values between 0 and 1")
+                else:
+                    palette[color] = (rgb_values[0], rgb_values[1], rgb_values[2])
+    rows = g("stock", "rows")
+    if rows is not None and (
+        isinstance(rows.value, bool) or not isinstance(rows.value, int) or rows.value < 1
+    ):
+        problems.add(rows, f"expected 'rows' as a whole number of at least 1, found {rows.type_name()}")
+    values: dict[str, Any] = {
+        "table_center": _numbers(g("table", "center"), 2, problems, "'center'"),
+        "table_size": _numbers(g("table", "size"), 2, problems, "'size'"),
+        "table_thickness": _number(g("table", "thickness"), problems, "'thickness'"),
+        "home": _numbers(g("robot", "home"), 3, problems, "'home'"),
+        "block_size": _number(g("block", "size"), problems, "'size'"),
+        "block_mass": _number(g("block", "mass"), problems, "'mass'"),
+        "approach": _number(top.get("approach"), problems, "'approach'"),
+        "stock_origin": _numbers(g("stock", "origin"), 2, problems, "'origin'"),
+        "row_step": _number(g("stock", "row_step"), problems, "'row_step'", positive=False),
+        "column_step": _number(g("stock", "column_step"), problems, "'column_step'", positive=False),
+        "signal_origin": _numbers(g("signal_blocks", "origin"), 2, problems, "'origin'"),
+        "signal_step": _number(g("signal_blocks", "step"), problems, "'step'", positive=False),
+        "signal_size": _number(g("signal_blocks", "size"), problems, "'size'"),
+        "left": _numbers(g("handover", "left"), 2, problems, "'left'"),
+        "right": _numbers(g("handover", "right"), 2, problems, "'right'"),
+        "flag_area": _numbers(top.get("flag_area"), 2, problems, "'flag_area'"),
+        "op_left": _numbers(g("operator", "left"), 2, problems, "'left'"),
+        "op_right": _numbers(g("operator", "right"), 2, problems, "'right'"),
+        "hand_rest": _numbers(g("operator", "hand_rest"), 3, problems, "'hand_rest'"),
+    }
+    safety = {k: _number(g("safety", k), problems, f"'{k}'") for k in SECTIONS["safety"]}
+    problems.raise_if_any()
+    v: dict[str, Any] = values
+    return Layout(
+        table_center=v["table_center"],
+        table_size=v["table_size"],
+        table_thickness=v["table_thickness"],
+        home=v["home"],
+        block_size=v["block_size"],
+        block_mass=v["block_mass"],
+        approach=v["approach"],
+        stock_origin=v["stock_origin"],
+        stock_rows=int(rows.value) if rows is not None else 2,
+        row_step=v["row_step"],
+        column_step=v["column_step"],
+        signal_origin=v["signal_origin"],
+        signal_step=v["signal_step"],
+        signal_size=v["signal_size"],
+        handover={"left": v["left"], "right": v["right"]},
+        flag_area=v["flag_area"],
+        operator={"left": v["op_left"], "right": v["op_right"]},
+        hand_rest=v["hand_rest"],
+        palette=palette,
+        safety=Safety(**{k: float(x) for k, x in safety.items() if x is not None}),
+        source=str(path),
+    )

@@ -1,0 +1,316 @@
+"""The simulated operator: a seeded behaviour model that builds one flag with the robot."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import _yaml
+from .._validate import Problems
+from ..assets import asset
+from ..errors import UnknownNameError
+from ..flags import WRONG_BLOCK, Flag
+from .world import SimWorld
+
+Vec3 = tuple[float, float, float]
+TIMINGS = ("reaction_time", "patience", "hover_time", "grip_time")
+SCALARS = ("hand_speed", "walk_speed", "walk_probability", "clearance")
+
+
+@dataclass(frozen=True)
+class Profile:
+    """Operator timings ((mean, sd) seconds) and speeds; see ``sim/operators.yaml``."""
+
+    name: str
+    reaction_time: tuple[float, float]
+    patience: tuple[float, float]
+    hover_time: tuple[float, float]
+    grip_time: tuple[float, float]
+    hand_speed: float
+    walk_speed: float
+    walk_probability: float
+    clearance: float
+
+
+def load_profiles(path: str | Path | None = None) -> dict[str, Profile]:
+    """All profiles of an operator file (default: the packaged ``sim/operators.yaml``)."""
+    path = Path(path) if path is not None else asset("sim", "operators.yaml")
+    problems = Problems(path)
+    root = _yaml.load(path)
+    if root is None or not isinstance(root.value, dict):
+        problems.fail(root or (1, 1), "expected a mapping with 'profiles'")
+    problems.check_keys(root, ("profiles",), "the operator file", required=("profiles",))
+    out: dict[str, Profile] = {}
+    node = root.value.get("profiles")
+    if node is None or not isinstance(node.value, dict):
+        problems.raise_if_any()
+        problems.fail(node or root, "expected 'profiles' as a mapping name -> profile")
+    for name, spec in node.value.items():
+        if not isinstance(spec.value, dict):
+            problems.add(spec, f"expected profile {name!r} as a mapping, found {spec.type_name()}")
+            continue
+        problems.check_keys(spec, TIMINGS + SCALARS, f"profile {name!r}", required=TIMINGS + SCALARS)
+        values: dict[str, Any] = {}
+        for key in TIMINGS:
+            t = spec.value.get(key)
+            ok = t is not None and isinstance(t.value, dict) and set(t.value) == {"mean", "sd"}
+            nums = [t.value[k].value for k in ("mean", "sd")] if ok and t is not None else []
+            if t is not None and (
+                not ok or any(isinstance(v, bool) or not isinstance(v, (int, float)) or v < 0 for v in nums)
+            ):
+                problems.add(t, f"expected {key!r} as {{mean: seconds, sd: seconds}}, found {t.type_name()}")
+            elif nums:
+                values[key] = (float(nums[0]), float(nums[1]))
+        for key in SCALARS:
+            v = spec.value.get(key)
+            if v is not None and (
+                isinstance(v.value, bool) or not isinstance(v.value, (int, float)) or v.value < 0
+            ):
+                problems.add(v, f"expected {key!r} as a number of at least 0, found {v.type_name()}")
+            elif v is not None:
+                values[key] = float(v.value)
+        if "walk_probability" in values and values["walk_probability"] > 1:
+            problems.add(spec.value["walk_probability"], "'walk_probability' must be at most 1")
+        if len(values) == len(TIMINGS) + len(SCALARS):
+            out[name] = Profile(name=name, **values)
+    problems.raise_if_any()
+    return out
+
+
+def profile(name: str, path: str | Path | None = None) -> Profile:
+    profiles = load_profiles(path)
+    if name not in profiles:
+        raise UnknownNameError("operator profile", name, profiles)
+    return profiles[name]
+
+
+@dataclass
+class HoverGesture:
+    color: str
+    t: float
+
+
+@dataclass
+class Operator:
+    """Builds ``flag``: asks by hovering, refuses wrong blocks, takes deliveries, walks sometimes.
+
+    ``robot_intent()`` returns the colour of the block the robot is fetching ("" if none):
+    what a person sees of where the arm reaches. Active intervals feed the fluency metrics.
+    """
+
+    world: SimWorld
+    flag: Flag
+    profile: Profile
+    rng: np.random.Generator
+    robot_intent: Callable[[], str]
+    tcp_position: Callable[[], Vec3]
+    side: str = "right"
+    placed: list[str] = field(default_factory=list)
+    on_flag: list[str] = field(default_factory=list)  # block names, in order
+    carrying: str | None = None
+    gestures: list[HoverGesture] = field(default_factory=list)
+    activity: list[tuple[float, float, str]] = field(default_factory=list)  # (start, end, what)
+    walks: int = 0
+    placed_times: list[float] = field(default_factory=list)
+    _task: list[Any] = field(default_factory=list)
+    _task_name: str = ""
+    _task_start: float = 0.0
+    _idle_since: float = 0.0
+    _patience: float = 0.0
+    _seen: tuple[str, float] | None = None
+    _signalled: str = ""
+    _reaction: float = 0.0
+
+    def __post_init__(self) -> None:
+        self._patience = self.draw(self.profile.patience)
+        self.hand = self.rest_position()
+        self.body = self.body_position(self.side)
+
+    # -- geometry ----------------------------------------------------------------------
+
+    def body_position(self, side: str) -> Vec3:
+        x, y = self.world.layout.operator[side]
+        return (x + 0.05, y, 0.45)
+
+    def rest_position(self) -> Vec3:
+        (x, y), (dx, dy, z) = self.world.layout.operator[self.side], self.world.layout.hand_rest
+        return (x - dx, y + dy, z)
+
+    def draw(self, spec: tuple[float, float]) -> float:
+        mean, sd = spec
+        return float(max(0.1 * mean, self.rng.normal(mean, sd)))
+
+    @property
+    def done(self) -> bool:
+        return len(self.placed) == len(self.flag.stripes)
+
+    @property
+    def busy(self) -> bool:
+        return bool(self._task)
+
+    def needed(self) -> str | None:
+        return None if self.done else self.flag.stripes[len(self.placed)]
+
+    # -- behaviour ----------------------------------------------------------------------
+
+    def update(self, t: float, dt: float) -> None:
+        """Advance the operator by ``dt`` seconds of simulated time."""
+        if self._task:
+            self._run_task(t, dt)
+        else:
+            self._decide(t)
+            if self._task:
+                self._idle_since = t
+                self._run_task(t, dt)
+        self.world.move_body(self.world.hand, self.hand)
+        self.world.move_body(self.world.body, self.body)
+        if self.carrying is not None:
+            self.world.move_body(
+                self.world.blocks[self.carrying].body, (self.hand[0], self.hand[1], self.hand[2] - 0.06)
+            )
+
+    def _decide(self, t: float) -> None:
+        need = self.needed()
+        if need is None:
+            return
+        intent = self.robot_intent()
+        if intent:
+            self._idle_since = t
+            if self._seen is None or self._seen[0] != intent:
+                self._seen = (intent, t)
+                self._reaction = self.draw(self.profile.reaction_time)
+            if intent != need and self._signalled != intent and t - self._seen[1] >= self._reaction:
+                self._signalled = intent
+                self._start_hover(t, WRONG_BLOCK)
+                return
+        else:
+            self._seen, self._signalled = None, ""
+        delivered = self._block_on_handover()
+        if delivered is not None:
+            name, side = delivered
+            self._idle_since = t
+            if math.dist(self.tcp_position()[:2], self.world.layout.handover[side]) > self.profile.clearance:
+                self._start_take(t, name, side)
+            return
+        if not intent and t - self._idle_since >= self._patience:
+            self._patience = self.draw(self.profile.patience)
+            self._start_hover(t, need)
+
+    def _block_on_handover(self) -> tuple[str, str] | None:
+        for side, (x, y) in self.world.layout.handover.items():
+            for name, block in self.world.blocks.items():
+                bx, by, bz = self.world.position(block.body)
+                if abs(bx - x) < 0.09 and abs(by - y) < 0.09 and bz < 0.06 and name != self.carrying:
+                    return name, side
+        return None
+
+    def _start_hover(self, t: float, color: str) -> None:
+        i = self.world.layout.signal_colors(self.world.flags).index(color)
+        x, y, _ = self.world.layout.signal_position(i)
+        above = (x, y, self.world.layout.signal_size + 0.06)
+        self._begin(
+            t,
+            f"hover {color}",
+            [
+                ("reach", above),
+                ("wait", self.draw(self.profile.hover_time)),
+                ("gesture", color),
+                ("reach", self.rest_position()),
+            ],
+        )
+
+    def _start_take(self, t: float, name: str, side: str) -> None:
+        steps: list[Any] = []
+        if side != self.side:
+            steps.append(("walk", side))
+        x, y = self.world.layout.handover[side]
+        i = len(self.placed)
+        fx, fy, fz = self.world.layout.flag_position(i, len(self.flag.stripes))
+        steps += [
+            ("reach", (x, y, 0.09)),
+            ("wait", self.draw(self.profile.grip_time)),
+            ("take", name),
+            ("reach", (fx, fy, 0.12)),
+            ("reach", (fx, fy, fz + 0.06)),
+            ("wait", self.draw(self.profile.grip_time)),
+            ("place", (name, (fx, fy, fz))),
+            ("reach", None),
+        ]
+        if self.rng.random() < self.profile.walk_probability and i + 1 < len(self.flag.stripes):
+            steps.append(("walk", "left" if side == "right" else "right"))
+        self._begin(t, f"take {name}", steps)
+
+    def _begin(self, t: float, name: str, steps: list[Any]) -> None:
+        self._task, self._task_name, self._task_start = steps, name, t
+
+    def _run_task(self, t: float, dt: float) -> None:
+        budget = dt
+        while self._task and budget > 1e-9:
+            kind, arg = self._task[0]
+            if kind == "reach":
+                target = arg if arg is not None else self.rest_position()
+                budget = self._travel("hand", target, self.profile.hand_speed, budget)
+                if self.hand == target:
+                    self._task.pop(0)
+            elif kind == "walk":
+                target = self.body_position(arg)
+                budget = self._travel("body", target, self.profile.walk_speed, budget)
+                self.hand = (self.body[0] - 0.21, self.body[1], self.world.layout.hand_rest[2])
+                if self.body == target:
+                    self.side = arg
+                    self.walks += 1
+                    self.hand = self.rest_position()
+                    self._task.pop(0)
+            elif kind == "wait":
+                used = min(arg, budget)
+                budget -= used
+                self._task[0] = ("wait", arg - used)
+                if arg - used <= 1e-9:
+                    self._task.pop(0)
+            elif kind == "gesture":
+                self.gestures.append(HoverGesture(arg, t + dt - budget))
+                self._task.pop(0)
+            elif kind == "take":
+                self.carrying = arg
+                self.world.set_kinematic(self.world.blocks[arg].body, True)  # held: no gravity
+                self._task.pop(0)
+            elif kind == "place":
+                name, pos = arg
+                self.world.move_body(self.world.blocks[name].body, pos)
+                self.world.set_kinematic(self.world.blocks[name].body, False)
+                self.carrying = None
+                self.on_flag.append(name)
+                self.placed.append(self.world.blocks[name].color)
+                self.placed_times.append(t + dt - budget)
+                self._task.pop(0)
+        if not self._task:
+            end = t + dt - budget
+            self.activity.append((self._task_start, end, self._task_name))
+            self._idle_since = end
+
+    def _travel(self, what: str, target: Vec3, speed: float, budget: float) -> float:
+        pos = self.hand if what == "hand" else self.body
+        d = math.dist(pos, target)
+        step = speed * budget
+        if d <= step:
+            new, used = target, d / speed if speed > 0 else budget
+        else:
+            f = step / d
+            new, used = (
+                (
+                    pos[0] + (target[0] - pos[0]) * f,
+                    pos[1] + (target[1] - pos[1]) * f,
+                    pos[2] + (target[2] - pos[2]) * f,
+                ),
+                budget,
+            )
+        if what == "hand":
+            self.hand = new
+        else:
+            self.body = new
+        return budget - used

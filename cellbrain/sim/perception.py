@@ -1,0 +1,113 @@
+"""Oracle perception: the simulator's ground truth as observations, with optional detection noise."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..observations import HoverEvent, Observation
+from .layout import Layout
+from .operator import Operator
+from .world import SimWorld
+
+
+@dataclass(frozen=True)
+class HandNoise:
+    """MediaPipe-like hand detection (thesis Table 4.1): per-frame detection rates for a still
+    and a moving hand, and bursty dropouts (a missed frame is followed by another with
+    ``burst``), capped at ``max_gap`` frames (42 frames = 4 s at 10 fps in the thesis)."""
+
+    still_rate: float = 0.965
+    moving_rate: float = 0.84
+    burst: float = 0.8
+    max_gap: int = 42
+
+
+@dataclass
+class OraclePerception:
+    """Reads stock, hover gestures, the operator's side and safety separation from the scene."""
+
+    world: SimWorld
+    operator: Operator
+    tcp: object  # callable -> (position, speed)
+    noise: HandNoise | None = None
+    rng: np.random.Generator | None = None
+    detected_frames: int = 0
+    frames: int = 0
+    _seq: int = 0
+    _seen_gestures: int = 0
+    _gap: int = 0
+    _last_hand: tuple[float, float, float] | None = None
+    _pending: list[str] = field(default_factory=list)
+
+    def observe(self, t: float) -> Observation:
+        w = self.world
+        stock: dict[str, int] = dict.fromkeys(w.flags.inventory, 0)
+        for name, block in w.blocks.items():
+            if w.in_stock(name):
+                stock[block.color] += 1
+        new = self.operator.gestures[self._seen_gestures :]
+        self._seen_gestures = len(self.operator.gestures)
+        self._pending += [g.color for g in new]
+        hovers: tuple[HoverEvent, ...] = ()
+        if self._pending and self._hand_detected():
+            events = []
+            for color in self._pending:
+                self._seq += 1
+                events.append(HoverEvent(color=color, seq=self._seq))
+            hovers, self._pending = tuple(events), []
+        side = min(w.layout.operator, key=lambda s: math.dist(w.layout.operator[s], self.operator.body[:2]))
+        clear, reason = self.separation_ok()
+        return Observation(
+            t=t,
+            stock=stock,
+            hovers=hovers,
+            user_side=side,  # type: ignore[arg-type]
+            safety_clear=clear,
+            safety_reason=reason,
+        )
+
+    def _hand_detected(self) -> bool:
+        self.frames += 1
+        if self.noise is None or self.rng is None:
+            self.detected_frames += 1
+            return True
+        hand = self.operator.hand
+        moving = self._last_hand is not None and math.dist(hand, self._last_hand) > 0.01
+        self._last_hand = hand
+        rate = self.noise.moving_rate if moving else self.noise.still_rate
+        if self._gap > 0 and self._gap < self.noise.max_gap and self.rng.random() < self.noise.burst:
+            self._gap += 1
+            return False
+        if self._gap == 0 and self.rng.random() > rate:
+            self._gap = 1
+            return False
+        self._gap = 0
+        self.detected_frames += 1
+        return True
+
+    def separation_ok(self) -> tuple[bool, str]:
+        """ISO/TS 15066 speed-and-separation: hand to tool distance against S_p."""
+        layout: Layout = self.world.layout
+        s = layout.safety
+        tcp, velocity = self.tcp()  # type: ignore[operator]
+        hand = self.operator.hand
+        d = math.dist(tcp, hand)
+        # Speeds toward each other, as the standard has it: the tool's velocity along the line
+        # to the hand; the hand at its profile speed while it moves (worst case), else 0.
+        toward = [(h - p) / d for h, p in zip(hand, tcp, strict=True)] if d > 1e-6 else [0.0, 0.0, 0.0]
+        v_r = max(0.0, sum(v * u for v, u in zip(velocity, toward, strict=True)))
+        v_h = self.operator.profile.hand_speed if self.operator.busy else 0.0
+        stop = v_r * s.stopping_time / 2
+        required = (
+            v_h * (s.reaction_time + s.stopping_time)
+            + v_r * s.reaction_time
+            + stop
+            + s.intrusion
+            + s.uncertainty
+        )
+        if d < required:
+            return False, f"hand {d:.2f} m from the tool, needs {required:.2f} m"
+        return True, ""

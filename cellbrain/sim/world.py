@@ -1,0 +1,201 @@
+"""The pybullet scene: table, UR10e, blocks, signal blocks, handover tables, the operator."""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import math
+import os
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any
+
+from ..arm import Pose
+from ..assets import asset
+from ..errors import CellRuntimeError
+from ..flags import FlagSet
+from ..workspace import Workspace
+from .layout import Layout
+
+PHYSICS_HZ = 240
+TOL = 0.012  # a block within this of a place is in it (m)
+
+
+@contextlib.contextmanager
+def quiet_stdout() -> Iterator[None]:
+    """Silence C-level prints on stdout (pybullet's banner and warnings would corrupt --json)."""
+    try:
+        fd = os.dup(1)
+    except OSError:  # no stdout to protect
+        yield
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    libc = _libc()
+    try:
+        sys.stdout.flush()
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        if libc is not None:
+            libc.fflush(None)
+        os.dup2(fd, 1)
+        os.close(fd)
+        os.close(devnull)
+
+
+def _libc() -> Any:
+    try:
+        return ctypes.CDLL(None)
+    except OSError:  # pragma: no cover
+        return None
+
+
+def import_pybullet() -> Any:
+    """pybullet, imported lazily (its banner is printed at connect, see ``quiet_stdout``)."""
+    import pybullet
+
+    return pybullet
+
+
+@dataclass
+class Block:
+    """A big block: its id, colour, own stock slot and pybullet body."""
+
+    name: str
+    color: str
+    slot: Pose
+    body: int = -1
+
+
+class SimWorld:
+    """Builds and steps the scene. Construct offline; ``setup()`` connects to pybullet."""
+
+    def __init__(self, layout: Layout, flags: FlagSet, *, gui: bool = False) -> None:
+        self.layout = layout
+        self.flags = flags
+        self.gui = gui
+        self.workspace: Workspace = layout.workspace(flags)
+        self.blocks: dict[str, Block] = {
+            s.block: Block(s.block, s.color, s.pose) for s in self.workspace.slots
+        }
+        self.signals: dict[str, int] = {}
+        self.p: Any = None
+        self.client = -1
+        self.robot = -1
+        self.body = -1
+        self.hand = -1
+        self.steps = 0
+
+    @property
+    def t(self) -> float:
+        return self.steps / PHYSICS_HZ
+
+    def setup(self) -> None:
+        p = self.p = import_pybullet()
+        with quiet_stdout():
+            self.client = p.connect(p.GUI if self.gui else p.DIRECT)
+        if self.client < 0:
+            raise CellRuntimeError(
+                "could not connect to pybullet" + (" (no display for --gui?)" if self.gui else "")
+            )
+        self.reset()
+
+    def reset(self) -> None:
+        """Rebuild the scene from scratch (deterministic: no state carried between episodes)."""
+        p, c = self.p, self.client
+        p.resetSimulation(physicsClientId=c)
+        p.setGravity(0, 0, -9.81, physicsClientId=c)
+        p.setTimeStep(1 / PHYSICS_HZ, physicsClientId=c)
+        p.setPhysicsEngineParameter(
+            numSolverIterations=50, deterministicOverlappingPairs=1, physicsClientId=c
+        )
+        if self.gui:
+            p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=c)
+            p.resetDebugVisualizerCamera(2.2, 120, -40, [0.4, 0.2, 0.0], physicsClientId=c)
+        lay = self.layout
+        (cx, cy), (sx, sy), th = lay.table_center, lay.table_size, lay.table_thickness
+        self.table = self._box((sx / 2, sy / 2, th / 2), (cx, cy, -th / 2), (0.55, 0.42, 0.30), mass=0)
+        with quiet_stdout():
+            self.robot = p.loadURDF(
+                str(asset("sim", "ur10e.urdf")),
+                useFixedBase=True,
+                flags=p.URDF_USE_INERTIA_FROM_FILE,
+                physicsClientId=c,
+            )
+        s = lay.block_size / 2
+        for block in self.blocks.values():
+            block.body = self._box(
+                (s, s, s),
+                (block.slot.x, block.slot.y, block.slot.z),
+                lay.color(block.color),
+                mass=lay.block_mass,
+            )
+            p.changeDynamics(block.body, -1, lateralFriction=0.8, physicsClientId=c)
+        ss = lay.signal_size / 2
+        self.signals = {}
+        for i, color in enumerate(lay.signal_colors(self.flags)):
+            x, y, z = lay.signal_position(i)
+            self.signals[color] = self._box((ss, ss, ss), (x, y, z), lay.color(color), mass=0)
+        for x, y in lay.handover.values():
+            self._box((0.09, 0.09, 0.002), (x, y, 0.001), (0.85, 0.85, 0.8), mass=0, collide=False)
+        fx, fy = lay.flag_area
+        self._box((0.05, 0.12, 0.001), (fx, fy, 0.001), (0.3, 0.3, 0.3), mass=0, collide=False)
+        ox, oy = lay.operator["right"]
+        self.body = self._box(
+            (0.12, 0.2, 0.45), (ox + 0.05, oy, 0.45), (0.25, 0.35, 0.55), mass=0, collide=False
+        )
+        hand = p.createVisualShape(
+            p.GEOM_SPHERE, radius=0.045, rgbaColor=(0.93, 0.75, 0.62, 1), physicsClientId=c
+        )
+        hx, hy, hz = lay.hand_rest
+        self.hand = p.createMultiBody(0, -1, hand, basePosition=(ox - hx, oy + hy, hz), physicsClientId=c)
+        self.steps = 0
+
+    def _box(
+        self,
+        half: tuple[float, float, float],
+        pos: tuple[float, float, float],
+        rgb: tuple[float, float, float],
+        *,
+        mass: float,
+        collide: bool = True,
+    ) -> int:
+        p, c = self.p, self.client
+        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c) if collide else -1
+        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=(*rgb, 1), physicsClientId=c)
+        return int(p.createMultiBody(mass, col, vis, basePosition=pos, physicsClientId=c))
+
+    def step(self) -> None:
+        self.p.stepSimulation(physicsClientId=self.client)
+        self.steps += 1
+
+    def close(self) -> None:
+        if self.p is not None and self.client >= 0:
+            with contextlib.suppress(Exception):
+                self.p.disconnect(physicsClientId=self.client)
+            self.client = -1
+
+    # -- where things are ---------------------------------------------------------------
+
+    def position(self, body: int) -> tuple[float, float, float]:
+        pos, _ = self.p.getBasePositionAndOrientation(body, physicsClientId=self.client)
+        return (float(pos[0]), float(pos[1]), float(pos[2]))
+
+    def move_body(self, body: int, pos: tuple[float, float, float], yaw: float = 0.0) -> None:
+        orn = self.p.getQuaternionFromEuler((0, 0, yaw))
+        self.p.resetBasePositionAndOrientation(body, pos, orn, physicsClientId=self.client)
+        self.p.resetBaseVelocity(body, (0, 0, 0), (0, 0, 0), physicsClientId=self.client)
+
+    def set_kinematic(self, body: int, kinematic: bool) -> None:
+        """Mass 0 while a hand carries a block (so it does not fall between updates)."""
+        mass = 0.0 if kinematic else self.layout.block_mass
+        self.p.changeDynamics(body, -1, mass=mass, physicsClientId=self.client)
+
+    def at(self, block: str, pose: Pose | tuple[float, float, float], tol: float = TOL) -> bool:
+        x, y, z = self.position(self.blocks[block].body)
+        px, py, pz = (pose.x, pose.y, pose.z) if isinstance(pose, Pose) else pose
+        return math.dist((x, y, z), (px, py, pz)) < tol
+
+    def in_stock(self, block: str) -> bool:
+        return self.at(block, self.blocks[block].slot)

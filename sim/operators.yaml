@@ -1,0 +1,32 @@
+# Simulated operator profiles (times in seconds, speeds in m/s). Each timing is drawn from a
+# normal distribution {mean, sd}, clipped at 10 % of the mean, from the episode's seeded RNG.
+# Values are chosen from plain human-motion figures (hand reach ~0.5-1 m/s, choice reaction
+# ~0.5-1 s, walking ~1 m/s), not fitted to any result.
+profiles:
+  default:
+    reaction_time: {mean: 0.8, sd: 0.2}    # seeing the robot take a block -> signalling "wrong"
+    patience: {mean: 2.0, sd: 0.5}         # robot idle this long -> the operator asks explicitly
+    hover_time: {mean: 0.8, sd: 0.2}       # hand held over a signal block
+    grip_time: {mean: 0.4, sd: 0.1}        # taking or letting go of a block
+    hand_speed: 0.8
+    walk_speed: 0.9
+    walk_probability: 0.15                 # after each placed stripe, walk to the other side
+    clearance: 0.45                        # waits until the tool is this far from a handover table
+  hasty:
+    reaction_time: {mean: 0.5, sd: 0.1}
+    patience: {mean: 1.0, sd: 0.3}
+    hover_time: {mean: 0.5, sd: 0.1}
+    grip_time: {mean: 0.3, sd: 0.05}
+    hand_speed: 1.1
+    walk_speed: 1.2
+    walk_probability: 0.3
+    clearance: 0.35
+  careful:
+    reaction_time: {mean: 1.2, sd: 0.3}
+    patience: {mean: 3.5, sd: 1.0}
+    hover_time: {mean: 1.2, sd: 0.3}
+    grip_time: {mean: 0.6, sd: 0.15}
+    hand_speed: 0.5
+    walk_speed: 0.7
+    walk_probability: 0.05
+    clearance: 0.6
