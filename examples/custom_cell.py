@@ -1,12 +1,12 @@
 """A custom cell: one overridden state and one extra Python rule, on top of the defaults.
 
-- ``ParkingMachine`` overrides the ``idle`` state: with nothing to fetch, the arm parks at
-  its home pose instead of waiting where it put the last block down.
+- ``ReadyMachine`` overrides the ``idle`` state: with nothing to fetch, the arm waits above
+  the middle of the stock instead of at its home pose, so the next pick starts closer.
 - ``fetch_only_flag_that_fits`` is an Experta rule added to the engine: once the accepted
   stripes fit exactly one flag, fetch that flag's next stripe, whatever the policy says.
 
-It runs the reactive policy (which never anticipates) with and without the extra rule and
-prints how many explicit requests the operator needed. The arm here is the kinematic test
+It runs the reactive policy (which never anticipates) with each change on its own and
+prints how many explicit requests the operator needed and how long the flag took. The arm here is the kinematic test
 double from ``cellbrain.testing``, so the script runs anywhere in a fraction of a second.
 """
 
@@ -19,6 +19,7 @@ from cellbrain._experta import MATCH, NOT, Rule
 from cellbrain.assets import default_flags_path
 from cellbrain.cell import Cell, ManualClock
 from cellbrain.facts import Fetch, Request, Robot, Stock, Task, Tick
+from cellbrain.arm import Pose
 from cellbrain.statemachine import Move, StateMachine, TickInput
 from cellbrain.testing import FakeArm, ScriptedOperator
 from cellbrain.workspace import Workspace
@@ -26,16 +27,21 @@ from cellbrain.workspace import Workspace
 FLAGS = cellbrain.load_flags(default_flags_path())
 
 
-class ParkingMachine(StateMachine):
-    """The default machine, except that an idle arm with nothing to do goes home."""
+class ReadyMachine(StateMachine):
+    """The default machine, except that an idle arm waits above the middle of the stock."""
+
+    def ready_pose(self) -> Pose:
+        xs = [s.pose.x for s in self.workspace.slots]
+        ys = [s.pose.y for s in self.workspace.slots]
+        return Pose(sum(xs) / len(xs), sum(ys) / len(ys), self.workspace.home.z)
 
     def idle(self, inp: TickInput) -> None:
         super().idle(inp)
         if self.state == "idle" and self.plan_done and not inp.arm.busy:
-            home = self.workspace.home
-            if self.commands and self.commands[-1].pose != home:
-                self.plan.append(Move(home))
-                self.cause = "parking"
+            ready = self.ready_pose()
+            if self.commands and self.commands[-1].pose != ready:
+                self.plan.append(Move(ready))
+                self.cause = "waiting ready"
 
 
 def _next_if_unique(delivered: tuple[str, ...]) -> str | None:
@@ -55,7 +61,7 @@ def fetch_only_flag_that_fits(engine: Any, delivered: tuple[str, ...]) -> None:
         engine.declare(Fetch(color=color, why="only one flag fits"))
 
 
-def build_flag(flag: str, extra_rule: bool) -> dict[str, Any]:
+def build_flag(flag: str, extra_rule: bool, ready: bool) -> dict[str, Any]:
     """Build one flag with the reactive policy; return what happened."""
     ws = Workspace.grid(FLAGS)
     arm = FakeArm(ws)
@@ -68,7 +74,7 @@ def build_flag(flag: str, extra_rule: bool) -> dict[str, Any]:
         perception=operator,
         clock=ManualClock(),
         workspace=ws,
-        machine=ParkingMachine,
+        machine=ReadyMachine if ready else StateMachine,
         extra_rules=rules,
     )
     operator.machine = cell.machine
@@ -77,26 +83,26 @@ def build_flag(flag: str, extra_rule: bool) -> dict[str, Any]:
     while not operator.done and ticks < 3000:
         cell.run(1, 0.1, step=[arm])
         ticks += 1
-    parked = sum(1 for c in cell.machine.commands if c.cause == "parking")
+    waits = sum(1 for c in cell.machine.commands if c.cause == "waiting ready")
     return {
         "flag": flag,
         "completed": operator.done,
         "built": operator.placed,
         "requests": cell.memory.explicit_requests,
         "seconds": round(ticks * 0.1, 1),
-        "parked": parked,
+        "ready_moves": waits,
     }
 
 
 def main() -> list[dict[str, Any]]:
     results = []
     for flag in ("Mongolia", "Guatemala", "Ivory Coast"):
-        for extra in (False, True):
-            r = build_flag(flag, extra) | {"extra_rule": extra}
+        for extra, ready in ((False, False), (True, False), (False, True)):
+            r = build_flag(flag, extra, ready) | {"extra_rule": extra, "ready": ready}
             results.append(r)
             print(
-                f"{flag:<12} extra rule={extra!s:<5} requests={r['requests']} "
-                f"time={r['seconds']:5.1f}s parked={r['parked']} built={'-'.join(r['built'])}"
+                f"{flag:<12} extra rule={extra!s:<5} ready={ready!s:<5} requests={r['requests']} "
+                f"time={r['seconds']:5.1f}s built={'-'.join(r['built'])}"
             )
     return results
 

@@ -21,10 +21,13 @@ def test_every_example_is_tested():
 def test_custom_cell(capsys):
     results = load("custom_cell").main()
     assert all(r["completed"] for r in results)
-    by = {(r["flag"], r["extra_rule"]): r for r in results}
+    by = {(r["flag"], r["extra_rule"], r["ready"]): r for r in results}
     for flag in ("Mongolia", "Guatemala", "Ivory Coast"):
-        assert by[(flag, True)]["requests"] < by[(flag, False)]["requests"]
-    assert any(r["parked"] for r in results)
+        plain = by[(flag, False, False)]
+        assert by[(flag, True, False)]["requests"] < plain["requests"]
+        ready = by[(flag, False, True)]
+        assert ready["ready_moves"] > 0 == plain["ready_moves"]
+        assert ready["requests"] == plain["requests"] and ready["built"] == plain["built"]
     assert "Guatemala" in capsys.readouterr().out
 
 

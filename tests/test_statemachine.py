@@ -61,7 +61,8 @@ def test_full_fetch_cycle(rig):
     assert rig.arm.blocks["white#1"] == rig.ws.handover["right"]
     assert rig.machine.ledger.counts()["white"] == 0
     names = [c.name for c in rig.machine.commands]
-    assert names == ["move", "move", "grasp", "move", "move", "move", "release", "move"]
+    assert names == ["move", "move", "grasp", "move", "move", "move", "release", "move", "move"]
+    assert rig.arm.pose == rig.ws.home  # retreated out of the operator's workspace
     assert rig.machine.commands[0].cause == "fetch white (test)"
 
 
