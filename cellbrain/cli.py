@@ -25,6 +25,16 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected at least 1, found {value}")
+    return value
+
+
 def write_atomic(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` via a temporary file, so a failure leaves the old file intact."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -148,6 +158,95 @@ def cmd_schema(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- simulate -------------------------------------------------------------------------
+
+TABLE = (
+    ("ep", "episode", "{:>3}"),
+    ("flag", "flag", "{:<22}"),
+    ("done", "completed", "{!s:<5}"),
+    ("time s", "makespan_s", "{:>7.1f}"),
+    ("asks", "explicit_requests", "{:>4}"),
+    ("wrong", "wrong_fetches", "{:>5}"),
+    ("side", "side_switches", "{:>4}"),
+    ("stops", "safety_stops", "{:>5}"),
+    ("h idle", "human_idle", "{:>6.2f}"),
+    ("r idle", "robot_idle", "{:>6.2f}"),
+    ("conc", "concurrent_activity", "{:>5.2f}"),
+    ("delay", "functional_delay", "{:>5.2f}"),
+)
+
+
+def _table(doc: dict[str, object]) -> str:
+    head = "  ".join(f"{h:<{len(fmt.format(0) if 'f' in fmt else fmt.format('x'))}}" for h, _, fmt in TABLE)
+    lines = [head]
+    for ep in doc["episodes"]:  # type: ignore[attr-defined]
+        lines.append("  ".join(fmt.format(ep[key]) for _, key, fmt in TABLE))
+    summary = doc["summary"]
+    lines.append(
+        "mean: {mean_makespan_s:.1f} s per flag, {mean_explicit_requests:.2f} requests, "
+        "{mean_wrong_fetches:.2f} wrong fetches, completed {completed:.0%}".format(**summary)  # type: ignore[arg-type]
+    )
+    return "\n".join(lines)
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from .assets import default_flags_path, default_rules_path
+    from .flags import load_flags
+    from .rules import load_rules
+
+    if args.perception == "camera":
+        raise CellbrainError("perception 'camera' is not available yet; use --perception oracle")
+    flags = load_flags(args.flags or default_flags_path())
+    rules = load_rules(args.rules or default_rules_path(), flags=flags)
+    if args.target is not None:
+        flags.flag(args.target)  # unknown flag: one-line error with a suggestion
+    from .policies import POLICIES
+    from .sim import SimConfig, Simulation, load_layout, profile, summarize
+
+    POLICIES.get(args.policy)
+    config = SimConfig(
+        flags=flags,
+        rules=rules,
+        policy=args.policy,
+        perception=args.perception,
+        layout=load_layout(args.layout),
+        operator=profile(args.operator),
+        noise=args.noise,
+        gui=args.gui,
+        max_time=args.max_time,
+    )
+    results = []
+    progress = None
+    if not args.json and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        progress = tqdm(total=args.episodes, unit="episode", file=sys.stderr, leave=False)
+    sim = Simulation(config)
+    recorder = None
+    try:
+        sim.setup()
+        if args.record:
+            from .sim.record import Recorder
+
+            recorder = Recorder(sim, Path(args.record))
+        for i in range(args.episodes):
+            results.append(sim.run_episode(i, args.seed, args.target))
+            if progress is not None:
+                progress.update()
+    finally:
+        if recorder is not None:
+            recorder.close()
+        sim.close()
+        if progress is not None:
+            progress.close()
+    doc = {"episodes": results, "summary": summarize(results)}
+    if args.json:
+        print(json.dumps(doc, indent=2, sort_keys=False))
+    else:
+        print(_table(doc))
+    return 0
+
+
 # -- parser -----------------------------------------------------------------------------
 
 Command = Callable[[argparse.Namespace], int]
@@ -174,6 +273,29 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("policies", help="list the registered anticipation policies")
     p.set_defaults(func=cmd_policies)
+
+    p = sub.add_parser("simulate", help="run flag-assembly episodes in the pybullet cell")
+    p.add_argument("--flags", metavar="F", help="flag file (default: the packaged flags/default.yaml)")
+    p.add_argument("--rules", metavar="R", help="rule file (default: the packaged rules/default.yaml)")
+    p.add_argument("--policy", default="rules", help="reactive, probability, rules (default) or oracle")
+    p.add_argument(
+        "--target", metavar="FLAG", help="every episode builds this flag (default: drawn by weight)"
+    )
+    p.add_argument("--episodes", type=_positive_int, default=1, metavar="N")
+    p.add_argument("--seed", type=int, default=0, metavar="S")
+    p.add_argument("--perception", choices=("oracle", "camera"), default="oracle")
+    p.add_argument(
+        "--operator", default="default", metavar="PROFILE", help="operator profile (sim/operators.yaml)"
+    )
+    p.add_argument("--noise", action="store_true", help="add MediaPipe-like hand detection dropouts")
+    p.add_argument("--layout", metavar="FILE", help="cell layout file (default: the packaged sim/cell.yaml)")
+    p.add_argument(
+        "--max-time", type=float, default=240.0, metavar="S", help="give up after S simulated seconds"
+    )
+    p.add_argument("--gui", action="store_true", help="show the pybullet window")
+    p.add_argument("--json", action="store_true", help="print one JSON document")
+    p.add_argument("--record", metavar="DIR", help="write a video and a JSONL command trace per episode")
+    p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("schema", help="print the JSON Schema of a file format")
     p.add_argument("format", choices=("flags", "rules"))

@@ -9,4 +9,14 @@ from .episode import SimConfig, Simulation, run, summarize
 from .layout import Layout, load_layout
 from .operator import Profile, load_profiles, profile
 
-__all__ = ["Layout", "Profile", "SimConfig", "Simulation", "load_layout", "load_profiles", "profile", "run", "summarize"]
+__all__ = [
+    "Layout",
+    "Profile",
+    "SimConfig",
+    "Simulation",
+    "load_layout",
+    "load_profiles",
+    "profile",
+    "run",
+    "summarize",
+]

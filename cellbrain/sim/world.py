@@ -24,9 +24,9 @@ TOL = 0.012  # a block within this of a place is in it (m)
 
 @contextlib.contextmanager
 def quiet_stdout() -> Iterator[None]:
-    """Silence C-level prints on stdout (pybullet's banner and warnings would corrupt --json)."""
+    """Silence C-level prints (pybullet's banner and URDF warnings would corrupt --json output)."""
     try:
-        fd = os.dup(1)
+        saved = [os.dup(1), os.dup(2)]
     except OSError:  # no stdout to protect
         yield
         return
@@ -34,13 +34,16 @@ def quiet_stdout() -> Iterator[None]:
     libc = _libc()
     try:
         sys.stdout.flush()
+        sys.stderr.flush()
         os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
         yield
     finally:
         if libc is not None:
             libc.fflush(None)
-        os.dup2(fd, 1)
-        os.close(fd)
+        for target, fd in zip((1, 2), saved, strict=True):
+            os.dup2(fd, target)
+            os.close(fd)
         os.close(devnull)
 
 
