@@ -9,7 +9,7 @@ import sys
 import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from . import __version__
 from .errors import CellbrainError, ConfigError, Problem
@@ -176,15 +176,15 @@ TABLE = (
 )
 
 
-def _table(doc: dict[str, object]) -> str:
+def _table(doc: dict[str, Any]) -> str:
     head = "  ".join(f"{h:<{len(fmt.format(0) if 'f' in fmt else fmt.format('x'))}}" for h, _, fmt in TABLE)
     lines = [head]
-    for ep in doc["episodes"]:  # type: ignore[attr-defined]
+    for ep in doc["episodes"]:
         lines.append("  ".join(fmt.format(ep[key]) for _, key, fmt in TABLE))
     summary = doc["summary"]
     lines.append(
         "mean: {mean_makespan_s:.1f} s per flag, {mean_explicit_requests:.2f} requests, "
-        "{mean_wrong_fetches:.2f} wrong fetches, completed {completed:.0%}".format(**summary)  # type: ignore[arg-type]
+        "{mean_wrong_fetches:.2f} wrong fetches, completed {completed:.0%}".format(**summary)
     )
     return "\n".join(lines)
 

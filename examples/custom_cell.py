@@ -16,10 +16,10 @@ from typing import Any
 
 import cellbrain
 from cellbrain._experta import MATCH, NOT, Rule
+from cellbrain.arm import Pose
 from cellbrain.assets import default_flags_path
 from cellbrain.cell import Cell, ManualClock
 from cellbrain.facts import Fetch, Request, Robot, Stock, Task, Tick
-from cellbrain.arm import Pose
 from cellbrain.statemachine import Move, StateMachine, TickInput
 from cellbrain.testing import FakeArm, ScriptedOperator
 from cellbrain.workspace import Workspace

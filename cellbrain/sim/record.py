@@ -39,7 +39,7 @@ class Recorder:
         self.ticks = 0
         stem = self.folder / f"episode_{ep.index:03d}"
         self.trace = stem.with_suffix(".jsonl").open("w", encoding="utf-8")
-        self.video = cv2.VideoWriter(str(stem.with_suffix(".mp4")), cv2.VideoWriter_fourcc(*"mp4v"), 5, SIZE)
+        self.video = cv2.VideoWriter(str(stem.with_suffix(".mp4")), cv2.VideoWriter.fourcc(*"mp4v"), 5, SIZE)
         self._write(
             {"event": "start", "flag": ep.flag.name, "stripes": list(ep.flag.stripes), "seed": ep.seed}
         )

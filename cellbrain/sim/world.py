@@ -55,8 +55,9 @@ def _libc() -> Any:
 
 
 def import_pybullet() -> Any:
-    """pybullet, imported lazily (its banner is printed at connect, see ``quiet_stdout``)."""
-    import pybullet
+    """pybullet, imported lazily and without its build-time banner."""
+    with quiet_stdout():
+        import pybullet
 
     return pybullet
 

@@ -1,0 +1,217 @@
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+import cellbrain
+from cellbrain.flags import parse_flags
+from cellbrain.generate import rules_from_flags
+from cellbrain.sim import SimConfig, Simulation, summarize
+
+CONTRACT = (
+    "flag",
+    "completed",
+    "makespan_s",
+    "explicit_requests",
+    "wrong_fetches",
+    "human_idle",
+    "robot_idle",
+    "concurrent_activity",
+    "functional_delay",
+)
+
+
+@pytest.fixture(scope="module")
+def sims(flags, rules):
+    made = {}
+
+    def get(policy: str, **kw) -> Simulation:
+        key = (policy, tuple(sorted(kw.items())))
+        if key not in made:
+            made[key] = Simulation(
+                SimConfig(flags=kw.pop("flagset", flags), rules=kw.pop("ruleset", rules), policy=policy, **kw)
+            )
+            made[key].setup()
+        return made[key]
+
+    yield get
+    for sim in made.values():
+        sim.close()
+
+
+@pytest.mark.parametrize("policy", ["reactive", "probability", "rules", "oracle"])
+def test_each_policy_completes_a_flag(sims, policy):
+    m = sims(policy).run_episode(0, 3, target="France")
+    assert m["completed"], m["failure"]
+    assert m["built"] == ["dark_blue", "white", "red"]
+    assert all(k in m for k in CONTRACT)
+    assert 0 <= m["human_idle"] <= 1 and 0 <= m["robot_idle"] <= 1
+    if policy == "reactive":
+        assert m["explicit_requests"] == 3 and m["wrong_fetches"] == 0
+    if policy == "oracle":
+        assert m["explicit_requests"] == 0 and m["wrong_fetches"] == 0
+
+
+def test_anticipation_beats_reactive_and_oracle_is_fastest(sims):
+    res = {
+        p: [sims(p).run_episode(i, 11, target=t) for i, t in enumerate(("Portugal", "Guatemala"))]
+        for p in ("reactive", "probability", "oracle")
+    }
+    mean = {p: summarize(r) for p, r in res.items()}
+    assert all(e["completed"] for r in res.values() for e in r)
+    assert mean["probability"]["mean_explicit_requests"] < mean["reactive"]["mean_explicit_requests"]
+    assert mean["probability"]["mean_makespan_s"] < mean["reactive"]["mean_makespan_s"]
+    assert mean["oracle"]["mean_makespan_s"] < mean["probability"]["mean_makespan_s"]
+
+
+def test_new_colours_and_longer_flags(tmp_path):
+    fs = parse_flags(
+        "inventory: {teal: 3, mauve: 2, ochre: 1}\n"
+        "flags:\n  Four: [teal, mauve, teal, ochre]\n  Five: [mauve, teal, teal, mauve, teal]\n",
+        "new.yaml",
+    )
+    with Simulation(SimConfig(flags=fs, rules=rules_from_flags(fs), policy="rules")) as sim:
+        for i, name in enumerate(("Four", "Five")):
+            m = sim.run_episode(i, 5, target=name)
+            assert m["completed"], m["failure"]
+            assert m["built"] == list(fs.flag(name).stripes)
+        colours = {sim.layout.color(c) for c in fs.inventory} | {sim.layout.color("violet")}
+        assert len(colours) == 4  # distinct generated colours
+
+
+def test_block_conservation_holds_with_noise(flags, rules):
+    with Simulation(SimConfig(flags=flags, rules=rules, policy="probability", noise=True)) as sim:
+        for i in range(3):
+            m = sim.run_episode(i, 21)
+            assert m["failure"] is None and m["completed"]
+
+
+def test_a_lost_block_fails_the_episode(sims):
+    sim = sims("oracle")
+    ep = sim.start(0, 1, target="Peru")
+    for _ in range(5):
+        sim.step(ep)
+    sim.world.move_body(sim.world.blocks["orange#1"].body, (0.2, 0.6, 0.025))
+    sim.step(ep)
+    assert ep.failure == "orange#1 was left at (0.20, 0.60, 0.02)"
+    assert sim.metrics(ep)["completed"] is False
+
+
+def test_weights_and_seed_choose_the_flag(flags, rules):
+    fs = parse_flags(
+        "inventory: {red: 2, white: 1}\nflags:\n  A: [red, white]\n  B: {stripes: [white, red], weight: 50}\n"
+    )
+    sim = Simulation(SimConfig(flags=fs, policy="reactive"))
+    import numpy as np
+
+    chosen = [sim.choose_flag(np.random.default_rng([4, i]), None).name for i in range(40)]
+    assert chosen.count("B") > 30
+    assert chosen == [sim.choose_flag(np.random.default_rng([4, i]), None).name for i in range(40)]
+
+
+def test_cli_json_is_identical_for_the_same_seed(tmp_path):
+    cmd = [
+        sys.executable,
+        "-m",
+        "cellbrain",
+        "simulate",
+        "--policy",
+        "probability",
+        "--episodes",
+        "2",
+        "--seed",
+        "7",
+        "--json",
+    ]
+    a = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    b = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    assert a.stdout == b.stdout
+    doc = json.loads(a.stdout)
+    assert len(doc["episodes"]) == 2 and all(e["completed"] for e in doc["episodes"])
+    assert all(k in e for e in doc["episodes"] for k in CONTRACT)
+    assert doc["summary"]["episodes"] == 2
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--target", "Peur"], "cellbrain: error: unknown flag 'Peur'; did you mean 'Peru'?"),
+        (
+            ["--policy", "probabilty"],
+            "cellbrain: error: unknown policy 'probabilty'; did you mean 'probability'?",
+        ),
+        (["--episodes", "0"], "cellbrain simulate: error: argument --episodes: expected at least 1, found 0"),
+        (["--operator", "sleepy"], "cellbrain: error: unknown operator profile 'sleepy'"),
+    ],
+)
+def test_cli_bad_arguments(args, message):
+    proc = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "simulate", *args], capture_output=True, text=True
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.startswith(message), proc.stderr
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_record_writes_trace_and_video(tmp_path):
+    out = tmp_path / "rec"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cellbrain",
+            "simulate",
+            "--policy",
+            "oracle",
+            "--target",
+            "Italy",
+            "--seed",
+            "2",
+            "--record",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+    lines = [json.loads(x) for x in (out / "episode_000.jsonl").read_text().splitlines()]
+    assert lines[0]["event"] == "start" and lines[0]["flag"] == "Italy"
+    commands = [x for x in lines if "command" in x]
+    assert {c["command"] for c in commands} == {"move", "grasp", "release"}
+    first = commands[0]
+    assert first["state"] == "picking_up" and first["cause"].startswith("fetch green")
+    assert any(d["kind"] == "Fetch" for d in first["decisions"]) and "stock" in first["facts"]
+    import cv2
+
+    video = cv2.VideoCapture(str(out / "episode_000.mp4"))
+    ok, frame = video.read()
+    assert ok and frame.shape == (360, 480, 3)
+    assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) > 20
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("policy", ["reactive", "probability", "rules", "oracle"])
+def test_every_default_flag_completes(flags, rules, policy):
+    with Simulation(SimConfig(flags=flags, rules=rules, policy=policy)) as sim:
+        for i, name in enumerate(flags.flags):
+            m = sim.run_episode(i, 0, target=name)
+            assert m["completed"], (name, m["failure"])
+
+
+@pytest.mark.slow
+def test_conservation_over_many_seeded_episodes(flags, rules):
+    with Simulation(
+        SimConfig(
+            flags=flags,
+            rules=rules,
+            policy="probability",
+            noise=True,
+            operator=cellbrain.sim.profile("hasty"),
+        )
+    ) as sim:
+        for seed in range(12):
+            m = sim.run_episode(0, seed)
+            assert m["failure"] is None, (seed, m["failure"])
