@@ -30,7 +30,8 @@ test-all: lint
 	$(BIN)/pytest -m ''
 
 demo: install
-	$(BIN)/python examples/decision_walkthrough.py
+	$(BIN)/cellbrain simulate --policy rules --episodes 3 --seed 7
+	$(BIN)/python examples/flag_assembly.py 1
 
 bench: install
 	@for f in benchmarks/*.py; do echo "== $$f" >&2; $(BIN)/python $$f || exit 1; done

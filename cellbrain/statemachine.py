@@ -158,6 +158,7 @@ class StateMachine:
         """Run the current state for one tick; return what happened (deliveries, returns)."""
         self._t = inp.t
         self._events = []
+        self._sync_holding(inp.arm)
         self._complete_step(inp.arm)
         handler = getattr(self, self.state)
         handler(inp)
@@ -337,6 +338,13 @@ class StateMachine:
         else:
             self.fetching = None
             self.enter("idle", f"failed: {reason}")
+
+    def _sync_holding(self, status: ArmStatus) -> None:
+        """The arm may close on the block before the grasp step completes (then be stopped)."""
+        f = self.fetching
+        if self.holding is None and f is not None and status.holding == f.block:
+            self.holding = f
+            self.ledger.take(f.block)
 
     def _complete_step(self, status: ArmStatus) -> None:
         if self.current is None or status.busy:

@@ -6,8 +6,9 @@
   stripes fit exactly one flag, fetch that flag's next stripe, whatever the policy says.
 
 It runs the reactive policy (which never anticipates) with each change on its own and
-prints how many explicit requests the operator needed and how long the flag took. The arm here is the kinematic test
-double from ``cellbrain.testing``, so the script runs anywhere in a fraction of a second.
+prints how many explicit requests the operator needed and how long the flag took. The arm
+here is the kinematic test double from ``cellbrain.testing``, so the script runs anywhere
+in a fraction of a second; ``examples/flag_assembly.py`` runs the pybullet cell.
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ def load(name: str):
 
 
 def test_every_example_is_tested():
-    tested = {"custom_cell", "decision_walkthrough"}
+    tested = {"cell_gif", "custom_cell", "decision_walkthrough", "flag_assembly"}
     assert {p.stem for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -37,3 +37,22 @@ def test_decision_walkthrough(capsys):
     assert report["Peru/probability"] == report["Peru/rules"]
     assert report["Portugal/engine"] == ["red", "red"]
     assert "France" in capsys.readouterr().out
+
+
+def test_flag_assembly(capsys):
+    out = load("flag_assembly").main(range(1), episodes=1)
+    assert set(out) == {"reactive", "probability", "rules", "oracle"}
+    assert all(s["completed"] == 1 for s in out.values())
+    assert out["reactive"]["flags"] == out["oracle"]["flags"]  # same flags for every policy
+    assert out["oracle"]["mean_explicit_requests"] == 0 < out["reactive"]["mean_explicit_requests"]
+    assert out["oracle"]["gap_closed"] == 1 and out["reactive"]["gap_closed"] == 0
+    assert "gap closed" in capsys.readouterr().out
+
+
+def test_cell_gif(tmp_path, capsys):
+    from PIL import Image
+
+    out = load("cell_gif").main([str(tmp_path / "cell.gif"), "--max-time", "6", "--every", "10"])
+    im = Image.open(out)
+    assert im.size == (320, 240) and im.n_frames >= 2  # identical frames are merged
+    assert "wrote" in capsys.readouterr().out

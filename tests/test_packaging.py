@@ -28,6 +28,8 @@ def test_wheel_contains_defaults(wheel):
     names = zipfile.ZipFile(wheel).namelist()
     assert "cellbrain/_assets/flags/default.yaml" in names
     assert "cellbrain/_assets/rules/default.yaml" in names
+    assert "cellbrain/_assets/sim/ur10e.urdf" in names
+    assert "cellbrain/_assets/sim/cell.yaml" in names
     assert not any(n.startswith(("tests/", "sim/", "examples/")) for n in names)
 
 
@@ -60,3 +62,27 @@ def test_installed_wheel_finds_its_defaults(wheel, tmp_path):
         text=True,
     )
     assert proc.returncode == 0, proc.stderr
+
+
+def test_installed_wheel_simulates_with_packaged_defaults(wheel, tmp_path):
+    target = tmp_path / "site"
+    subprocess.run(
+        [sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(target), str(wheel)],
+        check=True,
+        capture_output=True,
+    )
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    env = {"PYTHONPATH": str(target), "PATH": "/usr/bin:/bin"}
+    proc = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "simulate", "--policy", "oracle", "--target", "Peru", "--json"],
+        cwd=elsewhere,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+    import json
+
+    (episode,) = json.loads(proc.stdout)["episodes"]
+    assert episode["completed"] and episode["built"] == ["red", "white", "red"]

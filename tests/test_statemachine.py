@@ -110,6 +110,21 @@ def test_wrong_guess_returns_block_to_its_own_slot(rig, state, after_grasp):
     assert rig.arm.pose == slot.pose.above(rig.ws.approach)
 
 
+def test_wrong_guess_during_the_grasp_returns_the_block(rig):
+    rig.tick(fetch("white"))
+    rig.until("picking_up")
+    for _ in range(400):
+        if rig.arm.holding is not None:
+            break
+        rig.tick()
+    assert rig.machine.current is not None  # the grasp is still closing
+    rig.tick(Abort(reason="wrong_guess", color="white"))
+    rig.until("idle")
+    assert rig.arm.holding is None
+    assert rig.arm.blocks["white#1"] == rig.ws.slot("white#1").pose
+    assert Returned("white#1", "white") in rig.events
+
+
 def test_abort_after_release_is_too_late(rig):
     rig.tick(fetch("white"))
     for _ in range(400):

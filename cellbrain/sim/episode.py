@@ -14,6 +14,7 @@ import structlog
 from .. import make_policy
 from ..cell import Cell
 from ..engine import Engine
+from ..errors import UnknownNameError
 from ..flags import Flag, FlagSet
 from ..rules import RuleSet
 from ..statemachine import StateMachine
@@ -25,6 +26,7 @@ from .perception import HandNoise, OraclePerception
 from .world import PHYSICS_HZ, SimWorld
 
 log = structlog.get_logger("cellbrain.sim")
+PERCEPTIONS = ("oracle",)
 TICK = 0.1
 STEPS = int(PHYSICS_HZ * TICK)
 
@@ -73,6 +75,8 @@ class Simulation:
     """Runs episodes of the flag cell. ``setup()`` connects to pybullet; ``close()`` disconnects."""
 
     def __init__(self, config: SimConfig) -> None:
+        if config.perception not in PERCEPTIONS:
+            raise UnknownNameError("perception", config.perception, PERCEPTIONS)
         self.config = config
         self.layout = config.layout or load_layout()
         self.profile = config.operator or profile("default")

@@ -97,8 +97,8 @@ def render(sim: Simulation, size: tuple[int, int] = SIZE) -> np.ndarray[Any, Any
     w = sim.world
     p = w.p
     view = p.computeViewMatrix(
-        cameraEyePosition=(2.1, -0.9, 1.5),
-        cameraTargetPosition=(0.25, 0.15, 0.0),
+        cameraEyePosition=(0.55, -1.75, 1.65),
+        cameraTargetPosition=(0.35, 0.3, 0.0),
         cameraUpVector=(0, 0, 1),
         physicsClientId=w.client,
     )
