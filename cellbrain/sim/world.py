@@ -176,7 +176,7 @@ class SimWorld:
 
     def close(self) -> None:
         if self.p is not None and self.client >= 0:
-            with contextlib.suppress(Exception):
+            with contextlib.suppress(Exception), quiet_stdout():
                 self.p.disconnect(physicsClientId=self.client)
             self.client = -1
 

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 
@@ -215,3 +216,13 @@ def test_conservation_over_many_seeded_episodes(flags, rules):
         for seed in range(12):
             m = sim.run_episode(0, seed)
             assert m["failure"] is None, (seed, m["failure"])
+
+
+@pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="needs xvfb-run for a virtual display")
+def test_gui_opens_a_window_on_a_virtual_display():
+    cmd = ["xvfb-run", "-a", sys.executable, "-m", "cellbrain", "simulate", "--gui", "--policy", "oracle",
+           "--target", "Peru", "--json"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-500:]
+    (episode,) = json.loads(proc.stdout)["episodes"]
+    assert episode["completed"]
