@@ -97,6 +97,8 @@ class SimWorld:
 
     def setup(self) -> None:
         p = self.p = import_pybullet()
+        if self.gui:
+            self._divert_c_stdout()
         with quiet_stdout():
             self.client = p.connect(p.GUI if self.gui else p.DIRECT)
         if self.client < 0:
@@ -174,11 +176,27 @@ class SimWorld:
         self.p.stepSimulation(physicsClientId=self.client)
         self.steps += 1
 
+    def _divert_c_stdout(self) -> None:
+        """The GUI's render thread prints to stdout at any time: send C-level output to stderr,
+        keep Python's ``sys.stdout`` on the real stdout (so ``--json`` stays clean)."""
+        sys.stdout.flush()
+        self._saved_stdout = (sys.stdout, os.dup(1))
+        sys.stdout = os.fdopen(os.dup(1), "w", buffering=1)
+        os.dup2(2, 1)
+
     def close(self) -> None:
         if self.p is not None and self.client >= 0:
             with contextlib.suppress(Exception), quiet_stdout():
                 self.p.disconnect(physicsClientId=self.client)
             self.client = -1
+        saved = getattr(self, "_saved_stdout", None)
+        if saved is not None:
+            sys.stdout.flush()
+            os.dup2(saved[1], 1)
+            os.close(saved[1])
+            sys.stdout.close()
+            sys.stdout = saved[0]
+            self._saved_stdout = None
 
     # -- where things are ---------------------------------------------------------------
 

@@ -220,8 +220,20 @@ def test_conservation_over_many_seeded_episodes(flags, rules):
 
 @pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="needs xvfb-run for a virtual display")
 def test_gui_opens_a_window_on_a_virtual_display():
-    cmd = ["xvfb-run", "-a", sys.executable, "-m", "cellbrain", "simulate", "--gui", "--policy", "oracle",
-           "--target", "Peru", "--json"]
+    cmd = [
+        "xvfb-run",
+        "-a",
+        sys.executable,
+        "-m",
+        "cellbrain",
+        "simulate",
+        "--gui",
+        "--policy",
+        "oracle",
+        "--target",
+        "Peru",
+        "--json",
+    ]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-500:]
     (episode,) = json.loads(proc.stdout)["episodes"]
