@@ -90,6 +90,7 @@ class SimWorld:
         self.body = -1
         self.hand = -1
         self.steps = 0
+        self._saved_stdout: tuple[Any, int] | None = None
 
     @property
     def t(self) -> float:
@@ -189,7 +190,7 @@ class SimWorld:
             with contextlib.suppress(Exception), quiet_stdout():
                 self.p.disconnect(physicsClientId=self.client)
             self.client = -1
-        saved = getattr(self, "_saved_stdout", None)
+        saved = self._saved_stdout
         if saved is not None:
             sys.stdout.flush()
             os.dup2(saved[1], 1)
