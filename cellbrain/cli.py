@@ -4,15 +4,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
 from . import __version__
 from .errors import CellbrainError, ConfigError, Problem
+from .files import write_atomic
 from .logs import LEVELS, configure
 
 EXIT_BAD_INPUT = 2
@@ -33,19 +32,6 @@ def _positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected at least 1, found {value}")
     return value
-
-
-def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file, so a failure leaves the old file intact."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 # -- validate ---------------------------------------------------------------------------
@@ -194,8 +180,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from .flags import load_flags
     from .rules import load_rules
 
-    if args.perception == "camera":
-        raise CellbrainError("perception 'camera' is not available yet; use --perception oracle")
+    if args.realism and args.perception != "camera":
+        raise CellbrainError("--realism applies to --perception camera")
+    if args.realism:
+        from .sim.camera_perception import Realism
+
+        try:
+            Realism.parse(args.realism)
+        except ValueError as exc:
+            raise CellbrainError(str(exc)) from None
     flags = load_flags(args.flags or default_flags_path())
     rules = load_rules(args.rules or default_rules_path(), flags=flags)
     if args.target is not None:
@@ -214,6 +207,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         noise=args.noise,
         gui=args.gui,
         max_time=args.max_time,
+        realism=args.realism,
     )
     results = []
     progress = None
@@ -244,6 +238,24 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(json.dumps(doc, indent=2, sort_keys=False))
     else:
         print(_table(doc))
+    return 0
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    from .assets import asset, default_flags_path
+    from .flags import load_flags
+    from .sim.calibrate import calibrate_layout, render_section, write_ranges
+    from .sim.layout import load_layout
+
+    path = Path(args.layout) if args.layout else asset("sim", "cell.yaml")
+    layout = load_layout(path)
+    flags = load_flags(args.flags or default_flags_path())
+    ranges = calibrate_layout(layout, flags)
+    if args.dry_run:
+        sys.stdout.write(render_section(ranges))
+        return 0
+    write_ranges(path, ranges)
+    print(f"wrote HSV ranges for {len(ranges)} colours to {path}", file=sys.stderr)
     return 0
 
 
@@ -292,10 +304,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--max-time", type=float, default=240.0, metavar="S", help="give up after S simulated seconds"
     )
+    p.add_argument("--realism", metavar="OPTS", help="camera perception: lighting,noise,occlusion")
     p.add_argument("--gui", action="store_true", help="show the pybullet window")
     p.add_argument("--json", action="store_true", help="print one JSON document")
     p.add_argument("--record", metavar="DIR", help="write a video and a JSONL command trace per episode")
     p.set_defaults(func=cmd_simulate)
+
+    per = sub.add_parser("perception", help="camera perception tools")
+    psub = per.add_subparsers(dest="perception_command", required=True, parser_class=_Parser)
+    c = psub.add_parser(
+        "calibrate", help="derive HSV ranges from rendered frames and write them to the layout"
+    )
+    c.add_argument(
+        "--layout", metavar="FILE", help="cell layout to calibrate and update (default: the packaged one)"
+    )
+    c.add_argument(
+        "--flags", metavar="F", help="flag file whose colours are calibrated (default: the packaged one)"
+    )
+    c.add_argument("--dry-run", action="store_true", help="print the ranges, write nothing")
+    c.set_defaults(func=cmd_calibrate)
 
     p = sub.add_parser("schema", help="print the JSON Schema of a file format")
     p.add_argument("format", choices=("flags", "rules"))

@@ -1,6 +1,6 @@
 # The flag cell (metres, robot base frame; z = 0 is the table top). See cellbrain.sim.layout.
 table: {center: [0.35, 0.25], size: [2.4, 2.6], thickness: 0.05}
-robot: {home: [0.30, 0.0, 0.45]}
+robot: {home: [0.05, 0.35, 0.45]}
 block: {size: 0.05, mass: 0.1}
 approach: 0.08                    # approach/retreat height above grasp and put-down poses
 stock:                            # the thesis's grid behind the robot, filled column by column
@@ -29,3 +29,17 @@ safety:
   stopping_time: 0.3              # T_s, s
   intrusion: 0.10                 # C, m (hand reach)
   uncertainty: 0.05               # Z_d + Z_r, m
+cameras:                          # rendered headless with pybullet's TinyRenderer
+  top: {eye: [0.45, 0.22, 4.0], target: [0.45, 0.22, 0.0], up: [-1, 0, 0], fov: 38, size: [640, 480], near: 2.5, far: 4.5}
+  front: {eye: [0.80, 0.0, 0.45], target: [1.35, 0.0, 0.25], up: [0, 0, 1], fov: 62, size: [240, 180], near: 0.1, far: 3.0}
+perception:                       # written by `cellbrain perception calibrate`
+  hsv:
+    red: [[173, 186, 121], [7, 255, 255]]
+    dark_blue: [[107, 189, 61], [121, 255, 201]]
+    light_blue: [[95, 90, 157], [109, 180, 255]]
+    white: [[0, 0, 157], [180, 45, 255]]
+    yellow: [[19, 184, 157], [33, 255, 255]]
+    green: [[56, 150, 78], [70, 240, 218]]
+    orange: [[6, 198, 157], [20, 255, 255]]
+    violet: [[132, 143, 109], [146, 233, 249]]
+    skin: [[5, 40, 114], [21, 131, 255]]

@@ -30,3 +30,13 @@ profiles:
     walk_speed: 0.7
     walk_probability: 0.05
     clearance: 0.6
+  starts_flags:                            # picks up the flag's first block itself (thesis: rules + MediaPipe)
+    reaction_time: {mean: 0.8, sd: 0.2}
+    patience: {mean: 2.0, sd: 0.5}
+    hover_time: {mean: 0.8, sd: 0.2}
+    grip_time: {mean: 0.4, sd: 0.1}
+    hand_speed: 0.8
+    walk_speed: 0.9
+    walk_probability: 0.15
+    clearance: 0.45
+    pick_first_probability: 1.0

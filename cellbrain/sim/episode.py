@@ -26,7 +26,7 @@ from .perception import HandNoise, OraclePerception
 from .world import PHYSICS_HZ, SimWorld
 
 log = structlog.get_logger("cellbrain.sim")
-PERCEPTIONS = ("oracle",)
+PERCEPTIONS = ("oracle", "camera")
 TICK = 0.1
 STEPS = int(PHYSICS_HZ * TICK)
 
@@ -45,6 +45,7 @@ class SimConfig:
     gui: bool = False
     max_time: float = 240.0
     speed_scale: float = 0.6
+    realism: str | None = None  # camera perception: "lighting,noise,occlusion"
 
 
 class _SimClock:
@@ -64,7 +65,7 @@ class Episode:
     flag: Flag
     cell: Cell
     operator: Operator
-    perception: OraclePerception
+    perception: Any
     robot_samples: list[tuple[float, bool]] = field(default_factory=list)
     wrong_fetches: int = 0
     failure: str | None = None
@@ -122,15 +123,35 @@ class Simulation:
             return f.color if f is not None and machine.state != "idle" else ""
 
         operator = Operator(self.world, flag, self.profile, rng, intent, self._tcp_position)
-        perception = OraclePerception(
+        if self.profile.pick_first_probability > 0 and rng.random() < self.profile.pick_first_probability:
+            self._hand_over_first_block(flag, operator.side, machine)
+        oracle = OraclePerception(
             self.world, operator, self._tcp_motion, noise=HandNoise() if cfg.noise else None, rng=rng
         )
-        cell = Cell(
-            engine=Engine(policy), machine=machine, perception=perception, clock=_SimClock(self.world)
-        )
+        source: Any = oracle
+        if cfg.perception == "camera":
+            from .camera_perception import CameraPerception, Realism
+
+            source = CameraPerception(
+                self.world,
+                operator,
+                oracle,
+                realism=Realism.parse(cfg.realism),
+                rng=np.random.default_rng([seed, index, 7]),
+            )
+        cell = Cell(engine=Engine(policy), machine=machine, perception=source, clock=_SimClock(self.world))
         cell.keep_records = False
         cell.setup()
-        return Episode(index, seed, flag, cell, operator, perception)
+        return Episode(index, seed, flag, cell, operator, source)
+
+    def _hand_over_first_block(self, flag: Flag, side: str, machine: StateMachine) -> None:
+        """The operator starts the flag with a block of its first stripe, left on their table."""
+        slot = machine.ledger.choose(flag.stripes[0])
+        if slot is None:
+            return
+        x, y = self.layout.handover[side]
+        self.world.move_body(self.world.blocks[slot.block].body, (x, y, self.layout.block_size / 2))
+        machine.ledger.take(slot.block)
 
     def _tcp_position(self) -> tuple[float, float, float]:
         pos, _ = self.arm.tcp_pose()
@@ -230,6 +251,7 @@ class Simulation:
             "operator_walks": ep.operator.walks,
             **fl,
             "built": ep.operator.placed,
+            **({"perception": ep.perception.report()} if hasattr(ep.perception, "report") else {}),
         }
 
 
@@ -257,6 +279,9 @@ def summarize(episodes: list[dict[str, Any]]) -> dict[str, Any]:
         out[f"mean_{k}"] = round(float(np.mean([e[k] for e in episodes])), 4)
     stripes = sum(len(e["built"]) for e in episodes) or 1
     out["explicit_requests_per_stripe"] = round(sum(e["explicit_requests"] for e in episodes) / stripes, 4)
+    reports = [e["perception"] for e in episodes if "perception" in e]
+    if reports:
+        out["perception"] = {k: round(float(np.mean([r[k] for r in reports])), 4) for k in reports[0]}
     return out
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import colorsys
 import hashlib
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +14,8 @@ from .._validate import Problems
 from ..arm import Pose
 from ..assets import asset
 from ..flags import WRONG_BLOCK, FlagSet
+from ..vision.camera import CameraSpec
+from ..vision.colors import HsvRange
 from ..workspace import Slot, Workspace
 
 Vec2 = tuple[float, float]
@@ -53,6 +55,8 @@ class Layout:
     hand_rest: Vec3
     palette: Mapping[str, RGB]
     safety: Safety
+    cameras: Mapping[str, CameraSpec] = field(default_factory=dict)
+    hsv: Mapping[str, HsvRange] = field(default_factory=dict)
     source: str = "<memory>"
 
     def slot_position(self, i: int) -> Vec3:
@@ -136,7 +140,10 @@ SECTIONS: dict[str, tuple[str, ...]] = {
     "operator": ("left", "right", "hand_rest"),
     "palette": (),
     "safety": ("reaction_time", "stopping_time", "intrusion", "uncertainty"),
+    "cameras": (),
+    "perception": (),
 }
+CAMERA_KEYS = ("eye", "target", "up", "fov", "size", "near", "far")
 
 
 def load_layout(path: str | Path | None = None) -> Layout:
@@ -148,7 +155,10 @@ def load_layout(path: str | Path | None = None) -> Layout:
         problems.fail((1, 1), "file is empty; expected a cell layout mapping")
     if not isinstance(root.value, dict):
         problems.fail(root, f"expected a cell layout mapping, found {root.type_name()}")
-    problems.check_keys(root, SECTIONS, "the cell layout", required=[k for k in SECTIONS if k != "palette"])
+    optional = ("palette", "cameras", "perception")
+    problems.check_keys(
+        root, SECTIONS, "the cell layout", required=[k for k in SECTIONS if k not in optional]
+    )
     top: dict[str, Any] = root.value
     sec: dict[str, dict[str, _yaml.Node]] = {}
     for name, keys in SECTIONS.items():
@@ -201,6 +211,8 @@ def load_layout(path: str | Path | None = None) -> Layout:
         "hand_rest": _numbers(g("operator", "hand_rest"), 3, problems, "'hand_rest'"),
     }
     safety = {k: _number(g("safety", k), problems, f"'{k}'") for k in SECTIONS["safety"]}
+    cameras = _cameras(top.get("cameras"), problems)
+    hsv = _hsv(top.get("perception"), problems)
     problems.raise_if_any()
     v: dict[str, Any] = values
     return Layout(
@@ -224,5 +236,68 @@ def load_layout(path: str | Path | None = None) -> Layout:
         hand_rest=v["hand_rest"],
         palette=palette,
         safety=Safety(**{k: float(x) for k, x in safety.items() if x is not None}),
+        cameras=cameras,
+        hsv=hsv,
         source=str(path),
     )
+
+
+def _cameras(node: _yaml.Node | None, problems: Problems) -> dict[str, CameraSpec]:
+    out: dict[str, CameraSpec] = {}
+    if node is None:
+        return out
+    if not isinstance(node.value, dict):
+        problems.add(node, f"expected 'cameras' as a mapping name -> camera, found {node.type_name()}")
+        return out
+    for name, cam in node.value.items():
+        if not isinstance(cam.value, dict):
+            problems.add(cam, f"expected camera {name!r} as a mapping, found {cam.type_name()}")
+            continue
+        problems.check_keys(cam, CAMERA_KEYS, f"camera {name!r}", required=CAMERA_KEYS)
+        v = cam.value
+        eye = _numbers(v.get("eye"), 3, problems, "'eye'")
+        target = _numbers(v.get("target"), 3, problems, "'target'")
+        up = _numbers(v.get("up"), 3, problems, "'up'")
+        size = _numbers(v.get("size"), 2, problems, "'size'")
+        fov = _number(v.get("fov"), problems, "'fov'")
+        near = _number(v.get("near"), problems, "'near'")
+        far = _number(v.get("far"), problems, "'far'")
+        if near is not None and far is not None and near >= far:
+            problems.add(v["far"], f"camera {name!r}: 'far' must be beyond 'near'")
+            continue
+        if None in (eye, target, up, size, fov, near, far):
+            continue
+        assert eye and target and up and size and fov and near and far
+        out[name] = CameraSpec(eye, target, up, fov, int(size[0]), int(size[1]), near, far)  # type: ignore[arg-type]
+    return out
+
+
+def _hsv(node: _yaml.Node | None, problems: Problems) -> dict[str, HsvRange]:
+    out: dict[str, HsvRange] = {}
+    if node is None:
+        return out
+    if not isinstance(node.value, dict):
+        problems.add(node, f"expected 'perception' as a mapping, found {node.type_name()}")
+        return out
+    problems.check_keys(node, ("hsv",), "'perception'")
+    ranges = node.value.get("hsv")
+    if ranges is None:
+        return out
+    if not isinstance(ranges.value, dict):
+        problems.add(
+            ranges,
+            f"expected 'hsv' as a mapping colour -> [[h, s, v], [h, s, v]], found {ranges.type_name()}",
+        )
+        return out
+    for color, spec in ranges.value.items():
+        pair = spec.value
+        if not isinstance(pair, list) or len(pair) != 2:
+            problems.add(
+                spec, f"expected the range of {color!r} as [[h, s, v], [h, s, v]], found {spec.type_name()}"
+            )
+            continue
+        lo = _numbers(pair[0], 3, problems, f"the lower bound of {color!r}")
+        hi = _numbers(pair[1], 3, problems, f"the upper bound of {color!r}")
+        if lo is not None and hi is not None:
+            out[color] = HsvRange(tuple(int(x) for x in lo), tuple(int(x) for x in hi))  # type: ignore[arg-type]
+    return out

@@ -20,6 +20,7 @@ from .world import SimWorld
 Vec3 = tuple[float, float, float]
 TIMINGS = ("reaction_time", "patience", "hover_time", "grip_time")
 SCALARS = ("hand_speed", "walk_speed", "walk_probability", "clearance")
+OPTIONAL = {"pick_first_probability": 0.0}
 
 
 @dataclass(frozen=True)
@@ -35,6 +36,7 @@ class Profile:
     walk_speed: float
     walk_probability: float
     clearance: float
+    pick_first_probability: float = 0.0
 
 
 def load_profiles(path: str | Path | None = None) -> dict[str, Profile]:
@@ -54,7 +56,9 @@ def load_profiles(path: str | Path | None = None) -> dict[str, Profile]:
         if not isinstance(spec.value, dict):
             problems.add(spec, f"expected profile {name!r} as a mapping, found {spec.type_name()}")
             continue
-        problems.check_keys(spec, TIMINGS + SCALARS, f"profile {name!r}", required=TIMINGS + SCALARS)
+        problems.check_keys(
+            spec, TIMINGS + SCALARS + tuple(OPTIONAL), f"profile {name!r}", required=TIMINGS + SCALARS
+        )
         values: dict[str, Any] = {}
         for key in TIMINGS:
             t = spec.value.get(key)
@@ -66,7 +70,7 @@ def load_profiles(path: str | Path | None = None) -> dict[str, Profile]:
                 problems.add(t, f"expected {key!r} as {{mean: seconds, sd: seconds}}, found {t.type_name()}")
             elif nums:
                 values[key] = (float(nums[0]), float(nums[1]))
-        for key in SCALARS:
+        for key in SCALARS + tuple(OPTIONAL):
             v = spec.value.get(key)
             if v is not None and (
                 isinstance(v.value, bool) or not isinstance(v.value, (int, float)) or v.value < 0
@@ -74,9 +78,10 @@ def load_profiles(path: str | Path | None = None) -> dict[str, Profile]:
                 problems.add(v, f"expected {key!r} as a number of at least 0, found {v.type_name()}")
             elif v is not None:
                 values[key] = float(v.value)
-        if "walk_probability" in values and values["walk_probability"] > 1:
-            problems.add(spec.value["walk_probability"], "'walk_probability' must be at most 1")
-        if len(values) == len(TIMINGS) + len(SCALARS):
+        for key in ("walk_probability", "pick_first_probability"):
+            if values.get(key, 0) > 1:
+                problems.add(spec.value[key], f"{key!r} must be at most 1")
+        if all(k in values for k in TIMINGS + SCALARS):
             out[name] = Profile(name=name, **values)
     problems.raise_if_any()
     return out

@@ -88,12 +88,15 @@ class OraclePerception:
         self.detected_frames += 1
         return True
 
-    def separation_ok(self) -> tuple[bool, str]:
-        """ISO/TS 15066 speed-and-separation: hand to tool distance against S_p."""
+    def separation_ok(self, hand: tuple[float, float, float] | None = None) -> tuple[bool, str]:
+        """ISO/TS 15066 speed-and-separation: hand to tool distance against S_p.
+
+        ``hand`` is where perception sees the hand (default: the simulator's truth).
+        """
         layout: Layout = self.world.layout
         s = layout.safety
         tcp, velocity = self.tcp()  # type: ignore[operator]
-        hand = self.operator.hand
+        hand = hand if hand is not None else self.operator.hand
         d = math.dist(tcp, hand)
         # Speeds toward each other, as the standard has it: the tool's velocity along the line
         # to the hand; the hand at its profile speed while it moves (worst case), else 0.

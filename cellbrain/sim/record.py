@@ -25,6 +25,7 @@ class Recorder:
         self.episode: int | None = None
         self.trace: Any = None
         self.video: Any = None
+        self.camera_video: Any = None
         self.frames: list[np.ndarray[Any, Any]] = []
         self.commands_seen = 0
         self.ticks = 0
@@ -39,7 +40,12 @@ class Recorder:
         self.ticks = 0
         stem = self.folder / f"episode_{ep.index:03d}"
         self.trace = stem.with_suffix(".jsonl").open("w", encoding="utf-8")
-        self.video = cv2.VideoWriter(str(stem.with_suffix(".mp4")), cv2.VideoWriter.fourcc(*"mp4v"), 5, SIZE)
+        fourcc = cv2.VideoWriter.fourcc(*"mp4v")
+        self.video = cv2.VideoWriter(str(stem.with_suffix(".mp4")), fourcc, 5, SIZE)
+        if hasattr(ep.perception, "annotated"):
+            spec = ep.perception.top.spec
+            path = str(stem) + "_camera.mp4"
+            self.camera_video = cv2.VideoWriter(path, fourcc, 5, (spec.width, spec.height))
         self._write(
             {"event": "start", "flag": ep.flag.name, "stripes": list(ep.flag.stripes), "seed": ep.seed}
         )
@@ -81,15 +87,18 @@ class Recorder:
             frame = render(self.sim)
             self.video.write(frame[:, :, ::-1].copy())
             self.frames.append(frame)
+            if self.camera_video is not None:
+                self.camera_video.write(ep.perception.annotated()[:, :, ::-1].copy())
         self.ticks += 1
 
     def close(self) -> None:
         if self.trace is not None:
             self.trace.close()
             self.trace = None
-        if self.video is not None:
-            self.video.release()
-            self.video = None
+        for video in (self.video, self.camera_video):
+            if video is not None:
+                video.release()
+        self.video = self.camera_video = None
 
 
 def render(sim: Simulation, size: tuple[int, int] = SIZE) -> np.ndarray[Any, Any]:

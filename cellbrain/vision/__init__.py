@@ -1,0 +1,1 @@
+"""Perception from pixels (OpenCV): colour ranges, block blobs, hover gestures, user side, block in hand."""

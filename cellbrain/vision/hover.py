@@ -1,0 +1,75 @@
+"""Hover gestures over signal blocks: covered long enough, then visible again -> one event.
+
+The thesis fired when a small block became visible again after being covered. Here a cover
+counts only if it lasts ``min_covered`` frames (a hand passing over takes less) and uses
+hysteresis: a block is covered below ``covered_below`` of its pixels visible and visible
+again above ``visible_above``, so flicker at the edge of the hand does not fire twice.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass
+class HoverDetector:
+    """One per signal block; ``update`` returns True on the frame the gesture completes."""
+
+    min_covered: int = 3
+    covered_below: float = 0.25
+    visible_above: float = 0.55
+    covered: bool = False
+    frames_covered: int = 0
+
+    def update(self, visible_fraction: float, hand_present: bool) -> bool:
+        if not self.covered:
+            if visible_fraction < self.covered_below and hand_present:
+                self.covered, self.frames_covered = True, 1
+            return False
+        if visible_fraction > self.visible_above:
+            fired = self.frames_covered >= self.min_covered
+            self.covered, self.frames_covered = False, 0
+            return fired
+        self.frames_covered += 1
+        return False
+
+
+@dataclass
+class SideDetector:
+    """Left/right from the operator's nearest point; switches after ``confirm`` frames past ``margin``."""
+
+    margin: float = 0.08
+    confirm: int = 3
+    side: str | None = None
+    _pending: int = 0
+
+    def update(self, y: float | None) -> str | None:
+        if y is None:
+            return self.side
+        seen = "left" if y > 0 else "right"
+        if self.side is None:
+            self.side = seen
+        elif seen != self.side and abs(y) > self.margin:
+            self._pending += 1
+            if self._pending >= self.confirm:
+                self.side, self._pending = seen, 0
+        else:
+            self._pending = 0
+        return self.side
+
+
+@dataclass
+class Pool:
+    """Majority over the last ``n`` frames (the thesis pooled 3 frames)."""
+
+    n: int = 3
+    frames: list[frozenset[tuple[str, str]]] = field(default_factory=list)
+
+    def update(self, items: frozenset[tuple[str, str]]) -> frozenset[tuple[str, str]]:
+        self.frames = [*self.frames[-(self.n - 1) :], items]
+        counts: dict[tuple[str, str], int] = {}
+        for f in self.frames:
+            for it in f:
+                counts[it] = counts.get(it, 0) + 1
+        need = len(self.frames) // 2 + 1
+        return frozenset(it for it, c in counts.items() if c >= need)

@@ -1,0 +1,151 @@
+"""Camera perception on rendered frames of the cell."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from cellbrain.flags import parse_flags
+from cellbrain.sim.calibrate import calibrate_layout
+from cellbrain.sim.camera_perception import CameraPerception, Realism
+from cellbrain.sim.layout import load_layout
+from cellbrain.sim.operator import Operator, profile
+from cellbrain.sim.perception import OraclePerception
+from cellbrain.sim.world import SimWorld
+
+
+def rig(world, flag="Peru", **kw):
+    op = Operator(
+        world,
+        world.flags.flag(flag),
+        profile("default"),
+        np.random.default_rng(0),
+        lambda: "",
+        lambda: (0.0, 0.0, 0.5),
+    )
+    oracle = OraclePerception(world, op, lambda: ((0.05, 0.35, 0.45), (0.0, 0.0, 0.0)))
+    return op, CameraPerception(world, op, oracle, **kw)
+
+
+def test_every_block_of_the_default_palette_is_detected(world):
+    _, cam = rig(world)
+    for _ in range(3):
+        obs = cam.observe(0.0)
+    assert obs.stock == dict(world.flags.inventory)
+    assert cam.report()["block_detection_f1"] == 1.0
+    assert {b.color for b in cam.last_blobs} == set(world.flags.inventory)
+
+
+def test_new_colour_names_after_calibration():
+    fs = parse_flags(
+        "inventory: {teal: 2, mauve: 1, ochre: 2}\nflags:\n  A: [teal, mauve, ochre]\n", "new.yaml"
+    )
+    layout = load_layout()
+    layout = dataclasses.replace(layout, hsv=calibrate_layout(layout, fs))
+    world = SimWorld(layout, fs)
+    world.setup()
+    try:
+        _, cam = rig(world, flag="A")
+        for _ in range(3):
+            obs = cam.observe(0.0)
+        assert obs.stock == {"teal": 2, "mauve": 1, "ochre": 2}
+    finally:
+        world.close()
+
+
+def test_missing_ranges_are_a_clear_error(flags):
+    layout = dataclasses.replace(load_layout(), hsv={})
+    world = SimWorld(layout, flags)
+    world.setup()
+    try:
+        with pytest.raises(Exception, match="run `cellbrain perception calibrate`"):
+            rig(world)
+    finally:
+        world.close()
+
+
+def test_removed_block_is_seen_missing_and_handover_block_seen(world):
+    _, cam = rig(world)
+    x, y = world.layout.handover["left"]
+    world.move_body(world.blocks["white#1"].body, (x, y, world.layout.block_size / 2))
+    for _ in range(3):
+        obs = cam.observe(0.0)
+    assert obs.stock["white"] == 0
+    assert ("handover_left", "white") in {(p, c) for p, c in cam.pool.frames[-1]}
+
+
+def _hover(world, op, cam, color, frames):
+    x, y, _ = world.position(world.signals[color])
+    events = []
+    for _ in range(frames):
+        op.hand = (x, y, 0.09)
+        world.move_body(world.hand, op.hand)
+        events += cam.observe(0.0).hovers
+    op.hand = op.rest_position()
+    world.move_body(world.hand, op.hand)
+    for _ in range(2):
+        events += cam.observe(0.0).hovers
+    return events
+
+
+def test_hover_events_from_scripted_hand_motion(world):
+    op, cam = rig(world)
+    assert _hover(world, op, cam, "green", 1) == []  # passing over
+    (first,) = _hover(world, op, cam, "green", 6)
+    (second,) = _hover(world, op, cam, "violet", 6)
+    assert (first.color, second.color) == ("green", "violet")
+    assert second.seq > first.seq
+
+
+def test_side_changes_with_the_operator(world):
+    op, cam = rig(world)
+    sides = []
+    for side in ("right", "left"):
+        op.body = op.body_position(side)
+        world.move_body(world.body, op.body)
+        for _ in range(4):
+            sides.append(cam.observe(0.0).user_side)
+    assert sides[:4] == ["right"] * 4 and sides[-1] == "left"
+
+
+def test_block_in_hand_colour(world):
+    op, cam = rig(world)
+    assert cam.observe(0.0).in_hand is None
+    op.carrying = "green#1"
+    world.set_kinematic(world.blocks["green#1"].body, True)
+    op.hand = (1.15, -0.2, 0.25)
+    world.move_body(world.hand, op.hand)
+    world.move_body(world.blocks["green#1"].body, (op.hand[0], op.hand[1], op.hand[2] - 0.06))
+    assert cam.observe(0.0).in_hand == "green"
+
+
+def test_realism_lowers_detection(world):
+    _, clean = rig(world)
+    for _ in range(3):
+        clean.observe(0.0)
+    f1 = []
+    for seed in range(4):
+        _, cam = rig(world, realism=Realism.parse("lighting,noise"), rng=np.random.default_rng(seed))
+        for _ in range(3):
+            cam.observe(0.0)
+        f1.append(cam.report()["block_detection_f1"])
+    assert clean.report()["block_detection_f1"] == 1.0
+    assert np.mean(f1) < 0.97
+
+
+def test_realism_parse_rejects_unknown_options():
+    with pytest.raises(ValueError, match="unknown realism option 'fog'"):
+        Realism.parse("noise,fog")
+
+
+def test_camera_episode_completes(flags, rules):
+    from cellbrain.sim import SimConfig, Simulation
+
+    with Simulation(SimConfig(flags=flags, rules=rules, policy="oracle", perception="camera")) as sim:
+        m = sim.run_episode(0, 4, target="Italy")
+    assert m["completed"], m["failure"]
+    assert m["built"] == ["green", "white", "red"]
+    for key in ("hover_precision", "hover_recall", "side_accuracy", "block_detection_f1"):
+        assert m["perception"][key] >= 0.95, (key, m["perception"])

@@ -1,0 +1,91 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cellbrain.vision.camera import Camera, CameraSpec
+from cellbrain.vision.colors import HsvRange, calibrate, fit_range
+from cellbrain.vision.hover import HoverDetector, Pool, SideDetector
+
+SPEC = CameraSpec((0.4, 0.2, 3.0), (0.4, 0.2, 0.0), (-1, 0, 0), 40, 320, 240, 1.0, 4.0)
+
+
+def test_project_unproject_round_trip():
+    cam = Camera(SPEC)
+    pts = np.array([[0.1, 0.3, 0.0], [0.9, -0.4, 0.05], [0.4, 0.2, 0.5]])
+    uv = cam.project(pts)
+    z = SPEC.eye[2] - pts[:, 2]  # looking straight down: optical-axis distance
+    back = cam.unproject(uv[:, 0] - 0.5, uv[:, 1] - 0.5, z)
+    assert np.allclose(back, pts, atol=1e-9)
+    assert cam.project(np.array([[0.4, 0.2, 0.0]]))[0] == pytest.approx([160, 120])
+
+
+def test_matrices_match_pybullet():
+    import pybullet as p
+
+    cam = Camera(SPEC)
+    view = np.array(p.computeViewMatrix(SPEC.eye, SPEC.target, SPEC.up)).reshape(4, 4).T
+    proj = np.array(p.computeProjectionMatrixFOV(SPEC.fov, SPEC.width / SPEC.height, SPEC.near, SPEC.far))
+    assert np.allclose(view, cam.view, atol=1e-6)
+    assert np.allclose(proj.reshape(4, 4).T, cam.proj, atol=1e-6)
+    # focal length for a 40 degree vertical field of view at 240 rows
+    assert cam.fx == pytest.approx(120 / np.tan(np.radians(20)))
+
+
+def test_depth_buffer_to_metres():
+    cam = Camera(SPEC)
+    assert cam.depth_to_metres(np.array([0.0, 1.0])) == pytest.approx([SPEC.near, SPEC.far])
+
+
+def test_hue_wrap_for_red():
+    r = HsvRange((173, 100, 100), (7, 255, 255))
+    hsv = np.array([[[0, 200, 200], [178, 200, 200], [10, 200, 200], [90, 200, 200]]], dtype=np.uint8)
+    assert r.mask(hsv).tolist() == [[True, True, False, False]]
+
+
+def test_fit_range_for_achromatic_colour_spans_all_hues():
+    white = np.array([[0, 3, 240], [90, 5, 235]], dtype=np.uint8)
+    r = fit_range(white)
+    assert r.lo[0] == 0 and r.hi[0] == 180 and r.hi[1] < 60
+
+
+def test_calibration_refuses_colours_it_cannot_separate():
+    red = np.array([[0, 230, 190]] * 10, dtype=np.uint8)
+    crimson = np.array([[1, 228, 185]] * 10, dtype=np.uint8)
+    green = np.array([[60, 200, 150]] * 10, dtype=np.uint8)
+    assert set(calibrate({"red": red, "green": green})) == {"red", "green"}
+    from cellbrain.errors import ConfigError
+
+    with pytest.raises(ConfigError) as info:
+        calibrate({"red": red, "crimson": crimson, "green": green}, path="cell.yaml")
+    assert str(info.value.problems[0]).startswith(
+        "cell.yaml:1:1: colours 'red' and 'crimson' cannot be separated: 100% of 'crimson' pixels"
+    )
+
+
+def test_hover_needs_a_deliberate_cover_then_reveal():
+    d = HoverDetector(min_covered=3)
+    frames = [1.0, 0.1, 1.0, 1.0]  # a hand passing over for one frame
+    assert [d.update(f, True) for f in frames] == [False] * 4
+    frames = [1.0, 0.1, 0.0, 0.1, 0.0, 0.4, 0.9, 1.0]  # covered 5 frames, flicker at 0.4, then visible
+    assert [d.update(f, True) for f in frames] == [False] * 6 + [True, False]
+    # covered by something that is not a hand (the robot): no gesture
+    d = HoverDetector()
+    assert not any(d.update(f, False) for f in [0.0] * 6 + [1.0])
+
+
+def test_side_hysteresis():
+    s = SideDetector(margin=0.08, confirm=3)
+    seq = [0.4, 0.3, -0.02, -0.05, -0.3, -0.3, -0.3, -0.3]
+    assert [s.update(y) for y in seq] == ["left"] * 6 + ["right", "right"]
+    assert s.update(None) == "right"
+
+
+def test_pool_majority():
+    pool = Pool(3)
+    a, b = ("s1", "red"), ("s2", "red")
+    assert pool.update(frozenset({a, b})) == {a, b}
+    assert pool.update(frozenset({a})) == {a}  # b in 1 of 2 frames: not a majority
+    assert pool.update(frozenset({a, b})) == {a, b}  # b in 2 of 3
+    assert pool.update(frozenset({b})) == {a, b}  # a in 2 of the last 3
+    assert pool.update(frozenset({b})) == {b}
