@@ -2,7 +2,7 @@
 table: {center: [0.35, 0.25], size: [2.4, 2.6], thickness: 0.05}
 robot: {home: [0.05, 0.35, 0.45]}
 block: {size: 0.05, mass: 0.1}
-approach: 0.08                    # approach/retreat height above grasp and put-down poses
+approach: 0.15                    # approach/retreat height above grasp and put-down poses (clears the stock)
 stock:                            # the thesis's grid behind the robot, filled column by column
   origin: [-0.36, 0.543]
   rows: 2

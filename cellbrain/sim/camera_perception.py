@@ -132,6 +132,7 @@ class CameraPerception:
         self.min_area = max(4, int(0.3 * side_px * side_px))
         self.slots = {name: b for name, b in world.blocks.items()}
         self.slot_state: dict[str, str | None] = {name: b.color for name, b in world.blocks.items()}
+        self.touched: set[str] = set()
         self.pool = Pool(3)
         self.hover = {c: HoverDetector() for c in world.signals}
         self.windows = self._signal_windows()
@@ -243,16 +244,19 @@ class CameraPerception:
             u0, v0 = round(u), round(v)
             window = heights[max(0, v0 - 4) : v0 + 5, max(0, u0 - 4) : u0 + 5]
             if window.size and window.max() > OCCLUDED_ABOVE:
+                self.touched.add(name)
                 continue  # hidden: keep what was last seen
             colours = [c for p, c in pooled if p == name]
-            self.slot_state[name] = colours[0] if colours else None
+            if colours:
+                self.slot_state[name] = colours[0]
+                self.touched.discard(name)
+            elif name in self.touched:
+                self.slot_state[name] = None
         stock = dict.fromkeys(self.world.flags.inventory, 0)
         for color in self.slot_state.values():
             if color is not None:
                 stock[color] = stock.get(color, 0) + 1
-        seen = {(n, c) for n, c in self.slot_state.items() if c is not None}
-        seen |= {(p, c) for p, c in pooled if p.startswith("handover")}
-        return stock, seen
+        return stock, set(pooled)
 
     def _place_of(self, x: float, y: float) -> str | None:
         for name, block in self.slots.items():

@@ -60,11 +60,13 @@ class OraclePerception:
             hovers, self._pending = tuple(events), []
         side = min(w.layout.operator, key=lambda s: math.dist(w.layout.operator[s], self.operator.body[:2]))
         clear, reason = self.separation_ok()
+        carrying = self.operator.carrying
         return Observation(
             t=t,
             stock=stock,
             hovers=hovers,
             user_side=side,  # type: ignore[arg-type]
+            in_hand=w.blocks[carrying].color if carrying is not None else None,
             safety_clear=clear,
             safety_reason=reason,
         )

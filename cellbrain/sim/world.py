@@ -19,7 +19,7 @@ from ..workspace import Workspace
 from .layout import Layout
 
 PHYSICS_HZ = 240
-TOL = 0.012  # a block within this of a place is in it (m)
+TOL = 0.02  # a block within this of a place is in it (m)
 
 
 @contextlib.contextmanager

@@ -68,12 +68,26 @@ def test_missing_ranges_are_a_clear_error(flags):
 
 def test_removed_block_is_seen_missing_and_handover_block_seen(world):
     _, cam = rig(world)
+    slot = world.blocks["white#1"].slot
+    world.move_body(world.hand, (slot.x, slot.y, 0.12))  # something reaches over the slot...
+    cam.observe(0.0)
     x, y = world.layout.handover["left"]
-    world.move_body(world.blocks["white#1"].body, (x, y, world.layout.block_size / 2))
+    world.move_body(world.blocks["white#1"].body, (x, y, world.layout.block_size / 2))  # ...and takes the block
+    world.move_body(world.hand, (1.2, -0.3, 0.2))
     for _ in range(3):
         obs = cam.observe(0.0)
     assert obs.stock["white"] == 0
     assert ("handover_left", "white") in {(p, c) for p, c in cam.pool.frames[-1]}
+
+
+def test_a_block_that_vanishes_untouched_stays_counted(world):
+    """Only a missed detection can make a block vanish with nothing over its slot."""
+    _, cam = rig(world)
+    world.move_body(world.blocks["yellow#1"].body, (3.0, 3.0, -1.0))
+    for _ in range(3):
+        obs = cam.observe(0.0)
+    assert obs.stock["yellow"] == 1  # the belief holds...
+    assert not any(color == "yellow" for _, color in cam.pool.frames[-1])  # ...though nothing is detected
 
 
 def _hover(world, op, cam, color, frames):
@@ -149,3 +163,62 @@ def test_camera_episode_completes(flags, rules):
     assert m["built"] == ["green", "white", "red"]
     for key in ("hover_precision", "hover_recall", "side_accuracy", "block_detection_f1"):
         assert m["perception"][key] >= 0.95, (key, m["perception"])
+
+
+def test_calibrate_cli_writes_ranges_and_keeps_the_rest(tmp_path):
+    import subprocess
+    import sys
+
+    from cellbrain.assets import asset
+
+    layout = tmp_path / "cell.yaml"
+    original = asset("sim", "cell.yaml").read_text()
+    stripped = original[: original.index("perception:")]
+    layout.write_text(stripped)
+    proc = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "perception", "calibrate", "--layout", str(layout)],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+    text = layout.read_text()
+    assert text.startswith(stripped) and "perception:" in text
+    assert load_layout(layout).hsv == load_layout().hsv
+
+
+def test_calibrate_cli_fails_clearly_for_inseparable_colours(tmp_path):
+    import subprocess
+    import sys
+
+    from cellbrain.assets import asset
+
+    layout = tmp_path / "cell.yaml"
+    text = (
+        asset("sim", "cell.yaml")
+        .read_text()
+        .replace("orange: [0.95, 0.45, 0.05]", "orange: [0.80, 0.09, 0.08]")
+    )
+    layout.write_text(text)
+    proc = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "perception", "calibrate", "--layout", str(layout)],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 2
+    first = proc.stderr.splitlines()[0]
+    assert first.startswith(f"{layout}:1:1: colours 'red' and 'orange' cannot be separated")
+    assert "Traceback" not in proc.stderr
+    assert layout.read_text() == text  # nothing written
+
+
+def test_operator_starting_the_flag_is_seen_through_the_front_camera(flags, rules):
+    from cellbrain.sim import SimConfig, Simulation
+
+    config = SimConfig(
+        flags=flags, rules=rules, policy="reactive", perception="camera", operator=profile("starts_flags")
+    )
+    with Simulation(config) as sim:
+        m = sim.run_episode(0, 2, target="Ireland")
+    assert m["completed"], m["failure"]
+    assert m["built"] == ["green", "white", "orange"]
+    assert m["explicit_requests"] == 2  # the robot fetched only stripes 2 and 3

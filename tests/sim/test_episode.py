@@ -238,3 +238,15 @@ def test_gui_opens_a_window_on_a_virtual_display():
     assert proc.returncode == 0, proc.stderr[-500:]
     (episode,) = json.loads(proc.stdout)["episodes"]
     assert episode["completed"]
+
+
+@pytest.mark.parametrize(("policy", "requests"), [("reactive", 2), ("rules", 0)])
+def test_operator_picking_the_first_block_starts_the_flag(flags, rules, policy, requests):
+    config = SimConfig(
+        flags=flags, rules=rules, policy=policy, operator=cellbrain.sim.profile("starts_flags")
+    )
+    with Simulation(config) as sim:
+        m = sim.run_episode(0, 2, target="Portugal")
+    assert m["completed"], m["failure"]
+    assert m["built"] == ["green", "red", "red"]
+    assert m["explicit_requests"] == requests
