@@ -72,7 +72,9 @@ def test_removed_block_is_seen_missing_and_handover_block_seen(world):
     world.move_body(world.hand, (slot.x, slot.y, 0.12))  # something reaches over the slot...
     cam.observe(0.0)
     x, y = world.layout.handover["left"]
-    world.move_body(world.blocks["white#1"].body, (x, y, world.layout.block_size / 2))  # ...and takes the block
+    world.move_body(
+        world.blocks["white#1"].body, (x, y, world.layout.block_size / 2)
+    )  # ...and takes the block
     world.move_body(world.hand, (1.2, -0.3, 0.2))
     for _ in range(3):
         obs = cam.observe(0.0)
@@ -222,3 +224,43 @@ def test_operator_starting_the_flag_is_seen_through_the_front_camera(flags, rule
     assert m["completed"], m["failure"]
     assert m["built"] == ["green", "white", "orange"]
     assert m["explicit_requests"] == 2  # the robot fetched only stripes 2 and 3
+
+
+def test_realism_needs_camera_perception():
+    import subprocess
+    import sys
+
+    proc = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "simulate", "--realism", "noise"], capture_output=True, text=True
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == "cellbrain: error: --realism applies to --perception camera"
+
+
+@pytest.mark.slow
+def test_cli_camera_episodes_meet_the_quality_bar():
+    import json
+    import subprocess
+    import sys
+
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cellbrain",
+            "simulate",
+            "--perception",
+            "camera",
+            "--episodes",
+            "2",
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-400:]
+    doc = json.loads(proc.stdout)
+    assert all(e["completed"] for e in doc["episodes"])
+    for key in ("hover_precision", "hover_recall", "side_accuracy", "block_detection_f1"):
+        assert doc["summary"]["perception"][key] >= 0.95, key
