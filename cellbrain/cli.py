@@ -259,6 +259,56 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- grasp ----------------------------------------------------------------------------
+
+
+def _grasp_data(spec: str, seed: int) -> Any:
+    from .grasp import load_dataset
+
+    if spec == "synthetic":
+        import tempfile
+
+        from .grasp import write_dataset
+        from .grasp.synth import generate
+
+        with tempfile.TemporaryDirectory() as tmp:
+            write_dataset(tmp, generate(seed=seed))
+            return load_dataset(tmp)
+    return load_dataset(spec)
+
+
+def cmd_grasp_synth(args: argparse.Namespace) -> int:
+    from .grasp import write_dataset
+    from .grasp.synth import generate
+
+    write_dataset(
+        args.out, generate(users=args.users, sessions=args.sessions, frames=args.frames, seed=args.seed)
+    )
+    print(f"wrote {args.users * args.sessions * 4} files to {args.out}/hands_keypoints", file=sys.stderr)
+    return 0
+
+
+def cmd_grasp_evaluate(args: argparse.Namespace) -> int:
+    from .grasp.evaluate import evaluate
+
+    ds = _grasp_data(args.data, args.seed)
+    doc = evaluate(
+        ds, args.arch, args.protocol, args.runs, max_epochs=args.max_epochs, patience=args.patience
+    )
+    if args.json:
+        print(json.dumps(doc, indent=2))
+        return 0
+    s = doc["summary"]
+    print(
+        f"{args.arch} {args.protocol}: accuracy {s['accuracy']:.3f}  precision {s['precision']:.3f}  "
+        f"recall {s['recall']:.3f}  F1 {s['f1']:.3f}"
+    )
+    print("confusion (rows: truth) " + " ".join(f"{c[:6]:>6}" for c in s["classes"]))
+    for name, row in zip(s["classes"], s["confusion"], strict=True):
+        print(f"{name:>23} " + " ".join(f"{v:>6}" for v in row))
+    return 0
+
+
 # -- parser -----------------------------------------------------------------------------
 
 Command = Callable[[argparse.Namespace], int]
@@ -323,6 +373,26 @@ def build_parser() -> argparse.ArgumentParser:
     )
     c.add_argument("--dry-run", action="store_true", help="print the ranges, write nothing")
     c.set_defaults(func=cmd_calibrate)
+
+    gr = sub.add_parser("grasp", help="grasp recognition from hand keypoints")
+    gsub = gr.add_subparsers(dest="grasp_command", required=True, parser_class=_Parser)
+    g = gsub.add_parser("synth", help="write a synthetic keypoint dataset in the thesis layout")
+    g.add_argument("--out", required=True, metavar="DIR")
+    g.add_argument("--users", type=_positive_int, default=3)
+    g.add_argument("--sessions", type=_positive_int, default=4)
+    g.add_argument("--frames", type=_positive_int, default=60, help="frames per object and session")
+    g.add_argument("--seed", type=int, default=0)
+    g.set_defaults(func=cmd_grasp_synth)
+    g = gsub.add_parser("evaluate", help="train and test with one of the thesis's protocols")
+    g.add_argument("--arch", choices=("cnn", "transformer"), default="cnn")
+    g.add_argument("--protocol", choices=("full", "session", "user", "louo"), default="full")
+    g.add_argument("--runs", type=_positive_int, default=1)
+    g.add_argument("--data", default="synthetic", metavar="synthetic|DIR")
+    g.add_argument("--seed", type=int, default=0, help="seed of the synthetic data")
+    g.add_argument("--max-epochs", type=_positive_int, default=300)
+    g.add_argument("--patience", type=_positive_int, default=30)
+    g.add_argument("--json", action="store_true")
+    g.set_defaults(func=cmd_grasp_evaluate)
 
     p = sub.add_parser("schema", help="print the JSON Schema of a file format")
     p.add_argument("format", choices=("flags", "rules"))

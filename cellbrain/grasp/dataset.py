@@ -16,8 +16,10 @@ from __future__ import annotations
 
 import re
 from collections import Counter
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -172,7 +174,7 @@ def format_points(points: NDArray[np.floating], precision: int = 6) -> str:
 
 
 def write_dataset(
-    folder: str | Path, frames: dict[tuple[str, int, int], list[NDArray[np.floating] | None]]
+    folder: str | Path, frames: Mapping[tuple[str, int, int], Sequence[NDArray[Any] | None]]
 ) -> None:
     """Write ``{(object, user, session): [points (21|42, 3) or None per frame]}`` in the thesis format."""
     out = Path(folder) / "hands_keypoints"
