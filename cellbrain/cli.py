@@ -309,6 +309,62 @@ def cmd_grasp_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_grasp_train(args: argparse.Namespace) -> int:
+    from .grasp.models import THESIS_PARAMETERS, parameters
+    from .grasp.store import save_model
+    from .grasp.train import predict, scores, stratified_split, train
+
+    ds = _grasp_data(args.data, args.seed)
+    tr, va, te = stratified_split(ds.labels, args.seed)
+    fit = train(
+        args.arch,
+        ds.x[tr],
+        ds.labels[tr],
+        ds.x[va],
+        ds.labels[va],
+        seed=args.seed,
+        max_epochs=args.max_epochs,
+        patience=args.patience,
+        classes=len(ds.classes),
+    )
+    test = scores(ds.labels[te], predict(fit.model, ds.x[te]).argmax(axis=1), len(ds.classes))
+    card = {
+        "arch": args.arch,
+        "classes": list(ds.classes),
+        "data": {"source": args.data, "seed": args.seed, "frames": len(ds), "skipped": dict(ds.skipped)},
+        "split": {"train": len(tr), "val": len(va), "test": len(te), "kind": "stratified 60/20/20"},
+        "training": {
+            "epochs": fit.epochs,
+            "best_epoch": fit.best_epoch,
+            "seconds": round(fit.seconds, 1),
+            "max_epochs": args.max_epochs,
+            "patience": args.patience,
+        },
+        "test": test,
+        "thesis_parameters": THESIS_PARAMETERS[args.arch],
+    }
+    save_model(fit.model, args.out, card)
+    print(
+        f"{args.arch}: {parameters(fit.model)} parameters (thesis {THESIS_PARAMETERS[args.arch]}), "
+        f"test accuracy {test['accuracy']:.3f}, {fit.epochs} epochs in {fit.seconds:.0f} s -> {args.out}"
+    )
+    return 0
+
+
+def cmd_grasp_predict(args: argparse.Namespace) -> int:
+    from .grasp import load_dataset
+    from .grasp.store import load_model
+    from .grasp.train import predict
+
+    model, classes, _ = load_model(args.model)
+    ds = load_dataset(args.data, classes)
+    probs = predict(model, ds.x)
+    for row in probs:
+        best = int(row.argmax())
+        print(f"{classes[best]} {row[best]:.3f}")
+    return 0
+
+
 # -- parser -----------------------------------------------------------------------------
 
 Command = Callable[[argparse.Namespace], int]
@@ -383,6 +439,18 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--frames", type=_positive_int, default=60, help="frames per object and session")
     g.add_argument("--seed", type=int, default=0)
     g.set_defaults(func=cmd_grasp_synth)
+    g = gsub.add_parser("train", help="train a classifier and save weights with a JSON model card")
+    g.add_argument("--arch", choices=("cnn", "transformer"), default="cnn")
+    g.add_argument("--data", default="synthetic", metavar="synthetic|DIR")
+    g.add_argument("--out", required=True, metavar="FILE.pt")
+    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--max-epochs", type=_positive_int, default=300)
+    g.add_argument("--patience", type=_positive_int, default=30)
+    g.set_defaults(func=cmd_grasp_train)
+    g = gsub.add_parser("predict", help="print the recognised object of every frame of a dataset folder")
+    g.add_argument("--model", required=True, metavar="FILE.pt")
+    g.add_argument("--data", required=True, metavar="DIR")
+    g.set_defaults(func=cmd_grasp_predict)
     g = gsub.add_parser("evaluate", help="train and test with one of the thesis's protocols")
     g.add_argument("--arch", choices=("cnn", "transformer"), default="cnn")
     g.add_argument("--protocol", choices=("full", "session", "user", "louo"), default="full")

@@ -14,7 +14,7 @@ def load(name: str):
 
 
 def test_every_example_is_tested():
-    tested = {"cell_gif", "custom_cell", "decision_walkthrough", "flag_assembly"}
+    tested = {"cell_gif", "custom_cell", "decision_walkthrough", "flag_assembly", "tool_handover"}
     assert {p.stem for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -56,3 +56,10 @@ def test_cell_gif(tmp_path, capsys):
     im = Image.open(out)
     assert im.size == (320, 240) and im.n_frames >= 2  # identical frames are merged
     assert "wrote" in capsys.readouterr().out
+
+
+def test_tool_handover(capsys):
+    results = load("tool_handover").main(("screwdriver", "cube"))
+    assert [r["delivered"] for r in results] == ["screws", "lid"]
+    assert all(r["fetched"] == [r["delivered"]] for r in results)  # no wrong fetch
+    assert "robot brought screws" in capsys.readouterr().out

@@ -96,6 +96,10 @@ class SimWorld:
     def t(self) -> float:
         return self.steps / PHYSICS_HZ
 
+    def now(self) -> float:
+        """Simulated seconds since the scene was built (the cell's clock)."""
+        return self.t
+
     def setup(self) -> None:
         p = self.p = import_pybullet()
         if self.gui:

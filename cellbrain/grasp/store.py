@@ -1,0 +1,74 @@
+"""Saving and loading trained grasp classifiers: weights plus a JSON model card."""
+
+from __future__ import annotations
+
+import json
+import platform
+from pathlib import Path
+from typing import Any
+
+from ..errors import ConfigError
+from ..files import write_atomic
+from .models import ARCHITECTURES, parameters
+
+
+def card_path(weights: Path) -> Path:
+    return weights.with_suffix(".json")
+
+
+def save_model(model: Any, path: str | Path, card: dict[str, Any]) -> None:
+    """Write ``path`` (torch state dict) and its card ``path.json`` (via temporary files)."""
+    import io
+
+    import torch
+
+    path = Path(path)
+    buf = io.BytesIO()
+    torch.save(
+        {
+            "format": "cellbrain-grasp/1",
+            "arch": card["arch"],
+            "classes": card["classes"],
+            "state_dict": model.state_dict(),
+        },
+        buf,
+    )
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_bytes(buf.getvalue())
+    tmp.replace(path)
+    versions = {"python": platform.python_version(), "torch": torch.__version__}
+    write_atomic(
+        card_path(path),
+        json.dumps({**card, "parameters": parameters(model), "versions": versions}, indent=2) + "\n",
+    )
+
+
+def load_model(path: str | Path) -> tuple[Any, tuple[str, ...], dict[str, Any]]:
+    """(model in eval mode, class names, card); a bad or missing file is a one-line ``ConfigError``."""
+    import torch
+
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError("model file not found", path=path)
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises many kinds for a corrupt file
+        raise ConfigError(f"not a readable torch file ({type(exc).__name__})", path=path) from None
+    if (
+        not isinstance(blob, dict)
+        or blob.get("format") != "cellbrain-grasp/1"
+        or blob.get("arch") not in ARCHITECTURES
+    ):
+        raise ConfigError("not a cellbrain grasp model (expected format cellbrain-grasp/1)", path=path)
+    classes = tuple(blob["classes"])
+    model = ARCHITECTURES[blob["arch"]](len(classes))
+    try:
+        model.load_state_dict(blob["state_dict"])
+    except (RuntimeError, KeyError) as exc:
+        raise ConfigError(
+            f"weights do not fit the {blob['arch']} architecture: {str(exc).splitlines()[0]}", path=path
+        ) from None
+    model.eval()
+    card = json.loads(card_path(path).read_text()) if card_path(path).is_file() else {}
+    return model, classes, card

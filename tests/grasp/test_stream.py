@@ -1,0 +1,94 @@
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from cellbrain.errors import ConfigError
+from cellbrain.grasp.models import GraspCNN
+from cellbrain.grasp.store import load_model, save_model
+from cellbrain.grasp.stream import GraspStream
+
+
+class Fixed(torch.nn.Module):
+    """A stand-in classifier whose output is set by the test."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.logits = torch.zeros(4)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.logits.expand(len(x), 4)
+
+
+CLASSES = ("bottle", "cube", "phone", "screwdriver")
+FRAME = np.random.default_rng(0).normal(size=(21, 3))
+
+
+def test_vote_threshold_and_dropouts():
+    model = Fixed()
+    s = GraspStream(model, CLASSES, window=4, threshold=0.7, hold=3)
+    model.logits = torch.tensor([0.0, 0.0, 0.0, 4.0])  # screwdriver, p ~ 0.95
+    assert s.update(FRAME).object == "screwdriver"
+    model.logits = torch.tensor([0.0, 0.0, 0.0, 0.0])  # no idea: p = 0.25 each
+    assert s.update(FRAME) is None  # mean of 0.95 and 0.25 = 0.6 < 0.7: no object
+    s2 = GraspStream(model, CLASSES, window=4, threshold=0.7, hold=3)
+    assert s2.update(FRAME) is None  # below the threshold: no object held
+
+
+def test_short_dropouts_do_not_flicker():
+    model = Fixed()
+    model.logits = torch.tensor([5.0, 0.0, 0.0, 0.0])
+    s = GraspStream(model, CLASSES, window=4, threshold=0.7, hold=3)
+    s.update(FRAME)
+    assert [getattr(s.update(None), "object", None) for _ in range(4)] == ["bottle"] * 3 + [None]
+
+
+def test_save_and_load_round_trip(tmp_path):
+    model = GraspCNN()
+    save_model(model, tmp_path / "m.pt", {"arch": "cnn", "classes": list(CLASSES)})
+    loaded, classes, card = load_model(tmp_path / "m.pt")
+    assert classes == CLASSES and card["parameters"] == 156644
+    x = torch.rand(2, 21, 3)
+    assert torch.allclose(loaded(x), model.eval()(x))
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [(b"not a torch file", "not a readable torch file"), (None, "model file not found")],
+)
+def test_bad_model_files(tmp_path, content, message):
+    path = tmp_path / "bad.pt"
+    if content is not None:
+        path.write_bytes(content)
+    with pytest.raises(ConfigError, match=message):
+        load_model(path)
+
+
+def test_foreign_torch_file(tmp_path):
+    torch.save({"weights": [1, 2, 3]}, tmp_path / "other.pt")
+    with pytest.raises(ConfigError, match="not a cellbrain grasp model"):
+        load_model(tmp_path / "other.pt")
+
+
+def test_shipped_models_load():
+    from cellbrain.assets import asset
+
+    for name, params in (("grasp_cnn.pt", 156644), ("grasp_transformer.pt", 16384)):
+        _, classes, card = load_model(asset("models", name))
+        assert classes == CLASSES and card["parameters"] == params
+        assert card["test"]["accuracy"] > 0.9 and card["data"]["source"] == "synthetic"
+
+
+def test_cli_predict_with_a_bad_model_exits_2(tmp_path):
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"xx")
+    proc = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "grasp", "predict", "--model", str(bad), "--data", "."],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 2 and proc.stderr.startswith(f"{bad}:1:1: not a readable torch file")
