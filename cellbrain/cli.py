@@ -289,20 +289,27 @@ def cmd_grasp_synth(args: argparse.Namespace) -> int:
 
 
 def cmd_grasp_evaluate(args: argparse.Namespace) -> int:
-    from .grasp.evaluate import evaluate
+    from .grasp.evaluate import evaluate, plot, table
 
     ds = _grasp_data(args.data, args.seed)
+    curves: dict[str, list[tuple[float, float]]] = {}
     doc = evaluate(
-        ds, args.arch, args.protocol, args.runs, max_epochs=args.max_epochs, patience=args.patience
+        ds,
+        args.arch,
+        args.protocol,
+        args.runs,
+        max_epochs=args.max_epochs,
+        patience=args.patience,
+        curves=curves,
     )
+    if args.plot:
+        for png in plot(curves, doc, Path(args.plot)):
+            print(f"wrote {png}", file=sys.stderr)
     if args.json:
         print(json.dumps(doc, indent=2))
         return 0
     s = doc["summary"]
-    print(
-        f"{args.arch} {args.protocol}: accuracy {s['accuracy']:.3f}  precision {s['precision']:.3f}  "
-        f"recall {s['recall']:.3f}  F1 {s['f1']:.3f}"
-    )
+    print(table(doc))
     print("confusion (rows: truth) " + " ".join(f"{c[:6]:>6}" for c in s["classes"]))
     for name, row in zip(s["classes"], s["confusion"], strict=True):
         print(f"{name:>23} " + " ".join(f"{v:>6}" for v in row))
@@ -460,6 +467,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--max-epochs", type=_positive_int, default=300)
     g.add_argument("--patience", type=_positive_int, default=30)
     g.add_argument("--json", action="store_true")
+    g.add_argument("--plot", metavar="DIR", help="write learning curves and the confusion matrix as PNGs")
     g.set_defaults(func=cmd_grasp_evaluate)
 
     p = sub.add_parser("schema", help="print the JSON Schema of a file format")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -49,9 +50,16 @@ def splits(ds: GraspDataset, protocol: str, run: int) -> Iterator[Split]:
 
 
 def evaluate(
-    ds: GraspDataset, arch: str, protocol: str, runs: int = 1, *, max_epochs: int = 300, patience: int = 30
+    ds: GraspDataset,
+    arch: str,
+    protocol: str,
+    runs: int = 1,
+    *,
+    max_epochs: int = 300,
+    patience: int = 30,
+    curves: dict[str, list[tuple[float, float]]] | None = None,
 ) -> dict[str, Any]:
-    """Metrics per split and run, and their means (``summary``)."""
+    """Metrics per split and run, and their means (``summary``); learning curves into ``curves``."""
     results: list[dict[str, Any]] = []
     for run in range(runs):
         for name, tr, va, te in splits(ds, protocol, run):
@@ -67,6 +75,8 @@ def evaluate(
                 classes=len(ds.classes),
             )
             pred = predict(fit.model, ds.x[te]).argmax(axis=1)
+            if curves is not None:
+                curves[f"run {run}, {name}"] = fit.curve
             results.append(
                 {
                     "run": run,
@@ -88,3 +98,56 @@ def evaluate(
         "confusion": np.sum([r["confusion"] for r in results], axis=0).tolist(),
     }
     return {"summary": summary, "runs": results}
+
+
+def table(doc: dict[str, Any]) -> str:
+    """Per-split rows and the mean, in the shape of the thesis's result tables."""
+    lines = [
+        f"{'split':<22} {'run':>3} {'accuracy':>8} {'precision':>9} {'recall':>7} {'F1':>6} {'epochs':>6}"
+    ]
+    for r in doc["runs"]:
+        lines.append(
+            f"{r['split']:<22} {r['run']:>3} {r['accuracy']:>8.3f} {r['precision']:>9.3f} "
+            f"{r['recall']:>7.3f} {r['f1']:>6.3f} {r['epochs']:>6}"
+        )
+    s = doc["summary"]
+    lines.append(
+        f"{'mean':<22} {'':>3} {s['accuracy']:>8.3f} {s['precision']:>9.3f} {s['recall']:>7.3f} "
+        f"{s['f1']:>6.3f}"
+    )
+    return "\n".join(lines)
+
+
+def plot(curves: dict[str, list[tuple[float, float]]], doc: dict[str, Any], folder: Path) -> list[Path]:
+    """Learning curves (train and validation loss per epoch) and the summed confusion matrix as PNGs."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    folder.mkdir(parents=True, exist_ok=True)
+    s = doc["summary"]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for name, curve in curves.items():
+        ep = range(1, len(curve) + 1)
+        line = ax.plot(ep, [c[0] for c in curve], lw=1, label=f"{name} train")[0]
+        ax.plot(ep, [c[1] for c in curve], lw=1, ls="--", color=line.get_color(), label=f"{name} val")
+    ax.set(xlabel="epoch", ylabel="cross-entropy", title=f"{s['arch']}, {s['protocol']}")
+    ax.legend(fontsize=6)
+    fig.tight_layout()
+    curves_png = folder / f"{s['arch']}_{s['protocol']}_learning_curves.png"
+    fig.savefig(curves_png, dpi=110)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(4.2, 3.8))
+    cm = np.array(s["confusion"])
+    ax.imshow(cm, cmap="Blues")
+    ax.set_xticks(range(len(s["classes"])), s["classes"], rotation=45, fontsize=8)
+    ax.set_yticks(range(len(s["classes"])), s["classes"], fontsize=8)
+    for (i, j), v in np.ndenumerate(cm):
+        ax.text(j, i, str(v), ha="center", va="center", fontsize=8)
+    ax.set(xlabel="predicted", ylabel="true", title=f"accuracy {s['accuracy']:.3f}")
+    fig.tight_layout()
+    cm_png = folder / f"{s['arch']}_{s['protocol']}_confusion.png"
+    fig.savefig(cm_png, dpi=110)
+    plt.close(fig)
+    return [curves_png, cm_png]

@@ -127,3 +127,37 @@ def test_cli_bad_dataset_folder(tmp_path):
     assert proc.stderr.strip().endswith(
         "cube_user1_session1.csv:1:1: expected 3 numbers in a point, found 2: [1 2]"
     )
+
+
+def test_cli_table_and_plots(tmp_path):
+    data = tmp_path / "data"
+    write_dataset(data, generate(users=2, sessions=2, frames=10, seed=1))
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cellbrain",
+            "grasp",
+            "evaluate",
+            "--protocol",
+            "session",
+            "--runs",
+            "2",
+            "--data",
+            str(data),
+            "--max-epochs",
+            "2",
+            "--plot",
+            str(tmp_path / "png"),
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert lines[0].split() == ["split", "run", "accuracy", "precision", "recall", "F1", "epochs"]
+    assert (
+        lines[1].startswith("session 1") and lines[2].startswith("session 2") and lines[3].startswith("mean")
+    )
+    pngs = sorted(p.name for p in (tmp_path / "png").iterdir())
+    assert pngs == ["cnn_session_confusion.png", "cnn_session_learning_curves.png"]
