@@ -92,3 +92,16 @@ def test_cli_predict_with_a_bad_model_exits_2(tmp_path):
         text=True,
     )
     assert proc.returncode == 2 and proc.stderr.startswith(f"{bad}:1:1: not a readable torch file")
+
+
+def test_live_landmarker_model_file_errors(tmp_path):
+    from cellbrain.grasp.live import HandLandmarker
+
+    missing = HandLandmarker(tmp_path / "hand_landmarker.task")  # constructing does no I/O
+    with pytest.raises(ConfigError, match="hand landmarker model not found"):
+        missing.setup()
+    bad = tmp_path / "bad.task"
+    bad.write_bytes(b"not a bundle")
+    with pytest.raises(ConfigError) as info:
+        HandLandmarker(bad).setup()
+    assert str(info.value) == f"{bad}:1:1: not a MediaPipe .task model (expected a zip bundle)"
