@@ -31,7 +31,7 @@ test-all: lint
 
 demo: install
 	$(BIN)/cellbrain simulate --policy rules --episodes 3 --seed 7
-	$(BIN)/python examples/flag_assembly.py 1
+	$(BIN)/python examples/flag_assembly.py 3
 
 bench: install
 	@for f in benchmarks/*.py; do echo "== $$f" >&2; $(BIN)/python $$f || exit 1; done
