@@ -9,7 +9,6 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
 
 import structlog
 
@@ -381,6 +380,3 @@ class StateMachine:
 
     def _send(self, name: str, pose: Pose | None) -> None:
         self.commands.append(Command(self._t, self.state, name, pose, self.cause))
-
-    def describe(self) -> dict[str, Any]:
-        return {"state": self.state, "fetching": self.fetching and self.fetching.block, "side": self.side}

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from ..arm import ArmStatus, Pose
 from . import kinematics as K
-from .world import PHYSICS_HZ, SimWorld
+from .world import SimWorld
 
 MAX_ACCELERATION = 2.0
 MAX_JERK = 15.0
@@ -52,8 +52,6 @@ class PybulletArm:
         self.constraint = -1
         self.error: str | None = None
         self.stopped = False
-        self.last_target: Pose | None = None
-        self.ik_checks: list[tuple[float, float]] = []  # (position error m, angle error rad) per solution
 
     # -- set-up -------------------------------------------------------------------------
 
@@ -83,7 +81,7 @@ class PybulletArm:
             p.resetJointState(w.robot, j, FINGER_OPEN, physicsClientId=c)
         self.q, self.dq, self.ddq = q.copy(), np.zeros(6), np.zeros(6)
         self.plan, self.holding, self.constraint, self.error = None, None, -1, None
-        self.grip_until, self.stopped, self.last_target = 0.0, False, None
+        self.grip_until, self.stopped = 0.0, False
         self._command(self.q, self.dq)
         self._fingers(FINGER_OPEN)
 
@@ -147,7 +145,6 @@ class PybulletArm:
                     break
             else:
                 continue
-            self.ik_checks.append((dp, da))
             if best is None or np.abs(q - current).sum() < np.abs(best - current).sum():
                 best = q
         return best
@@ -167,7 +164,7 @@ class PybulletArm:
     # -- the Arm protocol ---------------------------------------------------------------
 
     def move(self, pose: Pose) -> None:
-        self.error, self.stopped, self.last_target = None, False, pose
+        self.error, self.stopped = None, False
         q = self.solve(pose, self.q)
         if q is None:
             self.error = (
@@ -325,6 +322,3 @@ def _quaternion(r: NDArray[np.float64]) -> list[float]:
     q[k] = (r[k, i] + r[i, k]) / s
     q[3] = (r[k, j] - r[j, k]) / s
     return q
-
-
-STEPS_PER_TICK = PHYSICS_HZ // 10

@@ -130,7 +130,6 @@ class CameraPerception:
         d = self.top.spec.eye[2] - layout.block_size
         side_px = layout.block_size * self.top.pixels_per_metre(d)
         self.min_area = max(4, int(0.3 * side_px * side_px))
-        self.slots = {name: b for name, b in world.blocks.items()}
         self.slot_state: dict[str, str | None] = {name: b.color for name, b in world.blocks.items()}
         self.touched: set[str] = set()
         self.pool = Pool(3)
@@ -239,7 +238,7 @@ class CameraPerception:
             if place is not None:
                 current.add((place, b.color))
         pooled = self.pool.update(frozenset(current))
-        for name, block in self.slots.items():
+        for name, block in self.world.blocks.items():
             u, v = self.top.project(np.array([[block.slot.x, block.slot.y, self.world.layout.block_size]]))[0]
             u0, v0 = round(u), round(v)
             window = heights[max(0, v0 - 4) : v0 + 5, max(0, u0 - 4) : u0 + 5]
@@ -259,13 +258,11 @@ class CameraPerception:
         return stock, set(pooled)
 
     def _place_of(self, x: float, y: float) -> str | None:
-        for name, block in self.slots.items():
+        for name, block in self.world.blocks.items():
             if math.hypot(x - block.slot.x, y - block.slot.y) < SLOT_TOL:
                 return name
-        for side, (hx, hy) in self.world.layout.handover.items():
-            if abs(x - hx) < 0.09 and abs(y - hy) < 0.09:
-                return f"handover_{side}"
-        return None
+        side = self.world.handover_side((x, y, 0.0), resting=False)
+        return f"handover_{side}" if side is not None else None
 
     def _hovers(self, t: float, hsv: NDArray[Any], heights: NDArray[np.float64]) -> tuple[HoverEvent, ...]:
         skin = self.ranges[SKIN]
@@ -350,11 +347,8 @@ class CameraPerception:
         for name, block in w.blocks.items():
             if w.in_stock(name):
                 truth.add((name, block.color))
-            else:
-                x, y, z = w.position(block.body)
-                for s, (hx, hy) in w.layout.handover.items():
-                    if abs(x - hx) < 0.09 and abs(y - hy) < 0.09 and z < 0.06:
-                        truth.add((f"handover_{s}", block.color))
+            elif (mat := w.handover_side(w.position(block.body))) is not None:
+                truth.add((f"handover_{mat}", block.color))
         q.tp += len(seen & truth)
         q.fp += len(seen - truth)
         q.fn += len(truth - seen)

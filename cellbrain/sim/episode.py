@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -46,14 +45,6 @@ class SimConfig:
     max_time: float = 240.0
     speed_scale: float = 0.6
     realism: str | None = None  # camera perception: "lighting,noise,occlusion"
-
-
-class _SimClock:
-    def __init__(self, world: SimWorld) -> None:
-        self.world = world
-
-    def now(self) -> float:
-        return self.world.t
 
 
 @dataclass
@@ -139,7 +130,7 @@ class Simulation:
                 realism=Realism.parse(cfg.realism),
                 rng=np.random.default_rng([seed, index, 7]),
             )
-        cell = Cell(engine=Engine(policy), machine=machine, perception=source, clock=_SimClock(self.world))
+        cell = Cell(engine=Engine(policy), machine=machine, perception=source, clock=self.world)
         cell.keep_records = False
         cell.setup()
         return Episode(index, seed, flag, cell, operator, source)
@@ -203,10 +194,7 @@ class Simulation:
                 if math.dist((x, y, z), w.layout.flag_position(i, len(ep.flag.stripes))) < 0.02:
                     continue
                 return f"{name} moved off the flag to ({x:.2f}, {y:.2f}, {z:.2f})"
-            if any(
-                abs(x - hx) < 0.09 and abs(y - hy) < 0.09 and z < 0.06
-                for hx, hy in w.layout.handover.values()
-            ):
+            if w.handover_side((x, y, z)) is not None:
                 continue
             if z < -0.05:
                 return f"{name} fell off the table"
@@ -304,4 +292,4 @@ def run(
     return {"episodes": results, "summary": summarize(results)}
 
 
-__all__ = ["Path", "SimConfig", "Simulation", "run", "summarize"]
+__all__ = ["SimConfig", "Simulation", "run", "summarize"]

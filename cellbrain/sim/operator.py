@@ -207,10 +207,12 @@ class Operator:
             self._start_hover(t, need)
 
     def _block_on_handover(self) -> tuple[str, str] | None:
-        for side, (x, y) in self.world.layout.handover.items():
+        for side in self.world.layout.handover:
             for name, block in self.world.blocks.items():
-                bx, by, bz = self.world.position(block.body)
-                if abs(bx - x) < 0.09 and abs(by - y) < 0.09 and bz < 0.06 and name != self.carrying:
+                if (
+                    name != self.carrying
+                    and self.world.handover_side(self.world.position(block.body)) == side
+                ):
                     return name, side
         return None
 

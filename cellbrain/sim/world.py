@@ -20,6 +20,8 @@ from .layout import Layout
 
 PHYSICS_HZ = 240
 TOL = 0.02  # a block within this of a place is in it (m)
+HANDOVER_HALF = 0.09  # half the side of a handover mat (m)
+RESTING_BELOW = 0.06  # a block centre lower than this lies on the table (m)
 
 
 @contextlib.contextmanager
@@ -149,7 +151,8 @@ class SimWorld:
             x, y, z = lay.signal_position(i)
             self.signals[color] = self._box((ss, ss, ss), (x, y, z), lay.color(color), mass=0)
         for x, y in lay.handover.values():
-            self._box((0.09, 0.09, 0.002), (x, y, 0.001), (0.85, 0.85, 0.8), mass=0, collide=False)
+            half = (HANDOVER_HALF, HANDOVER_HALF, 0.002)
+            self._box(half, (x, y, 0.001), (0.85, 0.85, 0.8), mass=0, collide=False)
         fx, fy = lay.flag_area
         self._box((0.05, 0.12, 0.001), (fx, fy, 0.001), (0.3, 0.3, 0.3), mass=0, collide=False)
         ox, oy = lay.operator["right"]
@@ -223,6 +226,16 @@ class SimWorld:
         x, y, z = self.position(self.blocks[block].body)
         px, py, pz = (pose.x, pose.y, pose.z) if isinstance(pose, Pose) else pose
         return math.dist((x, y, z), (px, py, pz)) < tol
+
+    def handover_side(self, pos: tuple[float, float, float], *, resting: bool = True) -> str | None:
+        """The handover mat under ``pos`` (and, if ``resting``, low enough to lie on it), if any."""
+        x, y, z = pos
+        if resting and z >= RESTING_BELOW:
+            return None
+        for side, (hx, hy) in self.layout.handover.items():
+            if abs(x - hx) < HANDOVER_HALF and abs(y - hy) < HANDOVER_HALF:
+                return side
+        return None
 
     def in_stock(self, block: str) -> bool:
         return self.at(block, self.blocks[block].slot)
