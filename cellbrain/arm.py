@@ -4,7 +4,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Literal, Protocol, runtime_checkable
+
+Vec3 = tuple[float, float, float]
+StopKind = Literal["smooth", "controlled"]
+"""``smooth``: end a motion at the planning limits (an abort); ``controlled``: a protective
+stop at the arm's highest deceleration, within the stopping time the safety monitor assumes."""
 
 
 @dataclass(frozen=True)
@@ -26,12 +31,21 @@ class Pose:
 
 @dataclass(frozen=True)
 class ArmStatus:
-    """What the arm is doing: ``busy`` while moving or stopping; ``holding`` a block id or ``None``."""
+    """What the arm reports: ``busy`` while moving, stopping or gripping; ``holding`` when the
+    gripper closed on something; the measured tool position and velocity (base frame, m and
+    m/s) when the arm can tell, for the separation monitor."""
 
     busy: bool
-    holding: str | None = None
+    holding: bool = False
     error: str | None = None
     stopped: bool = False  # the last motion ended by stop(), not by arriving
+    tool: Vec3 | None = None
+    tool_velocity: Vec3 | None = None
+
+    @property
+    def tool_speed(self) -> float:
+        """|tool velocity| in m/s (0 when not reported)."""
+        return math.hypot(*self.tool_velocity) if self.tool_velocity is not None else 0.0
 
 
 @runtime_checkable
@@ -39,7 +53,10 @@ class Arm(Protocol):
     """An arm backend. Every call returns at once; ``status()`` tells when a motion is done.
 
     A new ``move`` while moving replaces the current motion; ``stop`` brings the arm to
-    rest smoothly; a failed command (unreachable pose, nothing to grasp) sets ``error``.
+    rest (``kind``: see ``StopKind``); a failed command (unreachable pose) sets ``error``.
+    The machine knows which block it went for, so ``holding`` is only "closed on something".
+    ``limit_speed`` is how the separation monitor slows the arm near a person.
+    ``cellbrain.testing.check_arm`` checks an implementation against these promises.
     """
 
     def move(self, pose: Pose) -> None: ...
@@ -48,6 +65,10 @@ class Arm(Protocol):
 
     def release(self) -> None: ...
 
-    def stop(self) -> None: ...
+    def stop(self, kind: StopKind = "smooth") -> None: ...
+
+    def limit_speed(self, speed: float | None) -> None:
+        """Keep the tool at most ``speed`` m/s from now on (``None``: no limit)."""
+        ...
 
     def status(self) -> ArmStatus: ...

@@ -15,7 +15,8 @@ from .flags import FlagSet
 from .memory import TaskMemory
 from .observations import Observation, PerceptionSource
 from .policies.base import Policy
-from .statemachine import Delivered, Event, StateMachine, TickInput, Transition
+from .safety import SafetyParams, SafetyStatus, SeparationMonitor
+from .statemachine import Event, StateMachine, TickInput, Transition
 from .workspace import Workspace
 
 log = structlog.get_logger("cellbrain.cell")
@@ -42,7 +43,7 @@ class ManualClock:
 
 @dataclass(frozen=True)
 class TickRecord:
-    """What happened in one tick: the snapshot, the decisions, the machine's events."""
+    """What happened in one tick: the snapshot, the safety verdict, decisions, events."""
 
     t: float
     observation: Observation
@@ -50,10 +51,16 @@ class TickRecord:
     events: tuple[Event, ...]
     transitions: tuple[Transition, ...]
     state: str
+    safety: SafetyStatus
 
 
 class Cell:
-    """Runs one tick at a time on an injected clock; build offline, then ``setup()``."""
+    """Runs one tick at a time on an injected clock; build offline, then ``setup()``.
+
+    A tick: perceive; the separation monitor judges the hand and tool and, if it must, stops
+    the arm itself; the engine decides; the machine acts and reports events; memory records
+    the memory decisions and the events (so it never runs ahead of the machine).
+    """
 
     def __init__(
         self,
@@ -63,12 +70,14 @@ class Cell:
         perception: PerceptionSource,
         clock: Clock,
         memory: TaskMemory | None = None,
+        monitor: SeparationMonitor | None = None,
     ) -> None:
         self.engine = engine
         self.machine = machine
         self.perception = perception
         self.clock = clock
         self.memory = memory or TaskMemory()
+        self.monitor = monitor or SeparationMonitor()
         self.records: list[TickRecord] = []
         self.keep_records = True
 
@@ -84,6 +93,7 @@ class Cell:
         workspace: Workspace | None = None,
         machine: type[StateMachine] = StateMachine,
         extra_rules: Mapping[str, Rule] | Iterable[Rule] = (),
+        safety: SafetyParams | None = None,
     ) -> Cell:
         """The usual wiring: an engine over ``policy`` and a state machine over ``arm``."""
         ws = workspace or Workspace.grid(flags)
@@ -92,6 +102,7 @@ class Cell:
             machine=machine(arm, ws),
             perception=perception,
             clock=clock,
+            monitor=SeparationMonitor(safety),
         )
 
     def setup(self) -> None:
@@ -103,18 +114,25 @@ class Cell:
         self.memory.new_flag()
 
     def tick(self) -> TickRecord:
-        """Observe, decide, act, once."""
+        """Observe, judge safety, decide, act, record, once."""
         t = self.clock.now()
         obs = self.perception.observe(t)
-        decisions = self.engine.tick(obs, self.memory, self.machine.snapshot())
+        arm = self.machine.arm
+        status = arm.status()
+        safety = self.monitor.update(t, obs.hand, status.tool, status.tool_velocity)
+        if safety.tripped:
+            arm.stop("controlled")
+            log.info("protective stop", t=round(t, 3), reason=safety.reason)
+        elif safety.clear:
+            arm.limit_speed(safety.speed_limit)
+        decisions = self.engine.tick(obs, self.memory, self.machine.snapshot(), safety)
+        before = len(self.machine.transitions)
+        events = self.machine.step(TickInput(t, decisions, obs, status, safety))
+        self.memory.t = t
         for decision in decisions:
             self.memory.apply(decision)
-        before = len(self.machine.transitions)
-        status = self.machine.arm.status()
-        events = self.machine.step(TickInput(t, decisions, obs, status))
         for event in events:
-            if isinstance(event, Delivered):
-                self.memory.accept(event.color)
+            self.memory.record(event)
             log.info(type(event).__name__.lower(), t=round(t, 3), **vars(event))
         record = TickRecord(
             t,
@@ -123,6 +141,7 @@ class Cell:
             tuple(events),
             tuple(self.machine.transitions[before:]),
             self.machine.state,
+            safety,
         )
         if self.keep_records:
             self.records.append(record)

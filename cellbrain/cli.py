@@ -15,6 +15,7 @@ from .files import write_atomic
 from .logs import LEVELS, configure
 
 EXIT_BAD_INPUT = 2
+EXIT_INCOMPLETE = 1  # simulate: some episode did not complete
 
 
 class _Parser(argparse.ArgumentParser):
@@ -170,7 +171,9 @@ def _table(doc: dict[str, Any]) -> str:
     summary = doc["summary"]
     lines.append(
         "mean: {mean_makespan_s:.1f} s per flag, {mean_explicit_requests:.2f} requests, "
-        "{mean_wrong_fetches:.2f} wrong fetches, completed {completed:.0%}".format(**summary)
+        "{mean_wrong_fetches:.2f} wrong fetches, completed {completed:.0%}; "
+        "{requests_unanswered} requests unanswered, {separation_violations} separation "
+        "violations".format(**summary)
     )
     return "\n".join(lines)
 
@@ -238,7 +241,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(json.dumps(doc, indent=2, sort_keys=False))
     else:
         print(_table(doc))
-    return 0
+    failed = [e for e in results if not e["completed"]]
+    for e in failed:
+        print(f"cellbrain: episode {e['episode']} did not complete: {e['failure']}", file=sys.stderr)
+    return EXIT_INCOMPLETE if failed else 0
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:

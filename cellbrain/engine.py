@@ -10,10 +10,10 @@ import structlog
 
 from ._experta import Fact, KnowledgeEngine, Rule
 from .facts import (
-    DECISION_FACTS,
     Accepted,
     Anticipate,
     Candidate,
+    Decision,
     Grasped,
     Hover,
     InHand,
@@ -26,14 +26,17 @@ from .facts import (
     Task,
     Tick,
     UserSide,
+    decision_order,
 )
 from .memory import TaskMemory
 from .observations import Observation
 from .orchestration import BUILTIN_RULES
 from .policies.base import Policy, eligible
+from .safety import CLEAR, SafetyStatus
 
 log = structlog.get_logger("cellbrain.engine")
 FactKey = tuple[str, frozenset[tuple[Any, Any]]]
+QUIET_MODULES = frozenset({"cellbrain.facts", "experta.fact"})  # derived vocabulary facts, InitialFact
 SITUATION_FACTS = frozenset(
     {"Task", "Accepted", "Rejected", "Stock", "Grasped", "UserSide", "InHand", "Anticipate"}
 )
@@ -41,12 +44,25 @@ SITUATION_FACTS = frozenset(
 
 @dataclass(frozen=True)
 class RobotSnapshot:
-    """What the state machine reports to the engine each tick."""
+    """What the state machine reports to the engine each tick (its state and what it declares)."""
 
     state: str = "idle"
     fetching: str = ""
     holding: str = ""
     side: str = ""
+    moving: bool = False
+    abortable: bool = False
+    takes_requests: bool = True
+    approaching: bool = False
+
+
+def reads_tick(pattern: object) -> bool:
+    """True if a rule (or pattern) constrains or binds a ``Tick`` fact's values."""
+    if isinstance(pattern, Tick):
+        return len(pattern) > 0
+    if isinstance(pattern, tuple):  # Rule, NOT, AND, OR, ... are tuples of patterns
+        return any(reads_tick(p) for p in pattern)
+    return False
 
 
 def build_engine(rules: Mapping[str, Rule]) -> KnowledgeEngine:
@@ -64,6 +80,12 @@ class Engine:
 
     Perception and memory facts that stop being true are retracted; facts derived during a
     tick (candidates, decisions) are retracted after it, so nothing stale can fire a rule.
+
+    Each tick: working memory is made equal to the snapshot, a new ``Tick`` is declared and
+    the rules run. When working memory did not change and no rule reads ``Tick``'s values
+    (``reads_tick``), running again would fire the same rules on the same facts, so the
+    previous decisions are returned instead (``skip_unchanged=False`` turns this off; rule
+    actions are assumed to depend only on what they matched and on working memory).
     """
 
     def __init__(
@@ -72,6 +94,7 @@ class Engine:
         *,
         extra_rules: Mapping[str, Rule] | Iterable[Rule] = (),
         builtin_rules: bool = True,
+        skip_unchanged: bool = True,
     ) -> None:
         self.policy = policy
         if isinstance(extra_rules, Mapping):
@@ -79,12 +102,15 @@ class Engine:
         else:
             self.extra_rules = {getattr(r, "__name__", f"extra_{i}"): r for i, r in enumerate(extra_rules)}
         self.builtin_rules = builtin_rules
+        self.skip_unchanged = skip_unchanged
+        self.time_rules: list[str] = []  # rules reading Tick values: no tick is skipped
         self._engine: KnowledgeEngine | None = None
         self._synced: dict[FactKey, Fact] = {}
         self._ticks = 0
         self._last: list[Fact] | None = None
         self._situation: frozenset[FactKey] | None = None
         self._situation_n = 0
+        self._warned: set[str] = set()
         self.skipped = 0
 
     # -- lifecycle ----------------------------------------------------------------------
@@ -100,7 +126,9 @@ class Engine:
 
     def setup(self) -> None:
         """Build the Rete network (done on first tick if not called)."""
-        self._engine = build_engine(self.rules())
+        rules = self.rules()
+        self.time_rules = sorted(name for name, rule in rules.items() if reads_tick(rule))
+        self._engine = build_engine(rules)
         self._engine.reset()
         snapshot = list(self._synced.items())
         self._synced = {}
@@ -120,13 +148,22 @@ class Engine:
 
     @property
     def embeds_policy(self) -> bool:
+        """True if the policy contributes Experta rules instead of ranked candidates."""
         return callable(getattr(self.policy, "engine_rules", None))
+
+    @property
+    def skips(self) -> bool:
+        """True if an unchanged tick may return the previous decisions (see the class doc)."""
+        return self.skip_unchanged and not self.time_rules
 
     # -- one tick -----------------------------------------------------------------------
 
-    def snapshot_facts(self, obs: Observation, memory: TaskMemory, robot: RobotSnapshot) -> list[Fact]:
+    def snapshot_facts(
+        self, obs: Observation, memory: TaskMemory, robot: RobotSnapshot, safety: SafetyStatus = CLEAR
+    ) -> list[Fact]:
         """The perception and task-memory facts that are true now."""
-        facts: list[Fact] = [Stock(color=c, count=n) for c, n in sorted(obs.stock.items())]
+        stock = memory.stock(obs.stock)
+        facts: list[Fact] = [Stock(color=c, count=n) for c, n in sorted(stock.items())]
         facts += [Hover(color=h.color, seq=h.seq) for h in obs.hovers]
         if obs.user_side:
             facts.append(UserSide(side=obs.user_side))
@@ -134,14 +171,23 @@ class Engine:
             facts.append(Grasped(object=obs.grasped.object, confidence=obs.grasped.confidence))
         if obs.in_hand:
             facts.append(InHand(color=obs.in_hand))
-        facts.append(Safety(clear=obs.safety_clear, reason=obs.safety_reason))
+        facts.append(Safety(clear=safety.clear, reason=safety.reason if not safety.clear else ""))
         delivered = tuple(memory.delivered)
         facts.append(Task(delivered=delivered, rejected=tuple(sorted(set(memory.rejected)))))
         facts += [Accepted(color=c, position=i) for i, c in enumerate(delivered)]
         facts += [Rejected(color=c) for c in memory.rejected]
         facts += [Request(color=c) for c in memory.requests]
         facts.append(
-            Robot(state=robot.state, fetching=robot.fetching, holding=robot.holding, side=robot.side)
+            Robot(
+                state=robot.state,
+                fetching=robot.fetching,
+                holding=robot.holding,
+                side=robot.side,
+                moving=robot.moving,
+                abortable=robot.abortable,
+                takes_requests=robot.takes_requests,
+                approaching=robot.approaching,
+            )
         )
         if self.policy is not None and (delivered or self.policy.anticipates_first):
             facts.append(Anticipate())
@@ -154,9 +200,9 @@ class Engine:
                 }
                 rejected = tuple(memory.rejected)
                 ranked = self.policy.candidates(
-                    delivered=delivered, rejected=rejected, stock=obs.stock, **context
+                    delivered=delivered, rejected=rejected, stock=stock, **context
                 )
-                best = eligible(ranked, rejected, obs.stock)[:1]
+                best = eligible(ranked, rejected, stock)[:1]
                 facts += [
                     Candidate(
                         color=c.color, score=float(c.score), source=c.source or self.policy.name, rank=(0,)
@@ -183,15 +229,21 @@ class Engine:
                     self._synced[key] = declared
         return changed
 
-    def tick(self, obs: Observation, memory: TaskMemory, robot: RobotSnapshot | None = None) -> list[Fact]:
+    def tick(
+        self,
+        obs: Observation,
+        memory: TaskMemory,
+        robot: RobotSnapshot | None = None,
+        safety: SafetyStatus = CLEAR,
+    ) -> list[Fact]:
         """Sync working memory to this snapshot, run the rules, return the decisions made."""
         if self._engine is None:
             self.setup()
         engine = self._engine
         assert engine is not None
         self._ticks += 1
-        changed = self._sync(self.snapshot_facts(obs, memory, robot or RobotSnapshot()))
-        if not changed and self._last is not None:
+        changed = self._sync(self.snapshot_facts(obs, memory, robot or RobotSnapshot(), safety))
+        if not changed and self._last is not None and self.skips:
             # Same working memory as last tick: the rules would decide the same again.
             self.skipped += 1
             return [d.copy() for d in self._last]
@@ -212,11 +264,17 @@ class Engine:
         for fact in list(engine.facts.values()):
             if id(fact) in keep or isinstance(fact, (Situation, Candidate)):
                 continue
-            if isinstance(fact, DECISION_FACTS):
+            if isinstance(fact, Decision):
                 decisions.append(fact.copy())
+            elif type(fact).__module__ not in QUIET_MODULES and type(fact).__name__ not in self._warned:
+                self._warned.add(type(fact).__name__)
+                log.warning(
+                    "derived fact retracted after the tick",
+                    fact=type(fact).__name__,
+                    hint="subclass cellbrain.facts.Decision to hand it to the state machine",
+                )
             engine.facts.retract(fact)
-        order = {cls: i for i, cls in enumerate(DECISION_FACTS)}
-        decisions.sort(key=lambda d: order[type(d)])
+        decisions.sort(key=decision_order)
         self._last = decisions
         return [d.copy() for d in decisions]
 

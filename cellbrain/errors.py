@@ -57,6 +57,14 @@ class UnknownNameError(CellbrainError, LookupError):
         return str(self.args[0])
 
 
+class MachineDefinitionError(CellbrainError, TypeError):
+    """A ``StateMachine`` subclass is defined wrongly (raised when the class is created)."""
+
+
+class PluginError(CellbrainError):
+    """A plugin module could not be loaded or defines a name of the wrong kind."""
+
+
 class CellRuntimeError(CellbrainError, RuntimeError):
     """Something went wrong while a cell was running (not a definition problem)."""
 

@@ -2,7 +2,17 @@
 
 Perception and task-memory facts are synced from snapshots every tick (a fact that stops
 being true is retracted); policy facts and decisions are derived during the tick and
-retracted after it. Every rule that should re-evaluate each tick matches ``Tick``.
+retracted after it.
+
+What runs each tick: a rule that matches ``Tick`` is evaluated every tick. When nothing in
+working memory changed since the previous tick, the engine returns that tick's decisions
+instead of running the network again; it does so only when no rule reads ``Tick``'s values
+(``n``, ``t``, or binds the fact), so that skipping cannot change a decision (see
+``Engine.skips``). Anticipation rules match ``Situation`` and re-run only when it changes.
+
+Experta matches a pattern by exact class: ``Fetch()`` does not match a subclass of
+``Fetch``. Every fact derived during a tick that is an instance of ``Decision`` is handed to
+the state machine (subclasses of the built-in decisions included).
 """
 
 from __future__ import annotations
@@ -65,7 +75,11 @@ class InHand(Fact):
 
 
 class Safety(Fact):
-    """Speed-and-separation monitoring: ``clear`` is False while the arm must not move."""
+    """The separation monitor's verdict: ``clear`` is False while the arm must not move.
+
+    Written by ``cellbrain.safety.SeparationMonitor`` before the rules run; no rule can
+    change what the cell does about it.
+    """
 
     clear = Field(bool, mandatory=True)
     reason = Field(str, default="")
@@ -95,18 +109,27 @@ class Rejected(Fact):
 
 
 class Request(Fact):
-    """A colour the operator asked for and has not yet been fetched."""
+    """A colour the operator asked for that is not yet served, declined or superseded."""
 
     color = Field(str, mandatory=True)
 
 
 class Robot(Fact):
-    """The state machine's state, the colour it is fetching, holds and the handover side."""
+    """The state machine's state and what that state declares it is.
+
+    ``moving``: carrying out a fetch; ``abortable``: a refusal or another request stops it;
+    ``takes_requests``: it may start a fetch now; ``approaching``: heading to the handover
+    (a side change re-targets it). ``side`` is the handover side while approaching.
+    """
 
     state = Field(str, mandatory=True)
     fetching = Field(str, default="")
     holding = Field(str, default="")
     side = Field(str, default="")
+    moving = Field(bool, default=False)
+    abortable = Field(bool, default=False)
+    takes_requests = Field(bool, default=False)
+    approaching = Field(bool, default=False)
 
 
 class Anticipate(Fact):
@@ -128,54 +151,71 @@ class Candidate(Fact):
 # --- decisions -------------------------------------------------------------------------
 
 
-class Fetch(Fact):
+class Decision(Fact):
+    """Base of every decision: derived by a rule, handed to the state machine, then retracted.
+
+    Subclass it for a decision of your own; the machine's states receive it in
+    ``TickInput.decisions`` (``inp.first(MyDecision)``).
+    """
+
+
+class Fetch(Decision):
     """Decision: fetch a block of ``color``; ``why`` says which rule or request asked."""
 
     color = Field(str, mandatory=True)
     why = Field(str, mandatory=True)
 
 
-class Abort(Fact):
+class Abort(Decision):
     """Decision: stop the current fetch of ``color`` and put the block back."""
 
     reason = Field(str, mandatory=True)
     color = Field(str, default="")
 
 
-class Retarget(Fact):
+class Retarget(Decision):
     """Decision: the handover moves to ``side``."""
 
     side = Field(str, mandatory=True)
 
 
-class Accept(Fact):
+class Accept(Decision):
     """Decision: record ``color`` as the next accepted stripe (e.g. the operator took it)."""
 
     color = Field(str, mandatory=True)
     why = Field(str, mandatory=True)
 
 
-class Ask(Fact):
+class Ask(Decision):
     """Decision: remember the operator's request for ``color``."""
 
     color = Field(str, mandatory=True)
 
 
-class Decline(Fact):
+class Decline(Decision):
     """Decision: drop the request for ``color`` (e.g. no block of it is left)."""
 
     color = Field(str, mandatory=True)
     reason = Field(str, mandatory=True)
 
 
-class Halt(Fact):
-    """Decision: protective stop now."""
+class Halt(Decision):
+    """Decision: hold the arm now (a rule's own stop; safety stops do not need one)."""
 
     reason = Field(str, mandatory=True)
 
 
-class Resume(Fact):
-    """Decision: the protective stop may end."""
+class Resume(Decision):
+    """Decision: a hold asked for by ``Halt`` may end (once the separation monitor agrees)."""
 
 
-DECISION_FACTS: tuple[type[Fact], ...] = (Halt, Resume, Abort, Retarget, Accept, Ask, Decline, Fetch)
+DECISION_FACTS: tuple[type[Decision], ...] = (Halt, Resume, Abort, Retarget, Accept, Ask, Decline, Fetch)
+"""The built-in decisions, in the order the machine receives them (others come last)."""
+
+
+def decision_order(decision: Fact) -> int:
+    """Sort key: a built-in decision's place (a subclass takes its base's), others after them."""
+    for i, cls in enumerate(DECISION_FACTS):
+        if isinstance(decision, cls):
+            return i
+    return len(DECISION_FACTS)

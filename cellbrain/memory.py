@@ -1,54 +1,119 @@
-"""Task memory: the flag in progress, refusals since the last stripe, pending requests."""
+"""Task memory: the flag in progress, refusals since the last stripe, the operator's requests.
+
+Memory changes only from decisions that need no machine (``Ask``, ``Decline``, ``Accept``)
+and from what the machine reports it did (``Started``, ``Aborted``, ``Delivered``,
+``Returned``, ``Failed``), never from a decision the machine may not carry out.
+
+A request lives until it is *served* (a block of its colour is accepted as the next stripe),
+*declined* with a reason (no usable block left), *superseded* (the operator accepts another
+block or asks for something else) or *withdrawn* (the operator refuses the very block).
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 from ._experta import Fact
-from .facts import Abort, Accept, Ask, Decline, Fetch
+from .facts import Accept, Ask, Decline
 
 REJECTING_ABORTS = ("wrong_guess", "operator_requested")
+EXHAUSTED = 1 << 30  # a colour whose blocks the machine could not find at all
+
+
+@dataclass
+class RequestRecord:
+    """One operator request and how it ended (``outcome`` is empty while it is pending)."""
+
+    color: str
+    t: float
+    outcome: str = ""  # served | declined | superseded | withdrawn
+    reason: str = ""
+    t_end: float | None = None
+
+    def close(self, outcome: str, reason: str, t: float) -> None:
+        """End the request."""
+        self.outcome, self.reason, self.t_end = outcome, reason, t
 
 
 @dataclass
 class TaskMemory:
-    """What the cell remembers about the current flag; updated from decisions and events."""
+    """What the cell remembers about the current flag; see the module doc."""
 
     delivered: list[str] = field(default_factory=list)
     rejected: list[str] = field(default_factory=list)
-    requests: list[str] = field(default_factory=list)
+    history: list[RequestRecord] = field(default_factory=list)
+    unavailable: dict[str, int] = field(default_factory=dict)  # colour -> blocks out of use
+    failures: dict[str, str] = field(default_factory=dict)  # colour -> last failure reason
     explicit_requests: int = 0
+    t: float = 0.0  # time of the tick being applied
+
+    @property
+    def requests(self) -> list[str]:
+        """Colours of the pending requests, oldest first."""
+        return [r.color for r in self.history if not r.outcome]
+
+    def pending(self) -> list[RequestRecord]:
+        """The requests not yet served, declined, superseded or withdrawn."""
+        return [r for r in self.history if not r.outcome]
 
     def new_flag(self) -> None:
-        """Forget the previous flag."""
+        """Forget the previous flag (pending requests are superseded by it)."""
+        self._close(lambda r: True, "superseded", "a new flag started")
         self.delivered.clear()
         self.rejected.clear()
-        self.requests.clear()
+        self.history.clear()
         self.explicit_requests = 0
 
     def accept(self, color: str) -> None:
-        """``color`` is the next stripe: refusals and requests for it are cleared."""
+        """``color`` is the next stripe: its requests are served, others superseded."""
         self.delivered.append(color)
         self.rejected.clear()
-        if color in self.requests:
-            self.requests.remove(color)
+        self._close(lambda r: r.color == color, "served", f"{color} accepted")
+        self._close(lambda r: True, "superseded", f"{color} accepted instead")
+
+    def stock(self, seen: dict[str, int]) -> dict[str, int]:
+        """Usable blocks per colour: what perception sees minus blocks a failed fetch took out."""
+        return {c: max(0, n - self.unavailable.get(c, 0)) for c, n in seen.items()}
 
     def apply(self, decision: Fact) -> None:
-        """Record the memory effect of one decision."""
+        """Record a memory decision (``Ask``, ``Decline``, ``Accept``); others are ignored here."""
         if isinstance(decision, Ask):
-            if decision["color"] not in self.requests:
-                self.requests.append(decision["color"])
-                self.explicit_requests += 1
-            if decision["color"] in self.rejected:
-                self.rejected.remove(decision["color"])
-        elif isinstance(decision, Decline):
-            if decision["color"] in self.requests:
-                self.requests.remove(decision["color"])
-        elif isinstance(decision, Abort):
             color = decision["color"]
-            if decision["reason"] in REJECTING_ABORTS and color and color not in self.rejected:
-                self.rejected.append(color)
+            self._close(lambda r: r.color != color, "superseded", f"asked for {color}")
+            if color not in self.requests:
+                self.history.append(RequestRecord(color, self.t))
+                self.explicit_requests += 1
+            if color in self.rejected:
+                self.rejected.remove(color)
+        elif isinstance(decision, Decline):
+            color, reason = decision["color"], str(decision["reason"])
+            if color in self.failures:
+                reason = f"{reason} (last fetch failed: {self.failures[color]})"
+            self._close(lambda r: r.color == color, "declined", reason)
         elif isinstance(decision, Accept):
             self.accept(decision["color"])
-        elif isinstance(decision, Fetch) and decision["color"] in self.requests:
-            self.requests.remove(decision["color"])
+
+    def record(self, event: Any) -> None:
+        """Record what the machine reports it did (events of ``cellbrain.statemachine``)."""
+        from .statemachine import Aborted, Delivered, Failed
+
+        if isinstance(event, Delivered):
+            self.accept(event.color)
+        elif isinstance(event, Aborted):
+            color = event.color
+            if event.reason in REJECTING_ABORTS and color and color not in self.rejected:
+                self.rejected.append(color)
+            if event.reason == "wrong_guess":
+                self._close(lambda r: r.color == color, "withdrawn", f"the operator refused {color}")
+        elif isinstance(event, Failed) and event.color:
+            if event.block:
+                self.unavailable[event.color] = self.unavailable.get(event.color, 0) + 1
+            else:
+                self.unavailable[event.color] = EXHAUSTED
+            self.failures[event.color] = event.reason
+
+    def _close(self, which: Any, outcome: str, reason: str) -> None:
+        for r in self.history:
+            if not r.outcome and which(r):
+                r.close(outcome, reason, self.t)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Literal, Protocol, runtime_checkable
+from typing import Any, Literal, Protocol, runtime_checkable
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -26,7 +26,12 @@ class GraspedObject(BaseModel):
 
 
 class Observation(BaseModel):
-    """A perception snapshot at simulated time ``t`` (seconds)."""
+    """A perception snapshot at time ``t`` (seconds).
+
+    ``hand`` is where perception sees the operator's hand (robot base frame, m), or ``None``
+    when it does not; the separation monitor reads it. ``extras`` carries named values of a
+    plugin's own perception, read by its conditions.
+    """
 
     model_config = ConfigDict(frozen=True)
     t: float = 0.0
@@ -35,8 +40,8 @@ class Observation(BaseModel):
     user_side: Side | None = None
     grasped: GraspedObject | None = None
     in_hand: str | None = None
-    safety_clear: bool = True
-    safety_reason: str = ""
+    hand: tuple[float, float, float] | None = None
+    extras: dict[str, Any] = Field(default_factory=dict)
 
 
 @runtime_checkable

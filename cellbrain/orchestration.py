@@ -1,7 +1,8 @@
-"""Built-in rules that turn requests, candidates, gestures and safety into decisions.
+"""Built-in rules that turn requests, candidates and gestures into decisions.
 
-They are ordinary Experta rules; a cell can replace one by defining a rule of the same
-name (``Engine(extra_rules=...)``) or add its own.
+They are ordinary Experta rules matching what states declare (``Robot(abortable=True)``),
+never state names, so a machine with states of its own works with them. A cell can replace
+one by defining a rule of the same name or add its own. Safety is not among them.
 """
 
 from __future__ import annotations
@@ -17,12 +18,10 @@ from .facts import (
     Candidate,
     Decline,
     Fetch,
-    Halt,
     Hover,
     InHand,
     Rejected,
     Request,
-    Resume,
     Retarget,
     Robot,
     Safety,
@@ -33,56 +32,55 @@ from .facts import (
 )
 from .flags import WRONG_BLOCK
 
-MOVING_STATES = ("picking_up", "moving_closer", "putting_down", "stop_side_switch", "protective_stop")
-_moving = P(lambda s: s in MOVING_STATES)
 _colour_request = P(lambda c: c != WRONG_BLOCK)
 _in_stock = P(lambda n: n > 0)
 
-
-@Rule(
-    Safety(clear=False, reason=MATCH.reason),
-    Robot(state=P(lambda s: s != "protective_stop")),
-    Tick(),
-    salience=100,
-)
-def protective_stop(engine: Any, reason: str) -> None:
-    engine.declare(Halt(reason=reason or "separation"))
+# Safety is not a rule: the cell's SeparationMonitor stops the arm before the rules run.
 
 
-@Rule(Robot(state="protective_stop"), NOT(Safety(clear=False)), Tick(), salience=99)
-def resume_after_stop(engine: Any) -> None:
-    engine.declare(Resume())
-
-
-@Rule(Hover(color=WRONG_BLOCK), Robot(state=_moving, fetching=MATCH.color), Tick(), salience=90)
+@Rule(Hover(color=WRONG_BLOCK), Robot(abortable=True, fetching=MATCH.color), Tick(), salience=90)
 def wrong_guess(engine: Any, color: str) -> None:
     engine.declare(Abort(reason="wrong_guess", color=color))
 
 
 @Rule(
     Hover(color=MATCH.asked),
-    Robot(state=_moving, fetching=MATCH.color),
+    Robot(abortable=True, fetching=MATCH.color),
     TEST(lambda asked, color: asked not in (color, WRONG_BLOCK)),
     Tick(),
     salience=85,
 )
 def request_other_while_busy(engine: Any, asked: str, color: str) -> None:
-    engine.declare(Abort(reason="operator_requested", color=color), Ask(color=asked))
+    engine.declare(Abort(reason="operator_requested", color=color))
 
 
-@Rule(Hover(color=_colour_request & MATCH.color), Robot(state="idle"), Tick(), salience=80)
+@Rule(Hover(color=_colour_request & MATCH.color), Tick(), salience=80)
 def note_request(engine: Any, color: str) -> None:
-    engine.declare(Ask(color=color), Request(color=color))
+    """A hover asks for its colour in every state; it waits as a request until it can be served."""
+    engine.declare(Ask(color=color))
 
 
-@Rule(InHand(color=MATCH.color), Task(delivered=()), Robot(state="idle"), Tick(), salience=70)
+@Rule(
+    Hover(color=_colour_request & MATCH.color),
+    Robot(takes_requests=True),
+    Stock(color=MATCH.color, count=_in_stock),
+    NOT(Fetch()),
+    Tick(),
+    salience=61,
+)
+def fetch_asked(engine: Any, color: str) -> None:
+    """A request the machine can take at once is fetched in the same tick."""
+    engine.declare(Fetch(color=color, why="requested"))
+
+
+@Rule(InHand(color=MATCH.color), Task(delivered=()), Robot(takes_requests=True), Tick(), salience=70)
 def adopt_held_block(engine: Any, color: str) -> None:
     engine.declare(Accept(color=color, why="operator picked it up"))
 
 
 @Rule(
     Request(color=MATCH.color),
-    Robot(state="idle"),
+    Robot(takes_requests=True),
     Stock(color=MATCH.color, count=_in_stock),
     NOT(Fetch()),
     Tick(),
@@ -99,7 +97,7 @@ def request_out_of_stock(engine: Any, color: str) -> None:
 
 @Rule(
     UserSide(side=MATCH.side),
-    Robot(state="moving_closer", side=MATCH.target),
+    Robot(approaching=True, side=MATCH.target),
     TEST(lambda side, target: side != target),
     Tick(),
     salience=50,
@@ -113,10 +111,12 @@ def side_switch(engine: Any, side: str) -> None:
     Stock(color=MATCH.color, count=_in_stock),
     NOT(Rejected(color=MATCH.color)),
     Anticipate(),
-    Robot(state="idle"),
+    Robot(takes_requests=True),
     NOT(Request()),
+    NOT(Hover()),
     NOT(Fetch()),
     NOT(Accept()),
+    Safety(clear=True),
     Tick(),
     salience=10,
 )

@@ -1,7 +1,14 @@
-"""The cell's state machine: states are methods; decisions and arm status drive it.
+"""The cell's state machine: declared states, decisions and arm status in, events out.
 
-Subclass ``StateMachine`` and override one state method to change how a state behaves;
-add a state by extending ``STATES`` and defining a method of that name.
+A state is a method decorated with ``@state(...)`` (see ``cellbrain.states``); subclass
+``StateMachine`` and override one state method to change how it behaves (the override keeps
+the declaration), or add a state with its own ``@state``. Each tick the machine is told the
+decisions, the observation, the arm's status and the separation monitor's verdict; it
+reports what it did as events (``Started``, ``Aborted``, ``Delivered``, ``Returned``,
+``Failed``), and only those change the cell's task memory.
+
+Safety is handled here, before any state method runs: while the monitor (or a rule's
+``Halt``) holds the arm, the machine is in ``protective_stop`` and sends no command.
 """
 
 from __future__ import annotations
@@ -9,15 +16,18 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 import structlog
 
 from ._experta import Fact
-from .arm import Arm, ArmStatus, Pose
+from .arm import Arm, ArmStatus, Pose, StopKind
 from .engine import RobotSnapshot
 from .errors import CellRuntimeError
 from .facts import Abort, Fetch, Halt, Resume, Retarget
 from .observations import Observation
+from .safety import CLEAR, SafetyStatus
+from .states import StateSpec, allowed, collect, state
 from .workspace import Slot, StockLedger, Workspace
 
 log = structlog.get_logger("cellbrain.statemachine")
@@ -25,20 +35,39 @@ log = structlog.get_logger("cellbrain.statemachine")
 
 @dataclass(frozen=True)
 class Move:
+    """Arm step: move the tool to ``pose``."""
+
     pose: Pose
 
 
 @dataclass(frozen=True)
 class Grasp:
-    pass
+    """Arm step: close the gripper."""
 
 
 @dataclass(frozen=True)
 class Release:
-    pass
+    """Arm step: open the gripper."""
 
 
 Step = Move | Grasp | Release
+
+
+@dataclass(frozen=True)
+class Started:
+    """The machine took on a ``Fetch``: it goes for ``block``."""
+
+    block: str
+    color: str
+    why: str
+
+
+@dataclass(frozen=True)
+class Aborted:
+    """The machine carried out an ``Abort`` of the fetch of ``color``."""
+
+    color: str
+    reason: str
 
 
 @dataclass(frozen=True)
@@ -60,17 +89,20 @@ class Returned:
 
 @dataclass(frozen=True)
 class Failed:
-    """A fetch could not be completed (the arm reported an error)."""
+    """A fetch could not be completed; ``block`` (if any) is out of use from now on."""
 
     reason: str
     color: str = ""
+    block: str = ""
 
 
-Event = Delivered | Returned | Failed
+Event = Started | Aborted | Delivered | Returned | Failed
 
 
 @dataclass(frozen=True)
 class Transition:
+    """The machine went from ``source`` to ``target`` at ``t`` because of ``why``."""
+
     t: float
     source: str
     target: str
@@ -90,12 +122,16 @@ class Command:
 
 @dataclass
 class TickInput:
+    """What a state method sees in one tick."""
+
     t: float
     decisions: Sequence[Fact]
     observation: Observation
     arm: ArmStatus
+    safety: SafetyStatus = CLEAR
 
-    def first(self, kind: type[Fact]) -> Fact | None:
+    def first(self, kind: type[Fact]) -> Any:
+        """The first decision that is an instance of ``kind``, or ``None``."""
         return next((d for d in self.decisions if isinstance(d, kind)), None)
 
 
@@ -108,22 +144,17 @@ class _Suspended:
 class StateMachine:
     """The flag cell's states (thesis §3.3.1) plus ``protective_stop``; see the module doc."""
 
-    STATES: tuple[str, ...] = (
-        "idle",
-        "picking_up",
-        "moving_closer",
-        "putting_down",
-        "stop_side_switch",
-        "stop_wrong_guess",
-        "protective_stop",
-    )
-    MOVING: tuple[str, ...] = ("picking_up", "moving_closer", "putting_down")
+    states: ClassVar[dict[str, StateSpec]] = {}
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        cls.states = collect(cls, cls.states)
 
     def __init__(self, arm: Arm, workspace: Workspace, ledger: StockLedger | None = None) -> None:
         self.arm = arm
         self.workspace = workspace
         self.ledger = ledger or StockLedger(workspace)
-        self.state = "idle"
+        self.state = next(s.name for s in self.states.values() if s.initial)
         self.side = "right"
         self.fetching: Slot | None = None  # block being fetched, until it is put down
         self.holding: Slot | None = None
@@ -134,67 +165,103 @@ class StateMachine:
         self.commands: list[Command] = []
         self._events: list[Event] = []
         self._suspended: _Suspended | None = None
+        self._rule_hold: str | None = None
         self._returning: Slot | None = None
         self._retreated = False
         self._t = 0.0
-        for name in self.STATES:
-            if not callable(getattr(self, name, None)):
-                raise TypeError(f"{type(self).__name__} lists state {name!r} but has no method of that name")
+
+    @property
+    def spec(self) -> StateSpec:
+        """The declaration of the current state."""
+        return self.states[self.state]
 
     # -- the engine's view --------------------------------------------------------------
 
     def snapshot(self) -> RobotSnapshot:
+        """The state and its declared attributes, as the engine's ``Robot`` fact shows them."""
+        spec = self.spec
         return RobotSnapshot(
             state=self.state,
             fetching=self.fetching.color if self.fetching else "",
             holding=self.holding.color if self.holding else "",
-            side=self.side if self.state in ("moving_closer", "stop_side_switch") else "",
+            side=self.side if spec.approaching else "",
+            moving=spec.moving,
+            abortable=spec.abortable and self.fetching is not None,
+            takes_requests=spec.takes_requests,
+            approaching=spec.approaching,
         )
 
     # -- running ------------------------------------------------------------------------
 
     def step(self, inp: TickInput) -> list[Event]:
-        """Run the current state for one tick; return what happened (deliveries, returns)."""
+        """Run the current state for one tick; return what happened."""
         self._t = inp.t
         self._events = []
         self._sync_holding(inp.arm)
         self._complete_step(inp.arm)
-        handler = getattr(self, self.state)
-        handler(inp)
-        self._issue_next(inp)
+        halt, resume = inp.first(Halt), inp.first(Resume)
+        if halt is not None:
+            self._rule_hold = str(halt["reason"])
+        elif resume is not None:
+            self._rule_hold = None
+        if self.held(inp) and not self.spec.interrupts:
+            self._suspend(inp)
+        getattr(self, self.state)(inp)
+        if not self.held(inp):
+            self._issue_next()
         return self._events
+
+    def held(self, inp: TickInput) -> bool:
+        """True while the separation monitor or a rule's ``Halt`` holds the arm."""
+        return not inp.safety.clear or self._rule_hold is not None
 
     @property
     def plan_done(self) -> bool:
+        """No arm step is running or planned."""
         return self.current is None and not self.plan
 
-    def enter(self, state: str, why: str, plan: Sequence[Step] = ()) -> None:
-        """Go to ``state`` with a fresh plan of arm steps."""
-        if state not in self.STATES:
-            raise CellRuntimeError(f"unknown state {state!r}; states: {', '.join(self.STATES)}")
-        self.transitions.append(Transition(self._t, self.state, state, why))
-        log.debug("transition", t=round(self._t, 3), source=self.state, target=state, why=why)
-        self.state = state
+    def enter(self, target: str, why: str, plan: Sequence[Step] = ()) -> None:
+        """Go to ``target`` with a fresh plan of arm steps (the transition must be declared)."""
+        if target not in self.states:
+            raise CellRuntimeError(f"unknown state {target!r}; states: {', '.join(sorted(self.states))}")
+        if not allowed(self.states, self.state, target):
+            raise CellRuntimeError(
+                f"{type(self).__name__}: transition {self.state} -> {target} is not declared; "
+                f"add {target!r} to the to=... of {self.state!r}"
+            )
+        source = self.state
+        self.transitions.append(Transition(self._t, source, target, why))
+        log.debug("transition", t=round(self._t, 3), source=source, target=target, why=why)
+        exit_hook = getattr(self, f"on_exit_{source}", None)
+        if exit_hook is not None:
+            exit_hook()
+        self.state = target
         self.cause = why
         self.plan = deque(plan)
+        enter_hook = getattr(self, f"on_enter_{target}", None)
+        if enter_hook is not None:
+            enter_hook()
 
     def emit(self, event: Event) -> None:
+        """Report an event of this tick."""
         self._events.append(event)
 
-    def halt_arm(self) -> None:
-        """Stop the current motion smoothly and forget the plan."""
+    def halt_arm(self, kind: StopKind = "smooth") -> None:
+        """Stop the current motion and forget the plan."""
         self._send("stop", None)
-        self.arm.stop()
+        self.arm.stop(kind)
         self.current = None
         self.plan.clear()
 
     # -- plans --------------------------------------------------------------------------
 
     def pick_plan(self, slot: Slot) -> list[Step]:
+        """Above the slot, down, grasp, up."""
         a = self.workspace.approach
         return [Move(slot.pose.above(a)), Move(slot.pose), Grasp(), Move(slot.pose.above(a))]
 
     def place_plan(self, pose: Pose) -> list[Step]:
+        """Down to ``pose``, release, up."""
         a = self.workspace.approach
         return [Move(pose), Release(), Move(pose.above(a))]
 
@@ -203,14 +270,14 @@ class StateMachine:
         return [*self.place_plan(pose), Move(self.workspace.home)]
 
     def handover_pose(self, side: str) -> Pose:
+        """The put-down pose on the handover table of ``side``."""
         return self.workspace.handover[side]
 
     # -- states -------------------------------------------------------------------------
 
+    @state(initial=True, takes_requests=True, to=("picking_up",))
     def idle(self, inp: TickInput) -> None:
-        if inp.first(Halt) is not None:
-            self._suspend(inp)
-            return
+        """Waiting: a ``Fetch`` starts a pick."""
         fetch = inp.first(Fetch)
         if fetch is None:
             return
@@ -219,14 +286,17 @@ class StateMachine:
             self.emit(Failed("no block of this colour in stock", fetch["color"]))
             return
         self.fetching = slot
+        self.emit(Started(slot.block, slot.color, str(fetch["why"])))
         self.enter("picking_up", f"fetch {fetch['color']} ({fetch['why']})", self.pick_plan(slot))
 
+    @state(moving=True, abortable=True, to=("moving_closer", "stop_wrong_guess", "idle"))
     def picking_up(self, inp: TickInput) -> None:
+        """Going for the block and grasping it."""
         if self._preempt(inp):
             return
         if self.plan_done:
             if self.holding is None:
-                self._fail(f"grasp of {self.fetching.block if self.fetching else '?'} failed")
+                self._fail(f"grasp of {self.fetching.block if self.fetching else '?'} missed")
                 return
             if inp.observation.user_side:
                 self.side = inp.observation.user_side
@@ -234,10 +304,17 @@ class StateMachine:
             self.enter(
                 "moving_closer",
                 f"picked, to the {self.side} handover",
-                [Move(pose.above(self.workspace.approach))],
+                [Move(self.workspace.home), Move(pose.above(self.workspace.approach))],
             )
 
+    @state(
+        moving=True,
+        abortable=True,
+        approaching=True,
+        to=("putting_down", "stop_side_switch", "stop_wrong_guess", "idle"),
+    )
     def moving_closer(self, inp: TickInput) -> None:
+        """Carrying the block to the operator's handover table."""
         if self._preempt(inp):
             return
         retarget = inp.first(Retarget)
@@ -253,13 +330,17 @@ class StateMachine:
                 self.handover_plan(self.handover_pose(self.side)),
             )
 
+    @state(moving=True, abortable=True, to=("idle", "stop_wrong_guess"))
     def putting_down(self, inp: TickInput) -> None:
+        """Putting the block down (refusable until released), then retreating."""
         if self._preempt(inp):
             return
         if self.plan_done:
             self.enter("idle", "put down and retreated")
 
+    @state(moving=True, abortable=True, approaching=True, to=("moving_closer", "stop_wrong_guess"))
     def stop_side_switch(self, inp: TickInput) -> None:
+        """Stopping before heading to the other handover table."""
         if self._preempt(inp):
             return
         if not inp.arm.busy:
@@ -270,10 +351,9 @@ class StateMachine:
                 [Move(pose.above(self.workspace.approach))],
             )
 
+    @state(moving=True, to=("idle",))
     def stop_wrong_guess(self, inp: TickInput) -> None:
-        if inp.first(Halt) is not None:
-            self._suspend(inp)
-            return
+        """Stopping, and putting a refused block back in its own slot."""
         if inp.arm.busy or not self.plan_done:
             return
         above = self.workspace.approach
@@ -294,43 +374,63 @@ class StateMachine:
         self._retreated = False
         self.enter("idle", "stopped, not holding a block")
 
+    @state(interrupts=True)
     def protective_stop(self, inp: TickInput) -> None:
+        """Held by the separation monitor (or a rule); resumes the interrupted state."""
+        suspended = self._suspended
         abort = inp.first(Abort)
-        if abort is not None and self.fetching is not None and self._suspended is not None:
+        if (
+            abort is not None
+            and suspended is not None
+            and self.fetching is not None
+            and self.states[suspended.state].abortable
+            and abort["color"] in ("", self.fetching.color)
+        ):
             # refused while stopped: on resuming, put the block back instead of delivering it
             self._suspended = _Suspended("stop_wrong_guess")
-        if inp.first(Resume) is not None and not inp.arm.busy and self._suspended is not None:
-            resume = self._suspended
-            self._suspended = None
-            self.enter(resume.state, "separation restored, resuming", resume.steps)
+            self.emit(Aborted(self.fetching.color, str(abort["reason"])))
+        retarget = inp.first(Retarget)
+        if retarget is not None and suspended is not None and self.states[suspended.state].approaching:
+            self.side = retarget["side"]
+            self._suspended = _Suspended("stop_side_switch")
+        if self.held(inp) or inp.arm.busy:
+            return
+        resume = self._suspended or _Suspended(next(s.name for s in self.states.values() if s.initial))
+        self._suspended = None
+        self.enter(resume.state, "separation restored, resuming", resume.steps)
 
     # -- helpers ------------------------------------------------------------------------
 
     def _preempt(self, inp: TickInput) -> bool:
-        """Halt -> protective stop; Abort -> stop and return the block. True if preempted."""
-        if inp.first(Halt) is not None:
-            self._suspend(inp)
-            return True
+        """An ``Abort`` of the block being fetched: stop and return it. True if preempted."""
         abort = inp.first(Abort)
         if abort is not None and self.fetching is not None and abort["color"] in ("", self.fetching.color):
+            color = self.fetching.color
             self.halt_arm()
-            self.enter("stop_wrong_guess", f"{abort['reason']}: {self.fetching.color}")
+            self.emit(Aborted(color, str(abort["reason"])))
+            self.enter("stop_wrong_guess", f"{abort['reason']}: {color}")
             return True
         return False
 
     def _suspend(self, inp: TickInput) -> None:
         steps = ([self.current] if self.current is not None else []) + list(self.plan)
-        state = self.state
-        halt = inp.first(Halt)
-        self.halt_arm()
-        self._suspended = _Suspended(state, steps)
-        reason = halt["reason"] if halt is not None else "requested"
+        interrupted = self.state
+        reason = inp.safety.reason if not inp.safety.clear else f"held: {self._rule_hold}"
+        self._send("stop", None)
+        if not inp.safety.tripped:  # else the cell already stopped the arm for the monitor
+            self.arm.stop("controlled")
+        self.current = None
+        self.plan.clear()
+        self._suspended = _Suspended(interrupted, steps)
         self.enter("protective_stop", f"protective stop: {reason}")
 
     def _fail(self, reason: str) -> None:
-        color = self.fetching.color if self.fetching else ""
-        self.emit(Failed(reason, color))
-        log.warning("fetch failed", reason=reason, color=color)
+        slot = self.fetching
+        color, block = (slot.color, slot.block) if slot else ("", "")
+        if block:
+            self.ledger.disable(block)
+        self.emit(Failed(reason, color, block))
+        log.warning("fetch failed", reason=reason, color=color, block=block)
         self.halt_arm()
         if self.holding is not None:
             self.enter("stop_wrong_guess", f"failed: {reason}")
@@ -339,9 +439,9 @@ class StateMachine:
             self.enter("idle", f"failed: {reason}")
 
     def _sync_holding(self, status: ArmStatus) -> None:
-        """The arm may close on the block before the grasp step completes (then be stopped)."""
+        """The gripper may close on the block before the grasp step completes (then be stopped)."""
         f = self.fetching
-        if self.holding is None and f is not None and status.holding == f.block:
+        if self.holding is None and f is not None and status.holding and isinstance(self.current, Grasp):
             self.holding = f
             self.ledger.take(f.block)
 
@@ -352,8 +452,8 @@ class StateMachine:
         if status.error:
             self._fail(status.error)
             return
-        if isinstance(step, Grasp) and self.fetching is not None:
-            if status.holding == self.fetching.block:
+        if isinstance(step, Grasp) and self.fetching is not None and self.holding is None:
+            if status.holding:
                 self.holding = self.fetching
                 self.ledger.take(self.fetching.block)
         elif isinstance(step, Release) and self.holding is not None:
@@ -361,7 +461,7 @@ class StateMachine:
             if self.state == "putting_down":
                 self.emit(Delivered(slot.block, slot.color, self.side))
 
-    def _issue_next(self, inp: TickInput) -> None:
+    def _issue_next(self) -> None:
         if self.current is not None or not self.plan:
             return
         step = self.plan.popleft()
@@ -380,3 +480,6 @@ class StateMachine:
 
     def _send(self, name: str, pose: Pose | None) -> None:
         self.commands.append(Command(self._t, self.state, name, pose, self.cause))
+
+
+StateMachine.states = collect(StateMachine, {})

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from .arm import ArmStatus, Pose
+from .arm import ArmStatus, Pose, StopKind
 from .flags import WRONG_BLOCK, Flag
 from .observations import HoverEvent, Observation, Side
 from .workspace import Workspace
@@ -35,6 +35,9 @@ class FakeArm:
         self.error: str | None = None
         self.unreachable: set[Pose] = set()
         self.log: list[tuple[str, Pose | None]] = []
+        self.velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.stop_kinds: list[str] = []
+        self.speed_limit: float | None = None
 
     def move(self, pose: Pose) -> None:
         self.log.append(("move", pose))
@@ -61,24 +64,44 @@ class FakeArm:
             self.blocks[self.holding] = self.pose
             self.holding = None
 
-    def stop(self) -> None:
+    def stop(self, kind: StopKind = "smooth") -> None:
         self.log.append(("stop", None))
+        self.stop_kinds.append(kind)
+        if self.stopping:  # already coming to rest
+            return
         if self.target is not None or self.timer > 0:
             self.target, self.stopping, self.timer = None, True, self.stop_time
 
+    def limit_speed(self, speed: float | None) -> None:
+        self.speed_limit = speed
+
     def status(self) -> ArmStatus:
         return ArmStatus(
-            busy=self.target is not None or self.timer > 0, holding=self.holding, error=self.error
+            busy=self.target is not None or self.timer > 0,
+            holding=self.holding is not None,
+            error=self.error,
+            tool=(self.pose.x, self.pose.y, self.pose.z),
+            tool_velocity=self.velocity,
         )
 
     def advance(self, dt: float) -> None:
+        """Move the simulated time on by ``dt`` seconds."""
+        start = self.pose
+        self._advance(dt)
+        p, q = start, self.pose
+        self.velocity = ((q.x - p.x) / dt, (q.y - p.y) / dt, (q.z - p.z) / dt) if dt > 0 else (0.0, 0.0, 0.0)
+        if self.stopping and self.timer <= 0:
+            self.stopping = False
+
+    def _advance(self, dt: float) -> None:
         if self.timer > 0:
             self.timer = max(0.0, self.timer - dt)
             return
         if self.target is None:
             return
         d = self.pose.distance(self.target)
-        step = self.speed * dt
+        speed = self.speed if self.speed_limit is None else min(self.speed, self.speed_limit)
+        step = speed * dt
         if d <= step:
             self.pose = self.target
             self.target = None

@@ -57,31 +57,41 @@ class StockLedger:
 
     workspace: Workspace
     present: set[str] = field(default_factory=set)
+    disabled: set[str] = field(default_factory=set)  # blocks a failed fetch took out of use
 
     def __post_init__(self) -> None:
         if not self.present:
             self.refill()
 
     def refill(self) -> None:
+        """Every block back in its slot and in use."""
         self.present = {s.block for s in self.workspace.slots}
+        self.disabled = set()
 
     def counts(self) -> dict[str, int]:
+        """Usable blocks in their slots, per colour."""
         out: dict[str, int] = {}
         for s in self.workspace.slots:
             out.setdefault(s.color, 0)
-            if s.block in self.present:
+            if s.block in self.present and s.block not in self.disabled:
                 out[s.color] += 1
         return out
 
     def choose(self, color: str) -> Slot | None:
-        """The first slot (in layout order) holding a block of ``color``."""
+        """The first slot (in layout order) holding a usable block of ``color``."""
         for s in self.workspace.slots:
-            if s.color == color and s.block in self.present:
+            if s.color == color and s.block in self.present and s.block not in self.disabled:
                 return s
         return None
 
     def take(self, block: str) -> None:
+        """``block`` left its slot."""
         self.present.discard(block)
 
     def put_back(self, block: str) -> None:
+        """``block`` is back in its slot."""
         self.present.add(block)
+
+    def disable(self, block: str) -> None:
+        """Never choose ``block`` again (a fetch of it failed)."""
+        self.disabled.add(block)

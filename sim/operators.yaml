@@ -40,3 +40,24 @@ profiles:
     walk_probability: 0.15
     clearance: 0.45
     pick_first_probability: 1.0
+  erratic:                                 # hovers at random moments, repeats, changes its mind
+    reaction_time: {mean: 0.8, sd: 0.2}
+    patience: {mean: 2.0, sd: 0.5}
+    hover_time: {mean: 0.6, sd: 0.2}
+    grip_time: {mean: 0.4, sd: 0.1}
+    hand_speed: 0.8
+    walk_speed: 0.9
+    walk_probability: 0.15
+    clearance: 0.45
+    random_hover_rate: 0.08                # per second
+    change_mind_probability: 0.5
+  intruder:                                # reaches into the arm's path during fetches
+    reaction_time: {mean: 0.8, sd: 0.2}
+    patience: {mean: 2.0, sd: 0.5}
+    hover_time: {mean: 0.8, sd: 0.2}
+    grip_time: {mean: 0.4, sd: 0.1}
+    hand_speed: 0.8
+    walk_speed: 0.9
+    walk_probability: 0.15
+    clearance: 0.45
+    intrude_probability: 0.6               # per fetch, when the tool comes within 1.1 m of the hand

@@ -3,25 +3,49 @@ from __future__ import annotations
 import pytest
 
 import cellbrain
-from cellbrain._experta import MATCH, Rule
+from cellbrain._experta import MATCH, Field, P, Rule
 from cellbrain.engine import Engine, RobotSnapshot
 from cellbrain.facts import (
     Abort,
     Accept,
     Ask,
+    Decision,
     Decline,
     Fetch,
     Grasped,
-    Halt,
     Hover,
-    Resume,
     Retarget,
     Robot,
+    Safety,
     Tick,
 )
 from cellbrain.memory import TaskMemory
 from cellbrain.observations import GraspedObject, HoverEvent, Observation
+from cellbrain.orchestration import BUILTIN_RULES
 from cellbrain.rules import parse_rules
+from cellbrain.safety import SafetyStatus
+from cellbrain.statemachine import StateMachine
+
+
+def snap(state: str, fetching: str = "", side: str = "") -> RobotSnapshot:
+    """The snapshot the default machine gives in ``state`` (its declared attributes)."""
+    spec = StateMachine.states[state]
+    return RobotSnapshot(
+        state=state,
+        fetching=fetching,
+        side=side if spec.approaching else "",
+        moving=spec.moving,
+        abortable=spec.abortable and bool(fetching),
+        takes_requests=spec.takes_requests,
+        approaching=spec.approaching,
+    )
+
+
+def asked(*colors: str, **kw) -> TaskMemory:
+    memory = TaskMemory(**kw)
+    for c in colors:
+        memory.apply(Ask(color=c))
+    return memory
 
 
 def kinds(decisions) -> list[tuple]:
@@ -72,14 +96,14 @@ def test_rejected_and_out_of_stock_are_never_fetched(engine, flags):
 
 
 def test_request_for_empty_colour_is_declined(engine, flags):
-    memory = TaskMemory(requests=["white"])
+    memory = asked("white")
     (decline,) = engine.tick(obs(flags, stock=dict(flags.inventory) | {"white": 0}), memory)
     assert isinstance(decline, Decline) and decline["color"] == "white"
 
 
 @pytest.mark.parametrize("state", ["picking_up", "moving_closer", "putting_down"])
 def test_violet_aborts_every_moving_state(engine, flags, state):
-    robot = RobotSnapshot(state=state, fetching="white", side="right")
+    robot = snap(state, fetching="white", side="right")
     (abort,) = engine.tick(obs(flags, "violet"), TaskMemory(delivered=["green"]), robot)
     assert isinstance(abort, Abort)
     assert (abort["reason"], abort["color"]) == ("wrong_guess", "white")
@@ -90,37 +114,45 @@ def test_violet_while_idle_does_nothing(engine, flags):
 
 
 def test_request_for_another_colour_while_busy(engine, flags):
-    robot = RobotSnapshot(state="moving_closer", fetching="red", side="right")
+    robot = snap("moving_closer", fetching="red", side="right")
     d = engine.tick(obs(flags, "white"), TaskMemory(delivered=["green"]), robot)
     assert kinds(d) == [
         ("Abort", ("color", "red"), ("reason", "operator_requested")),
         ("Ask", ("color", "white")),
     ]
-    robot = RobotSnapshot(state="moving_closer", fetching="white", side="right")
-    assert engine.tick(obs(flags, "white", seq=9), TaskMemory(delivered=["green"]), robot) == []
+    robot = snap("moving_closer", fetching="white", side="right")
+    d = engine.tick(obs(flags, "white", seq=9), TaskMemory(delivered=["green"]), robot)
+    assert kinds(d) == [("Ask", ("color", "white"))]  # the same colour: noted, nothing aborted
+
+
+@pytest.mark.parametrize("state", sorted(StateMachine.states))
+def test_a_hover_is_a_request_in_every_state(engine, flags, state):
+    """Regression (item 2): a hover while returning a refused block matched no rule."""
+    robot = snap(state, fetching="red" if StateMachine.states[state].moving else "")
+    d = engine.tick(obs(flags, "white"), TaskMemory(delivered=["green"]), robot)
+    assert ("Ask", ("color", "white")) in kinds(d)
 
 
 def test_side_switch_only_while_moving_closer(engine, flags):
     memory = TaskMemory(delivered=["green"])
-    closer = RobotSnapshot(state="moving_closer", fetching="white", side="right")
+    closer = snap("moving_closer", fetching="white", side="right")
     assert engine.tick(obs(flags, user_side="right"), memory, closer) == []
     (retarget,) = engine.tick(obs(flags, user_side="left"), memory, closer)
     assert isinstance(retarget, Retarget) and retarget["side"] == "left"
-    picking = RobotSnapshot(state="picking_up", fetching="white")
+    picking = snap("picking_up", fetching="white")
     assert engine.tick(obs(flags, user_side="left"), memory, picking) == []
 
 
-def test_protective_stop_and_resume(engine, flags):
+def test_safety_is_not_a_rule(engine, flags):
+    """Regression (item 6): protective_stop was a built-in rule that could be replaced by name."""
+    assert not {"protective_stop", "resume_after_stop"} & set(BUILTIN_RULES)
     memory = TaskMemory(delivered=["green"])
-    moving = RobotSnapshot(state="moving_closer", fetching="white", side="right")
-    (halt,) = engine.tick(
-        obs(flags, safety_clear=False, safety_reason="operator within 0.5 m"), memory, moving
-    )
-    assert isinstance(halt, Halt) and halt["reason"] == "operator within 0.5 m"
-    stopped = RobotSnapshot(state="protective_stop")
-    assert engine.tick(obs(flags, safety_clear=False), memory, stopped) == []
-    (resume,) = engine.tick(obs(flags), memory, stopped)
-    assert isinstance(resume, Resume)
+    unsafe = SafetyStatus(clear=False, reason="hand 0.30 m from the tool, needs 0.60 m")
+    assert engine.tick(obs(flags), memory, RobotSnapshot(), unsafe) == []  # no anticipation
+    (safety,) = [f for f in engine.working_memory() if isinstance(f, Safety)]
+    assert (safety["clear"], safety["reason"]) == (False, "hand 0.30 m from the tool, needs 0.60 m")
+    (fetch,) = engine.tick(obs(flags), memory, RobotSnapshot())
+    assert fetch["why"] == "anticipated by probability"
 
 
 def test_block_in_operators_hand_starts_the_flag(engine, flags):
@@ -177,6 +209,70 @@ def test_extra_rule_can_replace_a_builtin(flags):
         engine.declare(Accept(color=color, why="custom"))
 
     engine = Engine(cellbrain.make_policy("reactive"), extra_rules={"note_request": note_request})
-    assert kinds(engine.tick(obs(flags, "red"), TaskMemory())) == [
-        ("Accept", ("color", "red"), ("why", "custom"))
-    ]
+    d = kinds(engine.tick(obs(flags, "red"), TaskMemory()))
+    assert ("Accept", ("color", "red"), ("why", "custom")) in d
+    assert not any(k[0] == "Ask" for k in d)
+
+
+def test_a_rule_reading_tick_time_fires_on_unchanged_observations(flags):
+    """Regression (item 1): the skip cache hid every tick whose facts had not changed."""
+    fired: list[float] = []
+
+    @Rule(Tick(t=MATCH.t & P(lambda t: t >= 5.0)))
+    def late(engine, t):
+        fired.append(t)
+
+    engine = Engine(cellbrain.make_policy("reactive"), extra_rules=[late])
+    memory = TaskMemory()
+    for i in range(11):
+        engine.tick(obs(flags).model_copy(update={"t": float(i)}), memory)
+    assert fired == [5.0, 6.0, 7.0, 8.0, 9.0, 10.0]
+    assert engine.time_rules == ["late"] and not engine.skips and engine.skipped == 0
+
+
+def test_skipping_unchanged_ticks_gives_the_same_decisions(flags):
+    """With no rule reading Tick values, a skipped tick returns what running would have."""
+    memory = TaskMemory(delivered=["green"])
+    runs = []
+    for skip in (True, False):
+        engine = Engine(cellbrain.make_policy("probability", flags=flags), skip_unchanged=skip)
+        runs.append([kinds(engine.tick(obs(flags), memory)) for _ in range(5)])
+        assert engine.skipped == (4 if skip else 0)
+    assert runs[0] == runs[1]
+
+
+class Beep(Decision):
+    """A user's own decision."""
+
+    times = Field(int, mandatory=True)
+
+
+class LoudFetch(Fetch):
+    """A subclass of a built-in decision."""
+
+
+def test_user_decisions_reach_the_machine(flags):
+    """Regression (item 5): new decision kinds were dropped; a Fetch subclass raised KeyError."""
+
+    @Rule(Hover(color="red"), Tick())
+    def beep(engine):
+        engine.declare(Beep(times=2), LoudFetch(color="red", why="loud"))
+
+    engine = Engine(cellbrain.make_policy("reactive"), extra_rules=[beep])
+    d = engine.tick(obs(flags, "red"), TaskMemory(), snap("picking_up", fetching="white"))
+    assert [type(x).__name__ for x in d] == ["Abort", "Ask", "LoudFetch", "Beep"]
+
+
+def test_a_derived_fact_that_is_no_decision_is_reported(flags, capsys):
+    from cellbrain._experta import Fact
+
+    class Note(Fact):
+        pass
+
+    @Rule(Hover(color="red"), Tick())
+    def note(engine):
+        engine.declare(Note())
+
+    engine = Engine(cellbrain.make_policy("reactive"), extra_rules=[note])
+    engine.tick(obs(flags, "red"), TaskMemory())
+    assert "derived fact retracted after the tick" in capsys.readouterr().err

@@ -5,9 +5,20 @@ from dataclasses import dataclass, field
 import pytest
 
 from cellbrain.arm import Pose
+from cellbrain.errors import CellRuntimeError, MachineDefinitionError
 from cellbrain.facts import Abort, Fetch, Halt, Resume, Retarget
 from cellbrain.observations import Observation
-from cellbrain.statemachine import Delivered, Failed, Returned, StateMachine, TickInput
+from cellbrain.safety import CLEAR, SafetyStatus
+from cellbrain.statemachine import (
+    Aborted,
+    Delivered,
+    Failed,
+    Returned,
+    Started,
+    StateMachine,
+    TickInput,
+)
+from cellbrain.states import state
 from cellbrain.testing import FakeArm
 from cellbrain.workspace import Workspace
 
@@ -24,8 +35,9 @@ class Rig:
     t: float = 0.0
     events: list = field(default_factory=list)
 
-    def tick(self, *decisions, side="right") -> None:
-        inp = TickInput(self.t, list(decisions), Observation(t=self.t, user_side=side), self.arm.status())
+    def tick(self, *decisions, side="right", safety: SafetyStatus = CLEAR) -> None:
+        obs = Observation(t=self.t, user_side=side)
+        inp = TickInput(self.t, list(decisions), obs, self.arm.status(), safety)
         self.events += self.machine.step(inp)
         self.arm.advance(DT)
         self.t += DT
@@ -39,6 +51,10 @@ class Rig:
 
     def states(self) -> list[str]:
         return [tr.target for tr in self.machine.transitions]
+
+    def outcomes(self) -> list:
+        """Events other than the machine's acknowledgements (Started, Aborted)."""
+        return [e for e in self.events if not isinstance(e, (Started, Aborted))]
 
 
 @pytest.fixture
@@ -57,11 +73,12 @@ def test_full_fetch_cycle(rig):
     assert rig.machine.state == "picking_up"
     rig.until("idle")
     assert rig.states() == ["picking_up", "moving_closer", "putting_down", "idle"]
-    assert rig.events == [Delivered("white#1", "white", "right")]
+    assert rig.events == [Started("white#1", "white", "test"), Delivered("white#1", "white", "right")]
     assert rig.arm.blocks["white#1"] == rig.ws.handover["right"]
     assert rig.machine.ledger.counts()["white"] == 0
     names = [c.name for c in rig.machine.commands]
-    assert names == ["move", "move", "grasp", "move", "move", "move", "release", "move", "move"]
+    # the transfer goes by the home pose, so the tool does not sweep past the operator
+    assert names == ["move", "move", "grasp", "move", "move", "move", "move", "release", "move", "move"]
     assert rig.arm.pose == rig.ws.home  # retreated out of the operator's workspace
     assert rig.machine.commands[0].cause == "fetch white (test)"
 
@@ -71,7 +88,7 @@ def test_first_free_block_of_a_colour(rig):
     rig.until("idle")
     rig.tick(fetch("red"))
     rig.until("idle")
-    assert [e.block for e in rig.events] == ["red#1", "red#2"]
+    assert [e.block for e in rig.outcomes()] == ["red#1", "red#2"]
     rig.tick(fetch("red"))
     assert rig.events[-1] == Failed("no block of this colour in stock", "red")
     assert rig.machine.state == "idle"
@@ -134,7 +151,8 @@ def test_abort_after_release_is_too_late(rig):
     rig.tick(Abort(reason="wrong_guess", color="white"))
     rig.until("idle")
     assert "stop_wrong_guess" not in rig.states()
-    assert rig.events == [Delivered("white#1", "white", "right")]
+    assert rig.outcomes() == [Delivered("white#1", "white", "right")]
+    assert not any(isinstance(e, Aborted) for e in rig.events)  # not carried out: memory keeps it
 
 
 def test_side_switch_retargets_the_handover(rig):
@@ -152,14 +170,18 @@ def test_side_switch_retargets_the_handover(rig):
         "putting_down",
         "idle",
     ]
-    assert rig.events == [Delivered("green#1", "green", "left")]
+    assert rig.outcomes() == [Delivered("green#1", "green", "left")]
     assert rig.arm.blocks["green#1"] == rig.ws.handover["left"]
 
 
 def test_side_is_taken_when_the_block_is_picked(rig):
     rig.tick(fetch("green"), side="left")
     rig.until("idle", side="left")
-    assert rig.events == [Delivered("green#1", "green", "left")]
+    assert rig.outcomes() == [Delivered("green#1", "green", "left")]
+
+
+UNSAFE = SafetyStatus(clear=False, reason="hand 0.30 m from the tool, needs 0.60 m", tripped=True)
+HOLDING = SafetyStatus(clear=False, reason="hand 0.30 m from the tool, needs 0.60 m")
 
 
 def test_protective_stop_suspends_and_resumes(rig):
@@ -167,17 +189,47 @@ def test_protective_stop_suspends_and_resumes(rig):
     rig.until("moving_closer")
     rig.tick()
     pose_before = rig.arm.pose
-    rig.tick(Halt(reason="too close"))
+    rig.arm.stop("controlled")  # what the cell does when the monitor trips
+    rig.tick(safety=UNSAFE)
     assert rig.machine.state == "protective_stop"
+    sent = len(rig.arm.log)
     for _ in range(20):
-        rig.tick()
+        rig.tick(fetch("red"), safety=HOLDING)
     assert rig.machine.state == "protective_stop"
+    assert len(rig.arm.log) == sent  # nothing is commanded while the monitor holds the arm
     assert not rig.arm.status().busy
     assert rig.arm.pose.distance(pose_before) < 0.2
-    rig.tick(Resume())
+    rig.tick()
     assert rig.machine.state == "moving_closer"
     rig.until("idle")
-    assert rig.events == [Delivered("orange#1", "orange", "right")]
+    assert rig.outcomes() == [Delivered("orange#1", "orange", "right")]
+
+
+def test_protective_stop_in_idle_returns_to_idle(rig):
+    """Regression (item 6): entering protective_stop with nothing suspended never left it."""
+    rig.machine._suspended = None
+    rig.machine.enter("protective_stop", "test")
+    rig.tick()
+    assert rig.machine.state == "idle"
+
+
+def test_abort_while_stopped_respects_its_colour(rig):
+    """Regression (item 6): an Abort in protective_stop ignored its colour."""
+    rig.tick(fetch("orange"))
+    rig.until("moving_closer")
+    rig.arm.stop("controlled")  # what the cell does when the monitor trips
+    rig.tick(safety=UNSAFE)
+    rig.tick(Abort(reason="wrong_guess", color="red"), safety=HOLDING)
+    rig.until("idle")
+    assert rig.outcomes() == [Delivered("orange#1", "orange", "right")]
+    rig.tick(fetch("yellow"))
+    rig.until("moving_closer")
+    rig.arm.stop("controlled")  # what the cell does when the monitor trips
+    rig.tick(safety=UNSAFE)
+    rig.tick(Abort(reason="wrong_guess", color="yellow"), safety=HOLDING)
+    rig.until("idle")
+    assert Returned("yellow#1", "yellow") in rig.events
+    assert Aborted("yellow", "wrong_guess") in rig.events
 
 
 def test_halt_in_idle_blocks_fetching(rig):
@@ -193,8 +245,11 @@ def test_unreachable_pose_fails_cleanly(rig):
     rig.arm.unreachable.add(slot.pose)
     rig.tick(fetch("yellow"))
     rig.until("idle")
-    assert any(isinstance(e, Failed) and "unreachable" in e.reason for e in rig.events)
-    assert rig.machine.ledger.counts()["yellow"] == 1
+    (failed,) = [e for e in rig.events if isinstance(e, Failed)]
+    assert "unreachable" in failed.reason and failed.block == "yellow#1"
+    assert rig.machine.ledger.counts()["yellow"] == 0  # out of use: never retried every tick
+    rig.tick(fetch("yellow"))
+    assert rig.events[-1] == Failed("no block of this colour in stock", "yellow")
 
 
 def test_arm_error_while_holding_returns_block(rig):
@@ -225,13 +280,65 @@ def test_subclass_overrides_one_state(flags):
     assert rig.machine.state == "picking_up"
 
 
-def test_listed_state_needs_a_method(flags):
-    class Broken(StateMachine):
-        STATES = (*StateMachine.STATES, "dancing")
+def test_a_transition_to_an_unknown_state_fails_at_class_creation():
+    with pytest.raises(MachineDefinitionError, match=r"Broken.idle may go to unknown state\(s\) 'dancing'"):
 
+        class Broken(StateMachine):
+            @state(initial=True, takes_requests=True, to=("picking_up", "dancing"))
+            def idle(self, inp: TickInput) -> None:
+                super().idle(inp)
+
+
+def test_an_unreachable_state_fails_at_class_creation():
+    with pytest.raises(MachineDefinitionError) as err:
+
+        class Lonely(StateMachine):
+            @state(moving=True, to=("idle",))
+            def dancing(self, inp: TickInput) -> None:
+                pass
+
+    assert str(err.value) == (
+        "Lonely has states no transition reaches from 'idle': dancing (add them to some state's to=...)"
+    )
+
+
+def test_a_hook_for_no_state_fails_at_class_creation():
+    with pytest.raises(
+        MachineDefinitionError, match=r"Hooky\.on_enter_dancing is a hook for no state .dancing."
+    ):
+
+        class Hooky(StateMachine):
+            def on_enter_dancing(self) -> None:
+                pass
+
+
+def test_undeclared_transition_is_a_runtime_error(rig):
+    with pytest.raises(CellRuntimeError, match="transition idle -> putting_down is not declared"):
+        rig.machine.enter("putting_down", "test")
+
+
+class Counting(StateMachine):
+    """Counts enter and exit hooks."""
+
+    def __init__(self, *args) -> None:
+        super().__init__(*args)
+        self.hooks: list[str] = []
+
+    def on_enter_picking_up(self) -> None:
+        self.hooks.append("enter picking_up")
+
+    def on_exit_picking_up(self) -> None:
+        self.hooks.append("exit picking_up")
+
+
+def test_enter_and_exit_hooks_run_also_on_preemption(flags):
     ws = Workspace.grid(flags)
-    with pytest.raises(TypeError, match="Broken lists state 'dancing' but has no method of that name"):
-        Broken(FakeArm(ws), ws)
+    arm = FakeArm(ws)
+    rig = Rig(ws, arm, Counting(arm, ws))
+    rig.tick(fetch("white"))
+    rig.tick(Abort(reason="wrong_guess", color="white"))
+    assert rig.machine.hooks == ["enter picking_up", "exit picking_up"]
+    assert rig.machine.state == "stop_wrong_guess"
 
 
 def test_fake_arm_stop_is_not_instant(flags):

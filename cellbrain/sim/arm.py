@@ -15,12 +15,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..arm import ArmStatus, Pose
+from ..arm import ArmStatus, Pose, StopKind
 from . import kinematics as K
 from .world import SimWorld
 
 MAX_ACCELERATION = 2.0
 MAX_JERK = 15.0
+# A controlled (protective) stop brakes harder, to rest within the safety stopping time.
+STOP_ACCELERATION = 8.0
+STOP_JERK = 80.0
 GRIP_TIME = 0.3  # s to close or open the gripper
 IK_POSITION_TOL = 1e-3  # m
 IK_ANGLE_TOL = math.radians(0.5)
@@ -40,7 +43,9 @@ class PybulletArm:
 
     def __init__(self, world: SimWorld, *, speed_scale: float = 0.6) -> None:
         self.world = world
-        self.max_velocity = K.MAX_VELOCITY * speed_scale
+        self.base_velocity = K.MAX_VELOCITY * speed_scale
+        self.max_velocity = self.base_velocity.copy()
+        self.target_q: NDArray[np.float64] | None = None
         self.max_acceleration = np.full(6, MAX_ACCELERATION)
         self.max_jerk = np.full(6, MAX_JERK)
         self.q = np.zeros(6)
@@ -82,6 +87,7 @@ class PybulletArm:
         self.q, self.dq, self.ddq = q.copy(), np.zeros(6), np.zeros(6)
         self.plan, self.holding, self.constraint, self.error = None, None, -1, None
         self.grip_until, self.stopped = 0.0, False
+        self.max_velocity, self.target_q = self.base_velocity.copy(), None
         self._command(self.q, self.dq)
         self._fingers(FINGER_OPEN)
 
@@ -191,8 +197,11 @@ class PybulletArm:
         self.constraint, self.holding = -1, None
         self._fingers(FINGER_OPEN)
 
-    def stop(self) -> None:
-        """Come to rest smoothly (ruckig's velocity interface), from any point of any motion."""
+    def stop(self, kind: StopKind = "smooth") -> None:
+        """Come to rest (ruckig's velocity interface), from any point of any motion.
+
+        ``smooth`` brakes at the planning limits; ``controlled`` at the stop limits.
+        """
         from ruckig import ControlInterface, InputParameter, Result, Synchronization, Trajectory
 
         if self.plan is None:
@@ -202,19 +211,59 @@ class PybulletArm:
         inp.synchronization = Synchronization.No
         inp.current_position, inp.current_velocity, inp.current_acceleration = self.q, self.dq, self.ddq
         inp.target_velocity, inp.target_acceleration = np.zeros(6), np.zeros(6)
+        hard = kind == "controlled"
         inp.max_velocity, inp.max_acceleration, inp.max_jerk = (
             self.max_velocity,
-            self.max_acceleration,
-            self.max_jerk,
+            np.full(6, STOP_ACCELERATION) if hard else self.max_acceleration,
+            np.full(6, STOP_JERK) if hard else self.max_jerk,
         )
         traj = Trajectory(6)
         if self.otg.calculate(inp, traj) in (Result.Working, Result.Finished):
             self.plan = _Plan(traj, self.world.t, stopping=True)
         self.stopped = True
 
+    def limit_speed(self, speed: float | None) -> None:
+        """Cap the tool speed by scaling the joint speed limits and re-planning the motion.
+
+        A proportional correction each control tick: too fast -> scale down to the cap; well
+        below a cap that the scaling caused -> scale back up (at most to the nominal limits).
+        """
+        fraction = float(self.max_velocity[0] / self.base_velocity[0])
+        cap = math.inf if speed is None else speed
+        _, velocity = self.tcp_motion()
+        current = math.hypot(*velocity)
+        if current > 0.9 * cap:
+            new = max(0.03, fraction * 0.85 * cap / max(current, 1e-6))
+        elif fraction < 1.0 and current < 0.5 * cap:
+            new = min(1.0, fraction * 1.5)
+        else:
+            return
+        if abs(new - fraction) < 0.1 * fraction:
+            return
+        self.max_velocity = self.base_velocity * new
+        if self.plan is not None and not self.plan.stopping and self.target_q is not None:
+            self._plan_to(self.target_q)
+
     def status(self) -> ArmStatus:
         busy = self.plan is not None or self.world.t < self.grip_until
-        return ArmStatus(busy=busy, holding=self.holding, error=self.error, stopped=self.stopped)
+        tool, velocity = self.tcp_motion()
+        return ArmStatus(
+            busy=busy,
+            holding=self.holding is not None,
+            error=self.error,
+            stopped=self.stopped,
+            tool=tool,
+            tool_velocity=velocity,
+        )
+
+    def tcp_motion(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """Measured TCP position (m) and linear velocity (m/s) from the physics state."""
+        w = self.world
+        state = w.p.getLinkState(
+            w.robot, self.tcp, computeLinkVelocity=1, computeForwardKinematics=True, physicsClientId=w.client
+        )
+        (x, y, z), (vx, vy, vz) = state[4], state[6]
+        return (x, y, z), (vx, vy, vz)
 
     # -- physics ------------------------------------------------------------------------
 
@@ -234,6 +283,7 @@ class PybulletArm:
     def _plan_to(self, q: NDArray[np.float64]) -> None:
         from ruckig import InputParameter, Result, Trajectory
 
+        self.target_q = q
         inp = InputParameter(6)
         inp.current_position, inp.current_velocity, inp.current_acceleration = self.q, self.dq, self.ddq
         inp.target_position, inp.target_velocity, inp.target_acceleration = q, np.zeros(6), np.zeros(6)

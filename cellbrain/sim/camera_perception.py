@@ -211,15 +211,13 @@ class CameraPerception:
         self.last_frame, self.last_blobs, self.last_side = rgb, blobs, side
         if self.hand_position is not None:
             self._hand_last = self.hand_position
-        clear, reason = self.oracle.separation_ok(self._hand_last)
         return Observation(
             t=t,
             stock=stock,
             hovers=hovers,
             user_side=side,  # type: ignore[arg-type]
             in_hand=in_hand,
-            safety_clear=clear,
-            safety_reason=reason,
+            hand=self.hand_position,
         )
 
     def _noisy(self, rgb: NDArray[Any]) -> NDArray[Any]:

@@ -3,19 +3,22 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import structlog
 
-from .. import make_policy
+from .. import _yaml, make_policy
+from .._validate import Problems
+from ..arm import Pose
 from ..cell import Cell
 from ..engine import Engine
 from ..errors import UnknownNameError
 from ..flags import Flag, FlagSet
 from ..rules import RuleSet
+from ..safety import SeparationMonitor, approach_speed, protective_separation
 from ..statemachine import StateMachine
 from .arm import PybulletArm
 from .layout import Layout, load_layout
@@ -28,6 +31,11 @@ log = structlog.get_logger("cellbrain.sim")
 PERCEPTIONS = ("oracle", "camera")
 TICK = 0.1
 STEPS = int(PHYSICS_HZ * TICK)
+MOVING_SPEED = 0.05  # m/s: a tool slower than this is at rest (separation metrics)
+
+
+def _xyz(pose: Pose) -> str:
+    return f"({pose.x:.3f}, {pose.y:.3f}, {pose.z:.3f})"
 
 
 @dataclass
@@ -61,6 +69,11 @@ class Episode:
     wrong_fetches: int = 0
     failure: str | None = None
     finished_at: float | None = None
+    separation_violations: int = 0
+    min_separation_margin: float | None = None
+    stop_latency: float = 0.0
+    tripped_at: float | None = None
+    last_hand: tuple[float, float, float] | None = None
 
 
 class Simulation:
@@ -77,8 +90,42 @@ class Simulation:
         self.on_tick: list[Callable[[Episode, Any], None]] = []
 
     def setup(self) -> None:
+        """Connect to pybullet, build the scene, and check that every pose is within reach."""
         self.world.setup()
         self.arm.setup()
+        self.check_reach()
+
+    def check_reach(self) -> None:
+        """Every stock slot and handover pose must have an IK solution (ConfigError if not)."""
+        ws = self.world.workspace
+        a = ws.approach
+        home = self.arm.q.copy()
+        flags = self.config.flags
+        node = _yaml.load(flags.source) if flags.source and not flags.source.startswith("<") else None
+        inventory = node.value.get("inventory") if node is not None and isinstance(node.value, dict) else None
+        problems = Problems(flags.source)
+        bad = 0
+        for i, slot in enumerate(ws.slots):
+            pose = next((p for p in (slot.pose, slot.pose.above(a)) if self.arm.solve(p, home) is None), None)
+            if pose is None:
+                continue
+            bad += 1
+            where = inventory.key_pos.get(slot.color, (1, 1)) if inventory is not None else (1, 1)
+            problems.add(
+                where,
+                f"stock slot {i + 1} ({slot.block}) at {_xyz(pose)} is out of the arm's reach "
+                f"(no IK solution); the stock grid of {self.layout.source} reaches {i - bad + 1} slot(s) "
+                "in order: hold fewer blocks, or give the layout more stock rows",
+            )
+        for side, put in ws.handover.items():
+            pose = next((p for p in (put, put.above(a)) if self.arm.solve(p, home) is None), None)
+            if pose is not None:
+                problems.add(
+                    (1, 1),
+                    f"the {side} handover pose {_xyz(pose)} of {self.layout.source} is out of the arm's "
+                    "reach (no IK solution); move it nearer the robot",
+                )
+        problems.raise_if_any()
 
     def close(self) -> None:
         self.world.close()
@@ -116,9 +163,7 @@ class Simulation:
         operator = Operator(self.world, flag, self.profile, rng, intent, self._tcp_position)
         if self.profile.pick_first_probability > 0 and rng.random() < self.profile.pick_first_probability:
             self._hand_over_first_block(flag, operator.side, machine)
-        oracle = OraclePerception(
-            self.world, operator, self._tcp_motion, noise=HandNoise() if cfg.noise else None, rng=rng
-        )
+        oracle = OraclePerception(self.world, operator, noise=HandNoise() if cfg.noise else None, rng=rng)
         source: Any = oracle
         if cfg.perception == "camera":
             from .camera_perception import CameraPerception, Realism
@@ -130,10 +175,16 @@ class Simulation:
                 realism=Realism.parse(cfg.realism),
                 rng=np.random.default_rng([seed, index, 7]),
             )
-        cell = Cell(engine=Engine(policy), machine=machine, perception=source, clock=self.world)
+        cell = Cell(
+            engine=Engine(policy),
+            machine=machine,
+            perception=source,
+            clock=self.world,
+            monitor=SeparationMonitor(self.layout.safety),
+        )
         cell.keep_records = False
         cell.setup()
-        return Episode(index, seed, flag, cell, operator, source)
+        return Episode(index, seed, flag, cell, operator, source, last_hand=operator.hand)
 
     def _hand_over_first_block(self, flag: Flag, side: str, machine: StateMachine) -> None:
         """The operator starts the flag with a block of its first stripe, left on their table."""
@@ -148,16 +199,28 @@ class Simulation:
         pos, _ = self.arm.tcp_pose()
         return (float(pos[0]), float(pos[1]), float(pos[2]))
 
-    def _tcp_motion(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-        w = self.world
-        state = w.p.getLinkState(
-            w.robot,
-            self.arm.tcp,
-            computeLinkVelocity=1,
-            computeForwardKinematics=True,
-            physicsClientId=w.client,
-        )
-        return (state[4][0], state[4][1], state[4][2]), (state[6][0], state[6][1], state[6][2])
+    def _separation(self, ep: Episode, tripped: bool) -> None:
+        """Judge the true separation after this tick's physics (for the safety metrics)."""
+        t = self.world.t
+        hand = ep.operator.hand
+        prev = ep.last_hand or hand
+        ep.last_hand = hand
+        hand_velocity = tuple((b - a) / TICK for a, b in zip(prev, hand, strict=True))
+        tool, velocity = self.arm.tcp_motion()
+        speed = math.hypot(*velocity)
+        v_h = approach_speed(hand_velocity, hand, tool)  # type: ignore[arg-type]
+        v_r = approach_speed(velocity, tool, hand)
+        margin = math.dist(hand, tool) - protective_separation(self.layout.safety, v_h, v_r)
+        if tripped and ep.tripped_at is None:
+            ep.tripped_at = t - TICK  # the stop was commanded at the start of this tick
+        if speed > MOVING_SPEED:
+            if margin < 0:
+                ep.separation_violations += 1
+            if ep.min_separation_margin is None or margin < ep.min_separation_margin:
+                ep.min_separation_margin = margin
+        elif ep.tripped_at is not None:
+            ep.stop_latency = max(ep.stop_latency, t - ep.tripped_at)
+            ep.tripped_at = None
 
     def step(self, ep: Episode) -> None:
         """One control tick: perceive, decide, act; then the operator and 24 physics steps."""
@@ -176,6 +239,7 @@ class Simulation:
         for _ in range(STEPS):
             self.arm.control()
             self.world.step()
+        self._separation(ep, record.safety.tripped)
         for hook in self.on_tick:
             hook(ep, record)
         ep.failure = ep.failure or self.misplaced_block(ep)
@@ -184,6 +248,10 @@ class Simulation:
 
     def misplaced_block(self, ep: Episode) -> str | None:
         """The block-conservation invariant: every block is in exactly one known place."""
+        return next(iter(self.misplaced_blocks(ep)), None)
+
+    def misplaced_blocks(self, ep: Episode) -> Iterator[str]:
+        """A description of each block that is not in a known place."""
         w, op = self.world, ep.operator
         for name, block in w.blocks.items():
             if name in (self.arm.holding, op.carrying) or w.in_stock(name):
@@ -193,19 +261,25 @@ class Simulation:
                 i = op.on_flag.index(name)
                 if math.dist((x, y, z), w.layout.flag_position(i, len(ep.flag.stripes))) < 0.02:
                     continue
-                return f"{name} moved off the flag to ({x:.2f}, {y:.2f}, {z:.2f})"
+                yield f"{name} moved off the flag to ({x:.2f}, {y:.2f}, {z:.2f})"
+                continue
             if w.handover_side((x, y, z)) is not None:
                 continue
             if z < -0.05:
-                return f"{name} fell off the table"
-            for other in w.blocks.values():
-                if (
-                    other.name != name
-                    and math.dist((x, y, z), (other.slot.x, other.slot.y, other.slot.z)) < 0.03
-                ):
-                    return f"{name} is in the stock slot of {other.name}"
-            return f"{name} was left at ({x:.2f}, {y:.2f}, {z:.2f})"
-        return None
+                yield f"{name} fell off the table"
+                continue
+            other = next(
+                (
+                    o
+                    for o in w.blocks.values()
+                    if o.name != name and math.dist((x, y, z), (o.slot.x, o.slot.y, o.slot.z)) < 0.03
+                ),
+                None,
+            )
+            if other is not None:
+                yield f"{name} is in the stock slot of {other.name}"
+            else:
+                yield f"{name} was left at ({x:.2f}, {y:.2f}, {z:.2f})"
 
     def run_episode(self, index: int, seed: int, target: str | None = None) -> dict[str, Any]:
         """Run one episode to completion (or failure, or ``max_time``); return its metrics."""
@@ -236,6 +310,13 @@ class Simulation:
             "aborts": states.count("stop_wrong_guess"),
             "side_switches": states.count("stop_side_switch"),
             "safety_stops": states.count("protective_stop"),
+            "requests_unanswered": len(ep.cell.memory.pending()),
+            "lost_blocks": len(list(self.misplaced_blocks(ep))),
+            "separation_violations": ep.separation_violations,
+            "min_separation_margin_m": (
+                round(ep.min_separation_margin, 3) if ep.min_separation_margin is not None else None
+            ),
+            "stop_latency_s": round(ep.stop_latency, 3),
             "operator_walks": ep.operator.walks,
             **fl,
             "built": ep.operator.placed,
@@ -267,6 +348,16 @@ def summarize(episodes: list[dict[str, Any]]) -> dict[str, Any]:
         out[f"mean_{k}"] = round(float(np.mean([e[k] for e in episodes])), 4)
     stripes = sum(len(e["built"]) for e in episodes) or 1
     out["explicit_requests_per_stripe"] = round(sum(e["explicit_requests"] for e in episodes) / stripes, 4)
+    out["requests_unanswered"] = sum(e["requests_unanswered"] for e in episodes)
+    out["separation_violations"] = sum(e["separation_violations"] for e in episodes)
+    margins = [e["min_separation_margin_m"] for e in episodes if e["min_separation_margin_m"] is not None]
+    out["min_separation_margin_m"] = min(margins) if margins else None
+    out["stop_latency_s"] = max(e["stop_latency_s"] for e in episodes)
+    failures: dict[str, int] = {}
+    for e in episodes:
+        if e["failure"]:
+            failures[e["failure"]] = failures.get(e["failure"], 0) + 1
+    out["failures"] = dict(sorted(failures.items()))
     reports = [e["perception"] for e in episodes if "perception" in e]
     if reports:
         out["perception"] = {k: round(float(np.mean([r[k] for r in reports])), 4) for k in reports[0]}

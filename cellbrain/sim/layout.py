@@ -14,6 +14,7 @@ from .._validate import Problems
 from ..arm import Pose
 from ..assets import asset
 from ..flags import WRONG_BLOCK, FlagSet
+from ..safety import SafetyParams
 from ..vision.camera import CameraSpec
 from ..vision.colors import HsvRange
 from ..workspace import Slot, Workspace
@@ -23,12 +24,7 @@ Vec3 = tuple[float, float, float]
 RGB = tuple[float, float, float]
 
 
-@dataclass(frozen=True)
-class Safety:
-    reaction_time: float = 0.1
-    stopping_time: float = 0.3
-    intrusion: float = 0.1
-    uncertainty: float = 0.05
+Safety = SafetyParams  # the layout's ``safety`` section
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,20 @@ from .world import SimWorld
 Vec3 = tuple[float, float, float]
 TIMINGS = ("reaction_time", "patience", "hover_time", "grip_time")
 SCALARS = ("hand_speed", "walk_speed", "walk_probability", "clearance")
-OPTIONAL = {"pick_first_probability": 0.0}
+OPTIONAL = {
+    "pick_first_probability": 0.0,
+    "random_hover_rate": 0.0,
+    "change_mind_probability": 0.0,
+    "intrude_probability": 0.0,
+}
+PROBABILITIES = (
+    "walk_probability",
+    "pick_first_probability",
+    "change_mind_probability",
+    "intrude_probability",
+)
+INTRUDE_RANGE = 1.1  # m: the operator reaches into the arm's path when the tool comes this close
+INTRUDE_SHORT = 0.2  # m: the hand stops this far short of the tool
 
 
 @dataclass(frozen=True)
@@ -37,6 +50,9 @@ class Profile:
     walk_probability: float
     clearance: float
     pick_first_probability: float = 0.0
+    random_hover_rate: float = 0.0  # per second: hovers over a random signal block (erratic)
+    change_mind_probability: float = 0.0  # after a random hover, asks for what it needs at once
+    intrude_probability: float = 0.0  # per fetch: reaches into the arm's path (intruder)
 
 
 def load_profiles(path: str | Path | None = None) -> dict[str, Profile]:
@@ -78,7 +94,7 @@ def load_profiles(path: str | Path | None = None) -> dict[str, Profile]:
                 problems.add(v, f"expected {key!r} as a number of at least 0, found {v.type_name()}")
             elif v is not None:
                 values[key] = float(v.value)
-        for key in ("walk_probability", "pick_first_probability"):
+        for key in PROBABILITIES:
             if values.get(key, 0) > 1:
                 problems.add(spec.value[key], f"{key!r} must be at most 1")
         if all(k in values for k in TIMINGS + SCALARS):
@@ -121,6 +137,8 @@ class Operator:
     gestures: list[HoverGesture] = field(default_factory=list)
     activity: list[tuple[float, float, str]] = field(default_factory=list)  # (start, end, what)
     walks: int = 0
+    intrusions: int = 0
+    random_hovers: int = 0
     placed_times: list[float] = field(default_factory=list)
     _task: list[Any] = field(default_factory=list)
     _task_name: str = ""
@@ -130,6 +148,7 @@ class Operator:
     _seen: tuple[str, float] | None = None
     _signalled: str = ""
     _reaction: float = 0.0
+    _intruded_for: str = ""
 
     def __post_init__(self) -> None:
         self._patience = self.draw(self.profile.patience)
@@ -168,7 +187,7 @@ class Operator:
         if self._task:
             self._run_task(t, dt)
         else:
-            self._decide(t)
+            self._decide(t, dt)
             if self._task:
                 self._idle_since = t
                 self._run_task(t, dt)
@@ -179,11 +198,13 @@ class Operator:
                 self.world.blocks[self.carrying].body, (self.hand[0], self.hand[1], self.hand[2] - 0.06)
             )
 
-    def _decide(self, t: float) -> None:
+    def _decide(self, t: float, dt: float = 0.1) -> None:
         need = self.needed()
         if need is None:
             return
         intent = self.robot_intent()
+        if self._erratic(t, dt, need, intent):
+            return
         if intent:
             self._idle_since = t
             if self._seen is None or self._seen[0] != intent:
@@ -206,6 +227,41 @@ class Operator:
             self._patience = self.draw(self.profile.patience)
             self._start_hover(t, need)
 
+    def _erratic(self, t: float, dt: float, need: str, intent: str) -> bool:
+        """The erratic and intruder profiles' extra behaviour; True if a task was started."""
+        p = self.profile
+        if p.intrude_probability > 0 and intent and intent != self._intruded_for:
+            tool = self.tcp_position()
+            if math.dist(tool, self.hand) < INTRUDE_RANGE:
+                self._intruded_for = intent
+                if self.rng.random() < p.intrude_probability:
+                    self._start_intrusion(t, tool)
+                    return True
+        if not intent:
+            self._intruded_for = ""
+        if p.random_hover_rate <= 0 or self.carrying is not None or self._block_on_handover() is not None:
+            return False
+        if self.rng.random() >= 1 - math.exp(-p.random_hover_rate * dt):
+            return False
+        colors = self.world.layout.signal_colors(self.world.flags)
+        color = colors[int(self.rng.integers(len(colors)))]
+        self.random_hovers += 1
+        then = need if color != need and self.rng.random() < p.change_mind_probability else None
+        self._start_hover(t, color, then=then)
+        return True
+
+    def _start_intrusion(self, t: float, tool: Vec3) -> None:
+        """Reach toward the tool (into the arm's path), hold, withdraw."""
+        d = math.dist(self.hand, tool)
+        f = max(0.0, (d - INTRUDE_SHORT) / d) if d > 1e-6 else 0.0
+        target = tuple(h + (c - h) * f for h, c in zip(self.hand, tool, strict=True))
+        self.intrusions += 1
+        self._begin(
+            t,
+            "intrude",
+            [("reach", target), ("wait", self.draw(self.profile.grip_time)), ("reach", self.rest_position())],
+        )
+
     def _block_on_handover(self) -> tuple[str, str] | None:
         for side in self.world.layout.handover:
             for name, block in self.world.blocks.items():
@@ -216,20 +272,17 @@ class Operator:
                     return name, side
         return None
 
-    def _start_hover(self, t: float, color: str) -> None:
+    def _hover_steps(self, color: str) -> list[Any]:
         i = self.world.layout.signal_colors(self.world.flags).index(color)
         x, y, _ = self.world.layout.signal_position(i)
         above = (x, y, self.world.layout.signal_size + 0.06)
-        self._begin(
-            t,
-            f"hover {color}",
-            [
-                ("reach", above),
-                ("wait", self.draw(self.profile.hover_time)),
-                ("gesture", color),
-                ("reach", self.rest_position()),
-            ],
-        )
+        return [("reach", above), ("wait", self.draw(self.profile.hover_time)), ("gesture", color)]
+
+    def _start_hover(self, t: float, color: str, then: str | None = None) -> None:
+        steps = self._hover_steps(color)
+        if then is not None:  # changes its mind: asks for another colour straight after
+            steps += self._hover_steps(then)
+        self._begin(t, f"hover {color}", [*steps, ("reach", self.rest_position())])
 
     def _start_take(self, t: float, name: str, side: str) -> None:
         steps: list[Any] = []

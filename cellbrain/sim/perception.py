@@ -8,7 +8,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..observations import HoverEvent, Observation
-from .layout import Layout
 from .operator import Operator
 from .world import SimWorld
 
@@ -27,11 +26,14 @@ class HandNoise:
 
 @dataclass
 class OraclePerception:
-    """Reads stock, hover gestures, the operator's side and safety separation from the scene."""
+    """Reads stock, hover gestures, the operator's side and hand position from the scene.
+
+    The hand position stands for a safety-rated sensor and is exact; ``noise`` models the
+    hand detection that gestures rely on.
+    """
 
     world: SimWorld
     operator: Operator
-    tcp: object  # callable -> (position, speed)
     noise: HandNoise | None = None
     rng: np.random.Generator | None = None
     detected_frames: int = 0
@@ -59,7 +61,6 @@ class OraclePerception:
                 events.append(HoverEvent(color=color, seq=self._seq))
             hovers, self._pending = tuple(events), []
         side = min(w.layout.operator, key=lambda s: math.dist(w.layout.operator[s], self.operator.body[:2]))
-        clear, reason = self.separation_ok()
         carrying = self.operator.carrying
         return Observation(
             t=t,
@@ -67,8 +68,7 @@ class OraclePerception:
             hovers=hovers,
             user_side=side,  # type: ignore[arg-type]
             in_hand=w.blocks[carrying].color if carrying is not None else None,
-            safety_clear=clear,
-            safety_reason=reason,
+            hand=self.operator.hand,
         )
 
     def _hand_detected(self) -> bool:
@@ -89,30 +89,3 @@ class OraclePerception:
         self._gap = 0
         self.detected_frames += 1
         return True
-
-    def separation_ok(self, hand: tuple[float, float, float] | None = None) -> tuple[bool, str]:
-        """ISO/TS 15066 speed-and-separation: hand to tool distance against S_p.
-
-        ``hand`` is where perception sees the hand (default: the simulator's truth).
-        """
-        layout: Layout = self.world.layout
-        s = layout.safety
-        tcp, velocity = self.tcp()  # type: ignore[operator]
-        hand = hand if hand is not None else self.operator.hand
-        d = math.dist(tcp, hand)
-        # Speeds toward each other, as the standard has it: the tool's velocity along the line
-        # to the hand; the hand at its profile speed while it moves (worst case), else 0.
-        toward = [(h - p) / d for h, p in zip(hand, tcp, strict=True)] if d > 1e-6 else [0.0, 0.0, 0.0]
-        v_r = max(0.0, sum(v * u for v, u in zip(velocity, toward, strict=True)))
-        v_h = self.operator.profile.hand_speed if self.operator.busy else 0.0
-        stop = v_r * s.stopping_time / 2
-        required = (
-            v_h * (s.reaction_time + s.stopping_time)
-            + v_r * s.reaction_time
-            + stop
-            + s.intrusion
-            + s.uncertainty
-        )
-        if d < required:
-            return False, f"hand {d:.2f} m from the tool, needs {required:.2f} m"
-        return True, ""

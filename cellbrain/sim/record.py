@@ -62,7 +62,7 @@ class Recorder:
             "stock": obs.stock,
             "hovers": [h.color for h in obs.hovers],
             "user_side": obs.user_side,
-            "safety_clear": obs.safety_clear,
+            "safety_clear": record.safety.clear,
             "delivered": list(ep.cell.memory.delivered),
             "rejected": list(ep.cell.memory.rejected),
         }
