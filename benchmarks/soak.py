@@ -97,7 +97,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             {k: r[k] for k in ("operator", "policy", "noise", "episode", "seed", "failure")}
             | {"violations": r["separation_violations"], "unanswered": r["requests_unanswered"]}
             for r in results
-            if not r["completed"] or r["separation_violations"] or r["requests_unanswered"] or r["lost_blocks"]
+            if not r["completed"]
+            or r["separation_violations"]
+            or r["requests_unanswered"]
+            or r["lost_blocks"]
         ],
         "wall_s": round(wall, 1),
         "simulated_s_per_wall_s": round(sum(r["makespan_s"] for r in results) / wall, 2),

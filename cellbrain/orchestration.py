@@ -90,7 +90,14 @@ def fetch_request(engine: Any, color: str) -> None:
     engine.declare(Fetch(color=color, why="requested"))
 
 
-@Rule(Request(color=MATCH.color), NOT(Stock(color=MATCH.color, count=_in_stock)), Tick(), salience=59)
+@Rule(
+    Request(color=MATCH.color),
+    NOT(Stock(color=MATCH.color, count=_in_stock)),
+    NOT(Robot(fetching=MATCH.color)),
+    NOT(Robot(holding=MATCH.color)),
+    Tick(),
+    salience=59,
+)
 def request_out_of_stock(engine: Any, color: str) -> None:
     engine.declare(Decline(color=color, reason="no block of this colour left"))
 

@@ -29,7 +29,9 @@ class SafetyParams:
     last seen for ``hand_timeout`` seconds, then to approach at ``max_hand_speed``. A hand
     may start moving at any moment: the speed limit assumes it approaches at least at
     ``assumed_hand_speed``, so that the arm near a still hand is slow enough to stop in time,
-    while a stop is triggered by the measured speed only.
+    while a stop is triggered by the measured speed only. The limit never falls below
+    ``creep_speed`` (slower than the 0.05 m/s at which a tool counts as at rest), so that an arm
+    stopped close to a still hand can always move away from it.
     """
 
     reaction_time: float = 0.1
@@ -42,6 +44,7 @@ class SafetyParams:
     hand_timeout: float = 1.0
     max_hand_speed: float = 2.0
     assumed_hand_speed: float = 0.3
+    creep_speed: float = 0.04
 
 
 def protective_separation(params: SafetyParams, v_h: float, v_r: float) -> float:
@@ -141,10 +144,10 @@ class SeparationMonitor:
         required = protective_separation(p, v_h, v_r)
         # One sampling period ahead, and the hand keeps coming while the arm brakes.
         trigger = required + (v_h + v_r) * p.lookahead + v_h * p.stopping_time
-        limit = allowed_speed(p, d, max(v_h, p.assumed_hand_speed))
+        limit = max(p.creep_speed, allowed_speed(p, d, max(v_h, p.assumed_hand_speed)))
         speed = math.hypot(*(tool_velocity or (0.0, 0.0, 0.0)))
         if speed > 0.02:  # the limit is on the speed toward the hand: moving away is not slowed
-            limit /= max(v_r / speed, 0.1)
+            limit /= max(v_r / speed, 0.3)
         if not self._stopped:
             if d < trigger:
                 self._stopped, self._clear_since = True, None
@@ -153,7 +156,7 @@ class SeparationMonitor:
                 return SafetyStatus(False, reason, d, required, v_h, v_r, True, 0.0)
             return SafetyStatus(True, "", d, required, v_h, v_r, False, limit)
         # Stopped: resume once the separation has allowed resume_speed for resume_after.
-        if allowed_speed(p, d, v_h) >= p.resume_speed and limit > 0:
+        if allowed_speed(p, d, v_h) >= p.resume_speed:
             if self._clear_since is None:
                 self._clear_since = t
             if t - self._clear_since >= p.resume_after - 1e-9:

@@ -167,6 +167,7 @@ class StateMachine:
         self._suspended: _Suspended | None = None
         self._rule_hold: str | None = None
         self._returning: Slot | None = None
+        self._from_handover = False
         self._retreated = False
         self._t = 0.0
 
@@ -359,7 +360,9 @@ class StateMachine:
         above = self.workspace.approach
         if self.holding is not None:  # stopped holding the block: back to its own slot
             slot = self._returning = self.holding
-            self.plan = deque([Move(slot.pose.above(above)), *self.place_plan(slot.pose)])
+            # from near the operator, go by the home pose (the direct path sweeps past them)
+            via = [Move(self.workspace.home)] if self._from_handover else []
+            self.plan = deque([*via, Move(slot.pose.above(above)), *self.place_plan(slot.pose)])
             self.cause = f"returning {slot.block} to its slot"
             return
         if self._returning is not None:
@@ -387,6 +390,9 @@ class StateMachine:
             and abort["color"] in ("", self.fetching.color)
         ):
             # refused while stopped: on resuming, put the block back instead of delivering it
+            self._from_handover = (
+                self.states[suspended.state].approaching or suspended.state == "putting_down"
+            )
             self._suspended = _Suspended("stop_wrong_guess")
             self.emit(Aborted(self.fetching.color, str(abort["reason"])))
         retarget = inp.first(Retarget)
@@ -406,11 +412,17 @@ class StateMachine:
         abort = inp.first(Abort)
         if abort is not None and self.fetching is not None and abort["color"] in ("", self.fetching.color):
             color = self.fetching.color
-            self.halt_arm()
+            self._from_handover = self._near_operator(self.state)
+            # brake hard: a long smooth stop drifts off the planned path, down into the stock
+            self.halt_arm("controlled")
             self.emit(Aborted(color, str(abort["reason"])))
             self.enter("stop_wrong_guess", f"{abort['reason']}: {color}")
             return True
         return False
+
+    def _near_operator(self, name: str) -> bool:
+        """Was the arm at or heading to the handover in state ``name``?"""
+        return self.states[name].approaching or name == "putting_down"
 
     def _suspend(self, inp: TickInput) -> None:
         steps = ([self.current] if self.current is not None else []) + list(self.plan)
@@ -433,15 +445,19 @@ class StateMachine:
         log.warning("fetch failed", reason=reason, color=color, block=block)
         self.halt_arm()
         if self.holding is not None:
+            self._from_handover = self._near_operator(self.state)
             self.enter("stop_wrong_guess", f"failed: {reason}")
         else:
             self.fetching = None
             self.enter("idle", f"failed: {reason}")
 
     def _sync_holding(self, status: ArmStatus) -> None:
-        """The gripper may close on the block before the grasp step completes (then be stopped)."""
+        """The gripper may close on the block before the grasp step completes (then be stopped).
+
+        The machine only ever closes the gripper on the block it is fetching.
+        """
         f = self.fetching
-        if self.holding is None and f is not None and status.holding and isinstance(self.current, Grasp):
+        if self.holding is None and f is not None and status.holding:
             self.holding = f
             self.ledger.take(f.block)
 

@@ -29,7 +29,7 @@ profiles:
     hand_speed: 0.5
     walk_speed: 0.7
     walk_probability: 0.05
-    clearance: 0.6
+    clearance: 0.55                        # the arm at home is 0.59 m from the left handover table
   starts_flags:                            # picks up the flag's first block itself (thesis: rules + MediaPipe)
     reaction_time: {mean: 0.8, sd: 0.2}
     patience: {mean: 2.0, sd: 0.5}

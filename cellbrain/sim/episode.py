@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -15,7 +16,7 @@ from .._validate import Problems
 from ..arm import Pose
 from ..cell import Cell
 from ..engine import Engine
-from ..errors import UnknownNameError
+from ..errors import ConfigError, UnknownNameError
 from ..flags import Flag, FlagSet
 from ..rules import RuleSet
 from ..safety import SeparationMonitor, approach_speed, protective_separation
@@ -32,6 +33,18 @@ PERCEPTIONS = ("oracle", "camera")
 TICK = 0.1
 STEPS = int(PHYSICS_HZ * TICK)
 MOVING_SPEED = 0.05  # m/s: a tool slower than this is at rest (separation metrics)
+
+
+def _inventory_node(source: str) -> _yaml.Node | None:
+    """The ``inventory`` mapping of a flag file, for positions in messages (None if unreadable)."""
+    if not Path(source).is_file():
+        return None
+    try:
+        root = _yaml.load(source)
+    except ConfigError:
+        return None
+    node = root.value.get("inventory") if root is not None and isinstance(root.value, dict) else None
+    return node if node is not None and isinstance(node.value, dict) else None
 
 
 def _xyz(pose: Pose) -> str:
@@ -101,8 +114,7 @@ class Simulation:
         a = ws.approach
         home = self.arm.q.copy()
         flags = self.config.flags
-        node = _yaml.load(flags.source) if flags.source and not flags.source.startswith("<") else None
-        inventory = node.value.get("inventory") if node is not None and isinstance(node.value, dict) else None
+        inventory = _inventory_node(flags.source)
         problems = Problems(flags.source)
         bad = 0
         for i, slot in enumerate(ws.slots):

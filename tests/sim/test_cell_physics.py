@@ -47,7 +47,7 @@ def test_wrong_guess_in_each_moving_state_returns_block_to_its_slot(world, arm, 
     assert h.machine.state == "stop_wrong_guess"
     h.until(lambda: h.machine.state == "idle")
     assert world.in_stock("white#1")
-    assert arm.status().holding is None
+    assert not arm.status().holding
     assert not any(isinstance(e, Delivered) for e in h.events)
     assert any(isinstance(e, Returned) for e in h.events) == after_grasp
 

@@ -126,7 +126,7 @@ def test_grasp_holds_block_while_moving_and_releases_it(world, arm):
         run_until_idle(arm)
     arm.grasp()
     run_until_idle(arm)
-    assert arm.status().holding == slot.block
+    assert arm.status().holding and arm.holding == slot.block
     target = ws.handover["left"]
     arm.move(target.above(ws.approach))
     body = world.blocks[slot.block].body
@@ -141,5 +141,5 @@ def test_grasp_holds_block_while_moving_and_releases_it(world, arm):
     run_until_idle(arm)
     arm.release()
     run_until_idle(arm)
-    assert arm.status().holding is None
+    assert not arm.status().holding
     assert world.at(slot.block, target)
