@@ -9,11 +9,11 @@ Prints one JSON document.
 
 from __future__ import annotations
 
+import copy
 import json
 import random
 import statistics
 import time
-from dataclasses import replace
 from typing import Any
 
 import cellbrain
@@ -50,12 +50,7 @@ def record_stream(
         op.machine = cell.machine
         while not op.done:
             robot = cell.machine.snapshot()
-            memory = replace(
-                cell.memory,
-                delivered=list(cell.memory.delivered),
-                rejected=list(cell.memory.rejected),
-                requests=list(cell.memory.requests),
-            )
+            memory = copy.deepcopy(cell.memory)
             record = cell.tick()
             stream.append((record.observation, memory, robot))
             arm.advance(0.1)
@@ -92,8 +87,8 @@ def percentiles(samples: list[float]) -> dict[str, float]:
     }
 
 
-def time_engine(policy: cellbrain.Policy, stream: list[Any]) -> dict[str, Any]:
-    engine = Engine(policy)
+def time_engine(policy: cellbrain.Policy, stream: list[Any], skip: bool = True) -> dict[str, Any]:
+    engine = Engine(policy, skip_unchanged=skip)
     engine.setup()
     all_t, changed_t = [], []
     for obs, memory, robot in stream:
@@ -135,6 +130,15 @@ def main() -> dict[str, Any]:
         result["engine"][f"rules_x{factor}"] = t
     prob = time_engine(cellbrain.make_policy("probability", flags=flags), stream)
     result["engine"]["probability_policy"] = prob
+    # The skip of unchanged ticks (valid because no default rule reads Tick values):
+    no_skip = time_engine(cellbrain.make_policy("rules", flags=flags, rules=rules), stream, skip=False)
+    with_skip = result["engine"]["rules_x1"]
+    result["skip_unchanged"] = {
+        "mean_ms_with_skip": with_skip["all_ticks"]["mean_ms"],
+        "mean_ms_without_skip": no_skip["all_ticks"]["mean_ms"],
+        "speedup": round(no_skip["all_ticks"]["mean_ms"] / with_skip["all_ticks"]["mean_ms"], 2),
+        "skipped_fraction": round(1 - with_skip["changed_fraction"], 3),
+    }
     result["target_default_median_ms"] = 1.0
     result["meets_target"] = result["engine"]["rules_x1"]["changed_ticks"]["median_ms"] <= 1.0
     print(json.dumps(result, indent=2))

@@ -77,3 +77,78 @@ def test_records_link_decisions_to_transitions(flags, rules):
     firsts = [r for r in cell.records if r.transitions]
     assert firsts[0].transitions[0].target == "picking_up"
     assert any(type(d).__name__ == "Fetch" for d in firsts[0].decisions)
+
+
+class NoOrange(cellbrain.StateMachine):
+    """A machine that never takes a Fetch of orange (its idle state ignores it)."""
+
+    def idle(self, inp):
+        if any(d["color"] == "orange" for d in inp.decisions if type(d).__name__ == "Fetch"):
+            return
+        super().idle(inp)
+
+
+def _one_hover(flags, machine, color: str, unreachable=()):
+    ws = Workspace.grid(flags)
+    arm = FakeArm(ws)
+    arm.unreachable.update(unreachable)
+    sent = []
+
+    class Operator:
+        def observe(self, t):
+            from cellbrain.observations import HoverEvent, Observation
+
+            stock = {}
+            for s in ws.slots:
+                stock[s.color] = stock.get(s.color, 0) + int(arm.blocks[s.block] == s.pose)
+            hovers = () if sent else (HoverEvent(color=color, seq=1),)
+            sent.append(t)
+            return Observation(t=t, stock=stock, hovers=hovers, user_side="right")
+
+    cell = Cell.build(
+        flags=flags,
+        policy=cellbrain.make_policy("reactive"),
+        arm=arm,
+        perception=Operator(),
+        clock=ManualClock(),
+        workspace=ws,
+        machine=machine,
+    )
+    cell.setup()
+    return cell, arm, ws
+
+
+def test_memory_keeps_a_request_the_machine_did_not_take(flags):
+    """Regression (item 3): a Fetch removed the request even when the machine ignored it."""
+    cell, arm, _ = _one_hover(flags, NoOrange, "orange")
+    cell.run(30, 0.1, step=[arm])
+    assert cell.machine.state == "idle"
+    assert cell.memory.requests == ["orange"]
+    assert cell.memory.pending()[0].t == 0.0
+
+
+def test_a_failed_fetch_is_declined_with_its_reason_and_not_retried(flags):
+    """Regression (item 4): a fetch that failed was retried every tick."""
+    ws = Workspace.grid(flags)
+    white = ws.slot("white#1").pose
+    cell, arm, _ = _one_hover(flags, cellbrain.StateMachine, "white", unreachable={white})
+    failed = []
+    for _ in range(200):
+        failed += [e for e in cell.tick().events if type(e).__name__ == "Failed"]
+        arm.advance(0.1)
+        cell.clock.advance(0.1)
+    assert len(failed) == 1 and failed[0].block == "white#1"
+    (request,) = cell.memory.history
+    assert request.outcome == "declined"
+    assert request.reason.startswith("no block of this colour left (last fetch failed: pose Pose(")
+    assert cell.machine.state == "idle" and cell.memory.stock({"white": 1}) == {"white": 0}
+
+
+def test_a_failure_with_blocks_left_tries_the_next_slot(flags):
+    ws = Workspace.grid(flags)
+    red1 = ws.slot("red#1").pose
+    cell, arm, _ = _one_hover(flags, cellbrain.StateMachine, "red", unreachable={red1})
+    for _ in range(300):
+        cell.run(1, 0.1, step=[arm])
+    assert arm.blocks["red#2"] == ws.handover["right"]
+    assert cell.memory.history[0].outcome == "served"

@@ -116,18 +116,19 @@ class Simulation:
         flags = self.config.flags
         inventory = _inventory_node(flags.source)
         problems = Problems(flags.source)
-        bad = 0
+        unreachable = []
         for i, slot in enumerate(ws.slots):
             pose = next((p for p in (slot.pose, slot.pose.above(a)) if self.arm.solve(p, home) is None), None)
-            if pose is None:
-                continue
-            bad += 1
+            if pose is not None:
+                unreachable.append((i, slot, pose))
+        reach = len(ws.slots) - len(unreachable)
+        for i, slot, pose in unreachable:
             where = inventory.key_pos.get(slot.color, (1, 1)) if inventory is not None else (1, 1)
             problems.add(
                 where,
                 f"stock slot {i + 1} ({slot.block}) at {_xyz(pose)} is out of the arm's reach "
-                f"(no IK solution); the stock grid of {self.layout.source} reaches {i - bad + 1} slot(s) "
-                "in order: hold fewer blocks, or give the layout more stock rows",
+                f"(no IK solution); {reach} of the {len(ws.slots)} slots of the stock grid in "
+                f"{self.layout.source} are reachable: hold fewer blocks, or give the layout more stock rows",
             )
         for side, put in ws.handover.items():
             pose = next((p for p in (put, put.above(a)) if self.arm.solve(p, home) is None), None)
