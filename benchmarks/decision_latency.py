@@ -22,7 +22,7 @@ from cellbrain.cell import Cell, ManualClock
 from cellbrain.engine import Engine, RobotSnapshot
 from cellbrain.memory import TaskMemory
 from cellbrain.observations import Observation
-from cellbrain.rules import Condition, RuleSet, RuleSpec
+from cellbrain.rules import RuleSet, RuleSpec, When
 from cellbrain.testing import FakeArm, ScriptedOperator
 from cellbrain.workspace import Workspace
 
@@ -70,7 +70,7 @@ def padded(rules: RuleSet, flags: cellbrain.FlagSet, factor: int) -> RuleSet:
         extra.append(
             RuleSpec(
                 f"pad-{i}",
-                Condition(delivered=delivered, rejected=rejected),
+                When(delivered=delivered, rejected=rejected),
                 fetch,
                 salience=rng.randint(-5, -1),
             )

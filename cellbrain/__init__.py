@@ -5,9 +5,9 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from .errors import CellbrainError, CellRuntimeError, ConfigError, UnknownNameError
+from .conditions import Condition, register_condition
+from .errors import CellbrainError, CellRuntimeError, ConfigError, PluginError, UnknownNameError
 from .flags import Flag, FlagSet, load_flags
-from .logs import configure_default as _configure_default
 from .policies import Candidate, Policy, make_policy, register_policy
 from .rules import RuleSet, RuleSpec, load_rules
 
@@ -44,14 +44,13 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module 'cellbrain' has no attribute {name!r}")
 
 
-_configure_default()
-
 __all__ = [
     "Arm",
     "ArmStatus",
     "Candidate",
     "Cell",
     "CellRuntimeError",
+    "Condition",
     "CellbrainError",
     "ConfigError",
     "Engine",
@@ -60,6 +59,7 @@ __all__ = [
     "ManualClock",
     "Observation",
     "PerceptionSource",
+    "PluginError",
     "Policy",
     "Pose",
     "RuleSet",
@@ -71,5 +71,6 @@ __all__ = [
     "load_flags",
     "load_rules",
     "make_policy",
+    "register_condition",
     "register_policy",
 ]

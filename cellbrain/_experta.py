@@ -29,16 +29,34 @@ _import_frozendict()
 
 from experta import (  # noqa: E402
     AND,
+    AS,
     MATCH,
     NOT,
+    OR,
     TEST,
     Fact,
     Field,
     KnowledgeEngine,
+    L,
     Rule,
     W,
 )
 from experta.fact import InitialFact  # noqa: E402
 from experta.fieldconstraint import P  # noqa: E402
 
-__all__ = ["AND", "MATCH", "NOT", "TEST", "Fact", "Field", "InitialFact", "KnowledgeEngine", "P", "Rule", "W"]
+__all__ = [
+    "AND",
+    "AS",
+    "MATCH",
+    "NOT",
+    "OR",
+    "TEST",
+    "Fact",
+    "Field",
+    "InitialFact",
+    "KnowledgeEngine",
+    "L",
+    "P",
+    "Rule",
+    "W",
+]

@@ -6,12 +6,11 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
-import structlog
-
 from ._experta import Fact, Rule
 from .arm import Arm
 from .engine import Engine
 from .flags import FlagSet
+from .logs import get_logger
 from .memory import TaskMemory
 from .observations import Observation, PerceptionSource
 from .policies.base import Policy
@@ -19,7 +18,7 @@ from .safety import SafetyParams, SafetyStatus, SeparationMonitor
 from .statemachine import Event, StateMachine, TickInput, Transition
 from .workspace import Workspace
 
-log = structlog.get_logger("cellbrain.cell")
+log = get_logger("cellbrain.cell")
 
 
 class Clock(Protocol):

@@ -193,7 +193,17 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         except ValueError as exc:
             raise CellbrainError(str(exc)) from None
     flags = load_flags(args.flags or default_flags_path())
-    rules = load_rules(args.rules or default_rules_path(), flags=flags)
+    if args.rules:
+        rules = load_rules(args.rules, flags=flags)
+    elif not args.flags:
+        rules = load_rules(default_rules_path(), flags=flags)
+    elif args.policy == "rules":
+        from .generate import rules_from_flags
+
+        rules = rules_from_flags(flags)
+        print(f"cellbrain: no --rules given: using rules generated from {args.flags}", file=sys.stderr)
+    else:
+        rules = None
     if args.target is not None:
         flags.flag(args.target)  # unknown flag: one-line error with a suggestion
     from .policies import POLICIES

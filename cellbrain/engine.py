@@ -6,9 +6,8 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-import structlog
-
 from ._experta import Fact, KnowledgeEngine, Rule
+from .conditions import CONDITIONS, Condition
 from .facts import (
     Accepted,
     Anticipate,
@@ -26,19 +25,21 @@ from .facts import (
     Task,
     Tick,
     UserSide,
+    Value,
     decision_order,
 )
+from .logs import get_logger
 from .memory import TaskMemory
 from .observations import Observation
 from .orchestration import BUILTIN_RULES
 from .policies.base import Policy, eligible
 from .safety import CLEAR, SafetyStatus
 
-log = structlog.get_logger("cellbrain.engine")
+log = get_logger("cellbrain.engine")
 FactKey = tuple[str, frozenset[tuple[Any, Any]]]
 QUIET_MODULES = frozenset({"cellbrain.facts", "experta.fact"})  # derived vocabulary facts, InitialFact
 SITUATION_FACTS = frozenset(
-    {"Task", "Accepted", "Rejected", "Stock", "Grasped", "UserSide", "InHand", "Anticipate"}
+    {"Task", "Accepted", "Rejected", "Stock", "Grasped", "UserSide", "InHand", "Anticipate", "Value"}
 )
 
 
@@ -95,6 +96,7 @@ class Engine:
         extra_rules: Mapping[str, Rule] | Iterable[Rule] = (),
         builtin_rules: bool = True,
         skip_unchanged: bool = True,
+        conditions: Iterable[Condition] | None = None,
     ) -> None:
         self.policy = policy
         if isinstance(extra_rules, Mapping):
@@ -103,6 +105,9 @@ class Engine:
             self.extra_rules = {getattr(r, "__name__", f"extra_{i}"): r for i, r in enumerate(extra_rules)}
         self.builtin_rules = builtin_rules
         self.skip_unchanged = skip_unchanged
+        self.conditions = list(conditions) if conditions is not None else None  # None: the registry's
+        self._policy_key: object = None
+        self._policy_best: list[Fact] = []
         self.time_rules: list[str] = []  # rules reading Tick values: no tick is skipped
         self._engine: KnowledgeEngine | None = None
         self._synced: dict[FactKey, Fact] = {}
@@ -172,6 +177,12 @@ class Engine:
         if obs.in_hand:
             facts.append(InHand(color=obs.in_hand))
         facts.append(Safety(clear=safety.clear, reason=safety.reason if not safety.clear else ""))
+        values: dict[str, object] = {}
+        for cond in self.conditions if self.conditions is not None else CONDITIONS.extras():
+            value = cond.value(obs, memory)
+            if value is not None:
+                values[cond.name] = value
+                facts.append(Value(name=cond.name, value=value))
         delivered = tuple(memory.delivered)
         facts.append(Task(delivered=delivered, rejected=tuple(sorted(set(memory.rejected)))))
         facts += [Accepted(color=c, position=i) for i, c in enumerate(delivered)]
@@ -197,18 +208,25 @@ class Engine:
                     "confidence": obs.grasped.confidence if obs.grasped else 0.0,
                     "user_side": obs.user_side,
                     "holding": obs.in_hand,
+                    **values,
                 }
                 rejected = tuple(memory.rejected)
-                ranked = self.policy.candidates(
-                    delivered=delivered, rejected=rejected, stock=stock, **context
-                )
-                best = eligible(ranked, rejected, stock)[:1]
-                facts += [
-                    Candidate(
-                        color=c.color, score=float(c.score), source=c.source or self.policy.name, rank=(0,)
+                key = (delivered, rejected, tuple(sorted(stock.items())), tuple(sorted(context.items())))
+                if key != self._policy_key:  # re-derive only when the situation changed
+                    ranked = self.policy.candidates(
+                        delivered=delivered, rejected=rejected, stock=stock, **context
                     )
-                    for c in best
-                ]
+                    self._policy_key = key
+                    self._policy_best = [
+                        Candidate(
+                            color=c.color,
+                            score=float(c.score),
+                            source=c.source or self.policy.name,
+                            rank=(0,),
+                        )
+                        for c in eligible(ranked, rejected, stock)[:1]
+                    ]
+                facts += [f.copy() for f in self._policy_best]
         return facts
 
     def _sync(self, facts: list[Fact]) -> bool:

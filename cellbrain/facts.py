@@ -74,6 +74,13 @@ class InHand(Fact):
     color = Field(str, mandatory=True)
 
 
+class Value(Fact):
+    """The current value of a registered condition (``cellbrain.conditions``), by name."""
+
+    name = Field(str, mandatory=True)
+    value = Field(object, mandatory=True)
+
+
 class Safety(Fact):
     """The separation monitor's verdict: ``clear`` is False while the arm must not move.
 

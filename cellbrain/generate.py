@@ -6,7 +6,7 @@ from pathlib import Path
 
 from .flags import FlagSet
 from .policies.probability import ProbabilityTable
-from .rules import Condition, RuleSet, RuleSpec
+from .rules import RuleSet, RuleSpec, When
 
 
 def rules_from_flags(flags: FlagSet, *, include_first: bool = True) -> RuleSet:
@@ -29,7 +29,7 @@ def rules_from_flags(flags: FlagSet, *, include_first: bool = True) -> RuleSet:
             rules.append(
                 RuleSpec(
                     name=f"{name}: {color} (p={p:.3f})",
-                    when=Condition(delivered=prefix, rejected=tuple(sorted(refused))),
+                    when=When(delivered=prefix, rejected=tuple(sorted(refused))),
                     fetch=color,
                 )
             )

@@ -10,10 +10,11 @@ import yaml
 
 from . import _yaml
 from ._validate import Problems
+from .conditions import CONDITIONS, Range
 from .flags import FlagSet
 
 SIDES = ("left", "right")
-WHEN_KEYS = ("delivered", "rejected", "grasped", "min_confidence", "user_side", "holding")
+WHEN_KEYS = ("delivered", "rejected", "grasped", "min_confidence", "user_side", "holding")  # built-in
 RULE_KEYS = ("name", "when", "then", "salience")
 THEN_KEYS = ("fetch",)
 SALIENCE_RANGE = (-1000, 1000)
@@ -21,8 +22,12 @@ MAX_RULES = 100_000
 
 
 @dataclass(frozen=True)
-class Condition:
-    """The situation a rule matches; ``None`` means "any"."""
+class When:
+    """The situation a rule matches; ``None`` means "any".
+
+    ``extra`` holds the registered conditions that are not built-in, as sorted
+    ``(name, value)`` pairs (a ``float`` condition's value may be a ``Range``).
+    """
 
     delivered: tuple[str, ...] | None = None
     rejected: tuple[str, ...] | None = None  # sorted: matched as a set
@@ -30,6 +35,7 @@ class Condition:
     min_confidence: float | None = None
     user_side: str | None = None
     holding: str | None = None
+    extra: tuple[tuple[str, Any], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -37,7 +43,7 @@ class RuleSpec:
     """One anticipation rule: when ``when`` holds, propose fetching ``fetch``."""
 
     name: str
-    when: Condition
+    when: When
     fetch: str
     salience: int = 0
     line: int = field(default=0, compare=False)
@@ -63,9 +69,16 @@ class RuleSet:
         )
 
 
+def _yaml_value(v: Any) -> Any:
+    if isinstance(v, Range):
+        return {k: b for k, b in (("min", v.min), ("max", v.max)) if b is not None}
+    return list(v) if isinstance(v, tuple) else v
+
+
 def _rule_doc(rule: RuleSpec) -> dict[str, Any]:
-    when = {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(rule.when).items()}
-    doc: dict[str, Any] = {"name": rule.name, "when": {k: v for k, v in when.items() if v is not None}}
+    fields = {k: v for k, v in vars(rule.when).items() if k != "extra"}
+    when = {k: _yaml_value(v) for k, v in [*fields.items(), *rule.when.extra] if v is not None}
+    doc: dict[str, Any] = {"name": rule.name, "when": when}
     doc["then"] = {"fetch": rule.fetch}
     if rule.salience:
         doc["salience"] = rule.salience
@@ -179,20 +192,59 @@ def _color_list(
     return tuple(c for c in out if c is not None)
 
 
+def _extra(node: _yaml.Node, name: str, kind: type, problems: Problems) -> tuple[bool, Any]:
+    """Validate the value of a registered (non built-in) condition."""
+    v = node.value
+    if kind is float:
+        if isinstance(v, dict):
+            problems.check_keys(node, ("min", "max"), f"'{name}'")
+            bounds: dict[str, float] = {}
+            for key in ("min", "max"):
+                b = v.get(key)
+                if b is not None and (isinstance(b.value, bool) or not isinstance(b.value, (int, float))):
+                    problems.add(b, f"expected '{name}' {key} as a number, found {b.type_name()}")
+                    return False, None
+                if b is not None:
+                    bounds[key] = float(b.value)
+            if not bounds:
+                problems.add(node, f"expected '{name}' as {{min: a, max: b}} with at least one bound")
+                return False, None
+            if "min" in bounds and "max" in bounds and bounds["min"] > bounds["max"]:
+                problems.add(node, f"'{name}' has min {bounds['min']:g} above max {bounds['max']:g}")
+                return False, None
+            return True, Range(bounds.get("min"), bounds.get("max"))
+        if not isinstance(v, bool) and isinstance(v, (int, float)):
+            return True, float(v)
+        problems.add(node, f"expected '{name}' as a number or {{min: a, max: b}}, found {node.type_name()}")
+        return False, None
+    ok = isinstance(v, kind) and (kind is bool or not isinstance(v, bool))
+    if not ok:
+        problems.add(node, f"expected '{name}' as {kind.__name__}, found {node.type_name()}")
+        return False, None
+    return True, v
+
+
 def _when(
     node: _yaml.Node | None, problems: Problems, colors: tuple[str, ...] | None, label: str
-) -> Condition | None:
+) -> When | None:
     if node is None:
         return None
     if node.value is None:
-        return Condition()
+        return When()
     if not isinstance(node.value, dict):
         problems.add(node, f"expected 'when' of {label} as a mapping, found {node.type_name()}")
         return None
-    problems.check_keys(node, WHEN_KEYS, f"'when' of {label}")
+    problems.check_keys(node, CONDITIONS.names(), f"'when' of {label}")
     v = node.value
     fields: dict[str, Any] = {}
     ok = True
+    extra = []
+    for key, value in v.items():
+        if key in CONDITIONS and not CONDITIONS.get(key).builtin:
+            good, parsed = _extra(value, key, CONDITIONS.get(key).type, problems)
+            ok &= good
+            extra.append((key, parsed))
+    fields["extra"] = tuple(sorted(extra, key=lambda kv: kv[0]))
     if "delivered" in v:
         fields["delivered"] = _color_list(v["delivered"], problems, colors, "delivered")
         ok &= fields["delivered"] is not None
@@ -223,7 +275,7 @@ def _when(
             ok = False
         else:
             fields["user_side"] = s.value
-    return Condition(**fields) if ok else None
+    return When(**fields) if ok else None
 
 
 def _then(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from .conditions import CONDITIONS
 from .rules import SALIENCE_RANGE, SIDES
 
 _NAME = {"type": "string", "pattern": "^[a-z][a-z0-9_]*$"}
@@ -66,6 +67,15 @@ def rules_schema() -> dict[str, Any]:
         },
         "dependentRequired": {"min_confidence": ["grasped"]},
     }
+    for cond in CONDITIONS.extras():  # registered conditions (plugins)
+        prop: dict[str, Any] = {"description": cond.help or f"registered condition {cond.name!r}"}
+        if cond.type is float:
+            bounds = {"type": "object", "additionalProperties": False, "minProperties": 1}
+            bounds["properties"] = {"min": {"type": "number"}, "max": {"type": "number"}}
+            prop["oneOf"] = [{"type": "number"}, bounds]
+        else:
+            prop["type"] = {str: "string", bool: "boolean", int: "integer"}[cond.type]
+        when["properties"][cond.name] = prop  # type: ignore[index]
     rule = {
         "type": "object",
         "additionalProperties": False,

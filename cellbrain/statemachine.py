@@ -18,19 +18,18 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
-import structlog
-
 from ._experta import Fact
 from .arm import Arm, ArmStatus, Pose, StopKind
 from .engine import RobotSnapshot
 from .errors import CellRuntimeError
 from .facts import Abort, Fetch, Halt, Resume, Retarget
+from .logs import get_logger
 from .observations import Observation
 from .safety import CLEAR, SafetyStatus
 from .states import StateSpec, allowed, collect, state
 from .workspace import Slot, StockLedger, Workspace
 
-log = structlog.get_logger("cellbrain.statemachine")
+log = get_logger("cellbrain.statemachine")
 
 
 @dataclass(frozen=True)

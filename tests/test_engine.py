@@ -263,7 +263,7 @@ def test_user_decisions_reach_the_machine(flags):
     assert [type(x).__name__ for x in d] == ["Abort", "Ask", "LoudFetch", "Beep"]
 
 
-def test_a_derived_fact_that_is_no_decision_is_reported(flags, capsys):
+def test_a_derived_fact_that_is_no_decision_is_reported(flags, caplog):
     from cellbrain._experta import Fact
 
     class Note(Fact):
@@ -275,4 +275,4 @@ def test_a_derived_fact_that_is_no_decision_is_reported(flags, capsys):
 
     engine = Engine(cellbrain.make_policy("reactive"), extra_rules=[note])
     engine.tick(obs(flags, "red"), TaskMemory())
-    assert "derived fact retracted after the tick" in capsys.readouterr().err
+    assert "derived fact retracted after the tick" in caplog.text and "fact='Note'" in caplog.text

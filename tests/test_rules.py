@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 import cellbrain
 from cellbrain.generate import render, rules_from_flags
-from cellbrain.rules import Condition, RuleSpec, parse_rules
+from cellbrain.rules import RuleSpec, When, parse_rules
 
 
 def problems(text: str, flags=None) -> list[str]:
@@ -33,10 +33,8 @@ rules:
     salience: -3
 """
     rs = parse_rules(text, flags=flags)
-    assert rs.rules[0] == RuleSpec("red-then-white", Condition(delivered=("red",), rejected=()), "white", 0)
-    assert rs.rules[1].when == Condition(
-        grasped="cube", min_confidence=0.8, user_side="left", holding="green"
-    )
+    assert rs.rules[0] == RuleSpec("red-then-white", When(delivered=("red",), rejected=()), "white", 0)
+    assert rs.rules[1].when == When(grasped="cube", min_confidence=0.8, user_side="left", holding="green")
     assert rs.rules[1].salience == -3
 
 

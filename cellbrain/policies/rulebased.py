@@ -6,8 +6,9 @@ from collections.abc import Collection, Mapping, Sequence
 from typing import Any
 
 from .._experta import NOT, Fact, P, Rule
+from ..conditions import Range
 from ..facts import Candidate as CandidateFact
-from ..facts import Grasped, InHand, Rejected, Situation, Stock, Task, UserSide
+from ..facts import Grasped, InHand, Rejected, Situation, Stock, Task, UserSide, Value
 from ..flags import FlagSet
 from ..rules import MAX_RULES, SALIENCE_RANGE, RuleSet, RuleSpec
 from .base import Candidate, eligible
@@ -42,6 +43,11 @@ def compile_rule(spec: RuleSpec, index: int, *, exclusive: bool = True) -> Rule:
         patterns.append(UserSide(side=when.user_side))
     if when.holding is not None:
         patterns.append(InHand(color=when.holding))
+    for name, value in when.extra:
+        if isinstance(value, Range):
+            patterns.append(Value(name=name, value=P(lambda x, r=value: x in r)))
+        else:
+            patterns.append(Value(name=name, value=value))
     if exclusive:
         patterns += [Stock(color=spec.fetch, count=_in_stock), NOT(Rejected(color=spec.fetch))]
         patterns.append(NOT(CandidateFact()))
@@ -109,6 +115,8 @@ class RulePolicy:
             facts.append(UserSide(side=context["user_side"]))
         if context.get("holding"):
             facts.append(InHand(color=context["holding"]))
+        names = {name for spec in self.rules.rules for name, _ in spec.when.extra}
+        facts += [Value(name=n, value=context[n]) for n in sorted(names) if context.get(n) is not None]
         engine.declare(*facts)
         engine.run()
         found = sorted(

@@ -9,7 +9,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import structlog
 
 from .. import _yaml, make_policy
 from .._validate import Problems
@@ -18,6 +17,7 @@ from ..cell import Cell
 from ..engine import Engine
 from ..errors import ConfigError, UnknownNameError
 from ..flags import Flag, FlagSet
+from ..logs import get_logger
 from ..rules import RuleSet
 from ..safety import SeparationMonitor, approach_speed, protective_separation
 from ..statemachine import StateMachine
@@ -28,7 +28,7 @@ from .operator import Operator, Profile, profile
 from .perception import HandNoise, OraclePerception
 from .world import PHYSICS_HZ, SimWorld
 
-log = structlog.get_logger("cellbrain.sim")
+log = get_logger("cellbrain.sim")
 PERCEPTIONS = ("oracle", "camera")
 TICK = 0.1
 STEPS = int(PHYSICS_HZ * TICK)
