@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
+from .assets import default_path
 from .conditions import Condition, register_condition
 from .errors import CellbrainError, CellRuntimeError, ConfigError, PluginError, UnknownNameError
 from .flags import Flag, FlagSet, load_flags
@@ -68,6 +69,7 @@ __all__ = [
     "UnknownNameError",
     "Workspace",
     "__version__",
+    "default_path",
     "load_flags",
     "load_rules",
     "make_policy",

@@ -1,4 +1,4 @@
-"""Import experta on Python >= 3.10.
+"""Import experta on Python >= 3.10, without it configuring logging.
 
 experta 1.9.4 pins ``frozendict==1.2``, whose class subclasses ``collections.Mapping``
 (removed in Python 3.10). The alias exists only while frozendict is first imported,
@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import collections
 import collections.abc
+import logging
 import sys
 
 
@@ -27,6 +28,11 @@ def _import_frozendict() -> None:
 
 _import_frozendict()
 
+# experta calls logging.basicConfig() on import; a library must not configure the host's
+# logging, so the root handlers it adds are taken away again (only if there were none).
+_root = logging.getLogger()
+_had_handlers = list(_root.handlers)
+
 from experta import (  # noqa: E402
     AND,
     AS,
@@ -43,6 +49,9 @@ from experta import (  # noqa: E402
 )
 from experta.fact import InitialFact  # noqa: E402
 from experta.fieldconstraint import P  # noqa: E402
+
+for _handler in [h for h in _root.handlers if h not in _had_handlers]:
+    _root.removeHandler(_handler)
 
 __all__ = [
     "AND",

@@ -31,3 +31,23 @@ def default_flags_path() -> Path:
 def default_rules_path() -> Path:
     """``rules/default.yaml``: rules covering the default flags."""
     return asset("rules", "default.yaml")
+
+
+DEFAULTS = {
+    "flags": ("flags", "default.yaml"),
+    "rules": ("rules", "default.yaml"),
+    "layout": ("sim", "cell.yaml"),
+    "operators": ("sim", "operators.yaml"),
+}
+
+
+def default_path(name: str) -> Path:
+    """A packaged default file by name: ``flags``, ``rules``, ``layout`` or ``operators``.
+
+    Works from any directory, in a checkout or an installed wheel; copy the file to change it.
+    """
+    if name not in DEFAULTS:
+        from .errors import UnknownNameError
+
+        raise UnknownNameError("default file", name, DEFAULTS)
+    return asset(*DEFAULTS[name])

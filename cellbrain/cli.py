@@ -60,10 +60,18 @@ def _kind(path: Path) -> str:
     raise ConfigError(f"cannot tell the file's kind from its keys; expected {_KINDS}", path=path)
 
 
+def _plugins(args: argparse.Namespace) -> list[Any]:
+    """Load ``--plugin`` modules and installed ones, and register what they add."""
+    from .plugins import activate, installed_plugins, load_plugin
+
+    return activate([*installed_plugins(), *(load_plugin(p) for p in getattr(args, "plugin", None) or ())])
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
     from .flags import load_flags
     from .rules import load_rules
 
+    _plugins(args)
     problems: list[Problem] = []
     flag_sets = []
     kinds: dict[Path, str] = {}
@@ -130,11 +138,13 @@ def cmd_rules_generate(args: argparse.Namespace) -> int:
 
 
 def cmd_policies(args: argparse.Namespace) -> int:
-    from .policies import POLICIES, POLICY_HELP
+    from .policies import POLICIES, POLICY_HELP, POLICY_SOURCES
 
+    _plugins(args)
     width = max(len(n) for n in POLICIES)
     for name in POLICIES:
-        print(f"{name:<{width}}  {POLICY_HELP.get(name, '')}")
+        source = POLICY_SOURCES.get(name, "python")
+        print(f"{name:<{width}}  {POLICY_HELP.get(name, '')} [{source}]")
     return 0
 
 
@@ -183,6 +193,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from .flags import load_flags
     from .rules import load_rules
 
+    plugins = _plugins(args)
     if args.realism and args.perception != "camera":
         raise CellbrainError("--realism applies to --perception camera")
     if args.realism:
@@ -221,6 +232,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         gui=args.gui,
         max_time=args.max_time,
         realism=args.realism,
+        plugins=plugins,
     )
     results = []
     progress = None
@@ -402,6 +414,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("validate", help="check flag and rule files (rules against the flags given)")
     p.add_argument("paths", nargs="+", metavar="PATH")
+    p.add_argument("--plugin", action="append", metavar="PATH.py|MODULE", help="conditions of a plugin")
     p.set_defaults(func=cmd_validate)
 
     rules = sub.add_parser("rules", help="work with rule files")
@@ -413,6 +426,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.set_defaults(func=cmd_rules_generate)
 
     p = sub.add_parser("policies", help="list the registered anticipation policies")
+    p.add_argument("--plugin", action="append", metavar="PATH.py|MODULE", help="also list a plugin's")
     p.set_defaults(func=cmd_policies)
 
     p = sub.add_parser("simulate", help="run flag-assembly episodes in the pybullet cell")
@@ -424,7 +438,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--episodes", type=_positive_int, default=1, metavar="N")
     p.add_argument("--seed", type=int, default=0, metavar="S")
-    p.add_argument("--perception", choices=("oracle", "camera"), default="oracle")
+    p.add_argument(
+        "--perception", default="oracle", metavar="NAME", help="oracle (default), camera, or a plugin's"
+    )
+    p.add_argument(
+        "--plugin",
+        action="append",
+        metavar="PATH.py|MODULE",
+        help="load a plugin (rules, machine, policies, conditions, perception); repeatable",
+    )
     p.add_argument(
         "--operator", default="default", metavar="PROFILE", help="operator profile (sim/operators.yaml)"
     )

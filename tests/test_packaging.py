@@ -81,3 +81,23 @@ def test_installed_wheel_simulates_with_packaged_defaults(installed):
     assert proc.returncode == 0, proc.stderr
     (episode,) = json.loads(proc.stdout)["episodes"]
     assert episode["completed"] and episode["built"] == ["red", "white", "red"]
+
+
+def test_importing_cellbrain_leaves_the_host_logging_alone():
+    code = (
+        "import structlog, logging\n"
+        "structlog.configure(processors=[structlog.processors.JSONRenderer()])\n"
+        "before = structlog.get_config()\n"
+        "handlers = list(logging.getLogger().handlers)\n"
+        "import cellbrain, cellbrain.cell, cellbrain.engine, cellbrain.statemachine\n"
+        "cellbrain.Cell\n"
+        "assert structlog.get_config() == before, 'structlog reconfigured'\n"
+        "assert logging.getLogger().handlers == handlers, 'root handlers changed'\n"
+        "assert logging.getLogger('cellbrain').handlers == [], 'cellbrain logger configured'\n"
+        "print('ok')\n"
+    )
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.stdout == "ok\n", proc.stderr

@@ -17,39 +17,45 @@ PolicyFactory = Callable[..., Policy]
 F = TypeVar("F", bound=PolicyFactory)
 POLICIES: Registry[PolicyFactory] = Registry("policy")
 POLICY_HELP: dict[str, str] = {}
+POLICY_SOURCES: dict[str, str] = {}  # name -> "built-in", a plugin, or "python"
 
 
-def register_policy(name: str, help: str = "") -> Callable[[F], F]:
+def register_policy(name: str, help: str = "", source: str = "python") -> Callable[[F], F]:
     """Decorator registering a policy factory ``f(flags=..., rules=..., **options)``."""
 
     def add(factory: F) -> F:
         POLICY_HELP[name] = help or (factory.__doc__ or "").strip().splitlines()[0]
         POLICIES.register(name)(factory)
+        POLICY_SOURCES[name] = source
         return factory
 
     return add
 
 
-@register_policy("reactive", "never anticipates: every stripe is requested by the operator")
+@register_policy(
+    "reactive", source="built-in", help="never anticipates: every stripe is requested by the operator"
+)
 def _reactive(flags: FlagSet | None = None, **options: Any) -> ReactivePolicy:
     return ReactivePolicy(flags)
 
 
-@register_policy("probability", "P(next | accepted prefix) from the flag set's weights")
+@register_policy(
+    "probability", source="built-in", help="P(next | accepted prefix) from the flag set's weights"
+)
 def _probability(flags: FlagSet | None = None, **options: Any) -> ProbabilityPolicy:
     if flags is None:
         raise TypeError("the probability policy needs flags=")
     return ProbabilityPolicy(flags, anticipate_first=options.get("anticipate_first", False))
 
 
-@register_policy("rules", "the YAML rules (compiled into Experta rules)")
+@register_policy("rules", "the YAML rules (compiled into Experta rules)", "built-in")
 def _rules(flags: FlagSet | None = None, rules: RuleSet | None = None, **options: Any) -> RulePolicy:
     if rules is None:
         raise TypeError("the rules policy needs rules=")
     return RulePolicy(rules, flags, anticipate_first=options.get("anticipate_first", False))
 
 
-@register_policy("oracle", "knows the target flag (upper bound for comparisons)")
+@register_policy("oracle", "knows the target flag (upper bound for comparisons)", "built-in")
 def _oracle(flags: FlagSet | None = None, **options: Any) -> OraclePolicy:
     return OraclePolicy(flags, target=options.get("target"))
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,6 +18,7 @@ from ..engine import Engine
 from ..errors import ConfigError, UnknownNameError
 from ..flags import Flag, FlagSet
 from ..logs import get_logger
+from ..plugins import Plugin, activate
 from ..rules import RuleSet
 from ..safety import SeparationMonitor, approach_speed, protective_separation
 from ..statemachine import StateMachine
@@ -66,6 +67,26 @@ class SimConfig:
     max_time: float = 240.0
     speed_scale: float = 0.6
     realism: str | None = None  # camera perception: "lighting,noise,occlusion"
+    plugins: Sequence[Plugin] = ()  # see cellbrain.plugins: rules, machine, policies, ...
+
+    @property
+    def machine(self) -> type[StateMachine]:
+        """The state machine class: the last plugin's ``machine``, else the default."""
+        return next((p.machine for p in reversed(self.plugins) if p.machine is not None), StateMachine)
+
+    def extra_rules(self) -> dict[str, Any]:
+        """The plugins' rules, in plugin order (a later plugin's rule of the same name wins)."""
+        out: dict[str, Any] = {}
+        for p in self.plugins:
+            out.update(p.rules)
+        return out
+
+    def perception_factories(self) -> dict[str, Callable[..., Any]]:
+        """Perception sources the plugins add, by name."""
+        out: dict[str, Callable[..., Any]] = {}
+        for p in self.plugins:
+            out.update(p.perception)
+        return out
 
 
 @dataclass
@@ -93,14 +114,17 @@ class Simulation:
     """Runs episodes of the flag cell. ``setup()`` connects to pybullet; ``close()`` disconnects."""
 
     def __init__(self, config: SimConfig) -> None:
-        if config.perception not in PERCEPTIONS:
-            raise UnknownNameError("perception", config.perception, PERCEPTIONS)
+        known = (*PERCEPTIONS, *config.perception_factories())
+        if config.perception not in known:
+            raise UnknownNameError("perception", config.perception, known)
+        activate(config.plugins)
         self.config = config
         self.layout = config.layout or load_layout()
         self.profile = config.operator or profile("default")
         self.world = SimWorld(self.layout, config.flags, gui=config.gui)
         self.arm = PybulletArm(self.world, speed_scale=config.speed_scale)
         self.on_tick: list[Callable[[Episode, Any], None]] = []
+        self.last_episode: Episode | None = None
 
     def setup(self) -> None:
         """Connect to pybullet, build the scene, and check that every pose is within reach."""
@@ -167,7 +191,7 @@ class Simulation:
         self.arm.setup()
         cfg = self.config
         policy = make_policy(cfg.policy, flags=cfg.flags, rules=cfg.rules, target=flag.name)
-        machine = StateMachine(self.arm, self.world.workspace)
+        machine = cfg.machine(self.arm, self.world.workspace)
 
         def intent() -> str:
             f = machine.fetching
@@ -178,7 +202,15 @@ class Simulation:
             self._hand_over_first_block(flag, operator.side, machine)
         oracle = OraclePerception(self.world, operator, noise=HandNoise() if cfg.noise else None, rng=rng)
         source: Any = oracle
-        if cfg.perception == "camera":
+        factories = cfg.perception_factories()
+        if cfg.perception in factories:
+            source = factories[cfg.perception](
+                world=self.world,
+                operator=operator,
+                oracle=oracle,
+                rng=np.random.default_rng([seed, index, 7]),
+            )
+        elif cfg.perception == "camera":
             from .camera_perception import CameraPerception, Realism
 
             source = CameraPerception(
@@ -189,7 +221,7 @@ class Simulation:
                 rng=np.random.default_rng([seed, index, 7]),
             )
         cell = Cell(
-            engine=Engine(policy),
+            engine=Engine(policy, extra_rules=cfg.extra_rules()),
             machine=machine,
             perception=source,
             clock=self.world,
@@ -296,7 +328,7 @@ class Simulation:
 
     def run_episode(self, index: int, seed: int, target: str | None = None) -> dict[str, Any]:
         """Run one episode to completion (or failure, or ``max_time``); return its metrics."""
-        ep = self.start(index, seed, target)
+        ep = self.last_episode = self.start(index, seed, target)
         while ep.failure is None and ep.finished_at is None and self.world.t < self.config.max_time:
             self.step(ep)
         return self.metrics(ep)

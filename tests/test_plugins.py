@@ -1,0 +1,129 @@
+"""Plugins: a module with known names extends a cell through public APIs only."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from cellbrain.conditions import CONDITIONS
+from cellbrain.errors import PluginError
+from cellbrain.plugins import activate, installed_plugins, load_plugin
+from cellbrain.policies import POLICIES, POLICY_SOURCES
+from cellbrain.statemachine import StateMachine
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "examples" / "custom_cell.py"
+
+
+@pytest.fixture
+def clean_registries():
+    yield
+    for name in ("fits", "entry_policy"):
+        if POLICY_SOURCES.get(name, "built-in") != "built-in":
+            POLICIES._items.pop(name, None)
+            POLICY_SOURCES.pop(name, None)
+    CONDITIONS.unregister("reach")
+
+
+def test_the_example_plugin_defines_each_kind(clean_registries):
+    plugin = load_plugin(EXAMPLE)
+    assert issubclass(plugin.machine, StateMachine)
+    assert "waiting_ready" in plugin.machine.states and "waiting_ready" not in StateMachine.states
+    assert list(plugin.rules) == ["hurry_when_close"]
+    assert [c.name for c in plugin.conditions] == ["reach"]
+    activate([plugin])
+    activate([plugin])  # again: nothing registered twice
+    assert POLICY_SOURCES["fits"] == str(EXAMPLE) and "reach" in CONDITIONS
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("x = (\n", "{p}:1:5: syntax error in plugin: '(' was never closed"),
+        (
+            "import os\nimport no_such_module_xyz\n",
+            "{p}:2: plugin imports 'no_such_module_xyz', which is not installed",
+        ),
+        ("\npolicies = ['fits']\n", "{p}:2: 'policies' must be a mapping name -> factory, found list"),
+        ("machine = dict\n", "{p}:1: 'machine' must be a cellbrain.StateMachine subclass, found type"),
+        ("conditions = [1]\n", "{p}:1: 'conditions' must be a list of cellbrain.Condition, found list"),
+        (
+            "rules = 'x'\n",
+            "{p}:1: 'rules' must be a list of Experta rules (cellbrain.experta.Rule) or name -> rule, found str",
+        ),
+        ("raise RuntimeError('boom')\n", "{p}:1: plugin failed on import: RuntimeError: boom"),
+    ],
+)
+def test_a_broken_plugin_is_one_line_naming_file_and_line(tmp_path, text, message):
+    path = tmp_path / "broken.py"
+    path.write_text(text)
+    with pytest.raises(PluginError) as err:
+        load_plugin(path)
+    assert str(err.value) == message.format(p=path)
+    proc = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "simulate", "--plugin", str(path)], capture_output=True, text=True
+    )
+    assert (proc.returncode, proc.stdout) == (2, "")
+    assert proc.stderr == f"cellbrain: error: {message.format(p=path)}\n"
+
+
+def test_missing_plugins_are_named():
+    with pytest.raises(PluginError, match=r"^nope\.py: no such plugin file$"):
+        load_plugin("nope.py")
+    with pytest.raises(
+        PluginError, match=r"^no plugin module named 'nope_xyz' \(give a file path ending in \.py\)$"
+    ):
+        load_plugin("nope_xyz")
+
+
+def test_installed_plugins_come_from_the_entry_point_group(tmp_path, monkeypatch, clean_registries):
+    (tmp_path / "my_cell_plugin.py").write_text(
+        "def entry_policy(flags=None, **context):\n    '''from an entry point'''\n\npolicies = {'entry_policy': entry_policy}\n"
+    )
+    dist = tmp_path / "my_cell_plugin-0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: my-cell-plugin\nVersion: 0.1\n")
+    (dist / "entry_points.txt").write_text("[cellbrain.plugins]\nmine = my_cell_plugin\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    (plugin,) = installed_plugins()
+    assert plugin.source == "entry point mine (my_cell_plugin)"
+    activate([plugin])
+    assert POLICY_SOURCES["entry_policy"] == plugin.source
+
+
+def test_policies_lists_where_each_comes_from():
+    out = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "policies", "--plugin", str(EXAMPLE)],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.splitlines()
+    assert f"fits         the next stripe of the flags that still fit (plugin example) [{EXAMPLE}]" in out
+    assert "reactive     never anticipates: every stripe is requested by the operator [built-in]" in out
+
+
+@pytest.mark.parametrize(
+    ("args", "cause"),
+    [
+        (["--policy", "fits"], "(anticipated by fits)"),
+        (
+            ["--policy", "rules", "--rules", str(ROOT / "examples" / "custom_cell_rules.yaml")],
+            "(anticipated by rule:",
+        ),
+    ],
+)
+def test_a_plugin_runs_in_the_pybullet_cell(tmp_path, args, cause):
+    cmd = [sys.executable, "-m", "cellbrain", "simulate", "--plugin", str(EXAMPLE), "--seed", "5"]
+    proc = subprocess.run(
+        [*cmd, *args, "--json", "--record", str(tmp_path)], capture_output=True, text=True, cwd=tmp_path
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["summary"]["completed"] == 1.0
+    trace = [json.loads(line) for line in (tmp_path / "episode_000.jsonl").read_text().splitlines()]
+    transitions = [t["transition"] for t in trace if "transition" in t]
+    assert ["idle", "waiting_ready"] in transitions and ["waiting_ready", "picking_up"] in transitions
+    assert any(cause in t.get("cause", "") for t in trace)
