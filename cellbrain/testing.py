@@ -1,11 +1,16 @@
-"""Test doubles for unit tests and offline examples: a kinematic fake arm and a scripted operator.
+"""Test doubles and conformance checkers.
 
-Neither is used by ``cellbrain simulate``; they let a cell's logic be tested without physics.
+``FakeArm`` and ``ScriptedOperator`` let a cell's logic be tested without physics (neither is
+used by ``cellbrain simulate``). ``check_arm``, ``check_perception``, ``check_policy`` and
+``check_machine`` check a plugin part against its contract and raise ``ConformanceError``
+with one message per broken promise.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 from .arm import ArmStatus, Pose, StopKind
 from .flags import WRONG_BLOCK, Flag
@@ -192,3 +197,190 @@ class ScriptedOperator:
         else:
             self._idle = 0
         return None
+
+
+# -- conformance checkers (in the spirit of Gymnasium's env checker) ---------------------
+
+
+class ConformanceError(AssertionError):
+    """A plugin part breaks a promise of its contract; the message says which and how to fix it."""
+
+
+def _fail(what: str, message: str) -> ConformanceError:
+    return ConformanceError(f"{what}: {message}")
+
+
+def check_arm(
+    arm: Any, step: Callable[[float], None], *, pose: Pose | None = None, limit: float = 30.0
+) -> None:
+    """Check an ``Arm``: non-blocking calls, ``status()``, stops of both kinds, ``limit_speed``.
+
+    ``step(dt)`` advances the arm's world by ``dt`` seconds (its simulation, or sleeps for
+    a real robot); ``pose`` is a reachable target (default: 10 cm above where the tool is).
+    """
+    import math
+    import time
+
+    name = type(arm).__name__
+    for method in ("move", "grasp", "release", "stop", "status", "limit_speed"):
+        if not callable(getattr(arm, method, None)):
+            raise _fail(name, f"has no method {method}(); see cellbrain.Arm")
+    status = arm.status()
+    if not isinstance(status, ArmStatus):
+        raise _fail(name, f"status() must return cellbrain.ArmStatus, found {type(status).__name__}")
+    if not isinstance(status.holding, bool):
+        raise _fail(name, f"ArmStatus.holding must be a bool, found {type(status.holding).__name__}")
+    if pose is None:
+        if status.tool is None:
+            raise _fail(name, "status().tool is None: give check_arm a reachable pose=")
+        pose = Pose(status.tool[0], status.tool[1], status.tool[2] + 0.1)
+    t0 = time.perf_counter()
+    arm.move(pose)
+    if time.perf_counter() - t0 > 0.5:
+        raise _fail(name, "move() blocked for more than 0.5 s; commands must return at once")
+    status = arm.status()
+    if status.error:
+        raise _fail(name, f"move({pose}) failed: {status.error}; give check_arm a reachable pose=")
+    if not status.busy:
+        raise _fail(
+            name, "status().busy is False right after move(); it must stay True until the motion ends"
+        )
+    arm.limit_speed(0.2)
+    arm.limit_speed(None)
+    step(0.1)
+    arm.stop("controlled")
+    waited = 0.0
+    while arm.status().busy:
+        step(0.1)
+        waited += 0.1
+        if waited > limit:
+            raise _fail(name, f"still busy {limit:g} s after stop('controlled')")
+    status = arm.status()
+    if status.tool_velocity is not None and math.hypot(*status.tool_velocity) > 0.05:
+        raise _fail(name, "not busy after a stop, but the tool still moves faster than 0.05 m/s")
+    arm.move(pose)
+    waited = 0.0
+    while arm.status().busy:
+        step(0.1)
+        waited += 0.1
+        if waited > limit:
+            raise _fail(name, f"a move did not finish within {limit:g} s")
+    arm.stop("smooth")  # at rest: must be harmless
+    step(0.1)
+    if arm.status().error:
+        raise _fail(name, f"stop() at rest set an error: {arm.status().error}")
+
+
+def check_perception(source: Any, times: tuple[float, ...] = (0.0, 0.1, 0.2)) -> None:
+    """Check a perception source: ``observe(t)`` gives valid ``Observation``s at ``t``."""
+    from .observations import Observation
+
+    name = type(source).__name__
+    if not callable(getattr(source, "observe", None)):
+        raise _fail(name, "has no observe(t) method; see cellbrain.PerceptionSource")
+    seqs: list[int] = []
+    for t in times:
+        obs = source.observe(t)
+        if not isinstance(obs, Observation):
+            raise _fail(name, f"observe() must return cellbrain.Observation, found {type(obs).__name__}")
+        if obs.t != t:
+            raise _fail(name, f"observe({t}) returned an observation at t={obs.t}; report the time asked")
+        if any(not isinstance(n, int) or n < 0 for n in obs.stock.values()):
+            raise _fail(name, f"stock counts must be whole numbers >= 0, found {obs.stock}")
+        seqs += [h.seq for h in obs.hovers]
+    if len(seqs) != len(set(seqs)) or seqs != sorted(seqs):
+        raise _fail(name, f"hover seq numbers must increase and never repeat, found {seqs}")
+
+
+def check_policy(policy: Any, flags: Any) -> None:
+    """Check a policy: ``name``, ``anticipates_first``, ``candidates(...)`` ranked and repeatable."""
+    import math
+
+    from .flags import FlagSet
+    from .policies.base import Candidate
+
+    name = type(policy).__name__
+    if not isinstance(getattr(policy, "name", None), str):
+        raise _fail(name, "needs a str attribute 'name'")
+    if not isinstance(getattr(policy, "anticipates_first", None), bool):
+        raise _fail(name, "needs a bool attribute 'anticipates_first'")
+    colors = set(flags.inventory) if isinstance(flags, FlagSet) else None
+    stock = dict(flags.inventory) if isinstance(flags, FlagSet) else {}
+    situations = [(), *((c,) for c in sorted(colors or ()))][:6]
+    for delivered in situations:
+        args = {"delivered": delivered, "rejected": (), "stock": stock, "grasped": None, "unknown_key": 1}
+        try:
+            out = policy.candidates(**args)
+        except TypeError as exc:
+            raise _fail(name, f"candidates() must take keyword context (**context): {exc}") from None
+        if not isinstance(out, list) or not all(isinstance(c, Candidate) for c in out):
+            raise _fail(name, "candidates() must return a list of cellbrain.Candidate")
+        scores = [c.score for c in out]
+        if any(not math.isfinite(s) for s in scores) or scores != sorted(scores, reverse=True):
+            raise _fail(name, f"candidates() must be best first with finite scores, found {scores}")
+        if colors is not None and any(c.color not in colors for c in out):
+            unknown = sorted({c.color for c in out} - colors)
+            raise _fail(name, f"candidates() proposed colours not in the inventory: {unknown}")
+        if policy.candidates(**args) != out:
+            raise _fail(name, "candidates() gave different answers for the same situation")
+
+
+def check_machine(machine: type, flags: Any, *, ticks: int = 2000) -> None:
+    """Check a ``StateMachine`` subclass over the fake arm: a fetch is delivered and the
+    machine takes requests again; a held separation stops it and no command is sent."""
+    from .facts import Fetch
+    from .flags import FlagSet
+    from .safety import SafetyStatus
+    from .statemachine import Delivered, StateMachine, TickInput
+
+    name = getattr(machine, "__name__", str(machine))
+    if not (isinstance(machine, type) and issubclass(machine, StateMachine)):
+        raise _fail(name, "must be a cellbrain.StateMachine subclass")
+    if not isinstance(flags, FlagSet):
+        raise _fail(name, "check_machine needs the FlagSet whose blocks it fetches")
+    ws = Workspace.grid(flags)
+    arm = FakeArm(ws)
+    m = machine(arm, ws)
+    color = next(iter(flags.inventory))
+    t = 0.0
+    delivered = False
+
+    def tick(*decisions: Any, safety: SafetyStatus | None = None) -> list[Any]:
+        nonlocal t
+        obs = Observation(t=t, stock=ws_counts(), user_side="right")
+        inp = TickInput(t, list(decisions), obs, arm.status(), safety or SafetyStatus(clear=True))
+        events: list[Any] = m.step(inp)
+        arm.advance(0.1)
+        t += 0.1
+        return events
+
+    def ws_counts() -> dict[str, int]:
+        return m.ledger.counts()
+
+    if not m.snapshot().takes_requests:
+        raise _fail(name, f"its initial state {m.state!r} must declare takes_requests=True")
+    tick(Fetch(color=color, why="check_machine"))
+    if m.snapshot().takes_requests:
+        raise _fail(name, f"a Fetch in {m.state!r} started nothing (still takes requests)")
+    for _ in range(ticks):
+        delivered |= any(isinstance(e, Delivered) for e in tick())
+        if delivered and m.snapshot().takes_requests and not arm.status().busy:
+            break
+    else:
+        raise _fail(name, f"a fetch of {color} was not delivered within {ticks} ticks (in {m.state!r})")
+    tick(
+        Fetch(
+            color=color if flags.inventory[color] > 1 else next(iter(list(flags.inventory)[1:]), color),
+            why="x",
+        )
+    )
+    arm.stop("controlled")
+    sent = len(arm.log)
+    held = SafetyStatus(clear=False, reason="check_machine", tripped=True)
+    tick(safety=held)
+    for _ in range(5):
+        tick(safety=SafetyStatus(clear=False, reason="check_machine"))
+    if [c for c, _ in arm.log[sent:] if c != "stop"]:
+        raise _fail(name, "sent arm commands while the separation monitor held the arm")
+    if m.state != "protective_stop":
+        raise _fail(name, f"is in {m.state!r} while the monitor holds the arm, not 'protective_stop'")

@@ -1,0 +1,144 @@
+"""The conformance checkers pass for the shipped parts and fail clearly on broken doubles."""
+
+from __future__ import annotations
+
+import pytest
+
+import cellbrain
+from cellbrain.observations import HoverEvent, Observation
+from cellbrain.policies import POLICIES
+from cellbrain.statemachine import StateMachine, TickInput
+from cellbrain.states import state
+from cellbrain.testing import (
+    ConformanceError,
+    FakeArm,
+    ScriptedOperator,
+    check_arm,
+    check_machine,
+    check_perception,
+    check_policy,
+)
+from cellbrain.workspace import Workspace
+
+
+def test_the_shipped_parts_conform(flags, rules):
+    ws = Workspace.grid(flags)
+    arm = FakeArm(ws)
+    check_arm(arm, arm.advance)
+    check_perception(ScriptedOperator(FakeArm(ws), ws, flags.flag("Peru")))
+    for name in POLICIES:
+        check_policy(cellbrain.make_policy(name, flags=flags, rules=rules, target="Peru"), flags)
+    check_machine(StateMachine, flags)
+
+
+def test_the_pybullet_arm_and_perception_conform(flags, rules):
+    from cellbrain.sim import SimConfig, Simulation
+
+    with Simulation(SimConfig(flags=flags, rules=rules)) as sim:
+        ep = sim.start(0, 1)
+
+        def step(dt: float) -> None:
+            for _ in range(round(dt * 240)):
+                sim.arm.control()
+                sim.world.step()
+
+        check_arm(sim.arm, step)
+        check_perception(ep.perception, (sim.world.t, sim.world.t))
+
+
+class NoWait(FakeArm):
+    def status(self):
+        s = super().status()
+        return cellbrain.ArmStatus(busy=False, holding=s.holding, tool=s.tool)
+
+
+class BlockHolder(FakeArm):
+    def status(self):
+        s = super().status()
+        return cellbrain.ArmStatus(busy=s.busy, holding="red#1", tool=s.tool)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    ("arm", "message"),
+    [
+        (
+            NoWait,
+            "NoWait: status().busy is False right after move(); it must stay True until the motion ends",
+        ),
+        (BlockHolder, "BlockHolder: ArmStatus.holding must be a bool, found str"),
+    ],
+)
+def test_check_arm_names_the_broken_promise(flags, arm, message):
+    a = arm(Workspace.grid(flags))
+    with pytest.raises(ConformanceError) as err:
+        check_arm(a, a.advance)
+    assert str(err.value) == message
+
+
+class Repeating:
+    def __init__(self) -> None:
+        self.seq = 0
+
+    def observe(self, t):
+        return Observation(t=t, hovers=(HoverEvent(color="red", seq=1),))
+
+
+class Late:
+    def observe(self, t):
+        return Observation(t=t + 1)
+
+
+@pytest.mark.parametrize(
+    ("source", "message"),
+    [
+        (Repeating(), "Repeating: hover seq numbers must increase and never repeat, found [1, 1, 1]"),
+        (Late(), "Late: observe(0.0) returned an observation at t=1.0; report the time asked"),
+    ],
+)
+def test_check_perception_names_the_broken_promise(source, message):
+    with pytest.raises(ConformanceError) as err:
+        check_perception(source)
+    assert str(err.value) == message
+
+
+class Worst:
+    name = "worst"
+    anticipates_first = False
+
+    def candidates(self, *, delivered=(), rejected=(), stock=None, **context):
+        return [cellbrain.Candidate("red", 0.1), cellbrain.Candidate("white", 0.9)]
+
+
+class Strict:
+    name = "strict"
+    anticipates_first = False
+
+    def candidates(self, *, delivered=(), rejected=(), stock=None):
+        return []
+
+
+@pytest.mark.parametrize(
+    ("policy", "message"),
+    [
+        (Worst(), "Worst: candidates() must be best first with finite scores, found [0.1, 0.9]"),
+        (Strict(), "Strict: candidates() must take keyword context (**context): "),
+    ],
+)
+def test_check_policy_names_the_broken_promise(flags, policy, message):
+    with pytest.raises(ConformanceError) as err:
+        check_policy(policy, flags)
+    assert str(err.value).startswith(message)
+
+
+class Lazy(StateMachine):
+    """Never starts a fetch."""
+
+    @state(initial=True, takes_requests=True, to=("picking_up",))
+    def idle(self, inp: TickInput) -> None:
+        pass
+
+
+def test_check_machine_names_the_broken_promise(flags):
+    with pytest.raises(ConformanceError) as err:
+        check_machine(Lazy, flags)
+    assert str(err.value) == "Lazy: a Fetch in 'idle' started nothing (still takes requests)"
