@@ -26,6 +26,7 @@ class Pose:
         return Pose(self.x, self.y, self.z + dz, self.yaw)
 
     def distance(self, other: Pose) -> float:
+        """Straight-line distance (m) to ``other``."""
         return math.dist((self.x, self.y, self.z), (other.x, other.y, other.z))
 
 
@@ -59,16 +60,21 @@ class Arm(Protocol):
     ``cellbrain.testing.check_arm`` checks an implementation against these promises.
     """
 
-    def move(self, pose: Pose) -> None: ...
+    def move(self, pose: Pose) -> None:
+        """Start moving the tool to ``pose`` (replaces a motion under way)."""
 
-    def grasp(self) -> None: ...
+    def grasp(self) -> None:
+        """Close the gripper."""
 
-    def release(self) -> None: ...
+    def release(self) -> None:
+        """Open the gripper."""
 
-    def stop(self, kind: StopKind = "smooth") -> None: ...
+    def stop(self, kind: StopKind = "smooth") -> None:
+        """Bring the arm to rest (``smooth`` or ``controlled``)."""
 
     def limit_speed(self, speed: float | None) -> None:
         """Keep the tool at most ``speed`` m/s from now on (``None``: no limit)."""
         ...
 
-    def status(self) -> ArmStatus: ...
+    def status(self) -> ArmStatus:
+        """What the arm is doing now."""

@@ -24,7 +24,8 @@ log = get_logger("cellbrain.cell")
 class Clock(Protocol):
     """Anything with ``now()`` in seconds (simulated or wall time)."""
 
-    def now(self) -> float: ...
+    def now(self) -> float:
+        """The current time in seconds."""
 
 
 class ManualClock:
@@ -34,9 +35,11 @@ class ManualClock:
         self.t = t
 
     def now(self) -> float:
+        """The current time in seconds."""
         return self.t
 
     def advance(self, dt: float) -> None:
+        """Move the clock on by ``dt`` seconds."""
         self.t += dt
 
 

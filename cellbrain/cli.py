@@ -305,6 +305,17 @@ def _grasp_data(spec: str, seed: int) -> Any:
     return load_dataset(spec)
 
 
+def _need_torch() -> None:
+    """A one-line error naming the extra when torch is not installed."""
+    import importlib.util
+
+    if importlib.util.find_spec("torch") is None:
+        raise CellbrainError(
+            "grasp models need torch, which is not installed: pip install 'cellbrain[grasp]' "
+            "(for a CPU-only build, install torch from its CPU index first)"
+        )
+
+
 def cmd_grasp_synth(args: argparse.Namespace) -> int:
     from .grasp import write_dataset
     from .grasp.synth import generate
@@ -317,6 +328,7 @@ def cmd_grasp_synth(args: argparse.Namespace) -> int:
 
 
 def cmd_grasp_evaluate(args: argparse.Namespace) -> int:
+    _need_torch()
     from .grasp.evaluate import evaluate, plot, table
 
     ds = _grasp_data(args.data, args.seed)
@@ -345,6 +357,7 @@ def cmd_grasp_evaluate(args: argparse.Namespace) -> int:
 
 
 def cmd_grasp_train(args: argparse.Namespace) -> int:
+    _need_torch()
     from .grasp.models import THESIS_PARAMETERS, parameters
     from .grasp.store import save_model
     from .grasp.train import predict, scores, stratified_split, train
@@ -387,6 +400,7 @@ def cmd_grasp_train(args: argparse.Namespace) -> int:
 
 
 def cmd_grasp_predict(args: argparse.Namespace) -> int:
+    _need_torch()
     from .grasp import load_dataset
     from .grasp.store import load_model
     from .grasp.train import predict

@@ -102,6 +102,7 @@ class ConditionRegistry:
             del self.sources[name]
 
     def get(self, name: str) -> Condition:
+        """The condition called ``name`` (``UnknownNameError`` with a suggestion if none)."""
         try:
             return self._items[name]
         except KeyError:

@@ -48,4 +48,5 @@ class Observation(BaseModel):
 class PerceptionSource(Protocol):
     """Anything that can report an ``Observation`` at time ``t``."""
 
-    def observe(self, t: float) -> Observation: ...
+    def observe(self, t: float) -> Observation:
+        """The observation at time ``t``."""

@@ -29,12 +29,14 @@ class Registry(Generic[T]):
         return add
 
     def get(self, name: str) -> T:
+        """The item registered as ``name`` (``UnknownNameError`` with a suggestion if none)."""
         try:
             return self._items[name]
         except KeyError:
             raise UnknownNameError(self.kind, name, self._items) from None
 
     def names(self) -> list[str]:
+        """Registered names, sorted."""
         return sorted(self._items)
 
     def __contains__(self, name: object) -> bool:

@@ -45,6 +45,7 @@ class FakeArm:
         self.speed_limit: float | None = None
 
     def move(self, pose: Pose) -> None:
+        """Start a straight-line move to ``pose`` (an error if it is in ``unreachable``)."""
         self.log.append(("move", pose))
         self.error = None
         if pose in self.unreachable:
@@ -54,6 +55,7 @@ class FakeArm:
         self.target, self.stopping, self.timer = pose, False, 0.0
 
     def grasp(self) -> None:
+        """Close the gripper; holds a block lying at the tool."""
         self.log.append(("grasp", None))
         self.target, self.timer = None, self.grip_time
         if self.holding is None:
@@ -63,6 +65,7 @@ class FakeArm:
                     break
 
     def release(self) -> None:
+        """Open the gripper; the held block stays where the tool is."""
         self.log.append(("release", None))
         self.target, self.timer = None, self.grip_time
         if self.holding is not None:
@@ -70,6 +73,7 @@ class FakeArm:
             self.holding = None
 
     def stop(self, kind: StopKind = "smooth") -> None:
+        """Come to rest in ``stop_time`` seconds."""
         self.log.append(("stop", None))
         self.stop_kinds.append(kind)
         if self.stopping:  # already coming to rest
@@ -78,9 +82,11 @@ class FakeArm:
             self.target, self.stopping, self.timer = None, True, self.stop_time
 
     def limit_speed(self, speed: float | None) -> None:
+        """Cap the tool speed (``None``: no cap)."""
         self.speed_limit = speed
 
     def status(self) -> ArmStatus:
+        """Busy while moving, gripping or stopping; the tool's pose and velocity."""
         return ArmStatus(
             busy=self.target is not None or self.timer > 0,
             holding=self.holding is not None,
@@ -143,12 +149,15 @@ class ScriptedOperator:
 
     @property
     def done(self) -> bool:
+        """True once every stripe is placed."""
         return len(self.placed) == len(self.flag.stripes)
 
     def next_color(self) -> str | None:
+        """The stripe needed next (``None`` when done)."""
         return None if self.done else self.flag.stripes[len(self.placed)]
 
     def observe(self, t: float) -> Observation:
+        """Stock from the fake arm's world, and this tick's gesture if any."""
         stock: dict[str, int] = {}
         for s in self.workspace.slots:
             at_home = self.arm.blocks[s.block].distance(s.pose) < 0.01 and self.arm.holding != s.block

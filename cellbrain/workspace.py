@@ -31,6 +31,7 @@ class Workspace:
     approach: float = 0.08  # metres above a grasp or put-down pose
 
     def slot(self, block: str) -> Slot:
+        """The stock slot of ``block``."""
         for s in self.slots:
             if s.block == block:
                 return s

@@ -101,3 +101,31 @@ def test_importing_cellbrain_leaves_the_host_logging_alone():
 
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.stdout == "ok\n", proc.stderr
+
+
+@pytest.mark.slow
+def test_a_fresh_venv_without_extras_simulates_outside_the_checkout(wheel, tmp_path):
+    """pip install cellbrain (core dependencies only), then cellbrain simulate, from elsewhere."""
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    pip = subprocess.run(
+        [str(venv / "bin" / "python"), "-m", "pip", "install", "-q", str(wheel)],
+        capture_output=True,
+        text=True,
+    )
+    assert pip.returncode == 0, pip.stderr
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    cellbrain = str(venv / "bin" / "cellbrain")
+    proc = subprocess.run(
+        [cellbrain, "simulate", "--episodes", "1", "--json"], cwd=elsewhere, capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["episodes"][0]["completed"]
+    grasp = subprocess.run(
+        [cellbrain, "grasp", "evaluate", "--runs", "1"], cwd=elsewhere, capture_output=True, text=True
+    )
+    assert grasp.returncode == 2
+    assert grasp.stderr.startswith(
+        "cellbrain: error: grasp models need torch, which is not installed: pip install 'cellbrain[grasp]'"
+    )

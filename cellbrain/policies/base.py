@@ -44,4 +44,5 @@ class Policy(Protocol):
         rejected: Collection[str] = (),
         stock: Mapping[str, int] | None = None,
         **context: Any,
-    ) -> list[Candidate]: ...
+    ) -> list[Candidate]:
+        """Ranked proposals for the next stripe, best first."""

@@ -49,6 +49,7 @@ class ProbabilityPolicy:
         stock: Mapping[str, int] | None = None,
         **context: Any,
     ) -> list[Candidate]:
+        """Colours by P(next | accepted prefix), best first; rejected and empty colours left out."""
         dist = self.table.distribution(delivered)
         out = [Candidate(c, p, self.name) for c, p in dist.items()]
         kept = eligible(out, rejected, stock)

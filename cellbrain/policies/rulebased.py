@@ -99,6 +99,7 @@ class RulePolicy:
         stock: Mapping[str, int] | None = None,
         **context: Any,
     ) -> list[Candidate]:
+        """What the rules propose in this situation, best first (run outside a cell's engine)."""
         if self._engine is None:
             from ..engine import build_engine
 

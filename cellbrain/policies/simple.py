@@ -26,6 +26,7 @@ class ReactivePolicy:
         stock: Mapping[str, int] | None = None,
         **context: Any,
     ) -> list[Candidate]:
+        """Nothing: the reactive baseline waits to be asked."""
         return []
 
 
@@ -57,6 +58,7 @@ class OraclePolicy:
         stock: Mapping[str, int] | None = None,
         **context: Any,
     ) -> list[Candidate]:
+        """The target flag's next stripe."""
         t = self.target
         n = len(delivered)
         if t is None or n >= len(t.stripes) or tuple(delivered) != t.stripes[:n]:

@@ -165,6 +165,7 @@ class Simulation:
         problems.raise_if_any()
 
     def close(self) -> None:
+        """Disconnect from pybullet."""
         self.world.close()
 
     def __enter__(self) -> Simulation:
@@ -177,6 +178,7 @@ class Simulation:
     # -- one episode --------------------------------------------------------------------
 
     def choose_flag(self, rng: np.random.Generator, target: str | None) -> Flag:
+        """The flag to build: ``target``, else one drawn by the flag weights."""
         flags = self.config.flags
         if target is not None:
             return flags.flag(target)
@@ -185,6 +187,7 @@ class Simulation:
         return flags.flags[names[int(rng.choice(len(names), p=weights / weights.sum()))]]
 
     def start(self, index: int, seed: int, target: str | None = None) -> Episode:
+        """Reset the scene and build the cell and operator of one episode."""
         rng = np.random.default_rng([seed, index])
         flag = self.choose_flag(rng, target)
         self.world.reset()
@@ -334,6 +337,7 @@ class Simulation:
         return self.metrics(ep)
 
     def metrics(self, ep: Episode) -> dict[str, Any]:
+        """The episode's metrics (the JSON of ``cellbrain simulate``)."""
         machine = ep.cell.machine
         states = [tr.target for tr in machine.transitions]
         completed = ep.finished_at is not None and ep.failure is None
