@@ -1,121 +1,101 @@
-"""A second cell built with the public API: the operator picks up a tool and the robot brings
-the part that tool needs, recognised from hand keypoints alone.
+"""A tool cell as a plugin: the operator holds a tool and the robot brings the part it needs,
+recognised from hand keypoints alone.
 
-The operator's right-hand keypoints (here from the synthetic generator, as MediaPipe would
-give them) go through the shipped grasp classifier with a sliding-window vote; the
-resulting ``Grasped`` observation drives four YAML rules in the pybullet cell:
-screwdriver -> screws, bottle -> funnel, phone -> charger, cube -> lid.
+Run it in the pybullet cell (it needs the grasp extra for torch)::
+
+    cellbrain simulate --plugin examples/tool_handover.py --perception tools --policy tools \\
+        --flags examples/tool_cell_flags.yaml --rules examples/tool_cell_rules.yaml
+
+- ``tools`` perception: the ground-truth source of the cell, plus the operator's right-hand
+  keypoints (from the synthetic generator, as MediaPipe would give them) for the tool that
+  goes with the part they need next, through the shipped grasp classifier and a
+  sliding-window vote; the result is the observation's ``grasped``.
+- ``tools`` policy: the YAML rules (``grasped: screwdriver`` -> ``screws``, ...), allowed to
+  anticipate the first (here: only) stripe of a flag.
+
+``python examples/tool_handover.py`` builds each tool's part once and prints how long the
+robot took and whether the operator had to ask.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 import cellbrain
 from cellbrain.assets import asset
-from cellbrain.cell import Cell
-from cellbrain.engine import Engine
-from cellbrain.flags import parse_flags
-from cellbrain.grasp.store import load_model
-from cellbrain.grasp.stream import GraspStream
-from cellbrain.grasp.synth import generate
-from cellbrain.observations import Observation
-from cellbrain.rules import parse_rules
-from cellbrain.sim.arm import PybulletArm
-from cellbrain.sim.episode import STEPS
-from cellbrain.sim.layout import load_layout
-from cellbrain.sim.world import SimWorld
-from cellbrain.statemachine import Delivered, StateMachine
 
+HERE = Path(__file__).resolve()
 PARTS = {"screwdriver": "screws", "bottle": "funnel", "phone": "charger", "cube": "lid"}
-INVENTORY = "inventory: {screws: 2, funnel: 1, charger: 1, lid: 1}\nflags:\n" + "".join(
-    f"  {p}: [{p}]\n" for p in PARTS.values()
-)
-RULES = "rules:\n" + "".join(
-    f"  - name: {tool}-needs-{part}\n"
-    f"    when: {{grasped: {tool}, min_confidence: 0.8}}\n"
-    f"    then: {{fetch: {part}}}\n"
-    for tool, part in PARTS.items()
-)
+TOOL_FOR = {part: tool for tool, part in PARTS.items()}
 
 
-class ToolBench:
-    """Perception for this cell: stock from the scene, the grasped tool from the keypoint stream."""
+class ToolPerception:
+    """The cell's perception plus the grasped tool, recognised from a keypoint stream."""
 
-    def __init__(self, world: SimWorld, stream: GraspStream) -> None:
-        self.world, self.stream = world, stream
-        self.frame: Any = None
+    def __init__(self, oracle: Any, operator: Any, rng: np.random.Generator) -> None:
+        from cellbrain.grasp.store import load_model
+        from cellbrain.grasp.stream import GraspStream
+        from cellbrain.grasp.synth import generate
 
-    def observe(self, t: float) -> Observation:
-        stock = dict.fromkeys(self.world.flags.inventory, 0)
-        for name, block in self.world.blocks.items():
-            stock[block.color] += int(self.world.in_stock(name))
-        grasped = self.stream.update(self.frame)
-        return Observation(t=t, stock=stock, grasped=grasped, user_side="right")
+        model, classes, _ = load_model(asset("models", "grasp_cnn.pt"))
+        self.oracle, self.operator = oracle, operator
+        self.stream = GraspStream(model, classes)
+        self.frames = generate(users=1, sessions=1, frames=600, seed=int(rng.integers(1 << 30)), drop=0.1)
+        self.i = 0
+
+    def observe(self, t: float) -> cellbrain.Observation:
+        obs = self.oracle.observe(t)
+        need = self.operator.needed()
+        frame = None
+        if need is not None and self.operator.carrying is None:
+            frames = self.frames[(TOOL_FOR[need], 1, 1)]
+            frame = frames[self.i % len(frames)]
+            self.i += 1
+        return obs.model_copy(update={"grasped": self.stream.update(frame)})
 
 
-def main(
-    tools: tuple[str, ...] = ("screwdriver", "phone", "bottle", "cube"), seed: int = 3
-) -> list[dict[str, Any]]:
-    flags = parse_flags(INVENTORY, "tool_cell.yaml")
-    rules = parse_rules(RULES, "tool_rules.yaml", flags=flags)
-    model, classes, card = load_model(asset("models", "grasp_cnn.pt"))
-    world = SimWorld(load_layout(), flags)
-    world.setup()
-    arm = PybulletArm(world)
-    arm.setup()
-    bench = ToolBench(world, GraspStream(model, classes))
-    policy = cellbrain.make_policy("rules", flags=flags, rules=rules, anticipate_first=True)
-    cell = Cell(
-        engine=Engine(policy), machine=StateMachine(arm, world.workspace), perception=bench, clock=world
+def tool_perception(*, world: Any, operator: Any, oracle: Any, rng: np.random.Generator) -> ToolPerception:
+    """the grasped tool from hand keypoints (plugin example)"""
+    return ToolPerception(oracle, operator, rng)
+
+
+def tools(
+    flags: cellbrain.FlagSet | None = None, rules: cellbrain.RuleSet | None = None, **context: Any
+) -> Any:
+    """the YAML rules, anticipating a flag's first stripe (plugin example)"""
+    if rules is None:
+        raise TypeError("the tools policy needs rules= (give --rules)")
+    return cellbrain.make_policy("rules", flags=flags, rules=rules, anticipate_first=True)
+
+
+perception = {"tools": tool_perception}
+policies = {"tools": tools}
+
+
+def main(seed: int = 3) -> list[dict[str, Any]]:
+    """Build each tool's part once in the pybullet cell, with this file as the plugin."""
+    from cellbrain.plugins import load_plugin
+    from cellbrain.sim import SimConfig, Simulation
+
+    flags = cellbrain.load_flags(HERE.with_name("tool_cell_flags.yaml"))
+    rules = cellbrain.load_rules(HERE.with_name("tool_cell_rules.yaml"), flags=flags)
+    config = SimConfig(
+        flags=flags, rules=rules, policy="tools", perception="tools", plugins=[load_plugin(HERE)], max_time=60
     )
-    cell.setup()
-    frames = generate(users=1, sessions=1, frames=400, seed=seed, drop=0.1)
     results = []
-    try:
-        for k, tool in enumerate(tools):
-            stream = iter(frames[(tool, 1, 1)])
-            delivered, start, fetched = None, world.t, []
-            while delivered is None and world.t - start < 60:
-                bench.frame = next(stream, None)
-                record = cell.tick()
-                fetched += [d["color"] for d in record.decisions if type(d).__name__ == "Fetch"]
-                delivered = next((e for e in record.events if isinstance(e, Delivered)), None)
-                for _ in range(STEPS):
-                    arm.control()
-                    world.step()
-            results.append(
-                {
-                    "tool": tool,
-                    "delivered": delivered.color if delivered else None,
-                    "fetched": fetched,
-                    "seconds": round(world.t - start, 1),
-                }
-            )
+    with Simulation(config) as sim:
+        for i, part in enumerate(PARTS.values()):
+            m = sim.run_episode(i, seed, target=part)
+            results.append(m)
             print(
-                f"operator holds the {tool:<12} -> robot brought {results[-1]['delivered']} "
-                f"in {results[-1]['seconds']} s"
+                f"operator holds the {TOOL_FOR[part]:<12} -> robot brought {'-'.join(m['built']) or '-':<8} "
+                f"in {m['makespan_s']:5.1f} s, {m['explicit_requests']} explicit requests"
             )
-            if delivered is not None:  # the operator takes the part away; the hand leaves the tool
-                world.move_body(world.blocks[delivered.block].body, (1.15, 0.45 - 0.07 * k, 0.025))
-            cell.new_flag()
-            bench.frame = None
-            for _ in range(bench.stream.hold + 2):
-                cell.tick()
-                for _ in range(STEPS):
-                    arm.control()
-                    world.step()
-    finally:
-        world.close()
-    print(
-        f"classifier: {card.get('arch')} with {card.get('parameters')} parameters, "
-        f"test accuracy {card.get('test', {}).get('accuracy')} on synthetic data"
-    )
     return results
 
 
 if __name__ == "__main__":
-    np.set_printoptions(precision=3)
     main()

@@ -20,15 +20,10 @@ def test_every_example_is_tested():
 
 def test_custom_cell(capsys):
     results = load("custom_cell").main()
-    assert all(r["completed"] for r in results)
-    by = {(r["flag"], r["extra_rule"], r["ready"]): r for r in results}
-    for flag in ("Mongolia", "Guatemala", "Ivory Coast"):
-        plain = by[(flag, False, False)]
-        assert by[(flag, True, False)]["requests"] < plain["requests"]
-        ready = by[(flag, False, True)]
-        assert ready["ready_moves"] > 0 == plain["ready_moves"]
-        assert ready["requests"] == plain["requests"] and ready["built"] == plain["built"]
-    assert "Guatemala" in capsys.readouterr().out
+    assert [r["policy"] for r in results] == ["fits", "rules"]
+    assert all(r["completed"] and r["requests_unanswered"] == 0 for r in results)
+    assert all(r["waiting_ready"] > 0 for r in results)  # the plugin's own state ran
+    assert "waiting_ready=" in capsys.readouterr().out
 
 
 def test_decision_walkthrough(capsys):
@@ -59,7 +54,9 @@ def test_cell_gif(tmp_path, capsys):
 
 
 def test_tool_handover(capsys):
-    results = load("tool_handover").main(("screwdriver", "cube"))
-    assert [r["delivered"] for r in results] == ["screws", "lid"]
-    assert all(r["fetched"] == [r["delivered"]] for r in results)  # no wrong fetch
+    results = load("tool_handover").main()
+    assert [r["built"] for r in results] == [["screws"], ["funnel"], ["charger"], ["lid"]]
+    assert all(
+        r["wrong_fetches"] == 0 and r["explicit_requests"] == 0 for r in results
+    )  # from the grasp alone
     assert "robot brought screws" in capsys.readouterr().out
