@@ -32,7 +32,7 @@ from .logs import get_logger
 from .memory import TaskMemory
 from .observations import Observation
 from .orchestration import BUILTIN_RULES
-from .policies.base import Policy, eligible
+from .policies.base import Policy, RuleCompiledPolicy, eligible
 from .safety import CLEAR, SafetyStatus
 
 log = get_logger("cellbrain.engine")
@@ -123,9 +123,8 @@ class Engine:
     def rules(self) -> dict[str, Rule]:
         """Every rule the engine runs: built-in, policy (if it embeds rules), then extra."""
         rules: dict[str, Rule] = dict(BUILTIN_RULES) if self.builtin_rules else {}
-        engine_rules = getattr(self.policy, "engine_rules", None)
-        if callable(engine_rules):
-            rules.update(engine_rules())
+        if isinstance(self.policy, RuleCompiledPolicy):
+            rules.update(self.policy.engine_rules())
         rules.update(self.extra_rules)
         return rules
 
@@ -154,7 +153,7 @@ class Engine:
     @property
     def embeds_policy(self) -> bool:
         """True if the policy contributes Experta rules instead of ranked candidates."""
-        return callable(getattr(self.policy, "engine_rules", None))
+        return isinstance(self.policy, RuleCompiledPolicy)
 
     @property
     def skips(self) -> bool:

@@ -32,7 +32,20 @@ def eligible(
 
 @runtime_checkable
 class Policy(Protocol):
-    """Proposes what to fetch next. ``context`` may carry grasped, confidence, user_side, holding."""
+    """Proposes what to fetch next: the one contract of every anticipation policy.
+
+    ``candidates`` gets the accepted stripes (``delivered``), the colours refused since the
+    last one (``rejected``), the usable stock, and keyword context: ``grasped``,
+    ``confidence``, ``user_side``, ``holding`` and the value of every registered condition
+    (see ``cellbrain.conditions``); it must accept keys it does not know. It returns
+    ``Candidate``s best first. The engine calls it only when the situation changed and keeps
+    the best *eligible* one (not refused, in stock: ``eligible``), so a policy need not
+    filter. ``anticipates_first``: may it propose a flag's first stripe?
+
+    A policy may instead run inside the engine as Experta rules (``RuleCompiledPolicy``):
+    it then also has ``engine_rules()``, whose rules declare ``facts.Candidate`` facts.
+    ``cellbrain.testing.check_policy`` checks an implementation.
+    """
 
     name: str
     anticipates_first: bool
@@ -46,3 +59,11 @@ class Policy(Protocol):
         **context: Any,
     ) -> list[Candidate]:
         """Ranked proposals for the next stripe, best first."""
+
+
+@runtime_checkable
+class RuleCompiledPolicy(Policy, Protocol):
+    """A policy whose proposals are Experta rules run inside the cell's engine."""
+
+    def engine_rules(self) -> Mapping[str, Any]:
+        """Rules (name -> Experta rule) that declare ``cellbrain.facts.Candidate`` facts."""

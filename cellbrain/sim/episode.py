@@ -198,7 +198,7 @@ class Simulation:
 
         def intent() -> str:
             f = machine.fetching
-            return f.color if f is not None and machine.state != "idle" else ""
+            return f.color if f is not None and machine.spec.moving else ""
 
         operator = Operator(self.world, flag, self.profile, rng, intent, self._tcp_position)
         if self.profile.pick_first_probability > 0 and rng.random() < self.profile.pick_first_probability:
