@@ -92,6 +92,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             default=None,
         ),
         "worst_stop_latency_s": max((r["stop_latency_s"] for r in results), default=0.0),
+        "max_request_wait_s": max((r["max_request_wait_s"] for r in results), default=0.0),
         "by_profile": by_profile,
         "problems": [
             {k: r[k] for k in ("operator", "policy", "noise", "episode", "seed", "failure")}

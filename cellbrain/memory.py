@@ -65,6 +65,14 @@ class TaskMemory:
         self.history.clear()
         self.explicit_requests = 0
 
+    def finish_flag(self) -> None:
+        """The flag is complete: requests still pending (made after its last block came) are moot."""
+        self._close(lambda r: True, "superseded", "the flag was finished")
+
+    def longest_wait(self, now: float) -> float:
+        """The longest time a request waited for its answer (pending ones: until ``now``)."""
+        return max((((r.t_end if r.t_end is not None else now) - r.t) for r in self.history), default=0.0)
+
     def accept(self, color: str) -> None:
         """``color`` is the next stripe: its requests are served, others superseded."""
         self.delivered.append(color)

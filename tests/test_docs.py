@@ -55,3 +55,11 @@ def test_no_underscore_imports_in_examples_or_docs():
     pattern = re.compile(r"^\s*(from|import)\s+cellbrain(\.\w+)*\._\w+|\._[a-z]\w*\(", re.M)
     for path in [*ROOT.glob("examples/*.py"), *ROOT.glob("docs/**/*.md")]:
         assert not pattern.search(path.read_text()), f"{path} uses a private name"
+
+
+def test_the_site_builds_strictly(tmp_path):
+    env = dict(os.environ, NO_MKDOCS_2_WARNING="1")
+    cmd = [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "site" / "reference" / "index.html").read_text().count("check_machine") >= 1

@@ -44,6 +44,9 @@ def test_the_pybullet_arm_and_perception_conform(flags, rules):
 
         check_arm(sim.arm, step)
         check_perception(ep.perception, (sim.world.t, sim.world.t))
+    with Simulation(SimConfig(flags=flags, rules=rules, perception="camera")) as sim:
+        ep = sim.start(0, 1)
+        check_perception(ep.perception, (0.0, 0.1))
 
 
 class NoWait(FakeArm):

@@ -293,6 +293,8 @@ class Simulation:
         ep.failure = ep.failure or self.misplaced_block(ep)
         if ep.operator.done and ep.finished_at is None:
             ep.finished_at = ep.operator.placed_times[-1]
+            ep.cell.memory.t = self.world.t
+            ep.cell.memory.finish_flag()
 
     def misplaced_block(self, ep: Episode) -> str | None:
         """The block-conservation invariant: every block is in exactly one known place."""
@@ -360,6 +362,7 @@ class Simulation:
             "side_switches": states.count("stop_side_switch"),
             "safety_stops": states.count("protective_stop"),
             "requests_unanswered": len(ep.cell.memory.pending()),
+            "max_request_wait_s": round(ep.cell.memory.longest_wait(self.world.t), 3),
             "lost_blocks": len(list(self.misplaced_blocks(ep))),
             "separation_violations": ep.separation_violations,
             "min_separation_margin_m": (
@@ -398,6 +401,7 @@ def summarize(episodes: list[dict[str, Any]]) -> dict[str, Any]:
     stripes = sum(len(e["built"]) for e in episodes) or 1
     out["explicit_requests_per_stripe"] = round(sum(e["explicit_requests"] for e in episodes) / stripes, 4)
     out["requests_unanswered"] = sum(e["requests_unanswered"] for e in episodes)
+    out["max_request_wait_s"] = max(e["max_request_wait_s"] for e in episodes)
     out["separation_violations"] = sum(e["separation_violations"] for e in episodes)
     margins = [e["min_separation_margin_m"] for e in episodes if e["min_separation_margin_m"] is not None]
     out["min_separation_margin_m"] = min(margins) if margins else None

@@ -245,6 +245,9 @@ class Operator:
             return False
         colors = self.world.layout.signal_colors(self.world.flags)
         color = colors[int(self.rng.integers(len(colors)))]
+        x, y, _ = self.world.layout.signal_position(colors.index(color))
+        if math.dist(self.tcp_position()[:2], (x, y)) < p.clearance:
+            return False  # like a take: a cooperative person keeps clear of a nearby arm
         self.random_hovers += 1
         then = need if color != need and self.rng.random() < p.change_mind_probability else None
         self._start_hover(t, color, then=then)
