@@ -491,6 +491,8 @@ class StateMachine:
             self._send("release", None)
             if self.state == "putting_down":
                 self.fetching = None  # the block is on the table: too late to refuse it
+            elif self._returning is not None:
+                self.ledger.put_back(self._returning.block)  # back in its slot as it is let go
             self.arm.release()
 
     def _send(self, name: str, pose: Pose | None) -> None:
