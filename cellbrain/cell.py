@@ -97,7 +97,11 @@ class Cell:
         extra_rules: Mapping[str, Rule] | Iterable[Rule] = (),
         safety: SafetyParams | None = None,
     ) -> Cell:
-        """The usual wiring: an engine over ``policy`` and a state machine over ``arm``."""
+        """The usual wiring: an engine over ``policy`` and a state machine over ``arm``.
+
+        ``workspace`` defaults to the thesis's grid (``Workspace.grid``); a real cell passes
+        ``Workspace.from_layout(flags, "my_cell.yaml")``.
+        """
         ws = workspace or Workspace.grid(flags)
         return cls(
             engine=Engine(policy, extra_rules=extra_rules),
