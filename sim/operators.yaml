@@ -60,4 +60,4 @@ profiles:
     walk_speed: 0.9
     walk_probability: 0.15
     clearance: 0.45
-    intrude_probability: 0.6               # per fetch, when the tool comes within 1.1 m of the hand
+    intrude_probability: 1.0               # every fetch, when the tool comes within 1.1 m of the hand
