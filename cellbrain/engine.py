@@ -187,18 +187,7 @@ class Engine:
         facts += [Accepted(color=c, position=i) for i, c in enumerate(delivered)]
         facts += [Rejected(color=c) for c in memory.rejected]
         facts += [Request(color=c) for c in memory.requests]
-        facts.append(
-            Robot(
-                state=robot.state,
-                fetching=robot.fetching,
-                holding=robot.holding,
-                side=robot.side,
-                moving=robot.moving,
-                abortable=robot.abortable,
-                takes_requests=robot.takes_requests,
-                approaching=robot.approaching,
-            )
-        )
+        facts.append(Robot(**vars(robot)))
         if self.policy is not None and (delivered or self.policy.anticipates_first):
             facts.append(Anticipate())
             if not self.embeds_policy:

@@ -153,7 +153,7 @@ class StateMachine:
         self.arm = arm
         self.workspace = workspace
         self.ledger = ledger or StockLedger(workspace)
-        self.state = next(s.name for s in self.states.values() if s.initial)
+        self.state = self.initial_state()
         self.side = "right"
         self.fetching: Slot | None = None  # block being fetched, until it is put down
         self.holding: Slot | None = None
@@ -169,6 +169,11 @@ class StateMachine:
         self._from_handover = False
         self._retreated = False
         self._t = 0.0
+
+    @classmethod
+    def initial_state(cls) -> str:
+        """The name of the state the machine starts in."""
+        return next(s.name for s in cls.states.values() if s.initial)
 
     @property
     def spec(self) -> StateSpec:
@@ -364,8 +369,7 @@ class StateMachine:
             self.plan = deque([*via, Move(slot.pose.above(above)), *self.place_plan(slot.pose)])
             self.cause = f"returning {slot.block} to its slot"
             return
-        if self._returning is not None:
-            self.ledger.put_back(self._returning.block)
+        if self._returning is not None:  # back in the ledger since its release
             self.emit(Returned(self._returning.block, self._returning.color))
             self._returning = None
         elif self.fetching is not None and not self._retreated:  # stopped before the grasp
@@ -389,9 +393,7 @@ class StateMachine:
             and abort["color"] in ("", self.fetching.color)
         ):
             # refused while stopped: on resuming, put the block back instead of delivering it
-            self._from_handover = (
-                self.states[suspended.state].approaching or suspended.state == "putting_down"
-            )
+            self._from_handover = self._near_operator(suspended.state)
             self._suspended = _Suspended("stop_wrong_guess")
             self.emit(Aborted(self.fetching.color, str(abort["reason"])))
         retarget = inp.first(Retarget)
@@ -400,7 +402,7 @@ class StateMachine:
             self._suspended = _Suspended("stop_side_switch")
         if self.held(inp) or inp.arm.busy:
             return
-        resume = self._suspended or _Suspended(next(s.name for s in self.states.values() if s.initial))
+        resume = self._suspended or _Suspended(self.initial_state())
         self._suspended = None
         self.enter(resume.state, "separation restored, resuming", resume.steps)
 

@@ -219,6 +219,17 @@ def _fail(what: str, message: str) -> ConformanceError:
     return ConformanceError(f"{what}: {message}")
 
 
+def _settles(arm: Any, step: Callable[[float], None], limit: float) -> bool:
+    """Step the arm's world until it is not busy; False if that takes more than ``limit`` s."""
+    waited = 0.0
+    while arm.status().busy:
+        if waited > limit:
+            return False
+        step(0.1)
+        waited += 0.1
+    return True
+
+
 def check_arm(
     arm: Any, step: Callable[[float], None], *, pose: Pose | None = None, limit: float = 30.0
 ) -> None:
@@ -258,22 +269,14 @@ def check_arm(
     arm.limit_speed(None)
     step(0.1)
     arm.stop("controlled")
-    waited = 0.0
-    while arm.status().busy:
-        step(0.1)
-        waited += 0.1
-        if waited > limit:
-            raise _fail(name, f"still busy {limit:g} s after stop('controlled')")
+    if not _settles(arm, step, limit):
+        raise _fail(name, f"still busy {limit:g} s after stop('controlled')")
     status = arm.status()
     if status.tool_velocity is not None and math.hypot(*status.tool_velocity) > 0.05:
         raise _fail(name, "not busy after a stop, but the tool still moves faster than 0.05 m/s")
     arm.move(pose)
-    waited = 0.0
-    while arm.status().busy:
-        step(0.1)
-        waited += 0.1
-        if waited > limit:
-            raise _fail(name, f"a move did not finish within {limit:g} s")
+    if not _settles(arm, step, limit):
+        raise _fail(name, f"a move did not finish within {limit:g} s")
     arm.stop("smooth")  # at rest: must be harmless
     step(0.1)
     if arm.status().error:
@@ -356,15 +359,12 @@ def check_machine(machine: type, flags: Any, *, ticks: int = 2000) -> None:
 
     def tick(*decisions: Any, safety: SafetyStatus | None = None) -> list[Any]:
         nonlocal t
-        obs = Observation(t=t, stock=ws_counts(), user_side="right")
+        obs = Observation(t=t, stock=m.ledger.counts(), user_side="right")
         inp = TickInput(t, list(decisions), obs, arm.status(), safety or SafetyStatus(clear=True))
         events: list[Any] = m.step(inp)
         arm.advance(0.1)
         t += 0.1
         return events
-
-    def ws_counts() -> dict[str, int]:
-        return m.ledger.counts()
 
     if not m.snapshot().takes_requests:
         raise _fail(name, f"its initial state {m.state!r} must declare takes_requests=True")

@@ -135,16 +135,18 @@ class Simulation:
     def check_reach(self) -> None:
         """Every stock slot and handover pose must have an IK solution (ConfigError if not)."""
         ws = self.world.workspace
-        a = ws.approach
         home = self.arm.q.copy()
+
+        def out_of_reach(put: Pose) -> Pose | None:
+            """The first of ``put`` and its approach pose with no IK solution."""
+            return next((p for p in (put, put.above(ws.approach)) if self.arm.solve(p, home) is None), None)
+
         flags = self.config.flags
-        inventory = _inventory_node(flags.source)
         problems = Problems(flags.source)
-        unreachable = []
-        for i, slot in enumerate(ws.slots):
-            pose = next((p for p in (slot.pose, slot.pose.above(a)) if self.arm.solve(p, home) is None), None)
-            if pose is not None:
-                unreachable.append((i, slot, pose))
+        unreachable = [
+            (i, slot, pose) for i, slot in enumerate(ws.slots) if (pose := out_of_reach(slot.pose))
+        ]
+        inventory = _inventory_node(flags.source) if unreachable else None  # positions for the messages
         reach = len(ws.slots) - len(unreachable)
         for i, slot, pose in unreachable:
             where = inventory.key_pos.get(slot.color, (1, 1)) if inventory is not None else (1, 1)
@@ -155,7 +157,7 @@ class Simulation:
                 f"{self.layout.source} are reachable: hold fewer blocks, or give the layout more stock rows",
             )
         for side, put in ws.handover.items():
-            pose = next((p for p in (put, put.above(a)) if self.arm.solve(p, home) is None), None)
+            pose = out_of_reach(put)
             if pose is not None:
                 problems.add(
                     (1, 1),
