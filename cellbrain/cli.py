@@ -35,6 +35,16 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, found {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a number above 0, found {text}")
+    return value
+
+
 # -- validate ---------------------------------------------------------------------------
 
 
@@ -290,8 +300,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 # -- grasp ----------------------------------------------------------------------------
 
 
-def _grasp_data(spec: str, seed: int) -> Any:
-    from .grasp import load_dataset
+def _grasp_data(spec: str, seed: int, layout: str = "auto", classes: tuple[str, ...] | None = None) -> Any:
+    from .grasp import OBJECTS, load_dataset
 
     if spec == "synthetic":
         import tempfile
@@ -302,7 +312,7 @@ def _grasp_data(spec: str, seed: int) -> Any:
         with tempfile.TemporaryDirectory() as tmp:
             write_dataset(tmp, generate(seed=seed))
             return load_dataset(tmp)
-    return load_dataset(spec)
+    return load_dataset(spec, classes or OBJECTS, layout=layout)
 
 
 def _need_torch() -> None:
@@ -316,13 +326,17 @@ def _need_torch() -> None:
         )
 
 
+SYNTH_MANIFEST = "synth.json"  # how `grasp synth` made a folder; copied into model cards
+
+
 def cmd_grasp_synth(args: argparse.Namespace) -> int:
     from .grasp import write_dataset
     from .grasp.synth import generate
 
-    write_dataset(
-        args.out, generate(users=args.users, sessions=args.sessions, frames=args.frames, seed=args.seed)
-    )
+    settings = {"users": args.users, "sessions": args.sessions, "frames": args.frames, "seed": args.seed}
+    write_dataset(args.out, generate(**settings))
+    manifest = {"generator": "cellbrain.grasp.synth", "version": __version__, **settings}
+    write_atomic(Path(args.out) / SYNTH_MANIFEST, json.dumps(manifest, indent=2) + "\n")
     print(f"wrote {args.users * args.sessions * 4} files to {args.out}/hands_keypoints", file=sys.stderr)
     return 0
 
@@ -331,7 +345,7 @@ def cmd_grasp_evaluate(args: argparse.Namespace) -> int:
     _need_torch()
     from .grasp.evaluate import evaluate, plot, table
 
-    ds = _grasp_data(args.data, args.seed)
+    ds = _grasp_data(args.data, args.seed, args.layout)
     curves: dict[str, list[tuple[float, float]]] = {}
     doc = evaluate(
         ds,
@@ -360,9 +374,10 @@ def cmd_grasp_train(args: argparse.Namespace) -> int:
     _need_torch()
     from .grasp.models import THESIS_PARAMETERS, parameters
     from .grasp.store import save_model
-    from .grasp.train import predict, scores, stratified_split, train
+    from .grasp.train import SETTINGS, predict, scores, stratified_split, train
 
-    ds = _grasp_data(args.data, args.seed)
+    ds = _grasp_data(args.data, args.seed, args.layout)
+    evals = [_grasp_data(d, args.seed, args.layout, ds.classes) for d in args.eval or ()]
     tr, va, te = stratified_split(ds.labels, args.seed)
     fit = train(
         args.arch,
@@ -376,41 +391,162 @@ def cmd_grasp_train(args: argparse.Namespace) -> int:
         classes=len(ds.classes),
     )
     test = scores(ds.labels[te], predict(fit.model, ds.x[te]).argmax(axis=1), len(ds.classes))
-    card = {
+    conf = SETTINGS[args.arch]
+    card: dict[str, Any] = {
         "arch": args.arch,
         "classes": list(ds.classes),
-        "data": {"source": args.data, "seed": args.seed, "frames": len(ds), "skipped": dict(ds.skipped)},
+        "data": {
+            "source": args.data,
+            "seed": args.seed,
+            "frames": len(ds),
+            "operators": list(ds.user_names),
+            "skipped": dict(ds.skipped),
+        },
         "split": {"train": len(tr), "val": len(va), "test": len(te), "kind": "stratified 60/20/20"},
         "training": {
             "epochs": fit.epochs,
             "best_epoch": fit.best_epoch,
             "seconds": round(fit.seconds, 1),
-            "max_epochs": args.max_epochs,
-            "patience": args.patience,
+            "max_epochs": args.max_epochs or int(conf["epochs"]),
+            "patience": args.patience or int(conf["patience"]),
+            "restyled_copies": int(conf.get("augment", 0)),
         },
         "test": test,
-        "thesis_parameters": THESIS_PARAMETERS[args.arch],
     }
+    manifest = Path(args.data) / SYNTH_MANIFEST
+    if args.data == "synthetic":
+        card["data"]["generator"] = {"generator": "cellbrain.grasp.synth", "users": 3, "sessions": 4}
+    elif manifest.is_file():
+        card["data"]["generator"] = json.loads(manifest.read_text())
+    if args.arch in THESIS_PARAMETERS:
+        card["thesis_parameters"] = THESIS_PARAMETERS[args.arch]
+    if evals:
+        card["evaluations"] = []
+    for path, ev in zip(args.eval or (), evals, strict=True):
+        got = scores(ev.labels, predict(fit.model, ev.x).argmax(axis=1), len(ds.classes))
+        card["evaluations"].append(
+            {"data": Path(path).name, "operators": list(ev.user_names), "frames": len(ev), **got}
+        )
     save_model(fit.model, args.out, card)
+    thesis = f" (thesis {THESIS_PARAMETERS[args.arch]})" if args.arch in THESIS_PARAMETERS else ""
     print(
-        f"{args.arch}: {parameters(fit.model)} parameters (thesis {THESIS_PARAMETERS[args.arch]}), "
+        f"{args.arch}: {parameters(fit.model)} parameters{thesis}, "
         f"test accuracy {test['accuracy']:.3f}, {fit.epochs} epochs in {fit.seconds:.0f} s -> {args.out}"
     )
+    for e in card.get("evaluations", ()):
+        print(f"  on {e['data']} ({', '.join(e['operators'])}): accuracy {e['accuracy']:.3f}")
     return 0
+
+
+def _judge(model: Any, classes: tuple[str, ...], ds: Any, stream: bool) -> dict[str, Any]:
+    """The ``grasp predict --json`` document of a model on a labelled dataset."""
+    import numpy as np
+
+    from .grasp.stream import replay
+    from .grasp.train import predict, scores
+
+    pred = predict(model, ds.x).argmax(axis=1)
+    overall = scores(ds.labels, pred, len(classes))
+    per_file = []
+    for idx in ds.recordings():
+        per_file.append(
+            {
+                "file": ds.files[int(ds.file_ids[idx[0]])],
+                "object": classes[int(ds.labels[idx[0]])],
+                "frames": len(idx),
+                "accuracy": round(float(np.mean(pred[idx] == ds.labels[idx])), 4),
+            }
+        )
+    doc: dict[str, Any] = {
+        "frames": len(ds),
+        "accuracy": overall["accuracy"],
+        "f1": overall["f1"],
+        "per_file": per_file,
+    }
+    if stream:
+        judged = replay(model, classes, ds)
+        for entry, got in zip(per_file, judged, strict=True):
+            entry["stream_accuracy"] = got["stream_accuracy"]
+            entry["first_correct_s"] = got["first_correct_s"]
+        total = sum(g["judged"] for g in judged)
+        doc["stream_accuracy"] = (
+            round(sum(g["stream_accuracy"] * g["judged"] for g in judged) / total, 4) if total else 0.0
+        )
+    return doc
 
 
 def cmd_grasp_predict(args: argparse.Namespace) -> int:
     _need_torch()
-    from .grasp import load_dataset
     from .grasp.store import load_model
     from .grasp.train import predict
 
     model, classes, _ = load_model(args.model)
-    ds = load_dataset(args.data, classes)
-    probs = predict(model, ds.x)
-    for row in probs:
+    ds = _grasp_data(args.data, 0, args.layout, classes)
+    if args.json or args.stream:
+        doc = _judge(model, classes, ds, args.stream)
+        if args.json:
+            print(json.dumps(doc, indent=2))
+            return 0
+        for f in doc["per_file"]:
+            extra = f"  stream {f['stream_accuracy']:.3f}" if args.stream else ""
+            print(f"{f['file']:<32} {f['object']:<12} {f['frames']:>5} frames  {f['accuracy']:.3f}{extra}")
+        print(f"{'all':<32} {'':<12} {doc['frames']:>5} frames  {doc['accuracy']:.3f}")
+        return 0
+    for row in predict(model, ds.x):
         best = int(row.argmax())
         print(f"{classes[best]} {row[best]:.3f}")
+    return 0
+
+
+def cmd_grasp_enroll(args: argparse.Namespace) -> int:
+    _need_torch()
+    from .grasp.enroll import METHOD, choose, enroll
+    from .grasp.store import load_model, save_model
+    from .grasp.train import predict, scores
+
+    model, classes, base_card = load_model(args.model)
+    ds = _grasp_data(args.data, 0, args.layout, classes)
+    plan = choose(ds, args.operator, args.session, args.seconds, source=args.data)
+    adapted = enroll(model, base_card.get("arch", "mlp"), ds, plan.enrol, seed=args.seed)
+    card: dict[str, Any] = {
+        **{k: v for k, v in base_card.items() if k not in ("parameters", "versions")},
+        "arch": base_card.get("arch", "mlp"),
+        "classes": list(classes),
+        "base": {"model": Path(args.model).name, "data": base_card.get("data", {})},
+        "enrolment": {
+            "method": METHOD,
+            "operator": plan.operator,
+            "session": plan.session,
+            "seconds_per_object": plan.seconds,
+            "frames": len(plan.enrol),
+            "seed": args.seed,
+        },
+    }
+    doc: dict[str, Any] = {"operator": plan.operator, "enrolment_frames": len(plan.enrol)}
+    if len(plan.test):
+        y = ds.labels[plan.test]
+        before = scores(y, predict(model, ds.x[plan.test]).argmax(axis=1), len(classes))
+        after = scores(y, predict(adapted, ds.x[plan.test]).argmax(axis=1), len(classes))
+        sessions = sorted(set(ds.sessions[plan.test].tolist()))
+        card["enrolment"]["other_sessions"] = {
+            "sessions": sessions,
+            "frames": len(plan.test),
+            "accuracy_before": before["accuracy"],
+            "accuracy_after": after["accuracy"],
+            "f1_after": after["f1"],
+        }
+        doc |= card["enrolment"]["other_sessions"]
+    save_model(adapted, args.out, card)
+    if args.json:
+        print(json.dumps(doc, indent=2))
+    elif "accuracy_after" in doc:
+        print(
+            f"enrolled {plan.operator} from {len(plan.enrol)} frames ({args.seconds:g} s per object, "
+            f"session {plan.session}): accuracy on sessions {', '.join(map(str, doc['sessions']))} "
+            f"{doc['accuracy_before']:.3f} -> {doc['accuracy_after']:.3f}; wrote {args.out}"
+        )
+    else:
+        print(f"enrolled {plan.operator} from {len(plan.enrol)} frames; wrote {args.out}")
     return 0
 
 
@@ -498,26 +634,54 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--frames", type=_positive_int, default=60, help="frames per object and session")
     g.add_argument("--seed", type=int, default=0)
     g.set_defaults(func=cmd_grasp_synth)
+    layouts = ("auto", "thesis", "larcc", "larcc-raw")
+    layout_help = "dataset layout (default: auto-detected)"
     g = gsub.add_parser("train", help="train a classifier and save weights with a JSON model card")
-    g.add_argument("--arch", choices=("cnn", "transformer"), default="cnn")
+    g.add_argument(
+        "--arch",
+        choices=("cnn", "mlp", "transformer"),
+        default="mlp",
+        help="mlp (default: hand features, best for new operators) or the thesis's cnn/transformer",
+    )
     g.add_argument("--data", default="synthetic", metavar="synthetic|DIR")
+    g.add_argument("--layout", choices=layouts, default="auto", help=layout_help)
     g.add_argument("--out", required=True, metavar="FILE.pt")
     g.add_argument("--seed", type=int, default=0)
-    g.add_argument("--max-epochs", type=_positive_int, default=300)
-    g.add_argument("--patience", type=_positive_int, default=30)
+    g.add_argument("--max-epochs", type=_positive_int, metavar="N", help="default: the architecture's")
+    g.add_argument("--patience", type=_positive_int, metavar="N", help="default: the architecture's")
+    g.add_argument(
+        "--eval", action="append", metavar="DIR", help="also score the model on DIR and record it in the card"
+    )
     g.set_defaults(func=cmd_grasp_train)
-    g = gsub.add_parser("predict", help="print the recognised object of every frame of a dataset folder")
+    g = gsub.add_parser("predict", help="recognise the object of every frame of a dataset folder")
     g.add_argument("--model", required=True, metavar="FILE.pt")
     g.add_argument("--data", required=True, metavar="DIR")
+    g.add_argument("--layout", choices=layouts, default="auto", help=layout_help)
+    g.add_argument("--json", action="store_true", help="accuracy and F1 overall and per file, as JSON")
+    g.add_argument("--stream", action="store_true", help="also judge the streaming decision per file")
     g.set_defaults(func=cmd_grasp_predict)
+    g = gsub.add_parser("enroll", help="adapt a model to one operator from a few seconds per object")
+    g.add_argument("--model", required=True, metavar="BASE.pt")
+    g.add_argument("--data", required=True, metavar="DIR", help="the operator's recordings")
+    g.add_argument("--layout", choices=layouts, default="auto", help=layout_help)
+    g.add_argument("--out", required=True, metavar="NEW.pt")
+    g.add_argument("--operator", metavar="NAME", help="the operator to enrol (needed if DIR holds several)")
+    g.add_argument("--session", type=int, metavar="N", help="session to enrol from (default: the first)")
+    g.add_argument(
+        "--seconds", type=_positive_float, default=10.0, metavar="S", help="seconds per object (default 10)"
+    )
+    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--json", action="store_true")
+    g.set_defaults(func=cmd_grasp_enroll)
     g = gsub.add_parser("evaluate", help="train and test with one of the thesis's protocols")
-    g.add_argument("--arch", choices=("cnn", "transformer"), default="cnn")
+    g.add_argument("--arch", choices=("cnn", "mlp", "transformer"), default="cnn")
     g.add_argument("--protocol", choices=("full", "session", "user", "louo"), default="full")
     g.add_argument("--runs", type=_positive_int, default=1)
     g.add_argument("--data", default="synthetic", metavar="synthetic|DIR")
+    g.add_argument("--layout", choices=layouts, default="auto", help=layout_help)
     g.add_argument("--seed", type=int, default=0, help="seed of the synthetic data")
-    g.add_argument("--max-epochs", type=_positive_int, default=300)
-    g.add_argument("--patience", type=_positive_int, default=30)
+    g.add_argument("--max-epochs", type=_positive_int, metavar="N", help="default: the architecture's")
+    g.add_argument("--patience", type=_positive_int, metavar="N", help="default: the architecture's")
     g.add_argument("--json", action="store_true")
     g.add_argument("--plot", metavar="DIR", help="write learning curves and the confusion matrix as PNGs")
     g.set_defaults(func=cmd_grasp_evaluate)

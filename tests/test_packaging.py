@@ -55,6 +55,8 @@ def test_wheel_contains_defaults(wheel):
         "sim/operators.yaml",
         "models/grasp_cnn.pt",
         "models/grasp_cnn.json",
+        "models/grasp_mlp.pt",
+        "models/grasp_mlp.json",
     ):
         assert f"cellbrain/_assets/{asset}" in names, asset
     assert not any(n.startswith(("tests/", "sim/", "examples/")) for n in names)

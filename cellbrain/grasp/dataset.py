@@ -30,13 +30,20 @@ OBJECTS = ("bottle", "cube", "phone", "screwdriver")
 NAME = re.compile(r"(?P<object>[a-z_]+)_user(?P<user>\d+)_session(?P<session>\d+)\.csv\Z")
 _POINT = re.compile(r"\[([^\[\]]*)\]")
 RIGHT_POSE, LEFT_POSE = (16, 18, 20, 22), (15, 17, 19, 21)
+FRAME_RATE = 30.0  # Hz assumed for a recording without timestamps
+THESIS_FRAME_RATE = 10.0  # the thesis recorded its keypoints at 10 fps
 
 Array = NDArray[np.float32]
 
 
 @dataclass
 class GraspDataset:
-    """Normalised right-hand keypoints ``x`` (N, 21, 3) with object label, user and session per frame."""
+    """Normalised right-hand keypoints ``x`` (N, 21, 3) with object label, user and session per frame.
+
+    ``users`` index ``user_names``; ``file_ids`` index ``files`` and ``times`` (s) order the
+    frames of one recording, so a recording can be replayed as a stream. ``world`` holds
+    MediaPipe's metric world landmarks (N, 21, 3) when the source had them.
+    """
 
     x: Array
     labels: NDArray[np.int64]
@@ -44,11 +51,27 @@ class GraspDataset:
     sessions: NDArray[np.int64]
     classes: tuple[str, ...] = OBJECTS
     skipped: Counter[str] = field(default_factory=Counter)
+    user_names: tuple[str, ...] = ()
+    files: tuple[str, ...] = ()
+    file_ids: NDArray[np.int64] | None = None
+    times: NDArray[np.float64] | None = None
+    world: Array | None = None
+
+    def __post_init__(self) -> None:
+        n = len(self.labels)
+        if not self.user_names:
+            self.user_names = tuple(str(u) for u in range(int(self.users.max()) + 1 if n else 0))
+        if self.file_ids is None:
+            self.file_ids = np.zeros(n, dtype=np.int64)
+            self.files = self.files or ("<frames>",)
+        if self.times is None:
+            self.times = np.arange(n, dtype=np.float64) / FRAME_RATE
 
     def __len__(self) -> int:
         return len(self.labels)
 
-    def subset(self, mask: NDArray[np.bool_]) -> GraspDataset:
+    def subset(self, mask: NDArray[np.bool_] | NDArray[np.int64]) -> GraspDataset:
+        assert self.file_ids is not None and self.times is not None
         return GraspDataset(
             self.x[mask],
             self.labels[mask],
@@ -56,7 +79,28 @@ class GraspDataset:
             self.sessions[mask],
             self.classes,
             Counter(self.skipped),
+            self.user_names,
+            self.files,
+            self.file_ids[mask],
+            self.times[mask],
+            None if self.world is None else self.world[mask],
         )
+
+    def user(self, name: str) -> NDArray[np.bool_]:
+        """Mask of the frames of the operator called ``name``."""
+        if name not in self.user_names:
+            raise KeyError(f"no operator {name!r}; the dataset has {', '.join(self.user_names)}")
+        out: NDArray[np.bool_] = self.users == self.user_names.index(name)
+        return out
+
+    def recordings(self) -> list[NDArray[np.int64]]:
+        """Frame indices of each recording (file), in time order."""
+        assert self.file_ids is not None and self.times is not None
+        out = []
+        for f in np.unique(self.file_ids):
+            idx = np.flatnonzero(self.file_ids == f)
+            out.append(idx[np.argsort(self.times[idx], kind="stable")])
+        return out
 
 
 def normalise(points: NDArray[np.floating]) -> Array:
@@ -102,21 +146,47 @@ def _right_hand(hands: NDArray[np.float64], pose: NDArray[np.float64] | None) ->
     return a if ca[0] <= cb[0] else b
 
 
-def load_dataset(folder: str | Path, classes: tuple[str, ...] = OBJECTS) -> GraspDataset:
-    """Read a folder in the thesis layout; malformed lines are ``ConfigError`` with ``file:line``."""
+LAYOUTS = ("auto", "thesis", "larcc", "larcc-raw")
+
+
+def load_dataset(
+    folder: str | Path, classes: tuple[str, ...] = OBJECTS, *, layout: str = "auto"
+) -> GraspDataset:
+    """Read a keypoint dataset folder; malformed files are ``ConfigError`` with ``file:line:col``.
+
+    Layouts: ``thesis`` (``hands_keypoints/*.csv``), ``larcc`` (``<object>_<user>_<session>.json``
+    lists of normalised points, in the folder or its ``preprocessed/``) and ``larcc-raw``
+    (MediaPipe frames with hands and pose, in the folder or its ``raw/``). ``auto`` picks the
+    first that the folder holds, in that order.
+    """
+    from . import larcc
+
     root = Path(folder)
+    if layout not in LAYOUTS:
+        raise ConfigError(f"unknown dataset layout {layout!r}; expected one of {', '.join(LAYOUTS)}")
+    if not root.is_dir():
+        raise ConfigError("dataset folder not found", path=root)
+    if layout == "auto":
+        layout = larcc.detect(root)
+    if layout == "thesis":
+        return _load_thesis(root, classes)
+    return larcc.load(root, classes, raw=layout == "larcc-raw")
+
+
+def _load_thesis(root: Path, classes: tuple[str, ...]) -> GraspDataset:
     hands_dir = root / "hands_keypoints"
     if not hands_dir.is_dir():
         raise ConfigError(
             f"no hands_keypoints/ folder in {root}; expected the thesis dataset layout", path=root
         )
-    xs, labels, users, sessions = [], [], [], []
+    xs, labels, users, sessions, file_ids, times = [], [], [], [], [], []
     skipped: Counter[str] = Counter()
     problems: list[Problem] = []
     files = sorted(hands_dir.glob("*.csv"))
     if not files:
         raise ConfigError("hands_keypoints/ has no <object>_user<N>_session<M>.csv files", path=hands_dir)
-    for path in files:
+    names = sorted({int(m["user"]) for f in files if (m := NAME.match(f.name))})
+    for fid, path in enumerate(files):
         m = NAME.match(path.name)
         if m is None or m["object"] not in classes:
             problems.append(
@@ -147,13 +217,26 @@ def load_dataset(folder: str | Path, classes: tuple[str, ...] = OBJECTS) -> Gras
                 continue
             xs.append(normalise(_right_hand(hands, pose)))
             labels.append(classes.index(m["object"]))
-            users.append(int(m["user"]))
+            users.append(names.index(int(m["user"])))
             sessions.append(int(m["session"]))
+            file_ids.append(fid)
+            times.append(i / THESIS_FRAME_RATE)
     if problems:
         raise ConfigError(problems)
     if not xs:
         raise ConfigError("the dataset has no frame with a hand", path=root)
-    return GraspDataset(np.stack(xs), np.array(labels), np.array(users), np.array(sessions), classes, skipped)
+    return GraspDataset(
+        np.stack(xs),
+        np.array(labels),
+        np.array(users),
+        np.array(sessions),
+        classes,
+        skipped,
+        tuple(f"user{n}" for n in names),
+        tuple(f.name for f in files),
+        np.array(file_ids),
+        np.array(times),
+    )
 
 
 def _lines(path: Path) -> list[str]:

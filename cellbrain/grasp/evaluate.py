@@ -39,12 +39,12 @@ def splits(ds: GraspDataset, protocol: str, run: int) -> Iterator[Split]:
         for u in np.unique(ds.users):
             own = idx[ds.users == u]
             tr, va, te = stratified_split(ds.labels[own], seed)
-            yield f"user {u}", own[tr], own[va], own[te]
+            yield f"user {ds.user_names[u]}", own[tr], own[va], own[te]
     elif protocol == "louo":
         for u in np.unique(ds.users):
             test, rest = idx[ds.users == u], idx[ds.users != u]
             tr, va, _ = stratified_split(ds.labels[rest], seed, (0.8, 0.2))
-            yield f"without user {u}", rest[tr], rest[va], test
+            yield f"without user {ds.user_names[u]}", rest[tr], rest[va], test
     else:
         raise ValueError(f"unknown protocol {protocol!r}; expected one of {', '.join(PROTOCOLS)}")
 
@@ -55,8 +55,8 @@ def evaluate(
     protocol: str,
     runs: int = 1,
     *,
-    max_epochs: int = 300,
-    patience: int = 30,
+    max_epochs: int | None = None,
+    patience: int | None = None,
     curves: dict[str, list[tuple[float, float]]] | None = None,
 ) -> dict[str, Any]:
     """Metrics per split and run, and their means (``summary``); learning curves into ``curves``."""

@@ -7,6 +7,8 @@ from typing import Any
 import torch
 from torch import nn
 
+from .features import ASPECT, SIZE, canonical, features
+
 
 class GraspCNN(nn.Module):
     """21x3 -> Conv1D 64 k3 ReLU -> Conv1D 64 k3 ReLU -> flatten (17x64) -> dropout 0.5 -> 128 ReLU
@@ -98,7 +100,48 @@ class GraspTransformer(nn.Module):
         return out
 
 
-ARCHITECTURES: dict[str, Any] = {"cnn": GraspCNN, "transformer": GraspTransformer}
+class GraspMLP(nn.Module):
+    """Viewpoint-invariant hand features (:mod:`cellbrain.grasp.features`), standardised, ->
+    128 ReLU -> dropout 0.3 -> 128 ReLU -> dropout 0.3 -> classes. Built for operators it has
+    never seen: the features drop the camera's view and the hand's size."""
+
+    aspect: torch.Tensor
+    mean: torch.Tensor
+    std: torch.Tensor
+
+    def __init__(self, classes: int = 4) -> None:
+        super().__init__()
+        self.register_buffer("aspect", torch.tensor(ASPECT))
+        self.register_buffer("mean", torch.zeros(SIZE))
+        self.register_buffer("std", torch.ones(SIZE))
+        self.net = nn.Sequential(
+            nn.Linear(SIZE, 128),
+            nn.ReLU(),
+            nn.Dropout(0.3),
+            nn.Linear(128, 128),
+            nn.ReLU(),
+            nn.Dropout(0.3),
+            nn.Linear(128, classes),
+        )
+
+    def prepare(self, x: torch.Tensor) -> torch.Tensor:
+        """Normalised landmarks (N, 21, 3) -> canonical hands, the input of :meth:`classify`."""
+        return canonical(x, self.aspect)
+
+    def fit_standardisation(self, q: torch.Tensor) -> None:
+        f = features(q)
+        self.mean.copy_(f.mean(0))
+        self.std.copy_(f.std(0) + 1e-6)
+
+    def classify(self, q: torch.Tensor) -> torch.Tensor:
+        out: torch.Tensor = self.net((features(q) - self.mean) / self.std)
+        return out
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.classify(self.prepare(x))
+
+
+ARCHITECTURES: dict[str, Any] = {"cnn": GraspCNN, "mlp": GraspMLP, "transformer": GraspTransformer}
 THESIS_PARAMETERS = {"cnn": 156_644, "transformer": 16_384}
 
 

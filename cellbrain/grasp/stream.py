@@ -3,7 +3,9 @@
 A frame without a hand (a MediaPipe dropout) adds nothing to the window and the last
 decision is kept for up to ``hold`` frames, so short dropouts do not flicker the fact. The
 object is reported only when the window's mean probability of the best class reaches
-``threshold``; below it the hand holds "no object" (``None``).
+``threshold``; below it the hand holds "no object" (``None``). The defaults (a 1 s window at
+30 Hz, threshold 0.4) gave the best stream accuracy on real operators the model had not seen
+(``benchmarks/grasp_real.py``): shorter windows flicker, higher thresholds say "no object" too often.
 """
 
 from __future__ import annotations
@@ -15,16 +17,22 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..observations import GraspedObject
-from .dataset import normalise
+from .dataset import FRAME_RATE, GraspDataset, normalise
 
 
 class GraspStream:
     """Feed raw 21x3 keypoints (or ``None``) per frame; read the current ``GraspedObject``."""
 
     def __init__(
-        self, model: Any, classes: tuple[str, ...], *, window: int = 8, threshold: float = 0.7, hold: int = 15
+        self,
+        model: Any,
+        classes: tuple[str, ...],
+        *,
+        window: int = 30,
+        threshold: float = 0.4,
+        hold: int = 15,
     ) -> None:
-        self.model, self.classes = model, classes
+        self.model, self.classes, self.size = model, classes, window
         self.window: deque[NDArray[np.float32]] = deque(maxlen=window)
         self.threshold, self.hold = threshold, hold
         self.missing = 0
@@ -37,10 +45,16 @@ class GraspStream:
                 self.window.clear()
                 self.current = None
             return self.current
-        self.missing = 0
         from .train import predict
 
-        self.window.append(predict(self.model, normalise(keypoints)[None])[0])
+        return self.update_probabilities(predict(self.model, normalise(keypoints)[None])[0])
+
+    def update_probabilities(self, probabilities: NDArray[np.floating] | None) -> GraspedObject | None:
+        """As :meth:`update`, given the classifier's class probabilities for the frame (or ``None``)."""
+        if probabilities is None:
+            return self.update(None)
+        self.missing = 0
+        self.window.append(np.asarray(probabilities, dtype=np.float32))
         mean = np.mean(self.window, axis=0)
         best = int(mean.argmax())
         conf = float(mean[best])
@@ -50,3 +64,55 @@ class GraspStream:
             else None
         )
         return self.current
+
+
+def replay(
+    model: Any,
+    classes: tuple[str, ...],
+    ds: GraspDataset,
+    *,
+    rate: float = FRAME_RATE,
+    **options: Any,
+) -> list[dict[str, Any]]:
+    """Feed each recording of ``ds`` through a fresh :class:`GraspStream`, frame by frame.
+
+    Frames missing from a recording (no right hand) are fed as ``None`` at their place in time.
+    Per recording: ``stream_accuracy`` (the share of frames, from the first full window on,
+    where the reported object is the recording's), ``first_correct_s`` (seconds from the
+    recording's start to the first correct report, ``None`` if never), ``frames`` fed and
+    ``dropouts`` among them.
+    """
+    from .train import predict
+
+    assert ds.file_ids is not None and ds.times is not None
+    probs = predict(model, ds.x)
+    out = []
+    for idx in ds.recordings():
+        truth = classes[int(ds.labels[idx[0]])]
+        slots = np.rint(ds.times[idx] * rate).astype(np.int64)
+        at = dict(zip(slots.tolist(), idx.tolist(), strict=False))
+        stream = GraspStream(model, classes, **options)
+        seen = correct = judged = 0
+        first: float | None = None
+        for k in range(int(slots.max()) + 1):
+            i = at.get(k)
+            got = stream.update_probabilities(None if i is None else probs[i])
+            seen += i is not None
+            right = got is not None and got.object == truth
+            if right and first is None:
+                first = round(k / rate, 3)
+            if seen >= stream.size:
+                judged += 1
+                correct += right
+        out.append(
+            {
+                "file": ds.files[int(ds.file_ids[idx[0]])],
+                "object": truth,
+                "frames": int(slots.max()) + 1,
+                "dropouts": int(slots.max()) + 1 - len(at),
+                "stream_accuracy": round(correct / judged, 4) if judged else 0.0,
+                "judged": judged,
+                "first_correct_s": first,
+            }
+        )
+    return out

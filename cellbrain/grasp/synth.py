@@ -33,6 +33,8 @@ SEGMENTS = {
     "ring": (0.042, 0.026, 0.021),
     "pinky": (0.033, 0.020, 0.018),
 }
+ASPECT_RATIO = 4 / 3  # image width / height: y is a fraction of the (smaller) height
+DEPTH_SCALE = 0.5  # MediaPipe's relative z against x's scale, measured on real frames
 ORDER = ("thumb", "index", "middle", "ring", "pinky")  # MediaPipe landmark order after the wrist
 
 
@@ -74,7 +76,7 @@ def hand_points(grasp: Grasp, scale: float, offsets: NDArray[np.float64]) -> NDA
         off = offsets[f]
         if name == "thumb":
             base = np.array([0.011, 0.012, 0.0]) * scale
-            rot = _rot("z", -0.6 - 0.3 * grasp.thumb[0]) @ _rot("y", -grasp.thumb[0] - off[0])
+            rot = _rot("z", -0.6 - 0.3 * grasp.thumb[0]) @ _rot("y", grasp.thumb[0] + off[0])
             angles = (0.2 + off[0], grasp.thumb[1] + off[1], grasp.thumb[2] + off[2])
         else:
             x, y = MCP[name]
@@ -91,26 +93,36 @@ def hand_points(grasp: Grasp, scale: float, offsets: NDArray[np.float64]) -> NDA
 
 
 def project(points: NDArray[np.float64], view: NDArray[np.float64], distance: float) -> NDArray[np.float64]:
-    """MediaPipe-like (x, y, z): perspective image coordinates, z relative to the wrist."""
+    """MediaPipe-like (x, y, z): x, y perspective image coordinates as fractions of a 4:3 image's
+    width and height, z relative to the wrist at about half x's scale (``features.ASPECT``)."""
     p = points @ view.T
     z = distance + p[:, 2]
-    f = 1.2  # normalised focal length (a ~45 deg webcam)
+    f = 1.2  # focal length as a fraction of the image width (a ~45 deg webcam)
     x = 0.5 + f * p[:, 0] / z
-    y = 0.5 - f * p[:, 1] / z
-    rel = f * (p[:, 2] - p[0, 2]) / distance
+    y = 0.5 - f * ASPECT_RATIO * p[:, 1] / z
+    rel = DEPTH_SCALE * f * (p[:, 2] - p[0, 2]) / distance
     out: NDArray[np.float64] = np.c_[x, y, rel]
     return out
 
 
 def generate(
-    users: int = 3, sessions: int = 4, frames: int = 60, seed: int = 0, drop: float = 0.05
+    users: int = 3,
+    sessions: int = 4,
+    frames: int = 60,
+    seed: int = 0,
+    drop: float = 0.05,
+    style: float = 0.08,
 ) -> dict[tuple[str, int, int], list[NDArray[np.float64] | None]]:
-    """Frames per (object, user, session) in the dataset writer's shape (``None`` = no hand)."""
+    """Frames per (object, user, session) in the dataset writer's shape (``None`` = no hand).
+
+    ``style`` is the spread (rad) of each user's own way of holding each object; widen it to
+    randomise the domain when training for operators nobody has recorded.
+    """
     rng = np.random.default_rng(seed)
     out: dict[tuple[str, int, int], list[NDArray[np.float64] | None]] = {}
     for u in range(1, users + 1):
         scale = rng.normal(1.0, 0.06)
-        style = {o: rng.normal(0, 0.08, (5, 3)) for o in OBJECTS}
+        grip = {o: rng.normal(0, style, (5, 3)) for o in OBJECTS}
         for s in range(1, sessions + 1):
             view_mean = rng.normal(0, [0.25, 0.2, 0.3])
             distance = rng.uniform(0.4, 0.6)
@@ -123,7 +135,7 @@ def generate(
                     if missing:
                         rows.append(None)
                         continue
-                    off = style[obj] + drift + rng.normal(0, 0.04, (5, 3))
+                    off = grip[obj] + drift + rng.normal(0, 0.04, (5, 3))
                     pts = hand_points(GRASPS[obj], scale, off)
                     a = view_mean + rng.normal(0, [0.08, 0.08, 0.1])
                     view = _rot("z", a[2]) @ _rot("x", a[1]) @ _rot("y", a[0])

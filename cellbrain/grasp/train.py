@@ -12,9 +12,17 @@ import torch
 from numpy.typing import NDArray
 from torch import nn
 
+from .features import restyle
 from .models import ARCHITECTURES
 
-SETTINGS = {"cnn": {"lr": 1e-3, "batch": 128}, "transformer": {"lr": 1e-4, "batch": 256}}
+SETTINGS: dict[str, dict[str, float]] = {
+    "cnn": {"lr": 1e-3, "batch": 128, "epochs": 300, "patience": 30},
+    "transformer": {"lr": 1e-4, "batch": 256, "epochs": 300, "patience": 30},
+    # the mlp keeps its last weights: a validation split of the training operators says little
+    # about a new operator, and a fixed short schedule generalises better (measured LOUO)
+    "mlp": {"lr": 1e-3, "batch": 128, "epochs": 20, "patience": 20, "augment": 4, "weight_decay": 1e-4}
+    | {"restore_best": 0},
+}
 
 
 @dataclass
@@ -53,20 +61,44 @@ def train(
     y_val: NDArray[np.int64],
     *,
     seed: int = 0,
-    max_epochs: int = 300,
-    patience: int = 30,
+    max_epochs: int | None = None,
+    patience: int | None = None,
     classes: int = 4,
+    augment: int | None = None,
+    model: nn.Module | None = None,
+    lr: float | None = None,
 ) -> Trained:
-    """Adam + cross-entropy; stop when validation loss has not improved for ``patience`` epochs."""
+    """Adam + cross-entropy; stop when validation loss has not improved for ``patience`` epochs.
+
+    Models with ``prepare``/``classify`` (the ``mlp``) train on ``augment`` restyled copies of
+    every frame beside the frame itself. ``model`` continues training a given model (enrolment);
+    ``None`` settings take the architecture's defaults (``SETTINGS``).
+    """
+    conf = SETTINGS[arch]
+    max_epochs = int(conf["epochs"]) if max_epochs is None else max_epochs
+    patience = int(conf["patience"]) if patience is None else patience
+    augment = int(conf.get("augment", 0)) if augment is None else augment
+    restore = bool(conf.get("restore_best", 1))
     torch.manual_seed(seed)
     torch.set_num_threads(min(2, torch.get_num_threads()))
-    model = ARCHITECTURES[arch](classes)
-    lr, batch = float(SETTINGS[arch]["lr"]), int(SETTINGS[arch]["batch"])
-    opt = torch.optim.Adam(model.parameters(), lr=lr)
-    loss_fn = nn.CrossEntropyLoss()
+    fresh = model is None
+    model = ARCHITECTURES[arch](classes) if model is None else model
+    net: Any = model  # the mlp's prepare/classify are not on nn.Module
+    gen = torch.Generator().manual_seed(seed)
     xt, yt = torch.from_numpy(x), torch.from_numpy(y)
     xv, yv = torch.from_numpy(x_val), torch.from_numpy(y_val)
-    gen = torch.Generator().manual_seed(seed)
+    prepared = hasattr(model, "prepare")
+    if prepared:
+        xt, xv = net.prepare(xt), net.prepare(xv)
+        if augment:
+            xt = torch.cat([xt, *(restyle(xt, gen) for _ in range(augment))])
+            yt = yt.repeat(augment + 1)
+        if fresh:
+            net.fit_standardisation(xt)
+    run = net.classify if prepared else net
+    lr, batch = float(conf["lr"]) if lr is None else lr, int(conf["batch"])
+    opt = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=float(conf.get("weight_decay", 0.0)))
+    loss_fn = nn.CrossEntropyLoss()
     best, best_loss, best_epoch, curve = copy.deepcopy(model.state_dict()), float("inf"), 0, []
     start = time.perf_counter()
     epoch = 0
@@ -77,15 +109,15 @@ def train(
         for i in range(0, len(order), batch):
             b = order[i : i + batch]
             opt.zero_grad()
-            loss = loss_fn(model(xt[b]), yt[b])
+            loss = loss_fn(run(xt[b]), yt[b])
             loss.backward()
             opt.step()
             total += loss.item() * len(b)
         model.eval()
         with torch.no_grad():
-            val = float(loss_fn(model(xv), yv))
+            val = float(loss_fn(run(xv), yv)) if len(xv) else total / len(xt)
         curve.append((total / len(xt), val))
-        if val < best_loss - 1e-6:
+        if val < best_loss - 1e-6 or not restore:
             best, best_loss, best_epoch = copy.deepcopy(model.state_dict()), val, epoch
         elif epoch - best_epoch >= patience:
             break

@@ -62,7 +62,12 @@ def test_loader_reads_the_real_format(tmp_path):
     assert ds.x.shape == (4, 21, 3)
     assert ds.skipped == {"no hand": 1}
     assert [ds.classes[i] for i in ds.labels] == ["cube", "cube", "cube", "phone"]
-    assert ds.users.tolist() == [2, 2, 2, 1] and ds.sessions.tolist() == [3, 3, 3, 1]
+    assert [ds.user_names[u] for u in ds.users] == ["user2"] * 3 + ["user1"]
+    assert ds.sessions.tolist() == [3, 3, 3, 1]
+    assert [ds.files[f] for f in ds.file_ids] == ["cube_user2_session3.csv"] * 3 + [
+        "phone_user1_session1.csv"
+    ]
+    assert ds.times.tolist() == [0.0, 0.2, 0.3, 0.0]  # line index at the thesis's 10 fps
     # without pose files the hand with the smaller x is taken as the right hand
     assert np.allclose(ds.x[1], normalise(right))
 
@@ -122,5 +127,11 @@ def test_malformed_files_give_file_and_line(tmp_path, name, text, message):
 
 
 def test_missing_layout_is_a_clear_error(tmp_path):
-    with pytest.raises(ConfigError, match="no hands_keypoints/ folder"):
+    with pytest.raises(ConfigError) as info:
         load_dataset(tmp_path)
+    assert str(info.value) == (
+        f"{tmp_path}:1:1: no keypoint dataset here: expected hands_keypoints/*.csv (thesis layout) or "
+        "<object>_<user>_<session>.json files (LARCC layout, also under preprocessed/ or raw/)"
+    )
+    with pytest.raises(ConfigError, match="no hands_keypoints/ folder"):
+        load_dataset(tmp_path, layout="thesis")

@@ -77,10 +77,19 @@ def test_foreign_torch_file(tmp_path):
 def test_shipped_models_load():
     from cellbrain.assets import asset
 
-    for name, params in (("grasp_cnn.pt", 156644), ("grasp_transformer.pt", 16384)):
+    for name, params in (("grasp_cnn.pt", 156644), ("grasp_transformer.pt", 16384), ("grasp_mlp.pt", 29060)):
         _, classes, card = load_model(asset("models", name))
         assert classes == CLASSES and card["parameters"] == params
-        assert card["test"]["accuracy"] > 0.9 and card["data"]["source"] == "synthetic"
+        assert card["test"]["accuracy"] > 0.9 and card["data"]["source"].startswith("synth")
+    # the base model for new operators is synthetic-only and its card says how it does on real hands
+    _, _, card = load_model(asset("models", "grasp_mlp.pt"))
+    assert card["data"]["generator"]["users"] == 8 and all(
+        o.startswith("user") for o in card["data"]["operators"]
+    )
+    [real] = card["evaluations"]
+    assert (
+        real["data"] == "larcc-grasps" and real["operators"] == ["joel", "manuel"] and real["frames"] > 6000
+    )
 
 
 def test_cli_predict_with_a_bad_model_exits_2(tmp_path):

@@ -1,0 +1,180 @@
+"""The LARCC JSON layouts: fixtures written here; the shared recordings only where marked."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from cellbrain.errors import ConfigError
+from cellbrain.grasp import load_dataset, normalise
+from cellbrain.grasp.dataset import LEFT_POSE, RIGHT_POSE
+
+SHARED = Path(
+    os.environ.get("CELLBRAIN_LARCC", Path(__file__).resolve().parents[3] / "shared/data/larcc-grasps")
+)
+skip_without = pytest.mark.skipif(not SHARED.is_dir(), reason=f"the LARCC recordings are not at {SHARED}")
+
+
+def hand(centre: tuple[float, float], rng: np.random.Generator) -> list[list[float]]:
+    pts = np.c_[rng.uniform(-0.05, 0.05, (21, 2)) + centre, rng.uniform(-0.03, 0.03, 21)]
+    return pts.tolist()
+
+
+def pose(right: tuple[float, float], left: tuple[float, float]) -> dict[str, list[list[float]]]:
+    body = np.zeros((33, 3))
+    body[list(RIGHT_POSE), :2] = right
+    body[list(LEFT_POSE), :2] = left
+    return {"pose_landmarks": body.tolist(), "pose_world_landmarks": body.tolist()}
+
+
+def raw_frame(hands: list[list[list[float]]], body: dict | None) -> dict:
+    entries = [
+        {"handedness": "right", "hand_landmarks": h, "hand_world_landmarks": (np.array(h) * 0.1).tolist()}
+        for h in hands
+    ]
+    return {"hands": entries, "pose": body}
+
+
+def test_preprocessed_files_keep_operator_names_and_recording_order(tmp_path):
+    rng = np.random.default_rng(0)
+    frames = [{"points": normalise(np.array(hand((0.5, 0.5), rng))).tolist()} for _ in range(3)]
+    (tmp_path / "cube_manuel_2.json").write_text(json.dumps(frames))
+    short = [*frames[:1], {"points": frames[0]["points"][:20]}, *frames[1:]]
+    (tmp_path / "phone_joel_1.json").write_text(json.dumps(short, indent=1))
+    ds = load_dataset(tmp_path)
+    assert ds.user_names == ("joel", "manuel")
+    assert [ds.user_names[u] for u in ds.users] == ["manuel"] * 3 + ["joel"] * 3
+    assert [ds.classes[c] for c in ds.labels] == ["cube"] * 3 + ["phone"] * 3
+    assert ds.sessions.tolist() == [2, 2, 2, 1, 1, 1]
+    assert ds.skipped == {"not 21 points": 1}
+    # frames keep their place in the file (30 Hz): the skipped entry leaves a gap
+    assert ds.times[3:].tolist() == pytest.approx([0.0, 2 / 30, 3 / 30])
+    assert np.allclose(ds.x[0], np.array(frames[0]["points"]))
+    assert ds.world is None
+
+
+def test_raw_frames_pick_the_right_hand_by_pose(tmp_path):
+    rng = np.random.default_rng(1)
+    a, b = hand((0.3, 0.5), rng), hand((0.7, 0.5), rng)
+    frames = [
+        raw_frame([a, b], pose(right=(0.7, 0.5), left=(0.3, 0.5))),  # two hands: b is the right one
+        raw_frame([], pose((0.7, 0.5), (0.3, 0.5))),  # no hand
+        raw_frame([a], pose(right=(0.7, 0.5), left=(0.3, 0.5))),  # only the left hand
+        raw_frame([a], pose(right=(0.3, 0.5), left=(0.9, 0.5))),  # one hand, the right one
+        raw_frame([b], None),  # no pose: cannot tell
+    ]
+    (tmp_path / "bottle_ana_1.json").write_text(json.dumps(frames))
+    ds = load_dataset(tmp_path)
+    assert len(ds) == 2
+    assert np.allclose(ds.x[0], normalise(np.array(b))) and np.allclose(ds.x[1], normalise(np.array(a)))
+    assert np.allclose(ds.world[0], np.array(b) * 0.1)
+    assert ds.times.tolist() == pytest.approx([0.0, 3 / 30])
+    assert ds.skipped == {"no hand": 1, "no right hand": 1, "no pose": 1}
+
+
+def test_timestamps_when_frames_have_them(tmp_path):
+    rng = np.random.default_rng(2)
+    frames = [
+        dict(raw_frame([hand((0.5, 0.5), rng)], pose((0.5, 0.5), (0.9, 0.9))), timestamp=t)
+        for t in (1.5, 1.6)
+    ]
+    (tmp_path / "cube_ana_3.json").write_text(json.dumps(frames))
+    assert load_dataset(tmp_path).times.tolist() == [1.5, 1.6]
+
+
+def test_a_root_with_both_layouts_reads_preprocessed_unless_asked(tmp_path):
+    rng = np.random.default_rng(3)
+    (tmp_path / "preprocessed").mkdir()
+    (tmp_path / "raw").mkdir()
+    pts = hand((0.4, 0.5), rng)
+    (tmp_path / "preprocessed" / "cube_ana_1.json").write_text(json.dumps([{"points": pts}] * 2))
+    (tmp_path / "raw" / "cube_ana_1.json").write_text(
+        json.dumps([raw_frame([pts], pose((0.4, 0.5), (0.9, 0.5)))])
+    )
+    assert len(load_dataset(tmp_path)) == 2
+    assert len(load_dataset(tmp_path, layout="larcc-raw")) == 1
+    assert len(load_dataset(tmp_path / "raw")) == 1  # detected from the content
+
+
+@pytest.mark.parametrize(
+    ("text", "raw", "message"),
+    [
+        (
+            '[{"points": [[1, 2, 3]]},\n {"points": 5}]',
+            False,
+            ":2:2: frame 1: 'points' must be 21 points of 3 numbers, found a scalar",
+        ),
+        (
+            '[{"points": []},\n {"pts": []}]',
+            False,
+            ":2:2: frame 1: expected {'points': [[x, y, z] * 21]}, found pts",
+        ),
+        ('[{"points": [[1, 2, 3]]}', False, ":1:25: expected ',' or ']' between frames"),
+        ("[{'points': 1}]", False, ":1:3: invalid JSON: Expecting property name enclosed in double quotes"),
+        ('{"frames": []}', False, ":1:1: expected a JSON list of frames"),
+        (
+            '[{"hands": [{"hand_landmarks": [[0, 0]]}]}]',
+            True,
+            ":1:2: frame 0: hand 0 'hand_landmarks' must be 21 points of 3 numbers, found 1x2",
+        ),
+        (
+            '[{"hands": [], "pose": {}},\n{"hands": "x"}]',
+            True,
+            ":2:1: frame 1: expected a MediaPipe frame {'hands': [...], 'pose': {...}}, found hands",
+        ),
+    ],
+)
+def test_a_broken_file_is_one_line_naming_the_file_and_frame(tmp_path, text, raw, message):
+    folder = tmp_path / ("raw" if raw else "preprocessed")
+    folder.mkdir()
+    path = folder / "cube_ana_1.json"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as info:
+        load_dataset(tmp_path, layout="larcc-raw" if raw else "larcc")
+    assert str(info.value) == f"{path}{message}"
+
+
+def test_file_names_and_empty_folders(tmp_path):
+    (tmp_path / "cube.json").write_text("[]")
+    (tmp_path / "lamp_ana_1.json").write_text("[]")
+    with pytest.raises(ConfigError) as info:
+        load_dataset(tmp_path)
+    assert [p.message for p in info.value.problems] == [
+        "file name must be <object>_<user>_<session>.json with object in bottle, cube, phone, screwdriver"
+    ] * 2
+    with pytest.raises(ConfigError, match="unknown dataset layout 'csv'; expected one of auto, thesis"):
+        load_dataset(tmp_path, layout="csv")
+    with pytest.raises(ConfigError, match="dataset folder not found"):
+        load_dataset(tmp_path / "nowhere")
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.text(alphabet='[]{}":,0123456789.e- \npointshand', max_size=60))
+def test_any_text_is_read_or_refused_with_a_place(tmp_path_factory, text):
+    folder = tmp_path_factory.mktemp("any")
+    (folder / "cube_ana_1.json").write_text(text)
+    try:
+        ds = load_dataset(folder, layout="larcc")
+    except ConfigError as exc:
+        assert str(exc).startswith(f"{folder / 'cube_ana_1.json'}:") and "\n" not in str(exc)
+    else:
+        assert ds.x.shape[1:] == (21, 3) and np.all(np.isfinite(ds.x))
+
+
+@pytest.mark.larcc
+@skip_without
+def test_reading_a_raw_recording_reproduces_its_preprocessed_file():
+    pre = load_dataset(SHARED)
+    raw = load_dataset(SHARED, layout="larcc-raw")
+    assert pre.user_names == raw.user_names == ("joel", "manuel")
+    assert len(raw.files) == 8
+    for name in raw.files:
+        a = raw.x[np.array(raw.files)[raw.file_ids] == name]
+        b = pre.x[np.array(pre.files)[pre.file_ids] == name]
+        assert a.shape == b.shape and np.abs(a - b).max() <= 1e-5, name
