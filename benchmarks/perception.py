@@ -1,6 +1,7 @@
 """Camera perception: per-tick time by stage (render, segment, events), the real-time factor of
 camera episodes against oracle episodes of the same seeds, and the quality figures with and
-without the realism options. Prints one JSON document.
+without the realism options (lighting, noise, occlusion), against the targets. Prints one JSON
+document.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import cellbrain
 from cellbrain.assets import default_flags_path, default_rules_path
 from cellbrain.sim import SimConfig, Simulation, summarize
 
-EPISODES = 2
+EPISODES = 4
 SEED = 5
 
 
@@ -41,14 +42,23 @@ def main() -> dict[str, Any]:
     oracle = run(flags, rules)
     clean = run(flags, rules, perception="camera")
     degraded = run(flags, rules, perception="camera", realism="lighting,noise,occlusion")
+    p = degraded.get("perception", {})
+    targets = {
+        "realism_hover_precision": (p.get("hover_precision", 0.0), 0.90),
+        "realism_hover_recall": (p.get("hover_recall", 0.0), 0.90),
+        "realism_block_detection_f1": (p.get("block_detection_f1", 0.0), 0.95),
+        "realism_side_accuracy": (p.get("side_accuracy", 0.0), 0.95),
+        "realism_completed": (degraded["completed"], 1.0),
+        "clean_completed": (clean["completed"], 1.0),
+        "clean_camera_real_time_factor": (clean["real_time_factor"], 2.0),
+    }
     out = {
         "episodes": EPISODES,
         "oracle": oracle,
         "camera_clean": clean,
         "camera_realism": degraded,
         "camera_vs_oracle_speed": round(clean["real_time_factor"] / oracle["real_time_factor"], 3),
-        "target_camera_real_time_factor": 1.0,
-        "meets_target": clean["real_time_factor"] >= 1.0,
+        "targets": {k: {"value": v, "target": t, "met": v >= t} for k, (v, t) in targets.items()},
     }
     print(json.dumps(out, indent=2))
     return out

@@ -207,7 +207,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.realism and args.perception != "camera":
         raise CellbrainError("--realism applies to --perception camera")
     if args.realism:
-        from .sim.camera_perception import Realism
+        from .sim.render import Realism
 
         try:
             Realism.parse(args.realism)
@@ -227,6 +227,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         rules = None
     if args.target is not None:
         flags.flag(args.target)  # unknown flag: one-line error with a suggestion
+    if (args.store or args.operator_id) and args.policy != "learned":
+        raise CellbrainError("--store and --operator-id apply to --policy learned")
+    operator_flags = load_flags(args.operator_flags) if args.operator_flags else None
     from .policies import POLICIES
     from .sim import SimConfig, Simulation, load_layout, profile, summarize
 
@@ -243,6 +246,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         max_time=args.max_time,
         realism=args.realism,
         plugins=plugins,
+        store=args.store,
+        operator_id=args.operator_id or "default",
+        prior_strength=args.prior_strength,
+        operator_flags=operator_flags,
     )
     results = []
     progress = None
@@ -268,7 +275,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         sim.close()
         if progress is not None:
             progress.close()
-    doc = {"episodes": results, "summary": summarize(results)}
+    doc: dict[str, Any] = {"episodes": results, "summary": summarize(results)}
+    if sim.learned_from is not None:
+        doc["summary"]["learned_from"] = sim.learned_from
     if args.json:
         print(json.dumps(doc, indent=2, sort_keys=False))
     else:
@@ -285,15 +294,21 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     from .sim.calibrate import calibrate_layout, render_section, write_ranges
     from .sim.layout import load_layout
 
+    if not (args.layout or args.out or args.dry_run):
+        raise CellbrainError(
+            "give --layout FILE to calibrate and update that layout, or --out FILE to write a "
+            "calibrated copy of the packaged layout (the installed package is never edited)"
+        )
     path = Path(args.layout) if args.layout else asset("sim", "cell.yaml")
     layout = load_layout(path)
     flags = load_flags(args.flags or default_flags_path())
-    ranges = calibrate_layout(layout, flags)
+    cal = calibrate_layout(layout, flags)
     if args.dry_run:
-        sys.stdout.write(render_section(ranges))
+        sys.stdout.write(render_section(cal))
         return 0
-    write_ranges(path, ranges)
-    print(f"wrote HSV ranges for {len(ranges)} colours to {path}", file=sys.stderr)
+    out = Path(args.out) if args.out else path
+    write_ranges(path, cal, out)
+    print(f"wrote HSV ranges for {len(cal.hsv)} colours to {out}", file=sys.stderr)
     return 0
 
 
@@ -609,15 +624,37 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gui", action="store_true", help="show the pybullet window")
     p.add_argument("--json", action="store_true", help="print one JSON document")
     p.add_argument("--record", metavar="DIR", help="write a video and a JSONL command trace per episode")
+    p.add_argument(
+        "--store",
+        metavar="URL",
+        help="learned policy: SQLAlchemy URL of the flag counts "
+        "(default sqlite:///$XDG_DATA_HOME/cellbrain/flag_counts.db)",
+    )
+    p.add_argument("--operator-id", metavar="NAME", help="learned policy: whose counts (default: default)")
+    p.add_argument(
+        "--prior-strength",
+        type=_positive_float,
+        default=10.0,
+        metavar="N",
+        help="learned policy: the flag file's weights count as N built flags (default 10)",
+    )
+    p.add_argument(
+        "--operator-flags",
+        metavar="FILE",
+        help="the simulated operator draws its flags from this file's weights",
+    )
     p.set_defaults(func=cmd_simulate)
 
     per = sub.add_parser("perception", help="camera perception tools")
     psub = per.add_subparsers(dest="perception_command", required=True, parser_class=_Parser)
     c = psub.add_parser(
-        "calibrate", help="derive HSV ranges from rendered frames and write them to the layout"
+        "calibrate", help="derive HSV ranges from rendered frames and write them into a layout file"
     )
     c.add_argument(
-        "--layout", metavar="FILE", help="cell layout to calibrate and update (default: the packaged one)"
+        "--layout", metavar="FILE", help="cell layout to calibrate (updated unless --out is given)"
+    )
+    c.add_argument(
+        "--out", metavar="FILE", help="write the calibrated layout here (default: --layout itself)"
     )
     c.add_argument(
         "--flags", metavar="F", help="flag file whose colours are calibrated (default: the packaged one)"

@@ -24,6 +24,7 @@ from .facts import (
     Stock,
     Task,
     Tick,
+    Uncertain,
     UserSide,
     Value,
     decision_order,
@@ -168,6 +169,7 @@ class Engine:
         """The perception and task-memory facts that are true now."""
         stock = memory.stock(obs.stock)
         facts: list[Fact] = [Stock(color=c, count=n) for c, n in sorted(stock.items())]
+        facts += [Uncertain(color=c) for c in obs.uncertain]
         facts += [Hover(color=h.color, seq=h.seq) for h in obs.hovers]
         if obs.user_side:
             facts.append(UserSide(side=obs.user_side))

@@ -68,6 +68,12 @@ class Grasped(Fact):
     confidence = Field(float, mandatory=True)
 
 
+class Uncertain(Fact):
+    """Perception is not sure how many blocks of this colour the stock holds (a slot unseen of late)."""
+
+    color = Field(str, mandatory=True)
+
+
 class InHand(Fact):
     """A block (by colour) is in the operator's hand."""
 

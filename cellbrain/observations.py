@@ -29,13 +29,15 @@ class Observation(BaseModel):
     """A perception snapshot at time ``t`` (seconds).
 
     ``hand`` is where perception sees the operator's hand (robot base frame, m), or ``None``
-    when it does not; the separation monitor reads it. ``extras`` carries named values of a
-    plugin's own perception, read by its conditions.
+    when it does not; the separation monitor reads it. ``uncertain`` names the colours whose
+    ``stock`` count perception is not sure of (a slot it has not seen clearly of late).
+    ``extras`` carries named values of a plugin's own perception, read by its conditions.
     """
 
     model_config = ConfigDict(frozen=True)
     t: float = 0.0
     stock: dict[str, int] = Field(default_factory=dict)
+    uncertain: tuple[str, ...] = ()
     hovers: tuple[HoverEvent, ...] = ()
     user_side: Side | None = None
     grasped: GraspedObject | None = None

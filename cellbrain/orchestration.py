@@ -28,6 +28,7 @@ from .facts import (
     Stock,
     Task,
     Tick,
+    Uncertain,
     UserSide,
 )
 from .flags import WRONG_BLOCK
@@ -93,12 +94,14 @@ def fetch_request(engine: Any, color: str) -> None:
 @Rule(
     Request(color=MATCH.color),
     NOT(Stock(color=MATCH.color, count=_in_stock)),
+    NOT(Uncertain(color=MATCH.color)),
     NOT(Robot(fetching=MATCH.color)),
     NOT(Robot(holding=MATCH.color)),
     Tick(),
     salience=59,
 )
 def request_out_of_stock(engine: Any, color: str) -> None:
+    """A request for a colour the stock surely lacks is declined (an unsure count waits)."""
     engine.declare(Decline(color=color, reason="no block of this colour left"))
 
 
@@ -116,6 +119,7 @@ def side_switch(engine: Any, side: str) -> None:
 @Rule(
     Candidate(color=MATCH.color, source=MATCH.source),
     Stock(color=MATCH.color, count=_in_stock),
+    NOT(Uncertain(color=MATCH.color)),
     NOT(Rejected(color=MATCH.color)),
     Anticipate(),
     Robot(takes_requests=True),
@@ -128,6 +132,7 @@ def side_switch(engine: Any, side: str) -> None:
     salience=10,
 )
 def fetch_candidate(engine: Any, color: str, source: str) -> None:
+    """The best candidate is fetched unasked, unless perception is unsure of its stock (then ask)."""
     engine.declare(Fetch(color=color, why=f"anticipated by {source}"))
 
 

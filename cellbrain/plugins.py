@@ -12,7 +12,9 @@ conftest files):
   returning ``cellbrain.Candidate``s;
 - ``conditions``: a list of ``cellbrain.Condition`` (new YAML ``when:`` keys);
 - ``perception``: a mapping name -> factory of a perception source; in the pybullet cell it
-  is called with ``world=``, ``operator=``, ``oracle=`` (the ground-truth source) and ``rng=``.
+  is called with ``world=``, ``operator=``, ``oracle=`` (the ground-truth source) and ``rng=``;
+- ``palette``: a mapping colour name -> (r, g, b) in 0..1, for inventory names that are not
+  in ``cellbrain.vision.palette.NAMED_COLOURS`` (parts, tools, ...).
 
 ``cellbrain simulate --plugin PATH.py`` (repeatable) loads them; installed packages register
 modules under the entry-point group ``cellbrain.plugins``.
@@ -51,6 +53,7 @@ class Plugin:
     policies: dict[str, Callable[..., Any]] = field(default_factory=dict)
     conditions: list[Condition] = field(default_factory=list)
     perception: dict[str, Callable[..., Any]] = field(default_factory=dict)
+    palette: dict[str, tuple[float, float, float]] = field(default_factory=dict)  # name -> RGB 0..1
 
 
 def _import_file(path: Path) -> ModuleType:
@@ -159,6 +162,18 @@ def _collect(module: ModuleType, source: str, path: Path | None) -> Plugin:
         if not isinstance(conditions, (list, tuple)) or not all(isinstance(c, Condition) for c in conditions):
             raise wrong("conditions", "a list of cellbrain.Condition", conditions)
         plugin.conditions = list(conditions)
+    palette = getattr(module, "palette", None)
+    if palette is not None:
+        ok = isinstance(palette, Mapping) and all(
+            isinstance(k, str)
+            and isinstance(v, (list, tuple))
+            and len(v) == 3
+            and all(isinstance(x, (int, float)) and 0 <= x <= 1 for x in v)
+            for k, v in palette.items()
+        )
+        if not ok:
+            raise wrong("palette", "a mapping colour name -> (r, g, b) between 0 and 1", palette)
+        plugin.palette = {k: (float(v[0]), float(v[1]), float(v[2])) for k, v in palette.items()}
     return plugin
 
 

@@ -73,6 +73,12 @@ def tools(
 
 perception = {"tools": tool_perception}
 policies = {"tools": tools}
+palette = {
+    "screws": (0.6, 0.6, 0.65),
+    "funnel": (0.9, 0.5, 0.1),
+    "charger": (0.1, 0.1, 0.1),
+    "lid": (0.2, 0.4, 0.9),
+}
 
 
 def main(seed: int = 3) -> list[dict[str, Any]]:

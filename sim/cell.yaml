@@ -33,6 +33,7 @@ cameras:                          # rendered headless with pybullet's TinyRender
   top: {eye: [0.45, 0.22, 4.0], target: [0.45, 0.22, 0.0], up: [-1, 0, 0], fov: 38, size: [640, 480], near: 2.5, far: 4.5}
   front: {eye: [0.80, 0.0, 0.45], target: [1.35, 0.0, 0.25], up: [0, 0, 1], fov: 62, size: [240, 180], near: 0.1, far: 3.0}
 perception:                       # written by `cellbrain perception calibrate`
+  table: [131.0, 100.0, 71.0]            # the table's RGB at calibration (white balance)
   hsv:
     red: [[173, 186, 121], [7, 255, 255]]
     dark_blue: [[107, 189, 61], [121, 255, 201]]

@@ -101,6 +101,20 @@ def test_request_for_empty_colour_is_declined(engine, flags):
     assert isinstance(decline, Decline) and decline["color"] == "white"
 
 
+def test_an_unsure_stock_is_asked_for_not_guessed(engine, flags):
+    """Perception unsure of the best guess's stock: the robot does not anticipate (it waits to be
+    asked), nor declines a request on a count it does not trust; it fetches once sure again."""
+    memory = TaskMemory(delivered=["green"])
+    (fetch,) = engine.tick(obs(flags), memory)
+    assert fetch["color"] == "red"
+    assert engine.tick(obs(flags, uncertain=("red",)), TaskMemory(delivered=["green"])) == []
+    memory = asked("white")
+    unsure_empty = obs(flags, stock=dict(flags.inventory) | {"white": 0}, uncertain=("white",))
+    assert engine.tick(unsure_empty, memory) == []  # no Decline on an unsure zero
+    (fetch,) = engine.tick(obs(flags), memory)
+    assert isinstance(fetch, Fetch) and fetch["color"] == "white"
+
+
 @pytest.mark.parametrize("state", ["picking_up", "moving_closer", "putting_down"])
 def test_violet_aborts_every_moving_state(engine, flags, state):
     robot = snap(state, fetching="white", side="right")

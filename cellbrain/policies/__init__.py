@@ -55,6 +55,17 @@ def _rules(flags: FlagSet | None = None, rules: RuleSet | None = None, **options
     return RulePolicy(rules, flags, anticipate_first=options.get("anticipate_first", False))
 
 
+@register_policy(
+    "learned",
+    source="built-in",
+    help="the probability table over counts of the flags this operator built (--store)",
+)
+def _learned(flags: FlagSet | None = None, **options: Any) -> Policy:
+    from .learned import make_learned
+
+    return make_learned(flags, **options)
+
+
 @register_policy("oracle", "knows the target flag (upper bound for comparisons)", "built-in")
 def _oracle(flags: FlagSet | None = None, **options: Any) -> OraclePolicy:
     return OraclePolicy(flags, target=options.get("target"))

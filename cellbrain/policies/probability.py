@@ -13,12 +13,14 @@ from .base import Candidate, eligible, rank
 class ProbabilityTable:
     """Weighted counts of next stripes per prefix; repeated colours count like any other."""
 
-    def __init__(self, flags: FlagSet) -> None:
+    def __init__(self, flags: FlagSet, weights: Mapping[str, float] | None = None) -> None:
+        """``weights`` (flag name -> weight) replace the flag file's weights when given."""
         self.flags = flags
         self._next: dict[tuple[str, ...], dict[str, float]] = defaultdict(lambda: defaultdict(float))
-        for flag in flags.flags.values():
+        for name, flag in flags.flags.items():
+            weight = flag.weight if weights is None else weights.get(name, 0.0)
             for i, color in enumerate(flag.stripes):
-                self._next[flag.stripes[:i]][color] += flag.weight
+                self._next[flag.stripes[:i]][color] += weight
 
     def prefixes(self) -> list[tuple[str, ...]]:
         """Every prefix that has a next stripe, shortest first, then alphabetically."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -17,10 +18,22 @@ from .layout import Layout
 from .world import SimWorld
 
 SKIN = "skin"
+TABLE_BAND = 0.004  # |height| (m) of a pixel that shows the table top
 
 
-def sample_colours(layout: Layout, flags: FlagSet) -> dict[str, NDArray[Any]]:
-    """HSV pixels of every block colour, the violet signal and the operator's hand, from the top camera."""
+@dataclass(frozen=True)
+class Calibration:
+    """HSV ranges per colour, and the table's median RGB under the calibration's light."""
+
+    hsv: dict[str, HsvRange]
+    table: tuple[float, float, float]
+
+
+def sample_colours(
+    layout: Layout, flags: FlagSet
+) -> tuple[dict[str, NDArray[Any]], tuple[float, float, float]]:
+    """HSV pixels of every block colour, the violet signal and the operator's hand, from the top
+    camera, and the median RGB of the table's pixels."""
     import cv2
 
     world = SimWorld(layout, flags)
@@ -28,8 +41,10 @@ def sample_colours(layout: Layout, flags: FlagSet) -> dict[str, NDArray[Any]]:
     try:
         world.p.removeBody(world.robot, physicsClientId=world.client)  # nothing may hide the palette
         cam = Camera(layout.cameras["top"])
-        rgb, _ = cam.render(world.p, world.client)
+        rgb, depth = cam.render(world.p, world.client)
         hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+        table_px = rgb[np.abs(cam.heights(depth)) < TABLE_BAND]
+        table = tuple(round(float(c), 1) for c in np.median(table_px, axis=0))
         samples: dict[str, list[NDArray[Any]]] = {}
 
         def take(name: str, point: tuple[float, float, float], half: int) -> None:
@@ -47,27 +62,32 @@ def sample_colours(layout: Layout, flags: FlagSet) -> dict[str, NDArray[Any]]:
             take(color, (x, y, layout.signal_size), 1)
         hx, hy, hz = world.position(world.hand)
         take(SKIN, (hx, hy, hz + 0.045), 2)
-        return {k: np.concatenate(v) for k, v in samples.items()}
+        return {k: np.concatenate(v) for k, v in samples.items()}, table  # type: ignore[return-value]
     finally:
         world.close()
 
 
-def calibrate_layout(layout: Layout, flags: FlagSet) -> dict[str, HsvRange]:
+def calibrate_layout(layout: Layout, flags: FlagSet) -> Calibration:
     """Ranges for the palette as rendered; ``ConfigError`` if two colours cannot be separated."""
-    return calibrate(sample_colours(layout, flags), path=layout.source)
+    samples, table = sample_colours(layout, flags)
+    return Calibration(calibrate(samples, path=layout.source), table)
 
 
-def render_section(ranges: dict[str, HsvRange]) -> str:
-    lines = ["perception:                       # written by `cellbrain perception calibrate`", "  hsv:"]
-    for name, r in ranges.items():
+def render_section(cal: Calibration) -> str:
+    lines = ["perception:                       # written by `cellbrain perception calibrate`"]
+    lines.append(f"  table: {list(cal.table)}            # the table's RGB at calibration (white balance)")
+    lines.append("  hsv:")
+    for name, r in cal.hsv.items():
         lines.append(f"    {name}: {r.as_lists()}")
     return "\n".join(lines) + "\n"
 
 
-def write_ranges(path: Path, ranges: dict[str, HsvRange]) -> None:
-    """Replace (or add) the layout file's ``perception`` section, keeping everything else as written."""
-    text = path.read_text(encoding="utf-8")
-    section = render_section(ranges)
+def write_ranges(source: Path, cal: Calibration, out: Path | None = None) -> None:
+    """Replace (or add) the layout's ``perception`` section, keeping everything else as written;
+    into ``out`` if given, else into ``source`` itself."""
+    path = out or source
+    text = source.read_text(encoding="utf-8")
+    section = render_section(cal)
     match = re.search(r"^perception:.*?(?=^\S|\Z)", text, flags=re.S | re.M)
     if match:
         text = text[: match.start()] + section + text[match.end() :]

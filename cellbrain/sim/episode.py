@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -14,6 +15,7 @@ from .. import _yaml, make_policy
 from .._validate import Problems
 from ..arm import Pose
 from ..cell import Cell
+from ..counts import FlagCounts, flag_set_id
 from ..engine import Engine
 from ..errors import ConfigError, UnknownNameError
 from ..flags import Flag, FlagSet
@@ -38,13 +40,18 @@ MOVING_SPEED = 0.05  # m/s: a tool slower than this is at rest (separation metri
 
 def _inventory_node(source: str) -> _yaml.Node | None:
     """The ``inventory`` mapping of a flag file, for positions in messages (None if unreadable)."""
+    return _section_node(source, "inventory")
+
+
+def _section_node(source: str, key: str) -> _yaml.Node | None:
+    """The ``key`` mapping of a flag file, for positions in messages (None if unreadable)."""
     if not Path(source).is_file():
         return None
     try:
         root = _yaml.load(source)
     except ConfigError:
         return None
-    node = root.value.get("inventory") if root is not None and isinstance(root.value, dict) else None
+    node = root.value.get(key) if root is not None and isinstance(root.value, dict) else None
     return node if node is not None and isinstance(node.value, dict) else None
 
 
@@ -68,6 +75,10 @@ class SimConfig:
     speed_scale: float = 0.6
     realism: str | None = None  # camera perception: "lighting,noise,occlusion"
     plugins: Sequence[Plugin] = ()  # see cellbrain.plugins: rules, machine, policies, ...
+    store: str | None = None  # learned policy: SQLAlchemy URL of the flag counts (None: default file)
+    operator_id: str = "default"  # learned policy: whose counts
+    prior_strength: float = 10.0  # learned policy: the flag file's weights count as this many flags
+    operator_flags: FlagSet | None = None  # the simulated operator draws its flags from these weights
 
     @property
     def machine(self) -> type[StateMachine]:
@@ -108,6 +119,8 @@ class Episode:
     stop_latency: float = 0.0
     tripped_at: float | None = None
     last_hand: tuple[float, float, float] | None = None
+    renderer: Any = None  # camera perception's SceneRenderer
+    score: Any = None  # camera perception's PerceptionScore
 
 
 class Simulation:
@@ -120,17 +133,61 @@ class Simulation:
         activate(config.plugins)
         self.config = config
         self.layout = config.layout or load_layout()
+        extra = {k: v for p in config.plugins for k, v in p.palette.items()}
+        if extra:  # colours a plugin names (its parts, tools, ...)
+            self.layout = dataclasses.replace(self.layout, palette={**self.layout.palette, **extra})
         self.profile = config.operator or profile("default")
         self.world = SimWorld(self.layout, config.flags, gui=config.gui)
         self.arm = PybulletArm(self.world, speed_scale=config.speed_scale)
         self.on_tick: list[Callable[[Episode, Any], None]] = []
         self.last_episode: Episode | None = None
+        self.counts: FlagCounts | None = None
+        self.learned_from: int | None = None  # flags in the store when the run began (learned policy)
+        self._check_operator_flags()
 
     def setup(self) -> None:
-        """Connect to pybullet, build the scene, and check that every pose is within reach."""
+        """Check the colours, connect to pybullet, build the scene, check every pose is in reach."""
+        self.check_colours()
+        if self.config.policy == "learned":
+            self.counts = FlagCounts(self.config.store)
+            self.counts.setup()
+            key = flag_set_id(self.config.flags)
+            self.learned_from = sum(self.counts.counts(self.config.operator_id, key).values())
         self.world.setup()
         self.arm.setup()
         self.check_reach()
+
+    def _check_operator_flags(self) -> None:
+        """The operator's own flag file may only weigh flags the robot's flag set has."""
+        own = self.config.operator_flags
+        if own is None:
+            return
+        problems = Problems(own.source)
+        node = _section_node(own.source, "flags")
+        for name, flag in own.flags.items():
+            mine = self.config.flags.flags.get(name)
+            if mine is None or tuple(mine.stripes) != tuple(flag.stripes):
+                what = "is not in" if mine is None else "has other stripes than in"
+                problems.add(
+                    node.key_pos.get(name, (1, 1)) if node is not None else (1, 1),
+                    f"flag {name!r} {what} {self.config.flags.source}; the operator's flags must be "
+                    "the robot's flags with other weights",
+                )
+        problems.raise_if_any()
+
+    def check_colours(self) -> None:
+        """Every inventory colour must be a named colour or in the layout's palette (ConfigError)."""
+        flags = self.config.flags
+        unknown = [c for c in flags.inventory if c not in self.layout.known_colours()]
+        if not unknown:
+            return
+        problems = Problems(flags.source)
+        inventory = _inventory_node(flags.source)
+        for color in unknown:
+            where = inventory.key_pos.get(color, (1, 1)) if inventory is not None else (1, 1)
+            message = str(UnknownNameError("colour", color, self.layout.known_colours()))
+            problems.add(where, f"{message}; or give it an RGB in the palette of {self.layout.source}")
+        problems.raise_if_any()
 
     def check_reach(self) -> None:
         """Every stock slot and handover pose must have an IK solution (ConfigError if not)."""
@@ -167,8 +224,10 @@ class Simulation:
         problems.raise_if_any()
 
     def close(self) -> None:
-        """Disconnect from pybullet."""
+        """Disconnect from pybullet (and the flag-count store)."""
         self.world.close()
+        if self.counts is not None:
+            self.counts.close()
 
     def __enter__(self) -> Simulation:
         self.setup()
@@ -184,8 +243,9 @@ class Simulation:
         flags = self.config.flags
         if target is not None:
             return flags.flag(target)
-        names = list(flags.flags)
-        weights = np.array([flags.flags[n].weight for n in names], dtype=float)
+        own = self.config.operator_flags or flags  # the operator's habits, which the robot may not know
+        names = list(own.flags)
+        weights = np.array([own.flags[n].weight for n in names], dtype=float)
         return flags.flags[names[int(rng.choice(len(names), p=weights / weights.sum()))]]
 
     def start(self, index: int, seed: int, target: str | None = None) -> Episode:
@@ -195,7 +255,15 @@ class Simulation:
         self.world.reset()
         self.arm.setup()
         cfg = self.config
-        policy = make_policy(cfg.policy, flags=cfg.flags, rules=cfg.rules, target=flag.name)
+        policy = make_policy(
+            cfg.policy,
+            flags=cfg.flags,
+            rules=cfg.rules,
+            target=flag.name,
+            store=self.counts,
+            operator_id=cfg.operator_id,
+            prior_strength=cfg.prior_strength,
+        )
         machine = cfg.machine(self.arm, self.world.workspace)
 
         def intent() -> str:
@@ -207,6 +275,7 @@ class Simulation:
             self._hand_over_first_block(flag, operator.side, machine)
         oracle = OraclePerception(self.world, operator, noise=HandNoise() if cfg.noise else None, rng=rng)
         source: Any = oracle
+        renderer = score = None
         factories = cfg.perception_factories()
         if cfg.perception in factories:
             source = factories[cfg.perception](
@@ -216,15 +285,15 @@ class Simulation:
                 rng=np.random.default_rng([seed, index, 7]),
             )
         elif cfg.perception == "camera":
-            from .camera_perception import CameraPerception, Realism
+            from .camera_perception import CameraPerception
+            from .render import Realism, SceneRenderer
+            from .scoring import PerceptionScore
 
-            source = CameraPerception(
-                self.world,
-                operator,
-                oracle,
-                realism=Realism.parse(cfg.realism),
-                rng=np.random.default_rng([seed, index, 7]),
+            renderer = SceneRenderer(
+                self.world, Realism.parse(cfg.realism), rng=np.random.default_rng([seed, index, 7])
             )
+            source = CameraPerception(self.layout, cfg.flags, renderer)
+            score = PerceptionScore()
         cell = Cell(
             engine=Engine(policy, extra_rules=cfg.extra_rules()),
             machine=machine,
@@ -234,7 +303,9 @@ class Simulation:
         )
         cell.keep_records = False
         cell.setup()
-        return Episode(index, seed, flag, cell, operator, source, last_hand=operator.hand)
+        return Episode(
+            index, seed, flag, cell, operator, source, last_hand=operator.hand, renderer=renderer, score=score
+        )
 
     def _hand_over_first_block(self, flag: Flag, side: str, machine: StateMachine) -> None:
         """The operator starts the flag with a block of its first stripe, left on their table."""
@@ -272,12 +343,25 @@ class Simulation:
             ep.stop_latency = max(ep.stop_latency, t - ep.tripped_at)
             ep.tripped_at = None
 
+    @staticmethod
+    def _perception_report(ep: Episode) -> dict[str, float]:
+        """The perception's own report, and its scores against the truth when it was scored."""
+        out: dict[str, float] = dict(ep.perception.report())
+        if ep.score is not None:
+            gestures = [(g.t, g.color) for g in ep.operator.gestures]
+            out = ep.score.report(gestures, ep.perception.detections) | out
+        return out
+
     def step(self, ep: Episode) -> None:
         """One control tick: perceive, decide, act; then the operator and 24 physics steps."""
         machine = ep.cell.machine
         before = len(machine.transitions)
         position = len(ep.cell.memory.delivered)
+        if ep.renderer is not None:
+            ep.renderer.update(self.world.t)
         record = ep.cell.tick()
+        if ep.score is not None:
+            ep.score.tick(self.world, ep.operator, ep.perception.last_seen, ep.perception.last_side)
         for tr in machine.transitions[before:]:
             if tr.source == "idle" and tr.target == "picking_up" and machine.fetching is not None:
                 stripes = ep.flag.stripes
@@ -296,6 +380,9 @@ class Simulation:
         if ep.operator.done and ep.finished_at is None:
             ep.finished_at = ep.operator.placed_times[-1]
             ep.cell.memory.t = self.world.t
+            learn = getattr(ep.cell.engine.policy, "completed", None)
+            if callable(learn):
+                learn(tuple(ep.cell.memory.delivered))  # before finish_flag clears it
             ep.cell.memory.finish_flag()
 
     def misplaced_block(self, ep: Episode) -> str | None:
@@ -374,7 +461,7 @@ class Simulation:
             "operator_walks": ep.operator.walks,
             **fl,
             "built": ep.operator.placed,
-            **({"perception": ep.perception.report()} if hasattr(ep.perception, "report") else {}),
+            **({"perception": self._perception_report(ep)} if hasattr(ep.perception, "report") else {}),
         }
 
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import colorsys
-import hashlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -13,10 +11,12 @@ from .. import _yaml
 from .._validate import Problems
 from ..arm import Pose
 from ..assets import asset
+from ..errors import UnknownNameError
 from ..flags import WRONG_BLOCK, FlagSet
 from ..safety import SafetyParams
 from ..vision.camera import CameraSpec
 from ..vision.colors import HsvRange
+from ..vision.palette import NAMED_COLOURS
 from ..workspace import Slot, Workspace
 
 Vec2 = tuple[float, float]
@@ -53,6 +53,7 @@ class Layout:
     safety: Safety
     cameras: Mapping[str, CameraSpec] = field(default_factory=dict)
     hsv: Mapping[str, HsvRange] = field(default_factory=dict)
+    table_rgb: tuple[float, float, float] | None = None  # the table's look at calibration (0-255)
     source: str = "<memory>"
 
     def slot_position(self, i: int) -> Vec3:
@@ -85,19 +86,15 @@ class Layout:
         return [*flags.inventory, WRONG_BLOCK]
 
     def color(self, name: str) -> RGB:
-        """The RGB of a colour name; names not in the palette get a stable generated colour."""
+        """The RGB of a colour name: the layout's palette first, then ``NAMED_COLOURS``."""
         if name in self.palette:
             return self.palette[name]
-        digest = hashlib.sha256(name.encode()).digest()
-        hue = digest[0] / 255
-        taken = [colorsys.rgb_to_hsv(*rgb)[0] for rgb in self.palette.values()]
-        for _ in range(64):  # move away from hues already in use
-            if all(min(abs(hue - h), 1 - abs(hue - h)) > 0.06 for h in taken):
-                break
-            hue = (hue + 0.137) % 1.0
-        sat = 0.55 + 0.4 * digest[1] / 255
-        val = 0.55 + 0.4 * digest[2] / 255
-        return colorsys.hsv_to_rgb(hue, sat, val)
+        if name in NAMED_COLOURS:
+            return NAMED_COLOURS[name]
+        raise UnknownNameError("colour", name, self.known_colours())
+
+    def known_colours(self) -> list[str]:
+        return sorted({*self.palette, *NAMED_COLOURS})
 
 
 def _numbers(node: _yaml.Node | None, n: int, problems: Problems, what: str) -> tuple[float, ...] | None:
@@ -209,6 +206,7 @@ def load_layout(path: str | Path | None = None) -> Layout:
     safety = {k: _number(g("safety", k), problems, f"'{k}'") for k in SECTIONS["safety"]}
     cameras = _cameras(top.get("cameras"), problems)
     hsv = _hsv(top.get("perception"), problems)
+    table_rgb = _table_rgb(top.get("perception"), problems)
     problems.raise_if_any()
     v: dict[str, Any] = values
     return Layout(
@@ -234,6 +232,7 @@ def load_layout(path: str | Path | None = None) -> Layout:
         safety=Safety(**{k: float(x) for k, x in safety.items() if x is not None}),
         cameras=cameras,
         hsv=hsv,
+        table_rgb=table_rgb,
         source=str(path),
     )
 
@@ -275,7 +274,7 @@ def _hsv(node: _yaml.Node | None, problems: Problems) -> dict[str, HsvRange]:
     if not isinstance(node.value, dict):
         problems.add(node, f"expected 'perception' as a mapping, found {node.type_name()}")
         return out
-    problems.check_keys(node, ("hsv",), "'perception'")
+    problems.check_keys(node, ("hsv", "table"), "'perception'")
     ranges = node.value.get("hsv")
     if ranges is None:
         return out
@@ -297,3 +296,16 @@ def _hsv(node: _yaml.Node | None, problems: Problems) -> dict[str, HsvRange]:
         if lo is not None and hi is not None:
             out[color] = HsvRange(tuple(int(x) for x in lo), tuple(int(x) for x in hi))  # type: ignore[arg-type]
     return out
+
+
+def _table_rgb(node: _yaml.Node | None, problems: Problems) -> tuple[float, float, float] | None:
+    """``perception.table``: the table's median RGB (0-255) under the calibration's light."""
+    if node is None or not isinstance(node.value, dict) or "table" not in node.value:
+        return None
+    rgb = _numbers(node.value["table"], 3, problems, "'table'")
+    if rgb is None:
+        return None
+    if not all(0 < c <= 255 for c in rgb):
+        problems.add(node.value["table"], "'table' needs RGB values above 0 and at most 255")
+        return None
+    return (rgb[0], rgb[1], rgb[2])

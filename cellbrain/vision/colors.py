@@ -34,6 +34,7 @@ class HsvRange:
 
 # Margins around the rendered colour: hue is stable under lighting, value is not.
 H_MARGIN, S_MARGIN, V_MARGIN = 7, 45, 70
+DARK = 60  # a colour whose brightest pixels are below this value is told by value alone
 
 
 def fit_range(samples: Image) -> HsvRange:
@@ -43,7 +44,9 @@ def fit_range(samples: Image) -> HsvRange:
     val = np.percentile(s[:, 2], [1, 99])
     lo_s, hi_s = max(0, int(sat[0]) - S_MARGIN), min(255, int(sat[1]) + S_MARGIN)
     lo_v, hi_v = max(0, int(val[0]) - V_MARGIN), min(255, int(val[1]) + V_MARGIN)
-    if sat[1] < 40:  # white/grey: hue is meaningless
+    if val[1] < DARK:  # black: hue and saturation are noise; only value tells it
+        return HsvRange((0, 0, 0), (180, 255, hi_v))
+    if sat[1] < 40:  # white/grey: hue is meaningless; saturation and value tell them
         return HsvRange((0, 0, lo_v), (180, hi_s, hi_v))
     # circular mean of hue (OpenCV hue is degrees / 2)
     ang = s[:, 0] * (2 * np.pi / 180)

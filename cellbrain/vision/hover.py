@@ -60,10 +60,14 @@ class SideDetector:
 
 @dataclass
 class Pool:
-    """Majority over the last ``n`` frames (the thesis pooled 3 frames)."""
+    """Majority over the last ``n`` frames (the thesis pooled 3 frames), with hysteresis when
+    ``hold``: an item already pooled stays while it was seen in any of the last ``n`` frames,
+    so one noisy frame neither adds nor drops it."""
 
     n: int = 3
+    hold: bool = False
     frames: list[frozenset[tuple[str, str]]] = field(default_factory=list)
+    pooled: frozenset[tuple[str, str]] = frozenset()
 
     def update(self, items: frozenset[tuple[str, str]]) -> frozenset[tuple[str, str]]:
         self.frames = [*self.frames[-(self.n - 1) :], items]
@@ -72,4 +76,6 @@ class Pool:
             for it in f:
                 counts[it] = counts.get(it, 0) + 1
         need = len(self.frames) // 2 + 1
-        return frozenset(it for it, c in counts.items() if c >= need)
+        kept = self.pooled if self.hold else frozenset()
+        self.pooled = frozenset(it for it, c in counts.items() if c >= need or it in kept)
+        return self.pooled

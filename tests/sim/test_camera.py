@@ -9,14 +9,25 @@ import pytest
 
 from cellbrain.flags import parse_flags
 from cellbrain.sim.calibrate import calibrate_layout
-from cellbrain.sim.camera_perception import CameraPerception, Realism
+from cellbrain.sim.camera_perception import CameraPerception
 from cellbrain.sim.layout import load_layout
 from cellbrain.sim.operator import Operator, profile
-from cellbrain.sim.perception import OraclePerception
+from cellbrain.sim.render import Realism, SceneRenderer
+from cellbrain.sim.scoring import PerceptionScore
 from cellbrain.sim.world import SimWorld
 
 
-def rig(world, flag="Peru", **kw):
+class OnlyRender:
+    """The one thing camera perception may hold of the simulation: a way to render a camera."""
+
+    def __init__(self, renderer: SceneRenderer) -> None:
+        self._render = renderer.render
+
+    def render(self, camera):
+        return self._render(camera)
+
+
+def rig(world, flag="Peru", realism=None, rng=None):
     op = Operator(
         world,
         world.flags.flag(flag),
@@ -25,17 +36,70 @@ def rig(world, flag="Peru", **kw):
         lambda: "",
         lambda: (0.0, 0.0, 0.5),
     )
-    oracle = OraclePerception(world, op, lambda: ((0.05, 0.35, 0.45), (0.0, 0.0, 0.0)))
-    return op, CameraPerception(world, op, oracle, **kw)
+    renderer = OnlyRender(SceneRenderer(world, realism, rng))
+    return op, CameraPerception(world.layout, world.flags, renderer)
+
+
+def scored(world, op, cam, frames=3):
+    score = PerceptionScore()
+    for i in range(frames):
+        obs = cam.observe(i * 0.1)
+        score.tick(world, op, cam.last_seen, cam.last_side)
+    return obs, score.report([], [])
 
 
 def test_every_block_of_the_default_palette_is_detected(world):
-    _, cam = rig(world)
-    for _ in range(3):
-        obs = cam.observe(0.0)
-    assert obs.stock == dict(world.flags.inventory)
-    assert cam.report()["block_detection_f1"] == 1.0
+    op, cam = rig(world)
+    obs, report = scored(world, op, cam)
+    assert obs.stock == dict(world.flags.inventory) and obs.uncertain == ()
+    assert report["block_detection_f1"] == 1.0
     assert {b.color for b in cam.last_blobs} == set(world.flags.inventory)
+
+
+def test_camera_perception_holds_nothing_of_the_simulation_but_a_renderer(world):
+    import inspect
+
+    from cellbrain.sim.perception import OraclePerception
+
+    assert list(inspect.signature(CameraPerception).parameters) == ["layout", "flags", "renderer"]
+    _op, cam = rig(world)
+    cam.observe(0.0)
+    forbidden = (SimWorld, Operator, OraclePerception, SceneRenderer)
+    held = [name for name, value in vars(cam).items() if isinstance(value, forbidden)]
+    assert held == [] and isinstance(cam.renderer, OnlyRender)
+
+
+def test_the_stock_belief_starts_from_the_first_frames(world):
+    """Blocks moved before the first frame are counted where the camera sees them, not where
+    the layout put them."""
+    world.move_body(world.blocks["yellow#1"].body, (3.0, 3.0, -1.0))  # gone before anyone looked
+    world.move_body(world.blocks["green#1"].body, world.layout.slot_position(12))  # an empty slot
+    _, cam = rig(world)
+    first = cam.observe(0.0)
+    assert first.stock["yellow"] == 0 and "yellow" in first.uncertain  # not yet sure it is empty
+    for i in range(1, 3):
+        obs = cam.observe(i * 0.1)
+    assert obs.stock["yellow"] == 0 and obs.stock["green"] == 0 and obs.uncertain == ()
+
+
+def test_a_slot_hidden_for_long_is_uncertain(world):
+    _op, cam = rig(world)
+    for i in range(3):
+        cam.observe(i * 0.1)
+    slot = world.blocks["white#1"].slot
+    world.move_body(world.hand, (slot.x, slot.y, 0.12))
+    seen = [cam.observe(0.3 + i * 0.1) for i in range(25)]
+    assert seen[0].uncertain == () and seen[-1].uncertain == ("white",)
+    assert seen[-1].stock["white"] == 1  # it keeps what it last saw, and says it is unsure
+
+
+def test_the_hand_is_where_the_camera_sees_it(world):
+    _op, cam = rig(world)
+    world.move_body(world.hand, (3.0, 3.0, -1.0))
+    assert cam.observe(0.0).hand is None  # not seen: no position, not the true one
+    world.move_body(world.hand, (0.9, -0.1, 0.25))
+    hand = cam.observe(0.1).hand
+    assert hand is not None and np.linalg.norm(np.subtract(hand, (0.9, -0.1, 0.25))) < 0.05
 
 
 def test_new_colour_names_after_calibration():
@@ -43,7 +107,8 @@ def test_new_colour_names_after_calibration():
         "inventory: {teal: 2, mauve: 1, ochre: 2}\nflags:\n  A: [teal, mauve, ochre]\n", "new.yaml"
     )
     layout = load_layout()
-    layout = dataclasses.replace(layout, hsv=calibrate_layout(layout, fs))
+    cal = calibrate_layout(layout, fs)
+    layout = dataclasses.replace(layout, hsv=cal.hsv, table_rgb=cal.table)
     world = SimWorld(layout, fs)
     world.setup()
     try:
@@ -83,13 +148,16 @@ def test_removed_block_is_seen_missing_and_handover_block_seen(world):
 
 
 def test_a_block_that_vanishes_untouched_stays_counted(world):
-    """Only a missed detection can make a block vanish with nothing over its slot."""
+    """Only a missed detection can make a block vanish with nothing over its slot: the count
+    holds, and after a while the camera says it is unsure."""
     _, cam = rig(world)
+    for i in range(3):
+        cam.observe(i * 0.1)
     world.move_body(world.blocks["yellow#1"].body, (3.0, 3.0, -1.0))
-    for _ in range(3):
-        obs = cam.observe(0.0)
-    assert obs.stock["yellow"] == 1  # the belief holds...
+    seen = [cam.observe(0.3 + i * 0.1) for i in range(25)]
+    assert all(obs.stock["yellow"] == 1 for obs in seen)  # the belief holds...
     assert not any(color == "yellow" for _, color in cam.pool.frames[-1])  # ...though nothing is detected
+    assert seen[3].uncertain == () and seen[-1].uncertain == ("yellow",)
 
 
 def _hover(world, op, cam, color, frames):
@@ -137,18 +205,24 @@ def test_block_in_hand_colour(world):
     assert cam.observe(0.0).in_hand == "green"
 
 
-def test_realism_lowers_detection(world):
-    _, clean = rig(world)
-    for _ in range(3):
-        clean.observe(0.0)
-    f1 = []
+def test_white_balance_undoes_the_rooms_light(world):
+    """Under a changed light the raw colours leave their ranges; balanced on the table they are back."""
+    import cv2
+
     for seed in range(4):
-        _, cam = rig(world, realism=Realism.parse("lighting,noise"), rng=np.random.default_rng(seed))
-        for _ in range(3):
-            cam.observe(0.0)
-        f1.append(cam.report()["block_detection_f1"])
-    assert clean.report()["block_detection_f1"] == 1.0
-    assert np.mean(f1) < 0.97
+        realism, rng = Realism.parse("lighting,noise"), np.random.default_rng(seed)
+        op, cam = rig(world, realism=realism, rng=rng)
+        obs, report = scored(world, op, cam)
+        assert report["block_detection_f1"] == 1.0 and obs.stock == dict(world.flags.inventory), seed
+    u, v = cam._slot_px["white#1"]
+    broken = []
+    for seed in range(4):
+        raw, _ = SceneRenderer(world, Realism(lighting=True), np.random.default_rng(seed)).render(
+            cam.stock_cam
+        )
+        hsv = cv2.cvtColor(raw, cv2.COLOR_RGB2HSV)
+        broken.append(not cam.ranges["white"].mask(hsv[v - 1 : v + 2, u - 1 : u + 2]).all())
+    assert any(broken)  # without the balance, some of these lights put white out of its range
 
 
 def test_realism_parse_rejects_unknown_options():
@@ -264,3 +338,68 @@ def test_cli_camera_episodes_meet_the_quality_bar():
     assert all(e["completed"] for e in doc["episodes"])
     for key in ("hover_precision", "hover_recall", "side_accuracy", "block_detection_f1"):
         assert doc["summary"]["perception"][key] >= 0.95, key
+
+
+FLAGS_BLACK_BLUE_GOLD = """inventory: {black: 1, red: 1, gold: 1, blue: 1, white: 1}
+flags:
+  Germany: [black, red, gold]
+  Estonia: [blue, black, white]
+"""
+
+
+def test_black_blue_and_gold_calibrate_and_complete_with_the_camera(tmp_path, write):
+    import subprocess
+    import sys
+
+    from cellbrain.assets import asset
+    from cellbrain.flags import load_flags
+    from cellbrain.sim import SimConfig, Simulation
+
+    flags_path = write("flags.yaml", FLAGS_BLACK_BLUE_GOLD)
+    layout_path = tmp_path / "cell.yaml"
+    layout_path.write_text(asset("sim", "cell.yaml").read_text())
+    cmd = [sys.executable, "-m", "cellbrain", "perception", "calibrate", "--layout", str(layout_path)]
+    proc = subprocess.run([*cmd, "--flags", str(flags_path)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    layout = load_layout(layout_path)
+    assert layout.hsv["black"].hi[2] < 100 and layout.hsv["black"].hi[1] == 255  # by value, any hue
+    fs = load_flags(flags_path)
+    config = SimConfig(flags=fs, rules=None, policy="oracle", perception="camera", layout=layout)
+    with Simulation(config) as sim:
+        m = sim.run_episode(0, 3, target="Germany")
+    assert m["completed"], m["failure"]
+    assert m["built"] == ["black", "red", "gold"]
+    assert m["perception"]["block_detection_f1"] >= 0.95
+
+
+def test_an_unknown_colour_is_an_error_at_its_place_in_the_flag_file(write):
+    from cellbrain.errors import ConfigError
+    from cellbrain.flags import load_flags
+    from cellbrain.sim import SimConfig, Simulation
+
+    path = write("flags.yaml", "inventory: {black: 1, chartreuse: 1}\nflags:\n  A: [black, chartreuse]\n")
+    fs = load_flags(path)
+    with pytest.raises(ConfigError) as info, Simulation(SimConfig(flags=fs, rules=None, policy="oracle")):
+        pass
+    assert str(info.value).startswith(f"{path}:1:23: unknown colour 'chartreuse' (valid: black, blue, brown")
+    assert str(info.value).endswith(f"; or give it an RGB in the palette of {load_layout().source}")
+
+
+def test_calibrate_never_edits_the_packaged_layout(tmp_path):
+    import subprocess
+    import sys
+
+    from cellbrain.assets import asset
+
+    packaged = asset("sim", "cell.yaml").read_text()
+    base = [sys.executable, "-m", "cellbrain", "perception", "calibrate"]
+    proc = subprocess.run(base, capture_output=True, text=True)
+    assert proc.returncode == 2 and proc.stderr.strip() == (
+        "cellbrain: error: give --layout FILE to calibrate and update that layout, or --out FILE to write a "
+        "calibrated copy of the packaged layout (the installed package is never edited)"
+    )
+    out = tmp_path / "mine.yaml"
+    proc = subprocess.run([*base, "--out", str(out)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert asset("sim", "cell.yaml").read_text() == packaged
+    assert load_layout(out).hsv == load_layout().hsv and load_layout(out).table_rgb is not None

@@ -89,3 +89,72 @@ def test_pool_majority():
     assert pool.update(frozenset({a, b})) == {a, b}  # b in 2 of 3
     assert pool.update(frozenset({b})) == {a, b}  # a in 2 of the last 3
     assert pool.update(frozenset({b})) == {b}
+
+
+def test_pool_with_hold_keeps_an_item_through_one_missed_frame():
+    pool = Pool(3, hold=True)
+    a = ("s1", "red")
+    assert pool.update(frozenset({a})) == {a}  # 1 of 1
+    assert pool.update(frozenset()) == {a}  # held: seen in 1 of the last 2
+    assert pool.update(frozenset()) == {a}  # still in the window of 3
+    assert pool.update(frozenset()) == set()  # gone from the window: dropped
+    assert pool.update(frozenset({a})) == set()  # 1 of 3 is not enough to come back
+
+
+def test_a_crop_sees_the_same_pixels_and_points_as_the_full_camera():
+    cam = Camera(SPEC)
+    crop = cam.crop(40, 30, 140, 110)
+    assert (crop.width, crop.height) == (100, 80)
+    pts = np.array([[0.3, 0.25, 0.0], [0.5, 0.1, 0.05]])
+    assert np.allclose(crop.project(pts), cam.project(pts) - [40, 30], atol=1e-9)
+    assert np.allclose(crop.rays, cam.rays[30:110, 40:140], atol=1e-12)
+    assert crop.fx == pytest.approx(cam.fx)
+    with pytest.raises(ValueError, match=r"crop \(300, 0, 400, 10\) is not inside the 320x240 image"):
+        cam.crop(300, 0, 400, 10)
+
+
+def test_a_rendered_crop_is_the_full_frame_cut_out():
+    import pybullet as p
+
+    client = p.connect(p.DIRECT)
+    try:
+        box = p.createVisualShape(
+            p.GEOM_BOX, halfExtents=(0.2, 0.1, 0.05), rgbaColor=(0.8, 0.1, 0.1, 1), physicsClientId=client
+        )
+        p.createMultiBody(0, -1, box, basePosition=(0.4, 0.2, 0.05), physicsClientId=client)
+        cam = Camera(SPEC)
+        full, depth = cam.render(p, client)
+        part, part_depth = cam.crop(100, 80, 220, 160).render(p, client)
+        assert np.array_equal(part, full[80:160, 100:220])
+        assert np.allclose(part_depth, depth[80:160, 100:220], atol=1e-5)
+    finally:
+        p.disconnect(client)
+
+
+@pytest.mark.parametrize(
+    ("pixels", "expect"),
+    [
+        ([[30, 200, 12], [120, 40, 25], [0, 0, 8]], ((0, 0, 0), (180, 255, 94))),  # black: value only
+        ([[0, 3, 240], [90, 5, 235]], ((0, 0, 165), (180, 49, 255))),  # white: saturation and value
+        ([[10, 8, 128], [100, 6, 126]], ((0, 0, 56), (180, 52, 197))),  # grey
+    ],
+)
+def test_dark_and_unsaturated_colours_are_told_by_value_and_saturation(pixels, expect):
+    r = fit_range(np.array(pixels, dtype=np.uint8))
+    assert (r.lo, r.hi) == expect
+
+
+def test_named_colours_and_a_clear_error_for_unknown_ones():
+    from cellbrain.errors import UnknownNameError
+    from cellbrain.sim.layout import load_layout
+    from cellbrain.vision.palette import NAMED_COLOURS
+
+    layout = load_layout()
+    assert {"black", "blue", "gold", "purple"} <= set(NAMED_COLOURS)
+    assert layout.color("gold") == NAMED_COLOURS["gold"]
+    assert layout.color("red") == layout.palette["red"]  # the layout's palette comes first
+    with pytest.raises(UnknownNameError) as info:
+        layout.color("blak")
+    assert str(info.value).startswith(
+        "unknown colour 'blak'; did you mean 'black'? (valid: black, blue, brown,"
+    )
