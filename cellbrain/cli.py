@@ -227,8 +227,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         rules = None
     if args.target is not None:
         flags.flag(args.target)  # unknown flag: one-line error with a suggestion
-    if (args.store or args.operator_id) and args.policy != "learned":
-        raise CellbrainError("--store and --operator-id apply to --policy learned")
+    if (args.store or args.operator_id) and args.policy not in ("learned", "expected"):
+        raise CellbrainError("--store and --operator-id apply to --policy learned or expected")
     operator_flags = load_flags(args.operator_flags) if args.operator_flags else None
     from .policies import POLICIES
     from .sim import SimConfig, Simulation, load_layout, profile, summarize

@@ -16,6 +16,7 @@ from .facts import (
     Grasped,
     Hover,
     InHand,
+    Intent,
     Rejected,
     Request,
     Robot,
@@ -170,6 +171,8 @@ class Engine:
         stock = memory.stock(obs.stock)
         facts: list[Fact] = [Stock(color=c, count=n) for c, n in sorted(stock.items())]
         facts += [Uncertain(color=c) for c in obs.uncertain]
+        if obs.intent:
+            facts.append(Intent(color=obs.intent))
         facts += [Hover(color=h.color, seq=h.seq) for h in obs.hovers]
         if obs.user_side:
             facts.append(UserSide(side=obs.user_side))

@@ -74,6 +74,12 @@ class Uncertain(Fact):
     color = Field(str, mandatory=True)
 
 
+class Intent(Fact):
+    """The operator's hand is heading to this signal block (before any hover completes)."""
+
+    color = Field(str, mandatory=True)
+
+
 class InHand(Fact):
     """A block (by colour) is in the operator's hand."""
 

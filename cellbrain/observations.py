@@ -38,6 +38,7 @@ class Observation(BaseModel):
     t: float = 0.0
     stock: dict[str, int] = Field(default_factory=dict)
     uncertain: tuple[str, ...] = ()
+    intent: str | None = None  # the signal block the hand is heading to (``cellbrain.intent``)
     hovers: tuple[HoverEvent, ...] = ()
     user_side: Side | None = None
     grasped: GraspedObject | None = None

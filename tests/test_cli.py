@@ -111,7 +111,14 @@ def test_generate_refuses_to_overwrite_its_input(capsys, tmp_path):
 def test_policies_lists_the_registry(capsys):
     code, out, _ = run(capsys, "policies")
     assert code == 0
-    assert [line.split()[0] for line in out.splitlines()] == ["oracle", "probability", "reactive", "rules"]
+    assert [line.split()[0] for line in out.splitlines()] == [
+        "expected",
+        "learned",
+        "oracle",
+        "probability",
+        "reactive",
+        "rules",
+    ]
 
 
 @pytest.mark.parametrize("fmt", ["flags", "rules"])

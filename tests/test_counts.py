@@ -133,7 +133,10 @@ def test_a_bad_store_is_exit_2_before_any_episode(tmp_path):
         capture_output=True,
         text=True,
     )
-    assert wrong.returncode == 2 and "--store and --operator-id apply to --policy learned" in wrong.stderr
+    assert (
+        wrong.returncode == 2
+        and "--store and --operator-id apply to --policy learned or expected" in wrong.stderr
+    )
 
 
 # -- a real PostgreSQL server, started here ------------------------------------------------
@@ -230,3 +233,28 @@ def test_operator_flags_must_be_the_robots_flags(tmp_path, flags):
 
     rng = np.random.default_rng(0)
     assert {sim.choose_flag(rng, None).name for _ in range(20)} == {"Peru"}
+
+
+def test_the_expected_policy_anticipates_only_when_it_pays(flags):
+    from cellbrain.policies.expected import ExpectedPolicy, Timing
+
+    policy = ExpectedPolicy(
+        flags, timing=Timing(patience=2.0, hover_time=0.8, reaction_time=0.8, return_time=3.0)
+    )
+    assert policy.anticipates_first and policy.timing.gain == pytest.approx(3.6)
+    assert policy.timing.cost == pytest.approx(4.6)  # threshold 4.6 / 8.2 = 0.56
+    static = cellbrain.make_policy("probability", flags=flags)
+    for prefix in [(), ("red",), ("red", "white"), ("green",)]:
+        best = static.candidates(delivered=prefix)
+        got = policy.candidates(delivered=prefix)
+        if best and best[0].score > 4.6 / 8.2:
+            assert got[0].color == best[0].color
+            p = best[0].score
+            assert (
+                got[0].source == f"expected: p={p:.2f}, saves {p * 3.6:.1f} s > risks {(1 - p) * 4.6:.1f} s"
+            )
+        else:
+            assert got == [], prefix  # not worth a guess: wait to be asked
+    for _ in range(60):  # an operator who always builds Peru makes even its first stripe worth it
+        policy.completed(("red", "white", "red"))
+    assert policy.candidates(delivered=())[0].color == "red"

@@ -66,6 +66,17 @@ def _learned(flags: FlagSet | None = None, **options: Any) -> Policy:
     return make_learned(flags, **options)
 
 
+@register_policy(
+    "expected",
+    source="built-in",
+    help="anticipates only when the expected time saved beats the expected cost of a wrong guess",
+)
+def _expected(flags: FlagSet | None = None, **options: Any) -> Policy:
+    from .expected import make_expected
+
+    return make_expected(flags, **options)
+
+
 @register_policy("oracle", "knows the target flag (upper bound for comparisons)", "built-in")
 def _oracle(flags: FlagSet | None = None, **options: Any) -> OraclePolicy:
     return OraclePolicy(flags, target=options.get("target"))

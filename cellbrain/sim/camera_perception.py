@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from ..errors import ConfigError
 from ..flags import FlagSet
+from ..intent import IntentEstimator
 from ..observations import HoverEvent, Observation
 from ..vision.blobs import Blob, coverage, segment
 from ..vision.camera import Camera
@@ -138,6 +139,7 @@ class CameraPerception:
         self.signal_cam = self._crop(
             [(x, y, layout.signal_size) for x, y in self.signal_at.values()], MARGIN_PX
         )
+        self.intent = IntentEstimator(self.signal_at)
         self.windows = {
             c: self._window(self.signal_cam, x, y, layout.signal_size) for c, (x, y) in self.signal_at.items()
         }
@@ -228,6 +230,7 @@ class CameraPerception:
         counts, uncertain = self._stock(t, blobs, stock[1])
         t2 = time.perf_counter()
         self.hand_position = self._hand(over, points)
+        intent = self.intent.update(t, self.hand_position)
         hovers = self._hovers(t, signal[0], signal[1])
         side = self._side(points)
         in_hand = self._in_hand()
@@ -244,6 +247,7 @@ class CameraPerception:
             user_side=side,  # type: ignore[arg-type]
             in_hand=in_hand,
             hand=self.hand_position,
+            intent=intent,
         )
 
     def _blobs(self, cam: Camera, rgb: NDArray[Any], heights: NDArray[np.float64]) -> list[Blob]:

@@ -33,6 +33,7 @@ from .world import PHYSICS_HZ, SimWorld
 
 log = get_logger("cellbrain.sim")
 PERCEPTIONS = ("oracle", "camera")
+LEARNING_POLICIES = ("learned", "expected")  # policies that read and write the flag-count store
 TICK = 0.1
 STEPS = int(PHYSICS_HZ * TICK)
 MOVING_SPEED = 0.05  # m/s: a tool slower than this is at rest (separation metrics)
@@ -148,7 +149,7 @@ class Simulation:
     def setup(self) -> None:
         """Check the colours, connect to pybullet, build the scene, check every pose is in reach."""
         self.check_colours()
-        if self.config.policy == "learned":
+        if self.config.policy in LEARNING_POLICIES:
             self.counts = FlagCounts(self.config.store)
             self.counts.setup()
             key = flag_set_id(self.config.flags)
@@ -263,6 +264,7 @@ class Simulation:
             store=self.counts,
             operator_id=cfg.operator_id,
             prior_strength=cfg.prior_strength,
+            timing=self._timing(),
         )
         machine = cfg.machine(self.arm, self.world.workspace)
 
@@ -315,6 +317,13 @@ class Simulation:
         x, y = self.layout.handover[side]
         self.world.move_body(self.world.blocks[slot.block].body, (x, y, self.layout.block_size / 2))
         machine.ledger.take(slot.block)
+
+    def _timing(self) -> Any:
+        """What the expected policy weighs: this operator profile's mean timings."""
+        from ..policies.expected import Timing
+
+        p = self.profile
+        return Timing(patience=p.patience[0], hover_time=p.hover_time[0], reaction_time=p.reaction_time[0])
 
     def _tcp_position(self) -> tuple[float, float, float]:
         pos, _ = self.arm.tcp_pose()

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..intent import IntentEstimator
 from ..observations import HoverEvent, Observation
 from .operator import Operator
 from .world import SimWorld
@@ -42,6 +43,13 @@ class OraclePerception:
     _seen_gestures: int = 0
     _gap: int = 0
     _last_hand: tuple[float, float, float] | None = None
+    intent: IntentEstimator | None = None
+
+    def __post_init__(self) -> None:
+        lay = self.world.layout
+        signals = lay.signal_colors(self.world.flags)
+        self.intent = IntentEstimator({c: lay.signal_position(i)[:2] for i, c in enumerate(signals)})
+
     _pending: list[str] = field(default_factory=list)
 
     def observe(self, t: float) -> Observation:
@@ -69,6 +77,7 @@ class OraclePerception:
             user_side=side,  # type: ignore[arg-type]
             in_hand=w.blocks[carrying].color if carrying is not None else None,
             hand=self.operator.hand,
+            intent=self.intent.update(t, self.operator.hand) if self.intent is not None else None,
         )
 
     def _hand_detected(self) -> bool:

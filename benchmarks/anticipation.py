@@ -1,0 +1,192 @@
+"""Anticipation policies against each other: every policy x operator profile x flag set over
+the same seeds, with 95 % confidence intervals, and a learning curve of ``learned`` against the
+static table for an operator whose habits the flag file does not know. Prints one JSON
+document and writes ``anticipation_learning.png``.
+
+    python benchmarks/anticipation.py [--seeds 20] [--workers 2] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+POLICIES = ("reactive", "probability", "rules", "learned", "expected", "oracle")
+PROFILES = ("default", "hasty", "careful")
+METRICS = (
+    "explicit_requests",
+    "wrong_fetches",
+    "human_idle",
+    "robot_idle",
+    "concurrent_activity",
+    "functional_delay",
+)
+
+
+def flag_sets() -> dict[str, Path]:
+    from cellbrain.assets import default_flags_path
+
+    return {"default": default_flags_path(), "long": HERE / "long_flags.yaml"}
+
+
+def run_cell(job: tuple[str, str, str, int]) -> dict[str, Any]:
+    """Every seed of one (policy, profile, flag set): per-episode figures."""
+    import cellbrain
+    from cellbrain.generate import rules_from_flags
+    from cellbrain.sim import SimConfig, Simulation, profile
+
+    policy, prof, fset, seeds = job
+    flags = cellbrain.load_flags(flag_sets()[fset])
+    rules = rules_from_flags(flags)
+    with tempfile.TemporaryDirectory() as tmp:
+        config = SimConfig(
+            flags=flags, rules=rules, policy=policy, operator=profile(prof), store=f"sqlite:///{tmp}/c.db"
+        )
+        with Simulation(config) as sim:
+            rows = [sim.run_episode(i, 1000 + i) for i in range(seeds)]
+    return {"policy": policy, "profile": prof, "flags": fset, "episodes": rows}
+
+
+def ci(values: list[float]) -> list[float]:
+    """Mean and the half-width of its 95 % confidence interval (normal approximation)."""
+    a = np.asarray(values, dtype=float)
+    half = 1.96 * a.std(ddof=1) / np.sqrt(len(a)) if len(a) > 1 else 0.0
+    return [round(float(a.mean()), 4), round(float(half), 4)]
+
+
+def gap_closed(
+    policy: list[float], reactive: list[float], oracle: list[float], rng: np.random.Generator
+) -> list[float]:
+    """Share of the reactive -> oracle makespan gap closed, and a 95 % bootstrap interval half-width."""
+    p, r, o = (np.asarray(x, dtype=float) for x in (policy, reactive, oracle))
+
+    def closed(idx: np.ndarray) -> float:
+        gap = r[idx].mean() - o[idx].mean()
+        return float((r[idx].mean() - p[idx].mean()) / gap) if gap else 0.0
+
+    boots = [closed(rng.integers(0, len(p), len(p))) for _ in range(1000)]
+    lo, hi = np.percentile(boots, [2.5, 97.5])
+    return [round(closed(np.arange(len(p))), 4), round(float(hi - lo) / 2, 4)]
+
+
+def learning_curve(episodes: int, out: Path) -> dict[str, Any]:
+    """learned vs the static table for an operator who builds Peru nine times in ten."""
+    import cellbrain
+    from cellbrain.assets import default_flags_path, default_rules_path
+    from cellbrain.flags import parse_flags
+    from cellbrain.sim import SimConfig, Simulation
+
+    flags = cellbrain.load_flags(default_flags_path())
+    rules = cellbrain.load_rules(default_rules_path(), flags=flags)
+    text = (
+        default_flags_path()
+        .read_text()
+        .replace("Peru: [red, white, red]", "Peru: {stripes: [red, white, red], weight: 120}")
+    )
+    skewed = parse_flags(text, "skewed operator")
+    curves: dict[str, list[int]] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for policy in ("probability", "learned"):
+            config = SimConfig(
+                flags=flags, rules=rules, policy=policy, operator_flags=skewed, store=f"sqlite:///{tmp}/c.db"
+            )
+            with Simulation(config) as sim:
+                curves[policy] = [sim.run_episode(i, 7)["wrong_fetches"] for i in range(episodes)]
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.4))
+    for policy, ys in curves.items():
+        smooth = np.convolve(ys, np.ones(5) / 5, mode="valid")
+        ax.plot(range(5, len(ys) + 1), smooth, label=policy)
+    ax.set(
+        xlabel="episode",
+        ylabel="wrong fetches per flag (5-episode mean)",
+        title="an operator who mostly builds Peru",
+    )
+    ax.legend()
+    fig.tight_layout()
+    png = out / "anticipation_learning.png"
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+    late = slice(30, 50)
+    return {
+        "episodes": episodes,
+        "wrong_fetches_31_50": {p: round(float(np.mean(ys[late])), 4) for p, ys in curves.items()},
+        "png": str(png),
+    }
+
+
+def main() -> dict[str, Any]:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--curve", type=int, default=50, help="episodes of the learning curve")
+    parser.add_argument("--out", type=Path, default=HERE / "results")
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    jobs = [(p, prof, f, args.seeds) for f in flag_sets() for prof in PROFILES for p in POLICIES]
+    with ProcessPoolExecutor(args.workers) as pool:
+        cells = list(pool.map(run_cell, jobs))
+    rng = np.random.default_rng(0)
+    table: dict[str, Any] = {}
+    for f in flag_sets():
+        for prof in PROFILES:
+            by = {c["policy"]: c["episodes"] for c in cells if c["flags"] == f and c["profile"] == prof}
+            per = {p: [e["makespan_s"] for e in rows] for p, rows in by.items()}
+            entry = {}
+            for p, rows in by.items():
+                entry[p] = {
+                    "completed": round(float(np.mean([e["completed"] for e in rows])), 4),
+                    "makespan_s": ci(per[p]),
+                    "gap_closed": gap_closed(per[p], per["reactive"], per["oracle"], rng),
+                    **{m: ci([e[m] for e in rows]) for m in METRICS},
+                }
+            table[f"{f}/{prof}"] = entry
+            print(
+                f"{f}/{prof}: " + ", ".join(f"{p} {v['gap_closed'][0]:.2f}" for p, v in entry.items()),
+                file=sys.stderr,
+            )
+    curve = learning_curve(args.curve, args.out)
+    best = max(
+        (p for p in POLICIES if p != "oracle"), key=lambda p: table["default/default"][p]["gap_closed"][0]
+    )
+    d = table["default/default"][best]
+    w = curve["wrong_fetches_31_50"]
+    return {
+        "seeds": args.seeds,
+        "results": table,
+        "learning_curve": curve,
+        "targets": {
+            "best_gap_closed_default": {
+                "policy": best,
+                "value": d["gap_closed"][0],
+                "target": 0.8,
+                "met": d["gap_closed"][0] >= 0.8,
+            },
+            "best_requests_per_flag": {
+                "value": d["explicit_requests"][0],
+                "target": 1.2,
+                "met": d["explicit_requests"][0] <= 1.2,
+            },
+            "learned_half_the_static_wrong_fetches_31_50": {
+                "value": w["learned"],
+                "static": w["probability"],
+                "met": w["learned"] <= 0.5 * w["probability"],
+            },
+        },
+    }
+
+
+if __name__ == "__main__":
+    print(json.dumps(main(), indent=2))
