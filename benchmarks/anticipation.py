@@ -127,6 +127,44 @@ def learning_curve(episodes: int, out: Path) -> dict[str, Any]:
     }
 
 
+def plot(doc: dict[str, Any], out: Path) -> Path:
+    """Gap closed and wrong fetches per flag of every policy, per profile (default flags), with 95 % CIs."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.4))
+    for ax, (key, label) in zip(
+        axes,
+        (
+            ("gap_closed", "gap closed"),
+            ("explicit_requests", "requests / flag"),
+            ("wrong_fetches", "wrong fetches / flag"),
+        ),
+        strict=True,
+    ):
+        for k, prof in enumerate(PROFILES):
+            entry = doc["results"][f"default/{prof}"]
+            xs = np.arange(len(POLICIES)) + (k - 1) * 0.27
+            ax.bar(
+                xs,
+                [entry[p][key][0] for p in POLICIES],
+                0.27,
+                yerr=[entry[p][key][1] for p in POLICIES],
+                label=prof,
+            )
+        ax.set_xticks(range(len(POLICIES)), POLICIES, rotation=35, fontsize=8)
+        ax.set_title(label)
+    axes[0].legend(fontsize=7)
+    fig.suptitle(f"default flags, {doc['seeds']} seeds, 95 % intervals")
+    fig.tight_layout()
+    png = out / "anticipation.png"
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+    return png
+
+
 def main() -> dict[str, Any]:
     parser = argparse.ArgumentParser()
     parser.add_argument("--seeds", type=int, default=20)
@@ -163,7 +201,7 @@ def main() -> dict[str, Any]:
     )
     d = table["default/default"][best]
     w = curve["wrong_fetches_31_50"]
-    return {
+    doc: dict[str, Any] = {
         "seeds": args.seeds,
         "results": table,
         "learning_curve": curve,
@@ -186,6 +224,8 @@ def main() -> dict[str, Any]:
             },
         },
     }
+    doc["chart"] = str(plot(doc, args.out))
+    return doc
 
 
 if __name__ == "__main__":
