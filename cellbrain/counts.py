@@ -89,9 +89,19 @@ class FlagCounts:
         try:
             meta.create_all(self._engine)
         except SQLAlchemyError as exc:
-            cause = getattr(exc, "orig", None) or exc
-            reason = str(cause).strip().splitlines()[0]
-            raise CellbrainError(f"store {self.shown} is unreachable: {reason}") from None
+            if not self._has_table():  # else another writer created it at the same moment
+                cause = getattr(exc, "orig", None) or exc
+                reason = str(cause).strip().splitlines()[0]
+                raise CellbrainError(f"store {self.shown} is unreachable: {reason}") from None
+
+    def _has_table(self) -> bool:
+        import sqlalchemy as sa
+        from sqlalchemy.exc import SQLAlchemyError
+
+        try:
+            return bool(sa.inspect(self._engine).has_table("flag_counts"))
+        except SQLAlchemyError:
+            return False
 
     def counts(self, operator: str, flag_set: str) -> dict[str, int]:
         """Completed flags by name."""
