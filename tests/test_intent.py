@@ -43,3 +43,20 @@ def test_from_anywhere_in_front_the_last_half_of_a_reach_is_named(x0, y0, color)
     n = int(np.ceil(np.hypot(goal[0] - x0, goal[1] - y0) / 0.06))  # ticks until arrival
     late = got[n // 2 + 1 : n]
     assert all(g == color for g in late), (got, n)
+
+
+def test_the_intent_is_a_fact_rules_can_read(flags):
+    import cellbrain
+    from cellbrain.engine import Engine, RobotSnapshot
+    from cellbrain.facts import Intent
+    from cellbrain.memory import TaskMemory
+    from cellbrain.observations import Observation
+
+    engine = Engine(cellbrain.make_policy("reactive", flags=flags))
+    robot = RobotSnapshot(state="idle", takes_requests=True)
+    facts = engine.snapshot_facts(
+        Observation(stock=dict(flags.inventory), intent="white"), TaskMemory(), robot
+    )
+    assert [f["color"] for f in facts if isinstance(f, Intent)] == ["white"]
+    facts = engine.snapshot_facts(Observation(stock=dict(flags.inventory)), TaskMemory(), robot)
+    assert not any(isinstance(f, Intent) for f in facts)
