@@ -27,7 +27,7 @@ from cellbrain.assets import asset
 from cellbrain.grasp import GraspDataset, load_dataset, write_dataset
 from cellbrain.grasp.enroll import choose, enroll
 from cellbrain.grasp.store import load_model
-from cellbrain.grasp.stream import replay
+from cellbrain.grasp.stream import replay, stream_accuracy
 from cellbrain.grasp.synth import generate
 from cellbrain.grasp.train import predict, scores, stratified_split, train
 
@@ -60,12 +60,11 @@ def fit(method: str, ds: GraspDataset, idx: np.ndarray, seed: int = 0) -> tuple[
     return model, time.perf_counter() - start
 
 
-def stream_accuracy(model: Any, ds: GraspDataset) -> dict[str, Any]:
+def stream_figures(model: Any, ds: GraspDataset) -> dict[str, Any]:
     judged = replay(model, ds.classes, ds)
-    n = sum(j["judged"] for j in judged)
     firsts = [j["first_correct_s"] for j in judged]
     return {
-        "stream_accuracy": round(sum(j["stream_accuracy"] * j["judged"] for j in judged) / n, 4),
+        "stream_accuracy": stream_accuracy(judged),
         "median_first_correct_s": float(np.median([f for f in firsts if f is not None]))
         if any(firsts)
         else None,
@@ -97,9 +96,9 @@ def main() -> dict[str, Any]:
             rows[held] = {"accuracy": s["accuracy"], "f1": s["f1"], "train_s": round(seconds, 1)}
             if method.endswith("(default)"):
                 defaults[held] = model
-                rows[held] |= stream_accuracy(model, ds.subset(test))
+                rows[held] |= stream_figures(model, ds.subset(test))
                 if raw is not None:
-                    rows[held]["raw_stream"] = stream_accuracy(model, raw.subset(raw.user(held)))
+                    rows[held]["raw_stream"] = stream_figures(model, raw.subset(raw.user(held)))
         mean = {
             k: round(float(np.mean([r[k] for r in rows.values()])), 4) for k in ("accuracy", "f1", "train_s")
         }

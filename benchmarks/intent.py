@@ -31,7 +31,7 @@ def main(episodes: int = 6) -> dict[str, Any]:
     config = SimConfig(flags=flags, rules=rules, policy="reactive", operator=profile("erratic"), max_time=120)
     with Simulation(config) as sim:
         lay = sim.layout
-        targets = {c: lay.signal_position(i)[:2] for i, c in enumerate(lay.signal_colors(flags))}
+        targets = lay.signal_positions(flags)
 
         def hook(ep: Any, record: Any) -> None:
             op = ep.operator

@@ -457,10 +457,11 @@ def _judge(model: Any, classes: tuple[str, ...], ds: Any, stream: bool) -> dict[
     """The ``grasp predict --json`` document of a model on a labelled dataset."""
     import numpy as np
 
-    from .grasp.stream import replay
+    from .grasp.stream import replay, stream_accuracy
     from .grasp.train import predict, scores
 
-    pred = predict(model, ds.x).argmax(axis=1)
+    probs = predict(model, ds.x)
+    pred = probs.argmax(axis=1)
     overall = scores(ds.labels, pred, len(classes))
     per_file = []
     for idx in ds.recordings():
@@ -479,14 +480,11 @@ def _judge(model: Any, classes: tuple[str, ...], ds: Any, stream: bool) -> dict[
         "per_file": per_file,
     }
     if stream:
-        judged = replay(model, classes, ds)
+        judged = replay(model, classes, ds, probabilities=probs)
         for entry, got in zip(per_file, judged, strict=True):
             entry["stream_accuracy"] = got["stream_accuracy"]
             entry["first_correct_s"] = got["first_correct_s"]
-        total = sum(g["judged"] for g in judged)
-        doc["stream_accuracy"] = (
-            round(sum(g["stream_accuracy"] * g["judged"] for g in judged) / total, 4) if total else 0.0
-        )
+        doc["stream_accuracy"] = stream_accuracy(judged)
     return doc
 
 

@@ -179,10 +179,14 @@ def _points(value: Any, n: int | None, what: str) -> NDArray[np.float64]:
     return arr
 
 
+def _found(frame: Any) -> str:
+    """What a frame that is not the expected mapping holds, for the message: its keys or its type."""
+    return ", ".join(frame) if isinstance(frame, dict) else type(frame).__name__
+
+
 def _points_frame(frame: Any, skipped: Counter[str]) -> tuple[NDArray[np.float32], None] | None:
     if not isinstance(frame, dict) or "points" not in frame:
-        keys = ", ".join(frame) if isinstance(frame, dict) else type(frame).__name__
-        raise _FrameError(f"expected {{'points': [[x, y, z] * 21]}}, found {keys}")
+        raise _FrameError(f"expected {{'points': [[x, y, z] * 21]}}, found {_found(frame)}")
     if isinstance(frame["points"], list) and len(frame["points"]) != 21:
         skipped["not 21 points"] += 1
         return None
@@ -193,8 +197,9 @@ def _raw_frame(
     frame: Any, skipped: Counter[str]
 ) -> tuple[NDArray[np.float32], NDArray[np.float32] | None] | None:
     if not isinstance(frame, dict) or not isinstance(frame.get("hands"), list):
-        keys = ", ".join(frame) if isinstance(frame, dict) else type(frame).__name__
-        raise _FrameError(f"expected a MediaPipe frame {{'hands': [...], 'pose': {{...}}}}, found {keys}")
+        raise _FrameError(
+            f"expected a MediaPipe frame {{'hands': [...], 'pose': {{...}}}}, found {_found(frame)}"
+        )
     hands = frame["hands"]
     if not hands:
         skipped["no hand"] += 1

@@ -72,6 +72,7 @@ def replay(
     ds: GraspDataset,
     *,
     rate: float = FRAME_RATE,
+    probabilities: NDArray[np.floating] | None = None,
     **options: Any,
 ) -> list[dict[str, Any]]:
     """Feed each recording of ``ds`` through a fresh :class:`GraspStream`, frame by frame.
@@ -80,12 +81,12 @@ def replay(
     Per recording: ``stream_accuracy`` (the share of frames, from the first full window on,
     where the reported object is the recording's), ``first_correct_s`` (seconds from the
     recording's start to the first correct report, ``None`` if never), ``frames`` fed and
-    ``dropouts`` among them.
+    ``dropouts`` among them. ``probabilities`` are the model's for ``ds.x`` if already computed.
     """
     from .train import predict
 
     assert ds.file_ids is not None and ds.times is not None
-    probs = predict(model, ds.x)
+    probs = predict(model, ds.x) if probabilities is None else probabilities
     out = []
     for idx in ds.recordings():
         truth = classes[int(ds.labels[idx[0]])]
@@ -116,3 +117,9 @@ def replay(
             }
         )
     return out
+
+
+def stream_accuracy(judged: list[dict[str, Any]]) -> float:
+    """The stream accuracy over all recordings of a ``replay`` (each weighted by its judged frames)."""
+    total = sum(j["judged"] for j in judged)
+    return round(sum(j["stream_accuracy"] * j["judged"] for j in judged) / total, 4) if total else 0.0

@@ -47,7 +47,6 @@ OCCLUDED_ABOVE = 0.085  # something this high over a slot hides it
 SLOT_TOL = 0.03  # m between a blob and a slot centre
 UNSURE_AFTER = 2.0  # s without a clear view before a slot is uncertain
 OVERVIEW_SCALE = 4  # the overview renders the top camera at 1/4 of its resolution
-BLOCK_MEDIAN = 3  # 5x5 loses the half-hidden blocks next to the arm (measured)
 MIN_BLOCK_FRACTION = 0.15  # of a block's top face: a block half hidden by the arm is still seen
 HAND_MIN_PX = 5  # overview pixels of the smallest hand (a 9 cm hand is ~12)
 NEAR_MIN_PX = 8  # full-resolution skin pixels next to a signal block that mean a hand is there
@@ -116,7 +115,7 @@ class CameraPerception:
         self.front = Camera(replace(front, width=front.width // 2, height=front.height // 2))
         ws = layout.workspace(flags)
         self.slots = {s.block: SlotBelief((s.pose.x, s.pose.y)) for s in ws.slots}
-        self.signal_at = {c: layout.signal_position(i)[:2] for i, c in enumerate(signals)}
+        self.signal_at = layout.signal_positions(flags)
         size = layout.block_size
         stock_pts = [(x, y, size) for x, y in (b.position for b in self.slots.values())]
         self.stock_cam = self._crop(stock_pts, MARGIN_PX)
@@ -185,19 +184,27 @@ class CameraPerception:
 
     # -- images -------------------------------------------------------------------------
 
-    def _look(
-        self, cam: Camera, median: int = 3
-    ) -> tuple[NDArray[Any], NDArray[np.float64], NDArray[np.float64]]:
-        """(white-balanced, denoised RGB; heights; world points) of one camera or crop."""
+    def _look(self, cam: Camera) -> tuple[NDArray[Any], NDArray[np.float64]]:
+        """(white-balanced, denoised RGB; heights) of one camera or crop."""
         rgb, depth = self.renderer.render(cam)
-        points = cam.points(depth)
-        return self._clean(rgb, median), points[..., 2], points
+        return self._clean(rgb), cam.heights(depth)
 
-    def _clean(self, rgb: NDArray[Any], median: int = 3) -> NDArray[Any]:
-        """Denoised (a ``median`` x ``median`` median) and white-balanced with the current gains."""
-        out: NDArray[Any] = cv2.medianBlur(rgb, median)
-        if self.reference is not None:
-            out = np.clip(out * self.gains, 0, 255).astype(np.uint8)
+    def _clean(self, rgb: NDArray[Any]) -> NDArray[Any]:
+        """Denoised (3x3 median: a 5x5 one loses the half-hidden blocks beside the arm, measured)
+        and white-balanced with the current gains."""
+        return self._gain(cv2.medianBlur(rgb, 3))
+
+    def _gain(self, rgb: NDArray[Any]) -> NDArray[Any]:
+        if self.reference is None:
+            return rgb
+        out: NDArray[Any] = np.clip(rgb * self.gains, 0, 255).astype(np.uint8)
+        return out
+
+    def _skin(self, hsv: NDArray[Any], heights: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Skin-coloured pixels at a hand's heights."""
+        out: NDArray[np.bool_] = (
+            self.ranges[SKIN].mask(hsv) & (heights > HAND_BAND[0]) & (heights < HAND_BAND[1])
+        )
         return out
 
     def _balance(self, rgb: NDArray[Any], heights: NDArray[np.float64]) -> None:
@@ -218,15 +225,16 @@ class CameraPerception:
         t0 = time.perf_counter()
         raw, depth = self.renderer.render(self.overview)
         points = self.overview.points(depth)
-        self._balance(cv2.medianBlur(raw, 3), points[..., 2])
-        over = self._clean(raw)
-        stock = self._look(self.stock_cam, BLOCK_MEDIAN)
-        mats = {side: self._look(cam, BLOCK_MEDIAN) for side, cam in self.mat_cams.items()}
+        denoised = cv2.medianBlur(raw, 3)
+        self._balance(denoised, points[..., 2])
+        over = self._gain(denoised)
+        stock = self._look(self.stock_cam)
+        mats = {side: self._look(cam) for side, cam in self.mat_cams.items()}
         signal = self._look(self.signal_cam)
         t1 = time.perf_counter()
-        blobs = self._blobs(self.stock_cam, *stock[:2])
+        blobs = self._blobs(self.stock_cam, *stock)
         for mat, cam in self.mat_cams.items():
-            blobs += self._blobs(cam, *mats[mat][:2])
+            blobs += self._blobs(cam, *mats[mat])
         counts, uncertain = self._stock(t, blobs, stock[1])
         t2 = time.perf_counter()
         self.hand_position = self._hand(over, points)
@@ -284,9 +292,7 @@ class CameraPerception:
         return counts, tuple(sorted(unsure))
 
     def _hand(self, rgb: NDArray[Any], points: NDArray[np.float64]) -> tuple[float, float, float] | None:
-        heights = points[..., 2]
-        hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
-        mask = self.ranges[SKIN].mask(hsv) & (heights > HAND_BAND[0]) & (heights < HAND_BAND[1])
+        mask = self._skin(cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV), points[..., 2])
         n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8))
         if n < 2:
             return None
@@ -297,7 +303,7 @@ class CameraPerception:
 
     def _hovers(self, t: float, rgb: NDArray[Any], heights: NDArray[np.float64]) -> tuple[HoverEvent, ...]:
         hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
-        hand_mask = self.ranges[SKIN].mask(hsv) & (heights > HAND_BAND[0]) & (heights < HAND_BAND[1])
+        hand_mask = self._skin(hsv, heights)
         events = []
         for color, window in self.windows.items():
             visible = coverage(hsv, heights, self.ranges[color], window, SIGNAL_BAND)

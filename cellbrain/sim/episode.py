@@ -39,11 +39,6 @@ STEPS = int(PHYSICS_HZ * TICK)
 MOVING_SPEED = 0.05  # m/s: a tool slower than this is at rest (separation metrics)
 
 
-def _inventory_node(source: str) -> _yaml.Node | None:
-    """The ``inventory`` mapping of a flag file, for positions in messages (None if unreadable)."""
-    return _section_node(source, "inventory")
-
-
 def _section_node(source: str, key: str) -> _yaml.Node | None:
     """The ``key`` mapping of a flag file, for positions in messages (None if unreadable)."""
     if not Path(source).is_file():
@@ -179,14 +174,15 @@ class Simulation:
     def check_colours(self) -> None:
         """Every inventory colour must be a named colour or in the layout's palette (ConfigError)."""
         flags = self.config.flags
-        unknown = [c for c in flags.inventory if c not in self.layout.known_colours()]
+        known = self.layout.known_colours()
+        unknown = [c for c in flags.inventory if c not in known]
         if not unknown:
             return
         problems = Problems(flags.source)
-        inventory = _inventory_node(flags.source)
+        inventory = _section_node(flags.source, "inventory")
         for color in unknown:
             where = inventory.key_pos.get(color, (1, 1)) if inventory is not None else (1, 1)
-            message = str(UnknownNameError("colour", color, self.layout.known_colours()))
+            message = str(UnknownNameError("colour", color, known))
             problems.add(where, f"{message}; or give it an RGB in the palette of {self.layout.source}")
         problems.raise_if_any()
 
@@ -204,7 +200,9 @@ class Simulation:
         unreachable = [
             (i, slot, pose) for i, slot in enumerate(ws.slots) if (pose := out_of_reach(slot.pose))
         ]
-        inventory = _inventory_node(flags.source) if unreachable else None  # positions for the messages
+        inventory = (
+            _section_node(flags.source, "inventory") if unreachable else None
+        )  # positions for the messages
         reach = len(ws.slots) - len(unreachable)
         for i, slot, pose in unreachable:
             where = inventory.key_pos.get(slot.color, (1, 1)) if inventory is not None else (1, 1)

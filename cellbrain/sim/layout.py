@@ -85,6 +85,14 @@ class Layout:
         """One signal block per inventory colour, then violet."""
         return [*flags.inventory, WRONG_BLOCK]
 
+    def signal_positions(self, flags: FlagSet) -> dict[str, Vec2]:
+        """Where each signal block stands on the table (x, y), by colour."""
+        out: dict[str, Vec2] = {}
+        for i, color in enumerate(self.signal_colors(flags)):
+            x, y, _ = self.signal_position(i)
+            out[color] = (x, y)
+        return out
+
     def color(self, name: str) -> RGB:
         """The RGB of a colour name: the layout's palette first, then ``NAMED_COLOURS``."""
         if name in self.palette:

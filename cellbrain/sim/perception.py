@@ -43,12 +43,10 @@ class OraclePerception:
     _seen_gestures: int = 0
     _gap: int = 0
     _last_hand: tuple[float, float, float] | None = None
-    intent: IntentEstimator | None = None
+    intent: IntentEstimator = field(init=False)
 
     def __post_init__(self) -> None:
-        lay = self.world.layout
-        signals = lay.signal_colors(self.world.flags)
-        self.intent = IntentEstimator({c: lay.signal_position(i)[:2] for i, c in enumerate(signals)})
+        self.intent = IntentEstimator(self.world.layout.signal_positions(self.world.flags))
 
     _pending: list[str] = field(default_factory=list)
 
@@ -77,7 +75,7 @@ class OraclePerception:
             user_side=side,  # type: ignore[arg-type]
             in_hand=w.blocks[carrying].color if carrying is not None else None,
             hand=self.operator.hand,
-            intent=self.intent.update(t, self.operator.hand) if self.intent is not None else None,
+            intent=self.intent.update(t, self.operator.hand),
         )
 
     def _hand_detected(self) -> bool:
