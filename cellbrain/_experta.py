@@ -49,6 +49,7 @@ from experta import (  # noqa: E402
 )
 from experta.fact import InitialFact  # noqa: E402
 from experta.fieldconstraint import P  # noqa: E402
+from experta.utils import freeze  # noqa: E402
 
 for _handler in [h for h in _root.handlers if h not in _had_handlers]:
     _root.removeHandler(_handler)
@@ -68,4 +69,5 @@ __all__ = [
     "P",
     "Rule",
     "W",
+    "freeze",
 ]

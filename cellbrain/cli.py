@@ -227,6 +227,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         rules = None
     if args.target is not None:
         flags.flag(args.target)  # unknown flag: one-line error with a suggestion
+    if (args.rerun or args.timeline != "jsonl") and not args.record:
+        raise CellbrainError("--rerun and --timeline apply to --record DIR")
     if (args.store or args.operator_id) and args.policy not in ("learned", "expected"):
         raise CellbrainError("--store and --operator-id apply to --policy learned or expected")
     operator_flags = load_flags(args.operator_flags) if args.operator_flags else None
@@ -250,6 +252,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         operator_id=args.operator_id or "default",
         prior_strength=args.prior_strength,
         operator_flags=operator_flags,
+        physics=args.physics,
     )
     results = []
     progress = None
@@ -264,7 +267,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         if args.record:
             from .sim.record import Recorder
 
-            recorder = Recorder(sim, Path(args.record))
+            recorder = Recorder(sim, Path(args.record), rerun=args.rerun, timeline=args.timeline)
         for i in range(args.episodes):
             results.append(sim.run_episode(i, args.seed, args.target))
             if progress is not None:
@@ -621,7 +624,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--realism", metavar="OPTS", help="camera perception: lighting,noise,occlusion")
     p.add_argument("--gui", action="store_true", help="show the pybullet window")
     p.add_argument("--json", action="store_true", help="print one JSON document")
-    p.add_argument("--record", metavar="DIR", help="write a video and a JSONL command trace per episode")
+    p.add_argument(
+        "--record",
+        metavar="DIR",
+        help="per episode: a video, a JSONL command trace, a per-tick timeline and its Gantt chart",
+    )
+    p.add_argument("--rerun", action="store_true", help="with --record: also a Rerun recording (.rrd)")
+    p.add_argument(
+        "--timeline", choices=("jsonl", "parquet"), default="jsonl", help="with --record: timeline format"
+    )
+    p.add_argument(
+        "--physics",
+        choices=("physics", "kinematic"),
+        default="physics",
+        help="kinematic: the arm follows its trajectories exactly, no dynamics (much faster)",
+    )
     p.add_argument(
         "--store",
         metavar="URL",
@@ -642,6 +659,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="the simulated operator draws its flags from this file's weights",
     )
     p.set_defaults(func=cmd_simulate)
+
+    from .sweep.command import add_parsers as add_sweep_parsers
+
+    add_sweep_parsers(sub, _positive_int)
 
     per = sub.add_parser("perception", help="camera perception tools")
     psub = per.add_subparsers(dest="perception_command", required=True, parser_class=_Parser)

@@ -17,10 +17,8 @@ import os
 from pathlib import Path
 from typing import Any
 
-from .errors import CellbrainError
+from .database import Database
 from .flags import FlagSet
-
-SCHEME_HINT = "expected a URL such as sqlite:///cell.db or postgresql://user@host/dbname"
 
 
 def default_store_url() -> str:
@@ -43,40 +41,18 @@ class FlagCounts:
     """
 
     def __init__(self, url: str | None = None) -> None:
-        from sqlalchemy.engine import make_url
-        from sqlalchemy.exc import ArgumentError
-
         self.url = url or default_store_url()
-        try:
-            self._url = make_url(self.url)
-        except ArgumentError:
-            raise CellbrainError(f"malformed store URL {self.url!r}; {SCHEME_HINT}") from None
-        self._engine: Any = None
+        self._db = Database(self.url)
         self._table: Any = None
 
     @property
     def shown(self) -> str:
         """The URL without its password, for messages."""
-        return str(self._url.render_as_string(hide_password=True))
+        return self._db.shown
 
     def setup(self) -> None:
         import sqlalchemy as sa
-        from sqlalchemy.exc import NoSuchModuleError, SQLAlchemyError
 
-        if self._url.get_backend_name() == "sqlite" and self._url.database not in (None, "", ":memory:"):
-            Path(self._url.database).expanduser().parent.mkdir(parents=True, exist_ok=True)
-        try:
-            kwargs: dict[str, Any] = (
-                {"connect_args": {"timeout": 60}} if self._url.get_backend_name() == "sqlite" else {}
-            )
-            self._engine = sa.create_engine(self._url, **kwargs)
-        except NoSuchModuleError:
-            raise CellbrainError(f"no database driver for {self.shown}; {SCHEME_HINT}") from None
-        except (ImportError, ModuleNotFoundError) as exc:
-            raise CellbrainError(
-                f"the driver for {self.shown} is not installed ({exc.name}): "
-                "pip install 'cellbrain[postgres]'"
-            ) from None
         meta = sa.MetaData()
         self._table = sa.Table(
             "flag_counts",
@@ -86,22 +62,7 @@ class FlagCounts:
             sa.Column("flag", sa.String(200), primary_key=True),
             sa.Column("count", sa.Integer, nullable=False),
         )
-        try:
-            meta.create_all(self._engine)
-        except SQLAlchemyError as exc:
-            if not self._has_table():  # else another writer created it at the same moment
-                cause = getattr(exc, "orig", None) or exc
-                reason = str(cause).strip().splitlines()[0]
-                raise CellbrainError(f"store {self.shown} is unreachable: {reason}") from None
-
-    def _has_table(self) -> bool:
-        import sqlalchemy as sa
-        from sqlalchemy.exc import SQLAlchemyError
-
-        try:
-            return bool(sa.inspect(self._engine).has_table("flag_counts"))
-        except SQLAlchemyError:
-            return False
+        self._db.connect(meta)
 
     def counts(self, operator: str, flag_set: str) -> dict[str, int]:
         """Completed flags by name."""
@@ -109,42 +70,14 @@ class FlagCounts:
 
         t = self._table
         query = sa.select(t.c.flag, t.c.count).where(t.c.operator == operator, t.c.flag_set == flag_set)
-        with self._engine.connect() as conn:
+        with self._db.engine.connect() as conn:
             return {flag: int(n) for flag, n in conn.execute(query)}
 
     def record(self, operator: str, flag_set: str, flag: str) -> None:
         """One more completed ``flag``: a single atomic upsert (no lost update under concurrency)."""
         t = self._table
-        backend = self._url.get_backend_name()
         keys = {"operator": operator, "flag_set": flag_set, "flag": flag}
-        if backend in ("sqlite", "postgresql"):
-            from sqlalchemy.dialects import postgresql, sqlite
-
-            insert: Any = sqlite.insert if backend == "sqlite" else postgresql.insert
-            stmt = insert(t).values(**keys, count=1)
-            stmt = stmt.on_conflict_do_update(index_elements=list(keys), set_={"count": t.c.count + 1})
-            with self._engine.begin() as conn:
-                conn.execute(stmt)
-            return
-        self._record_generic(keys)
-
-    def _record_generic(self, keys: dict[str, str]) -> None:
-        import sqlalchemy as sa
-        from sqlalchemy.exc import IntegrityError
-
-        t = self._table
-        where = [t.c[k] == v for k, v in keys.items()]
-        for _ in range(5):
-            try:
-                with self._engine.begin() as conn:
-                    done = conn.execute(sa.update(t).where(*where).values(count=t.c.count + 1)).rowcount
-                    if not done:
-                        conn.execute(sa.insert(t).values(**keys, count=1))
-                return
-            except IntegrityError:  # another writer inserted it first: update instead
-                continue
+        self._db.upsert(t, list(keys), {**keys, "count": 1}, {"count": t.c.count + 1})
 
     def close(self) -> None:
-        if self._engine is not None:
-            self._engine.dispose()
-            self._engine = None
+        self._db.close()

@@ -6,7 +6,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from ._experta import Fact, KnowledgeEngine, Rule
+from ._experta import Fact, KnowledgeEngine, Rule, freeze
 from .conditions import CONDITIONS, Condition
 from .facts import (
     Accepted,
@@ -39,6 +39,7 @@ from .safety import CLEAR, SafetyStatus
 
 log = get_logger("cellbrain.engine")
 FactKey = tuple[str, frozenset[tuple[Any, Any]]]
+FactSpec = tuple[type[Fact], tuple[tuple[str, Any], ...]]  # a fact's class and field items
 QUIET_MODULES = frozenset({"cellbrain.facts", "experta.fact"})  # derived vocabulary facts, InitialFact
 SITUATION_FACTS = frozenset(
     {"Task", "Accepted", "Rejected", "Stock", "Grasped", "UserSide", "InHand", "Anticipate", "Value"}
@@ -74,10 +75,6 @@ def build_engine(rules: Mapping[str, Rule]) -> KnowledgeEngine:
     return cls()
 
 
-def _key(fact: Fact) -> FactKey:
-    return type(fact).__name__, frozenset((k, v) for k, v in fact.items() if not fact.is_special(k))
-
-
 class Engine:
     """Wraps an Experta engine: syncs facts from snapshots, runs rules, returns decisions.
 
@@ -109,9 +106,11 @@ class Engine:
         self.skip_unchanged = skip_unchanged
         self.conditions = list(conditions) if conditions is not None else None  # None: the registry's
         self._policy_key: object = None
-        self._policy_best: list[Fact] = []
+        self._embeds: tuple[object, bool] = (object(), False)
+        self._policy_best: list[FactSpec] = []
         self.time_rules: list[str] = []  # rules reading Tick values: no tick is skipped
         self._engine: KnowledgeEngine | None = None
+        self._built: dict[str, Rule] = {}  # the rules self._engine's network was built from
         self._synced: dict[FactKey, Fact] = {}
         self._ticks = 0
         self._last: list[Fact] | None = None
@@ -131,10 +130,21 @@ class Engine:
         return rules
 
     def setup(self) -> None:
-        """Build the Rete network (done on first tick if not called)."""
+        """Build the Rete network (done on first tick if not called).
+
+        The network of the last setup is kept when the rules are the same objects (building it
+        is most of an episode's set-up); a reset network starts exactly as a new one does.
+        """
         rules = self.rules()
         self.time_rules = sorted(name for name, rule in rules.items() if reads_tick(rule))
-        self._engine = build_engine(rules)
+        built = self._built
+        if (
+            self._engine is None
+            or rules.keys() != built.keys()
+            or any(rules[k] is not built[k] for k in rules)
+        ):
+            self._engine = build_engine(rules)
+            self._built = rules
         self._engine.reset()
         snapshot = list(self._synced.items())
         self._synced = {}
@@ -144,6 +154,14 @@ class Engine:
             declared = self._engine.declare(fact.copy())
             if declared is not None:
                 self._synced[key] = declared
+
+    def restart(self, policy: Policy | None = None) -> None:
+        """Start over with an empty working memory (a new episode), optionally with a new policy."""
+        if policy is not None:
+            self.policy = policy
+        self._synced, self._ticks, self._situation_n, self.skipped = {}, 0, 0, 0
+        self._policy_key, self._policy_best = None, []
+        self.setup()
 
     def reload(self, policy: Policy | None = None) -> None:
         """Hot reload: rebuild the engine (optionally with a new policy), keep working memory."""
@@ -155,7 +173,10 @@ class Engine:
     @property
     def embeds_policy(self) -> bool:
         """True if the policy contributes Experta rules instead of ranked candidates."""
-        return isinstance(self.policy, RuleCompiledPolicy)
+        policy = self.policy
+        if self._embeds[0] is not policy:  # a Protocol isinstance check is slow: once per policy
+            self._embeds = (policy, isinstance(policy, RuleCompiledPolicy))
+        return self._embeds[1]
 
     @property
     def skips(self) -> bool:
@@ -168,33 +189,42 @@ class Engine:
         self, obs: Observation, memory: TaskMemory, robot: RobotSnapshot, safety: SafetyStatus = CLEAR
     ) -> list[Fact]:
         """The perception and task-memory facts that are true now."""
+        return [cls(**dict(values)) for cls, values in self._snapshot(obs, memory, robot, safety)]
+
+    def _snapshot(
+        self, obs: Observation, memory: TaskMemory, robot: RobotSnapshot, safety: SafetyStatus
+    ) -> list[FactSpec]:
+        """What ``snapshot_facts`` returns, as (fact class, field items): cheap to compare."""
         stock = memory.stock(obs.stock)
-        facts: list[Fact] = [Stock(color=c, count=n) for c, n in sorted(stock.items())]
-        facts += [Uncertain(color=c) for c in obs.uncertain]
+        specs: list[FactSpec] = [(Stock, (("color", c), ("count", n))) for c, n in sorted(stock.items())]
+        specs += [(Uncertain, (("color", c),)) for c in obs.uncertain]
         if obs.intent:
-            facts.append(Intent(color=obs.intent))
-        facts += [Hover(color=h.color, seq=h.seq) for h in obs.hovers]
+            specs.append((Intent, (("color", obs.intent),)))
+        specs += [(Hover, (("color", h.color), ("seq", h.seq))) for h in obs.hovers]
         if obs.user_side:
-            facts.append(UserSide(side=obs.user_side))
+            specs.append((UserSide, (("side", obs.user_side),)))
         if obs.grasped is not None:
-            facts.append(Grasped(object=obs.grasped.object, confidence=obs.grasped.confidence))
+            g = obs.grasped
+            specs.append((Grasped, (("object", g.object), ("confidence", g.confidence))))
         if obs.in_hand:
-            facts.append(InHand(color=obs.in_hand))
-        facts.append(Safety(clear=safety.clear, reason=safety.reason if not safety.clear else ""))
+            specs.append((InHand, (("color", obs.in_hand),)))
+        specs.append(
+            (Safety, (("clear", safety.clear), ("reason", safety.reason if not safety.clear else "")))
+        )
         values: dict[str, object] = {}
         for cond in self.conditions if self.conditions is not None else CONDITIONS.extras():
             value = cond.value(obs, memory)
             if value is not None:
                 values[cond.name] = value
-                facts.append(Value(name=cond.name, value=value))
+                specs.append((Value, (("name", cond.name), ("value", freeze(value)))))
         delivered = tuple(memory.delivered)
-        facts.append(Task(delivered=delivered, rejected=tuple(sorted(set(memory.rejected)))))
-        facts += [Accepted(color=c, position=i) for i, c in enumerate(delivered)]
-        facts += [Rejected(color=c) for c in memory.rejected]
-        facts += [Request(color=c) for c in memory.requests]
-        facts.append(Robot(**vars(robot)))
+        specs.append((Task, (("delivered", delivered), ("rejected", tuple(sorted(set(memory.rejected)))))))
+        specs += [(Accepted, (("color", c), ("position", i))) for i, c in enumerate(delivered)]
+        specs += [(Rejected, (("color", c),)) for c in memory.rejected]
+        specs += [(Request, (("color", c),)) for c in memory.requests]
+        specs.append((Robot, tuple(vars(robot).items())))
         if self.policy is not None and (delivered or self.policy.anticipates_first):
-            facts.append(Anticipate())
+            specs.append((Anticipate, ()))
             if not self.embeds_policy:
                 context = {
                     "grasped": obs.grasped.object if obs.grasped else None,
@@ -211,30 +241,38 @@ class Engine:
                     )
                     self._policy_key = key
                     self._policy_best = [
-                        Candidate(
-                            color=c.color,
-                            score=float(c.score),
-                            source=c.source or self.policy.name,
-                            rank=(0,),
+                        (
+                            Candidate,
+                            (
+                                ("color", c.color),
+                                ("score", float(c.score)),
+                                ("source", c.source or self.policy.name),
+                                ("rank", (0,)),
+                            ),
                         )
                         for c in eligible(ranked, rejected, stock)[:1]
                     ]
-                facts += [f.copy() for f in self._policy_best]
-        return facts
+                specs += self._policy_best
+        return specs
 
-    def _sync(self, facts: list[Fact]) -> bool:
-        """Make working memory hold exactly ``facts``; True if anything changed."""
+    def _sync(self, specs: list[FactSpec]) -> bool:
+        """Make working memory hold exactly these facts; True if anything changed.
+
+        A fact is built only when it is not already in working memory (most ticks build none).
+        """
         assert self._engine is not None
-        wanted = {_key(f): f for f in facts}
+        wanted = {(cls.__name__, frozenset(items)): (cls, items) for cls, items in specs}
+        if wanted.keys() == self._synced.keys():
+            return False
         changed = False
         # FactList-level changes are matched in one Rete pass when ``run()`` starts.
         factlist = self._engine.facts
         for key in [k for k in self._synced if k not in wanted]:
             factlist.retract(self._synced.pop(key))
             changed = True
-        for key, fact in wanted.items():
+        for key, (cls, items) in wanted.items():
             if key not in self._synced:
-                declared = factlist.declare(fact)
+                declared = factlist.declare(cls(**dict(items)))
                 changed = True
                 if declared is not None:
                     self._synced[key] = declared
@@ -253,7 +291,7 @@ class Engine:
         engine = self._engine
         assert engine is not None
         self._ticks += 1
-        changed = self._sync(self.snapshot_facts(obs, memory, robot or RobotSnapshot(), safety))
+        changed = self._sync(self._snapshot(obs, memory, robot or RobotSnapshot(), safety))
         if not changed and self._last is not None and self.skips:
             # Same working memory as last tick: the rules would decide the same again.
             self.skipped += 1

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Collection, Mapping, Sequence
 from typing import Any
 
@@ -68,8 +69,19 @@ def compile_rule(spec: RuleSpec, index: int, *, exclusive: bool = True) -> Rule:
 
 
 def compile_rules(rules: RuleSet, *, exclusive: bool = True) -> dict[str, Rule]:
-    """All rules of a file, keyed by engine attribute name."""
-    return {f"yaml_rule_{i}": compile_rule(r, i, exclusive=exclusive) for i, r in enumerate(rules.rules)}
+    """All rules of a file, keyed by engine attribute name.
+
+    Compiled once per rule set (a ``RuleSet`` is immutable), so every policy over the same file
+    hands the engine the same rule objects and the engine can keep its Rete network.
+    """
+    return dict(_compiled(rules, exclusive))
+
+
+@functools.lru_cache(maxsize=64)
+def _compiled(rules: RuleSet, exclusive: bool) -> tuple[tuple[str, Rule], ...]:
+    return tuple(
+        (f"yaml_rule_{i}", compile_rule(r, i, exclusive=exclusive)) for i, r in enumerate(rules.rules)
+    )
 
 
 class RulePolicy:

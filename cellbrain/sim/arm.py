@@ -29,6 +29,8 @@ IK_POSITION_TOL = 1e-3  # m
 IK_ANGLE_TOL = math.radians(0.5)
 HOME_SEED = np.array([0.0, -1.9, 1.9, -1.57, -1.57, 0.0])
 FINGER_OPEN = 0.07
+IK_MEMORY = 4096  # remembered IK answers (see PybulletArm.solve)
+WRIST_SEED_STEP = math.pi / 4  # IK seeds the last joint at the current angle, to this step
 
 
 @dataclass
@@ -57,6 +59,7 @@ class PybulletArm:
         self.constraint = -1
         self.error: str | None = None
         self.stopped = False
+        self._solutions: dict[tuple[bytes, float, bytes], NDArray[np.float64] | None] = {}
 
     # -- set-up -------------------------------------------------------------------------
 
@@ -97,7 +100,9 @@ class PybulletArm:
         """Joint angles reaching ``pose`` (tool down), checked by DH forward kinematics.
 
         IK starts from an elbow-up configuration facing the target (base angle nearest the
-        current one), so the arm turns its base rather than folding over the table.
+        current one), so the arm turns its base rather than folding over the table. The last
+        joint is seeded at its current angle to the nearest ``WRIST_SEED_STEP``, so the same
+        target is asked from few seeds and each IK answer is remembered (``_solve_from``).
         """
         position = np.array([pose.x, pose.y, pose.z])
         base = math.atan2(pose.y, pose.x)
@@ -105,55 +110,64 @@ class PybulletArm:
             (base + 2 * math.pi * k for k in (-1, 0, 1) if abs(base + 2 * math.pi * k) < 1.9 * math.pi),
             key=lambda a: abs(a - current[0]),
         )
+        wrist = current[5] - 2 * math.pi * round(current[5] / (2 * math.pi))
+        wrist = WRIST_SEED_STEP * round(wrist / WRIST_SEED_STEP)
         for pan in pans:
             seed = HOME_SEED.copy()
             seed[0] = pan
-            seed[5] = current[5] - 2 * math.pi * round(current[5] / (2 * math.pi))
-            q = self._solve_from(position, pose.yaw, seed, current)
-            if q is not None:
-                return q
+            seed[5] = wrist
+            best: NDArray[np.float64] | None = None
+            for yaw in (pose.yaw, pose.yaw + math.pi):
+                q = self._solve_from(position, yaw, seed)
+                if q is not None and (
+                    best is None or np.abs(q - current).sum() < np.abs(best - current).sum()
+                ):
+                    best = q
+            if best is not None:
+                return best.copy()
         return None
 
     def _solve_from(
-        self,
-        position: NDArray[np.float64],
-        yaw0: float,
-        seed: NDArray[np.float64],
-        current: NDArray[np.float64],
+        self, position: NDArray[np.float64], yaw: float, seed: NDArray[np.float64]
+    ) -> NDArray[np.float64] | None:
+        """IK from ``seed`` (remembered: the same question always gets the same answer)."""
+        key = (position.tobytes(), yaw, seed.tobytes())
+        if key not in self._solutions:
+            if len(self._solutions) >= IK_MEMORY:
+                self._solutions.clear()
+            self._solutions[key] = self._ik(position, yaw, seed)
+        return self._solutions[key]
+
+    def _ik(
+        self, position: NDArray[np.float64], yaw: float, seed: NDArray[np.float64]
     ) -> NDArray[np.float64] | None:
         w = self.world
         p, c = w.p, w.client
-        best: NDArray[np.float64] | None = None
-        for yaw in (yaw0, yaw0 + math.pi):
-            rot = K.down_rotation(yaw)
-            quat = _quaternion(rot)
-            q = np.array(seed, dtype=float)
-            for _ in range(3):
-                full = [*q.tolist(), FINGER_OPEN, FINGER_OPEN]
-                sol = p.calculateInverseKinematics(
-                    w.robot,
-                    self.tcp,
-                    position.tolist(),
-                    quat,
-                    lowerLimits=[*K.LOWER, 0, 0],
-                    upperLimits=[*K.UPPER, 0.07, 0.07],
-                    jointRanges=[*(K.UPPER - K.LOWER), 0.07, 0.07],
-                    restPoses=full,
-                    jointDamping=[0.001] * len(self.movable),
-                    currentPositions=full,
-                    maxNumIterations=200,
-                    residualThreshold=1e-7,
-                    physicsClientId=c,
-                )
-                q = np.clip(np.array(sol[:6]), K.LOWER, K.UPPER)
-                dp, da = K.pose_error(K.forward(q), position, rot)
-                if dp <= IK_POSITION_TOL and da <= IK_ANGLE_TOL and -math.pi <= q[1] <= 0:
-                    break
-            else:
-                continue
-            if best is None or np.abs(q - current).sum() < np.abs(best - current).sum():
-                best = q
-        return best
+        rot = K.down_rotation(yaw)
+        quat = _quaternion(rot)
+        q = np.array(seed, dtype=float)
+        for _ in range(3):
+            full = [*q.tolist(), FINGER_OPEN, FINGER_OPEN]
+            sol = p.calculateInverseKinematics(
+                w.robot,
+                self.tcp,
+                position.tolist(),
+                quat,
+                lowerLimits=[*K.LOWER, 0, 0],
+                upperLimits=[*K.UPPER, 0.07, 0.07],
+                jointRanges=[*(K.UPPER - K.LOWER), 0.07, 0.07],
+                restPoses=full,
+                jointDamping=[0.001] * len(self.movable),
+                currentPositions=full,
+                maxNumIterations=200,
+                residualThreshold=1e-7,
+                physicsClientId=c,
+            )
+            q = np.clip(np.array(sol[:6]), K.LOWER, K.UPPER)
+            dp, da = K.pose_error(K.forward(q), position, rot)
+            if dp <= IK_POSITION_TOL and da <= IK_ANGLE_TOL and -math.pi <= q[1] <= 0:
+                return np.asarray(q, dtype=float)
+        return None
 
     def tcp_pose(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Measured TCP position and rotation matrix (from the physics state)."""

@@ -348,6 +348,35 @@ class CameraPerception:
                 best, best_area = color, area
         return best
 
+    def overlay(self) -> list[tuple[str, tuple[int, int, int, int], tuple[int, int, int]]]:
+        """The last tick's detections in top-view pixels: (label, (u0, v0, u1, v1), RGB) each.
+
+        Blocks seen (labelled by colour), the crop windows, the signal blocks' hover windows
+        (red while covered) and the hand.
+        """
+        out: list[tuple[str, tuple[int, int, int, int], tuple[int, int, int]]] = []
+        for b in self.last_blobs:
+            u, v = self.top.project(np.array([[b.x, b.y, b.z]]))[0]
+            out.append((b.color, (int(u) - 7, int(v) - 7, int(u) + 7, int(v) + 7), (255, 255, 255)))
+        for cam in (self.stock_cam, self.signal_cam, *self.mat_cams.values()):
+            u0, v0, u1, v1 = cam.window or (0, 0, 1, 1)
+            out.append(("window", (u0, v0, u1, v1), (200, 200, 200)))
+        su, sv = self.signal_cam.window[:2] if self.signal_cam.window else (0, 0)
+        for color, (u0, v0, u1, v1) in self.windows.items():
+            covered = self.hover[color].covered
+            box = (su + u0 - 3, sv + v0 - 3, su + u1 + 3, sv + v1 + 3)
+            out.append(
+                (
+                    f"hover {color}" if covered else f"signal {color}",
+                    box,
+                    (255, 60, 60) if covered else (60, 255, 60),
+                )
+            )
+        if self.hand_position is not None:
+            u, v = self.top.project(np.array([self.hand_position]))[0]
+            out.append(("hand", (int(u) - 9, int(v) - 9, int(u) + 9, int(v) + 9), (255, 200, 0)))
+        return out
+
     def annotated(self) -> NDArray[Any]:
         """The whole top view, rendered now, with the last tick's detections drawn on it (RGB).
 
@@ -355,22 +384,14 @@ class CameraPerception:
         """
         rgb, _ = self.renderer.render(self.top)
         img = np.ascontiguousarray(rgb)
+        for label, (u0, v0, u1, v1), colour in self.overlay():
+            if label == "hand":
+                cv2.circle(img, ((u0 + u1) // 2, (v0 + v1) // 2), 9, colour, 1)
+                continue
+            cv2.rectangle(img, (u0, v0), (u1, v1), colour, 1)
+            if label not in ("window",) and not label.startswith(("signal", "hover")):
+                cv2.putText(img, label[:2], (u0, v0 - 2), cv2.FONT_HERSHEY_PLAIN, 0.7, colour, 1)
         white = (255, 255, 255)
-        for b in self.last_blobs:
-            u, v = self.top.project(np.array([[b.x, b.y, b.z]]))[0]
-            cv2.rectangle(img, (int(u) - 7, int(v) - 7), (int(u) + 7, int(v) + 7), white, 1)
-            cv2.putText(img, b.color[:2], (int(u) - 7, int(v) - 9), cv2.FONT_HERSHEY_PLAIN, 0.7, white, 1)
-        for cam in (self.stock_cam, self.signal_cam, *self.mat_cams.values()):
-            u0, v0, u1, v1 = cam.window or (0, 0, 1, 1)
-            cv2.rectangle(img, (u0, v0), (u1, v1), (200, 200, 200), 1)
-        su, sv = self.signal_cam.window[:2] if self.signal_cam.window else (0, 0)
-        for color, (u0, v0, u1, v1) in self.windows.items():
-            red = self.hover[color].covered
-            box = ((su + u0 - 3, sv + v0 - 3), (su + u1 + 3, sv + v1 + 3))
-            cv2.rectangle(img, *box, (255, 60, 60) if red else (60, 255, 60), 1)
-        if self.hand_position is not None:
-            u, v = self.top.project(np.array([self.hand_position]))[0]
-            cv2.circle(img, (int(u), int(v)), 9, (255, 200, 0), 1)
         cv2.putText(img, f"side: {self.last_side}", (8, 16), cv2.FONT_HERSHEY_PLAIN, 1.0, white, 1)
         return img
 

@@ -25,11 +25,12 @@ from ..rules import RuleSet
 from ..safety import SeparationMonitor, approach_speed, protective_separation
 from ..statemachine import StateMachine
 from .arm import PybulletArm
+from .kinematic_arm import KinematicArm
 from .layout import Layout, load_layout
 from .metrics import fluency, intervals_from_samples
 from .operator import Operator, Profile, profile
 from .perception import HandNoise, OraclePerception
-from .world import PHYSICS_HZ, SimWorld
+from .world import PHYSICS_HZ, PHYSICS_MODES, SimWorld
 
 log = get_logger("cellbrain.sim")
 PERCEPTIONS = ("oracle", "camera")
@@ -75,6 +76,7 @@ class SimConfig:
     operator_id: str = "default"  # learned policy: whose counts
     prior_strength: float = 10.0  # learned policy: the flag file's weights count as this many flags
     operator_flags: FlagSet | None = None  # the simulated operator draws its flags from these weights
+    physics: str = "physics"  # or "kinematic": the arm follows its trajectories exactly, no dynamics
 
     @property
     def machine(self) -> type[StateMachine]:
@@ -115,6 +117,9 @@ class Episode:
     stop_latency: float = 0.0
     tripped_at: float | None = None
     last_hand: tuple[float, float, float] | None = None
+    separation: float = math.inf  # this tick: true hand-tool distance (m)
+    margin: float = math.inf  # ... minus the protective separation distance (m)
+    tool_speed: float = 0.0  # ... measured tool speed (m/s)
     renderer: Any = None  # camera perception's SceneRenderer
     score: Any = None  # camera perception's PerceptionScore
 
@@ -133,10 +138,14 @@ class Simulation:
         if extra:  # colours a plugin names (its parts, tools, ...)
             self.layout = dataclasses.replace(self.layout, palette={**self.layout.palette, **extra})
         self.profile = config.operator or profile("default")
-        self.world = SimWorld(self.layout, config.flags, gui=config.gui)
-        self.arm = PybulletArm(self.world, speed_scale=config.speed_scale)
+        if config.physics not in PHYSICS_MODES:
+            raise UnknownNameError("physics mode", config.physics, PHYSICS_MODES)
+        self.world = SimWorld(self.layout, config.flags, gui=config.gui, physics=config.physics)
+        arm_class = KinematicArm if config.physics == "kinematic" else PybulletArm
+        self.arm = arm_class(self.world, speed_scale=config.speed_scale)
         self.on_tick: list[Callable[[Episode, Any], None]] = []
         self.last_episode: Episode | None = None
+        self._engine: Engine | None = None
         self.counts: FlagCounts | None = None
         self.learned_from: int | None = None  # flags in the store when the run began (learned policy)
         self._check_operator_flags()
@@ -294,8 +303,12 @@ class Simulation:
             )
             source = CameraPerception(self.layout, cfg.flags, renderer)
             score = PerceptionScore()
+        if self._engine is None:
+            self._engine = Engine(policy, extra_rules=cfg.extra_rules())
+        else:  # the same rules every episode: keep the Rete network, forget the facts
+            self._engine.restart(policy)
         cell = Cell(
-            engine=Engine(policy, extra_rules=cfg.extra_rules()),
+            engine=self._engine,
             machine=machine,
             perception=source,
             clock=self.world,
@@ -338,7 +351,8 @@ class Simulation:
         speed = math.hypot(*velocity)
         v_h = approach_speed(hand_velocity, hand, tool)  # type: ignore[arg-type]
         v_r = approach_speed(velocity, tool, hand)
-        margin = math.dist(hand, tool) - protective_separation(self.layout.safety, v_h, v_r)
+        ep.separation, ep.tool_speed = math.dist(hand, tool), speed
+        margin = ep.margin = ep.separation - protective_separation(self.layout.safety, v_h, v_r)
         if tripped and ep.tripped_at is None:
             ep.tripped_at = t - TICK  # the stop was commanded at the start of this tick
         if speed > MOVING_SPEED:
@@ -377,9 +391,13 @@ class Simulation:
         t = self.world.t
         ep.operator.update(t, TICK)
         ep.robot_samples.append((t, self.arm.status().busy))
-        for _ in range(STEPS):
+        if self.world.kinematic:
+            self.world.advance(STEPS)
             self.arm.control()
-            self.world.step()
+        else:
+            for _ in range(STEPS):
+                self.arm.control()
+                self.world.step()
         self._separation(ep, record.safety.tripped)
         for hook in self.on_tick:
             hook(ep, record)

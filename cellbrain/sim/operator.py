@@ -177,6 +177,11 @@ class Operator:
     def busy(self) -> bool:
         return bool(self._task)
 
+    @property
+    def doing(self) -> str:
+        """The task under way (e.g. ``hover``, ``take``), or "" when idle."""
+        return self._task_name if self._task else ""
+
     def needed(self) -> str | None:
         return None if self.done else self.flag.stripes[len(self.placed)]
 

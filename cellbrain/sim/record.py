@@ -1,4 +1,5 @@
-"""``--record DIR``: a video of a camera view and a JSONL trace of every arm command and its cause."""
+"""``--record DIR``: per episode, a video, a JSONL trace of every arm command and its cause, a
+per-tick timeline with its Gantt chart, and (``rerun=True``) a Rerun recording."""
 
 from __future__ import annotations
 
@@ -10,18 +11,37 @@ import numpy as np
 
 from ..cell import TickRecord
 from .episode import Episode, Simulation
+from .timeline import Timeline, sample
 
 FRAME_EVERY = 2  # ticks (5 frames per simulated second)
 SIZE = (480, 360)
 
 
 class Recorder:
-    """Hooks into a ``Simulation``; writes ``episode_NNN.mp4`` and ``episode_NNN.jsonl``."""
+    """Hooks into a ``Simulation``; writes per episode ``episode_NNN.mp4`` (with the state and
+    decisions written on it), ``episode_NNN.jsonl`` (commands), ``episode_NNN_timeline.jsonl``
+    (or ``.parquet``: every tick), ``episode_NNN_gantt.png``, and with ``rerun``
+    ``episode_NNN.rrd``; ``episode_NNN_camera.mp4`` under camera perception."""
 
-    def __init__(self, sim: Simulation, folder: Path) -> None:
+    def __init__(
+        self, sim: Simulation, folder: Path, *, rerun: bool = False, timeline: str = "jsonl"
+    ) -> None:
+        if rerun:
+            from .rerun_log import import_rerun
+
+            import_rerun()  # a missing extra is an error before anything runs
+        if timeline == "parquet":
+            from ..sweep.store import parquet_modules
+
+            parquet_modules("--timeline parquet")
         self.sim = sim
         self.folder = folder
+        self.rerun = rerun
+        self.timeline_format = timeline
         folder.mkdir(parents=True, exist_ok=True)
+        self.timeline = Timeline(timeline)
+        self.rerun_log: Any = None
+        self.current: Episode | None = None
         self.episode: int | None = None
         self.trace: Any = None
         self.video: Any = None
@@ -36,9 +56,15 @@ class Recorder:
 
         self.close()
         self.episode = ep.index
+        self.current = ep
         self.commands_seen = 0
         self.ticks = 0
         stem = self.folder / f"episode_{ep.index:03d}"
+        self.timeline = Timeline(self.timeline_format)
+        if self.rerun:
+            from .rerun_log import RerunLog
+
+            self.rerun_log = RerunLog(self.sim, ep, stem.with_suffix(".rrd"))
         self.trace = stem.with_suffix(".jsonl").open("w", encoding="utf-8")
         fourcc = cv2.VideoWriter.fourcc(*"mp4v")
         self.video = cv2.VideoWriter(str(stem.with_suffix(".mp4")), fourcc, 5, SIZE)
@@ -83,15 +109,31 @@ class Recorder:
         self.commands_seen = len(machine.commands)
         for tr in record.transitions:
             self._write({"t": round(tr.t, 3), "transition": [tr.source, tr.target], "why": tr.why})
+        row = sample(ep, record, self.sim.arm)
+        self.timeline.add(row)
+        camera = None
         if self.ticks % FRAME_EVERY == 0:
-            frame = render(self.sim)
+            frame = np.ascontiguousarray(render(self.sim))
+            _caption(frame, row)
             self.video.write(frame[:, :, ::-1].copy())
             self.frames.append(frame)
             if self.camera_video is not None:
-                self.camera_video.write(ep.perception.annotated()[:, :, ::-1].copy())
+                camera = ep.perception.annotated()
+                self.camera_video.write(camera[:, :, ::-1].copy())
+        if self.rerun_log is not None:
+            self.rerun_log.tick(ep, record, row, camera)
         self.ticks += 1
 
     def close(self) -> None:
+        """Finish the episode being recorded (its timeline, chart and Rerun file)."""
+        if self.current is not None:
+            self.timeline.write(
+                self.folder / f"episode_{self.current.index:03d}", self.current.operator.activity
+            )
+            self.current = None
+        if self.rerun_log is not None:
+            self.rerun_log.close()
+            self.rerun_log = None
         if self.trace is not None:
             self.trace.close()
             self.trace = None
@@ -99,6 +141,19 @@ class Recorder:
             if video is not None:
                 video.release()
         self.video = self.camera_video = None
+
+
+def _caption(frame: np.ndarray[Any, Any], row: dict[str, Any]) -> None:
+    """Time, state, the operator's task and this tick's decisions, written on a video frame."""
+    import cv2
+
+    lines = [f"t {row['t']:6.1f} s  robot: {row['state']}", f"operator: {row['operator'] or 'idle'}"]
+    if row["decisions"]:
+        lines.append(" ".join(row["decisions"])[:60])
+    for i, text in enumerate(lines):
+        y = 16 + 15 * i
+        cv2.putText(frame, text, (6, y), cv2.FONT_HERSHEY_PLAIN, 1.0, (0, 0, 0), 3)
+        cv2.putText(frame, text, (6, y), cv2.FONT_HERSHEY_PLAIN, 1.0, (255, 255, 255), 1)
 
 
 def render(sim: Simulation, size: tuple[int, int] = SIZE) -> np.ndarray[Any, Any]:

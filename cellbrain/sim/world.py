@@ -7,7 +7,7 @@ import ctypes
 import math
 import os
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,6 +19,7 @@ from ..workspace import Workspace
 from .layout import Layout
 
 PHYSICS_HZ = 240
+PHYSICS_MODES = ("physics", "kinematic")
 TOL = 0.02  # a block within this of a place is in it (m)
 HANDOVER_HALF = 0.09  # half the side of a handover mat (m)
 RESTING_BELOW = 0.06  # a block centre lower than this lies on the table (m)
@@ -75,12 +76,22 @@ class Block:
 
 
 class SimWorld:
-    """Builds and steps the scene. Construct offline; ``setup()`` connects to pybullet."""
+    """Builds and steps the scene. Construct offline; ``setup()`` connects to pybullet.
 
-    def __init__(self, layout: Layout, flags: FlagSet, *, gui: bool = False) -> None:
+    ``physics="kinematic"`` never steps the dynamics: time advances, bodies are where they were
+    last put (``move_body``), and their positions are kept here, not asked of pybullet.
+    """
+
+    def __init__(
+        self, layout: Layout, flags: FlagSet, *, gui: bool = False, physics: str = "physics"
+    ) -> None:
+        if physics not in PHYSICS_MODES:
+            raise ValueError(f"physics must be one of {', '.join(PHYSICS_MODES)}, not {physics!r}")
         self.layout = layout
         self.flags = flags
         self.gui = gui
+        self.kinematic = physics == "kinematic"
+        self._positions: dict[int, tuple[float, float, float]] = {}  # kinematic: where each block is
         self.workspace: Workspace = layout.workspace(flags)
         self.blocks: dict[str, Block] = {
             s.block: Block(s.block, s.color, s.pose) for s in self.workspace.slots
@@ -145,6 +156,7 @@ class SimWorld:
                 mass=lay.block_mass,
             )
             p.changeDynamics(block.body, -1, lateralFriction=0.8, physicsClientId=c)
+        self._positions = {b.body: (b.slot.x, b.slot.y, b.slot.z) for b in self.blocks.values()}
         ss = lay.signal_size / 2
         self.signals = {}
         for i, color in enumerate(lay.signal_colors(self.flags)):
@@ -181,8 +193,15 @@ class SimWorld:
         return int(p.createMultiBody(mass, col, vis, basePosition=pos, physicsClientId=c))
 
     def step(self) -> None:
-        self.p.stepSimulation(physicsClientId=self.client)
+        """One physics step (kinematic: time advances, nothing moves by itself)."""
+        if not self.kinematic:
+            self.p.stepSimulation(physicsClientId=self.client)
         self.steps += 1
+
+    def advance(self, steps: int) -> None:
+        """Advance the clock ``steps`` physics steps at once (kinematic mode only)."""
+        assert self.kinematic, "advance() skips the dynamics: kinematic mode only"
+        self.steps += steps
 
     def _divert_c_stdout(self) -> None:
         """The GUI's render thread prints to stdout at any time: send C-level output to stderr,
@@ -209,16 +228,45 @@ class SimWorld:
     # -- where things are ---------------------------------------------------------------
 
     def position(self, body: int) -> tuple[float, float, float]:
+        if self.kinematic and body in self._positions:
+            return self._positions[body]
         pos, _ = self.p.getBasePositionAndOrientation(body, physicsClientId=self.client)
         return (float(pos[0]), float(pos[1]), float(pos[2]))
 
     def move_body(self, body: int, pos: tuple[float, float, float], yaw: float = 0.0) -> None:
         orn = self.p.getQuaternionFromEuler((0, 0, yaw))
-        self.p.resetBasePositionAndOrientation(body, pos, orn, physicsClientId=self.client)
-        self.p.resetBaseVelocity(body, (0, 0, 0), (0, 0, 0), physicsClientId=self.client)
+        self.place_body(body, pos, orn)
+
+    def place_body(
+        self, body: int, pos: Sequence[float], orientation: Sequence[float] = (0.0, 0.0, 0.0, 1.0)
+    ) -> None:
+        """Put ``body`` at ``pos`` with the quaternion ``orientation``, at rest."""
+        c = self.client
+        self.p.resetBasePositionAndOrientation(body, pos, orientation, physicsClientId=c)
+        if body in self._positions:
+            self._positions[body] = (float(pos[0]), float(pos[1]), float(pos[2]))
+        if not self.kinematic:
+            self.p.resetBaseVelocity(body, (0, 0, 0), (0, 0, 0), physicsClientId=c)
+
+    def support_height(self, body: int, x: float, y: float, z: float) -> float:
+        """The height a block released at (x, y, z) comes to rest on: the table, a block below it,
+        or the floor."""
+        lay = self.layout
+        (cx, cy), (sx, sy) = lay.table_center, lay.table_size
+        if abs(x - cx) > sx / 2 or abs(y - cy) > sy / 2:
+            return -1.0  # off the table: it falls
+        size = lay.block_size
+        tops = [
+            oz + size / 2
+            for other, (ox, oy, oz) in self._positions.items()
+            if other != body and oz < z and abs(ox - x) < size and abs(oy - y) < size
+        ]
+        return max([0.0, *tops])
 
     def set_kinematic(self, body: int, kinematic: bool) -> None:
         """Mass 0 while a hand carries a block (so it does not fall between updates)."""
+        if self.kinematic:
+            return
         mass = 0.0 if kinematic else self.layout.block_mass
         self.p.changeDynamics(body, -1, mass=mass, physicsClientId=self.client)
 

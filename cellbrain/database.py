@@ -1,0 +1,105 @@
+"""SQLAlchemy databases named by URL, with one-line errors (the flag counts and sweep results)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from .errors import CellbrainError
+
+SCHEME_HINT = "expected a URL such as sqlite:///cell.db or postgresql://user@host/dbname"
+
+
+class Database:
+    """A database at ``url``. Construction parses the URL; ``connect(meta)`` creates the tables.
+
+    A malformed URL, a missing driver and an unreachable database are ``CellbrainError``s
+    (one line, password hidden).
+    """
+
+    def __init__(self, url: str) -> None:
+        from sqlalchemy.engine import make_url
+        from sqlalchemy.exc import ArgumentError
+
+        self.url = url
+        try:
+            self.parsed = make_url(url)
+        except ArgumentError:
+            raise CellbrainError(f"malformed store URL {url!r}; {SCHEME_HINT}") from None
+        self.engine: Any = None
+
+    @property
+    def shown(self) -> str:
+        """The URL without its password, for messages."""
+        return str(self.parsed.render_as_string(hide_password=True))
+
+    @property
+    def backend(self) -> str:
+        return str(self.parsed.get_backend_name())
+
+    def connect(self, meta: Any) -> None:
+        """Connect and create ``meta``'s tables (a writer racing to create them is fine)."""
+        import sqlalchemy as sa
+        from sqlalchemy.exc import NoSuchModuleError, SQLAlchemyError
+
+        if self.backend == "sqlite" and self.parsed.database not in (None, "", ":memory:"):
+            Path(self.parsed.database).expanduser().parent.mkdir(parents=True, exist_ok=True)
+        try:
+            kwargs: dict[str, Any] = {"connect_args": {"timeout": 60}} if self.backend == "sqlite" else {}
+            self.engine = sa.create_engine(self.parsed, **kwargs)
+        except NoSuchModuleError:
+            raise CellbrainError(f"no database driver for {self.shown}; {SCHEME_HINT}") from None
+        except (ImportError, ModuleNotFoundError) as exc:
+            raise CellbrainError(
+                f"the driver for {self.shown} is not installed ({exc.name}): "
+                "pip install 'cellbrain[postgres]'"
+            ) from None
+        try:
+            meta.create_all(self.engine)
+        except SQLAlchemyError as exc:
+            if not all(self._has_table(name) for name in meta.tables):  # else another writer won
+                cause = getattr(exc, "orig", None) or exc
+                reason = str(cause).strip().splitlines()[0]
+                raise CellbrainError(f"store {self.shown} is unreachable: {reason}") from None
+
+    def _has_table(self, name: str) -> bool:
+        import sqlalchemy as sa
+        from sqlalchemy.exc import SQLAlchemyError
+
+        try:
+            return bool(sa.inspect(self.engine).has_table(name))
+        except SQLAlchemyError:
+            return False
+
+    def upsert(self, table: Any, keys: list[str], values: dict[str, Any], update: dict[str, Any]) -> None:
+        """Insert ``values``, or on a key conflict set ``update``: one atomic statement."""
+        if self.backend in ("sqlite", "postgresql"):
+            from sqlalchemy.dialects import postgresql, sqlite
+
+            insert: Any = sqlite.insert if self.backend == "sqlite" else postgresql.insert
+            stmt = insert(table).values(**values).on_conflict_do_update(index_elements=keys, set_=update)
+            with self.engine.begin() as conn:
+                conn.execute(stmt)
+            return
+        self._upsert_generic(table, keys, values, update)
+
+    def _upsert_generic(
+        self, table: Any, keys: list[str], values: dict[str, Any], update: dict[str, Any]
+    ) -> None:
+        import sqlalchemy as sa
+        from sqlalchemy.exc import IntegrityError
+
+        where = [table.c[k] == values[k] for k in keys]
+        for _ in range(5):
+            try:
+                with self.engine.begin() as conn:
+                    if not conn.execute(sa.update(table).where(*where).values(**update)).rowcount:
+                        conn.execute(sa.insert(table).values(**values))
+                return
+            except IntegrityError:  # another writer inserted it first: update instead
+                continue
+
+    def close(self) -> None:
+        if self.engine is not None:
+            self.engine.dispose()
+            self.engine = None

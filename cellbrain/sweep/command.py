@@ -1,0 +1,156 @@
+"""The ``cellbrain sweep`` and ``cellbrain report`` commands."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from ..errors import CellbrainError
+
+DEFAULT_STORE = "sweep_results.db"
+
+
+def _listed(values: list[str] | None, default: str) -> list[str]:
+    """Repeatable, comma-separated option values, in order, without repeats."""
+    out: list[str] = []
+    for value in values or [default]:
+        out += [v.strip() for v in value.split(",") if v.strip() and v.strip() not in out]
+    return out
+
+
+def _absolute(path: str) -> str:
+    """Files are named absolutely in a run (Ray workers may start elsewhere)."""
+    return (
+        str(Path(path).expanduser().resolve())
+        if path.endswith(".py") or "/" in path or Path(path).exists()
+        else path
+    )
+
+
+def _workers(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected 0 (this process) or more, found {value}")
+    return value
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from . import Grid, ResultStore, export_parquet, run_sweep
+    from .runner import check_address, import_ray
+
+    if args.export and not args.export.endswith(".parquet"):
+        raise CellbrainError(f"--export {args.export}: expected a .parquet file")
+    if args.address and args.workers == 0:
+        raise CellbrainError("--address runs on a Ray cluster; --workers 0 runs in this process: give one")
+    grid = Grid(
+        policies=_listed(args.policy, "rules"),
+        operators=_listed(args.operator, "default"),
+        flags=[_absolute(f) for f in args.flags] if args.flags else [""],
+        perceptions=_listed(args.perception, "oracle"),
+        seeds=range(args.first_seed, args.first_seed + args.seeds),
+        physics=args.physics,
+        rules=_absolute(args.rules) if args.rules else "",
+        max_time=args.max_time,
+        noise=args.noise,
+        plugins=[_absolute(p) for p in args.plugin or ()],
+    )
+    grid.validate()
+    store = ResultStore(args.store)
+    store.setup()
+    try:
+        if args.workers > 0:
+            import_ray()
+        if args.address:
+            check_address(args.address)
+        bar: Any = None
+
+        def progress(total: int) -> Any:
+            nonlocal bar
+            if args.json or not sys.stderr.isatty():
+                return None
+            from tqdm import tqdm
+
+            bar = tqdm(total=total, unit="run", file=sys.stderr, leave=False)
+            return lambda run: bar.update()
+
+        try:
+            result = run_sweep(grid, store, workers=args.workers, address=args.address, progress=progress)
+        finally:
+            if bar is not None:
+                bar.close()
+        if args.export:
+            export_parquet(store.rows(), Path(args.export))
+    finally:
+        store.close()
+    if args.json:
+        print(json.dumps(result.as_dict()))
+    else:
+        print(
+            f"{result.ran} runs ran ({result.failed} failed), {result.skipped} already in {store.shown}; "
+            f"{result.rows} rows there"
+        )
+    if result.failed:
+        print(f"cellbrain: {result.failed} runs failed; their errors are in the store", file=sys.stderr)
+    return 1 if result.failed else 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from . import read_results, write_report
+
+    written = write_report(read_results(args.results), Path(args.out))
+    if args.json:
+        print(json.dumps({"written": [str(p) for p in written]}))
+    else:
+        print("\n".join(str(p) for p in written))
+    return 0
+
+
+def add_parsers(sub: Any, positive_int: Any) -> None:
+    """Add ``sweep`` and ``report`` to the ``cellbrain`` sub-commands."""
+    from ..sim.world import PHYSICS_MODES
+
+    s = sub.add_parser("sweep", help="run a grid of episodes on Ray, each result stored as it completes")
+    s.add_argument("--policy", action="append", metavar="P[,P]", help="policies (repeatable; default rules)")
+    s.add_argument("--operator", action="append", metavar="O[,O]", help="operator profiles (default default)")
+    s.add_argument(
+        "--flags", action="append", metavar="FILE", help="flag files (repeatable; default packaged)"
+    )
+    s.add_argument("--perception", action="append", metavar="NAME[,NAME]", help="default oracle")
+    s.add_argument("--seeds", type=positive_int, default=10, metavar="N", help="seeds per cell (default 10)")
+    s.add_argument("--first-seed", type=int, default=0, metavar="S")
+    s.add_argument(
+        "--physics", choices=PHYSICS_MODES, default="physics", help="physics (default) or kinematic"
+    )
+    s.add_argument("--rules", metavar="R", help="rule file (default: packaged, or generated from --flags)")
+    s.add_argument("--max-time", type=float, default=240.0, metavar="S")
+    s.add_argument("--noise", action="store_true", help="hand detection dropouts")
+    s.add_argument("--plugin", action="append", metavar="PATH.py|MODULE")
+    s.add_argument(
+        "--store",
+        default=DEFAULT_STORE,
+        metavar="URL|FILE",
+        help=f"results database (default {DEFAULT_STORE})",
+    )
+    s.add_argument(
+        "--workers", type=_workers, default=2, metavar="N", help="Ray workers (0: in this process)"
+    )
+    s.add_argument(
+        "--address", metavar="HOST:PORT", help="an existing Ray cluster (default: start a local one)"
+    )
+    s.add_argument("--export", metavar="FILE.parquet", help="also write every row of the store to Parquet")
+    s.add_argument("--json", action="store_true", help='print {"ran", "skipped", "failed", "rows"}')
+    s.set_defaults(func=cmd_sweep)
+
+    r = sub.add_parser("report", help="charts (PNG) and a Markdown table of a sweep's results")
+    r.add_argument(
+        "results", metavar="RESULTS", help="a results store (URL or SQLite file) or a .parquet export"
+    )
+    r.add_argument("--out", required=True, metavar="DIR")
+    r.add_argument("--json", action="store_true", help="print the files written as JSON")
+    r.set_defaults(func=cmd_report)

@@ -1,0 +1,159 @@
+"""A sweep's grid: every combination of policies, operators, flag files, perceptions and seeds."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Iterator, Sequence
+from dataclasses import asdict, dataclass, field
+from itertools import product
+from pathlib import Path
+from typing import Any
+
+from ..errors import CellbrainError
+
+
+def _digest(path: str | None) -> str:
+    """The first 16 hex digits of a file's SHA-256 ("" for the packaged default)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16] if path else ""
+
+
+@dataclass(frozen=True)
+class Run:
+    """One episode of a sweep: everything that decides its result."""
+
+    policy: str
+    operator: str
+    flags: str  # a flag file, or "" for the packaged default
+    perception: str
+    seed: int
+    physics: str = "physics"
+    rules: str = ""  # a rule file, or "" for the default (packaged, or generated from ``flags``)
+    max_time: float = 240.0
+    noise: bool = False
+    realism: str = ""
+    plugins: tuple[str, ...] = ()
+    digests: tuple[str, ...] = field(default=(), compare=False)  # of flags, rules, plugin files
+
+    def config(self) -> dict[str, Any]:
+        """The run's configuration (file contents by digest): what its key is made from."""
+        doc = asdict(self)
+        doc["plugins"] = list(self.plugins)
+        doc["digests"] = list(self.digests)
+        return doc
+
+    @property
+    def key(self) -> str:
+        """A stable id of the configuration: the same run always has the same key."""
+        text = json.dumps(self.config(), sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:32]
+
+    @property
+    def group(self) -> tuple[Any, ...]:
+        """Everything but the seed: runs of one group share a simulation in a worker."""
+        doc = self.config()
+        doc.pop("seed")
+        return tuple(sorted((k, json.dumps(v)) for k, v in doc.items()))
+
+
+@dataclass(frozen=True)
+class Grid:
+    """The cross product of the axes; ``runs()`` lists it, grouped so that seeds vary fastest."""
+
+    policies: Sequence[str] = ("rules",)
+    operators: Sequence[str] = ("default",)
+    flags: Sequence[str] = ("",)
+    perceptions: Sequence[str] = ("oracle",)
+    seeds: Sequence[int] = (0,)
+    physics: str = "physics"
+    rules: str = ""
+    max_time: float = 240.0
+    noise: bool = False
+    realism: str = ""
+    plugins: Sequence[str] = ()
+
+    def runs(self) -> Iterator[Run]:
+        plugins = tuple(self.plugins)
+        common = (_digest(self.rules or None), *(_digest(p) if p.endswith(".py") else p for p in plugins))
+        digests = {f: (_digest(f or None), *common) for f in self.flags}
+        for policy, operator, flags, perception, seed in product(
+            self.policies, self.operators, self.flags, self.perceptions, self.seeds
+        ):
+            yield Run(
+                policy=policy,
+                operator=operator,
+                flags=flags,
+                perception=perception,
+                seed=seed,
+                physics=self.physics,
+                rules=self.rules,
+                max_time=self.max_time,
+                noise=self.noise,
+                realism=self.realism,
+                plugins=plugins,
+                digests=digests[flags],
+            )
+
+    def validate(self) -> None:
+        """Load every file and check every name (all problems before anything runs)."""
+        from ..flags import load_flags
+        from ..plugins import activate, load_plugin
+        from ..policies import POLICIES
+        from ..rules import load_rules
+        from ..sim import profile
+        from ..sim.episode import PERCEPTIONS
+        from ..sim.world import PHYSICS_MODES
+
+        plugins = activate([load_plugin(p) for p in self.plugins])
+        for name in self.policies:
+            POLICIES.get(name)
+        for name in self.operators:
+            profile(name)
+        known = (*PERCEPTIONS, *(k for p in plugins for k in p.perception))
+        for name in self.perceptions:
+            if name not in known:
+                from ..errors import UnknownNameError
+
+                raise UnknownNameError("perception", name, known)
+        if self.physics not in PHYSICS_MODES:
+            raise CellbrainError(f"--physics must be one of {', '.join(PHYSICS_MODES)}, not {self.physics!r}")
+        for path in self.flags:
+            if path and not Path(path).is_file():
+                raise CellbrainError(f"flag file {path} does not exist")
+            flags = load_flags(path) if path else None
+            if self.rules and flags is not None:
+                load_rules(self.rules, flags=flags)
+        if self.rules and not Path(self.rules).is_file():
+            raise CellbrainError(f"rule file {self.rules} does not exist")
+
+
+def sim_config(run: Run) -> Any:
+    """The ``SimConfig`` of a run (loads its files; as ``cellbrain simulate`` would)."""
+    from ..assets import default_flags_path, default_rules_path
+    from ..flags import load_flags
+    from ..generate import rules_from_flags
+    from ..plugins import activate, load_plugin
+    from ..rules import RuleSet, load_rules
+    from ..sim import SimConfig, profile
+
+    plugins = activate([load_plugin(p) for p in run.plugins])
+    flags = load_flags(run.flags or default_flags_path())
+    rules: RuleSet | None
+    if run.rules:
+        rules = load_rules(run.rules, flags=flags)
+    elif not run.flags:
+        rules = load_rules(default_rules_path(), flags=flags)
+    else:
+        rules = rules_from_flags(flags) if run.policy == "rules" else None
+    return SimConfig(
+        flags=flags,
+        rules=rules,
+        policy=run.policy,
+        perception=run.perception,
+        operator=profile(run.operator),
+        noise=run.noise,
+        max_time=run.max_time,
+        realism=run.realism or None,
+        plugins=plugins,
+        physics=run.physics,
+    )

@@ -1,0 +1,161 @@
+"""Running a sweep's runs: in this process, or on Ray actors (a local cluster or ``address``)."""
+
+from __future__ import annotations
+
+import socket
+import time
+import traceback
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import Any
+
+from ..errors import CellbrainError
+from .grid import Grid, Run, sim_config
+from .store import ResultStore
+
+KEEP_SIMULATIONS = 4  # per worker: open simulations (one per run group), the oldest closed first
+
+
+class Worker:
+    """Runs runs one at a time; keeps a ``Simulation`` per run group (set up once, reused)."""
+
+    def __init__(self) -> None:
+        self._sims: dict[tuple[Any, ...], Any] = {}
+
+    def run(self, run: Run) -> tuple[Run, dict[str, Any] | None, str, float]:
+        """``(run, metrics, error, wall seconds)``; an exception becomes the error, not a crash."""
+        t0 = time.perf_counter()
+        try:
+            sim = self._simulation(run)
+            metrics: dict[str, Any] | None = sim.run_episode(0, run.seed)
+            error = ""
+        except Exception as exc:  # a failing run is recorded and the sweep goes on
+            metrics = None
+            where = traceback.extract_tb(exc.__traceback__)[-1]
+            error = f"{type(exc).__name__}: {exc} ({where.filename.rsplit('/', 1)[-1]}:{where.lineno})"
+            self._drop(run.group)
+        return run, metrics, error, time.perf_counter() - t0
+
+    def _simulation(self, run: Run) -> Any:
+        from ..sim import Simulation
+
+        sim = self._sims.pop(run.group, None)
+        if sim is None:
+            if len(self._sims) >= KEEP_SIMULATIONS:
+                self._drop(next(iter(self._sims)))
+            sim = Simulation(sim_config(run))
+            sim.setup()
+        self._sims[run.group] = sim  # most recently used last
+        return sim
+
+    def _drop(self, group: tuple[Any, ...]) -> None:
+        sim = self._sims.pop(group, None)
+        if sim is not None:
+            sim.close()
+
+    def close(self) -> None:
+        for group in list(self._sims):
+            self._drop(group)
+
+
+@dataclass
+class SweepResult:
+    """What ``--json`` prints: counts of this invocation, and rows in the store."""
+
+    ran: int
+    skipped: int
+    failed: int
+    rows: int
+
+    def as_dict(self) -> dict[str, int]:
+        return {"ran": self.ran, "skipped": self.skipped, "failed": self.failed, "rows": self.rows}
+
+
+def _inline(runs: list[Run]) -> Iterator[tuple[Run, dict[str, Any] | None, str, float]]:
+    worker = Worker()
+    try:
+        for run in runs:
+            yield worker.run(run)
+    finally:
+        worker.close()
+
+
+def import_ray() -> Any:
+    """Ray, or a one-line error naming the extra to install."""
+    try:
+        import ray
+    except ImportError:
+        raise CellbrainError(
+            "sweeps on Ray need ray: pip install 'cellbrain[ray]' (or --workers 0)"
+        ) from None
+    return ray
+
+
+def check_address(address: str) -> None:
+    """A ``host:port`` cluster address must accept a connection (else one line, before anything runs)."""
+    if address == "auto":
+        return
+    target = address.removeprefix("ray://")
+    host, _, port = target.rpartition(":")
+    if not host or not port.isdigit():
+        raise CellbrainError(f"--address {address!r}: expected host:port (or ray://host:port, or auto)")
+    try:
+        with socket.create_connection((host, int(port)), timeout=3):
+            pass
+    except OSError as exc:
+        raise CellbrainError(
+            f"--address {address}: no Ray cluster answers there ({exc.strerror or exc})"
+        ) from None
+
+
+def _on_ray(
+    runs: list[Run], workers: int, address: str | None
+) -> Iterator[tuple[Run, dict[str, Any] | None, str, float]]:
+    ray = import_ray()
+    from ray.util import ActorPool
+
+    started = not ray.is_initialized()
+    if started:
+        options: dict[str, Any] = {
+            "include_dashboard": False,
+            "log_to_driver": False,
+            "configure_logging": False,
+        }
+        if address:
+            ray.init(address=address, **options)
+        else:
+            ray.init(num_cpus=workers, **options)
+    try:
+        actor = ray.remote(num_cpus=1)(Worker)
+        pool = ActorPool([actor.remote() for _ in range(workers)])
+        yield from pool.map_unordered(lambda a, run: a.run.remote(run), runs)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def run_sweep(
+    grid: Grid,
+    store: ResultStore,
+    *,
+    workers: int = 2,
+    address: str | None = None,
+    progress: Callable[[int], Any] | None = None,
+) -> SweepResult:
+    """Run every run of ``grid`` not already finished in ``store``; store each as it completes.
+
+    ``workers=0`` runs in this process (no Ray). ``progress(total)`` is called once with the
+    number of runs to do and must return a callable taking one completed run (or None).
+    """
+    runs = list(grid.runs())
+    done = store.finished(r.key for r in runs)
+    todo = [r for r in runs if r.key not in done]
+    tick = progress(len(todo)) if progress is not None else None
+    failed = 0
+    results = _inline(todo) if workers == 0 else _on_ray(todo, workers, address)
+    for run, metrics, error, wall in results:
+        store.put(run, metrics, error, wall)
+        failed += bool(error)
+        if tick is not None:
+            tick(run)
+    return SweepResult(ran=len(todo), skipped=len(runs) - len(todo), failed=failed, rows=store.count())
