@@ -254,12 +254,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         operator_flags=operator_flags,
         physics=args.physics,
     )
-    results = []
-    progress = None
-    if not args.json and sys.stderr.isatty():
-        from tqdm import tqdm
+    from .progress import Progress
 
-        progress = tqdm(total=args.episodes, unit="episode", file=sys.stderr, leave=False)
+    results = []
+    progress = Progress(args.episodes, "episode", enabled=not args.json)
     sim = Simulation(config)
     recorder = None
     try:
@@ -270,14 +268,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             recorder = Recorder(sim, Path(args.record), rerun=args.rerun, timeline=args.timeline)
         for i in range(args.episodes):
             results.append(sim.run_episode(i, args.seed, args.target))
-            if progress is not None:
-                progress.update()
+            progress.update()
     finally:
         if recorder is not None:
             recorder.close()
         sim.close()
-        if progress is not None:
-            progress.close()
+        progress.close()
     doc: dict[str, Any] = {"episodes": results, "summary": summarize(results)}
     if sim.learned_from is not None:
         doc["summary"]["learned_from"] = sim.learned_from
@@ -361,19 +357,23 @@ def cmd_grasp_synth(args: argparse.Namespace) -> int:
 
 def cmd_grasp_evaluate(args: argparse.Namespace) -> int:
     _need_torch()
-    from .grasp.evaluate import evaluate, plot, table
+    from .grasp.evaluate import evaluate, plot, splits, table
+    from .progress import Progress
 
     ds = _grasp_data(args.data, args.seed, args.layout)
     curves: dict[str, list[tuple[float, float]]] = {}
-    doc = evaluate(
-        ds,
-        args.arch,
-        args.protocol,
-        args.runs,
-        max_epochs=args.max_epochs,
-        patience=args.patience,
-        curves=curves,
-    )
+    total = args.runs * sum(1 for _ in splits(ds, args.protocol, 0))
+    with Progress(total, "model", enabled=not args.json) as bar:
+        doc = evaluate(
+            ds,
+            args.arch,
+            args.protocol,
+            args.runs,
+            max_epochs=args.max_epochs,
+            patience=args.patience,
+            curves=curves,
+            on_split=lambda name: bar.update(split=name),
+        )
     if args.plot:
         for png in plot(curves, doc, Path(args.plot)):
             print(f"wrote {png}", file=sys.stderr)
@@ -396,18 +396,23 @@ def cmd_grasp_train(args: argparse.Namespace) -> int:
 
     ds = _grasp_data(args.data, args.seed, args.layout)
     evals = [_grasp_data(d, args.seed, args.layout, ds.classes) for d in args.eval or ()]
+    from .progress import Progress
+
     tr, va, te = stratified_split(ds.labels, args.seed)
-    fit = train(
-        args.arch,
-        ds.x[tr],
-        ds.labels[tr],
-        ds.x[va],
-        ds.labels[va],
-        seed=args.seed,
-        max_epochs=args.max_epochs,
-        patience=args.patience,
-        classes=len(ds.classes),
-    )
+    epochs = args.max_epochs or int(SETTINGS[args.arch]["epochs"])
+    with Progress(epochs, "epoch") as bar:  # early stopping may end it before the total
+        fit = train(
+            args.arch,
+            ds.x[tr],
+            ds.labels[tr],
+            ds.x[va],
+            ds.labels[va],
+            seed=args.seed,
+            max_epochs=args.max_epochs,
+            patience=args.patience,
+            classes=len(ds.classes),
+            on_epoch=lambda epoch, val: bar.update(val_loss=f"{val:.3f}"),
+        )
     test = scores(ds.labels[te], predict(fit.model, ds.x[te]).argmax(axis=1), len(ds.classes))
     conf = SETTINGS[args.arch]
     card: dict[str, Any] = {

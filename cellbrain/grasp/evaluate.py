@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -58,8 +58,12 @@ def evaluate(
     max_epochs: int | None = None,
     patience: int | None = None,
     curves: dict[str, list[tuple[float, float]]] | None = None,
+    on_split: Callable[[str], object] | None = None,
 ) -> dict[str, Any]:
-    """Metrics per split and run, and their means (``summary``); learning curves into ``curves``."""
+    """Metrics per split and run, and their means (``summary``); learning curves into ``curves``.
+
+    ``on_split(name)`` is called after each model is trained and scored (progress bars).
+    """
     results: list[dict[str, Any]] = []
     for run in range(runs):
         for name, tr, va, te in splits(ds, protocol, run):
@@ -88,6 +92,8 @@ def evaluate(
                     **scores(ds.labels[te], pred, len(ds.classes)),
                 }
             )
+            if on_split is not None:
+                on_split(name)
     keys = ("accuracy", "precision", "recall", "f1")
     summary: dict[str, Any] = {k: round(float(np.mean([r[k] for r in results])), 4) for k in keys}
     summary |= {

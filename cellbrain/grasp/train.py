@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -67,12 +68,14 @@ def train(
     augment: int | None = None,
     model: nn.Module | None = None,
     lr: float | None = None,
+    on_epoch: Callable[[int, float], object] | None = None,
 ) -> Trained:
     """Adam + cross-entropy; stop when validation loss has not improved for ``patience`` epochs.
 
     Models with ``prepare``/``classify`` (the ``mlp``) train on ``augment`` restyled copies of
     every frame beside the frame itself. ``model`` continues training a given model (enrolment);
-    ``None`` settings take the architecture's defaults (``SETTINGS``).
+    ``None`` settings take the architecture's defaults (``SETTINGS``). ``on_epoch(epoch,
+    validation loss)`` is called after every epoch (progress bars).
     """
     conf = SETTINGS[arch]
     max_epochs = int(conf["epochs"]) if max_epochs is None else max_epochs
@@ -117,6 +120,8 @@ def train(
         with torch.no_grad():
             val = float(loss_fn(run(xv), yv)) if len(xv) else total / len(xt)
         curve.append((total / len(xt), val))
+        if on_epoch is not None:
+            on_epoch(epoch, val)
         if val < best_loss - 1e-6 or not restore:
             best, best_loss, best_epoch = copy.deepcopy(model.state_dict()), val, epoch
         elif epoch - best_epoch >= patience:

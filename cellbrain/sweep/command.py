@@ -61,29 +61,28 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         plugins=[_absolute(p) for p in args.plugin or ()],
     )
     grid.validate()
+    if args.workers > 0:
+        import_ray()
+    if args.address:
+        check_address(args.address)
     store = ResultStore(args.store)
     store.setup()
     try:
-        if args.workers > 0:
-            import_ray()
-        if args.address:
-            check_address(args.address)
-        bar: Any = None
+        from ..progress import Progress
 
-        def progress(total: int) -> Any:
-            nonlocal bar
-            if args.json or not sys.stderr.isatty():
-                return None
-            from tqdm import tqdm
+        with Progress(None, "run", enabled=not args.json) as bar:
+            failures = [0]
 
-            bar = tqdm(total=total, unit="run", file=sys.stderr, leave=False)
-            return lambda run: bar.update()
+            def progress(total: int) -> Any:
+                bar.total(total)
 
-        try:
+                def tick(run: Any, error: str) -> None:
+                    failures[0] += bool(error)
+                    bar.update(failed=failures[0])
+
+                return tick
+
             result = run_sweep(grid, store, workers=args.workers, address=args.address, progress=progress)
-        finally:
-            if bar is not None:
-                bar.close()
         if args.export:
             export_parquet(store.rows(), Path(args.export))
     finally:

@@ -140,12 +140,13 @@ def run_sweep(
     *,
     workers: int = 2,
     address: str | None = None,
-    progress: Callable[[int], Any] | None = None,
+    progress: Callable[[int], Callable[[Run, str], object] | None] | None = None,
 ) -> SweepResult:
     """Run every run of ``grid`` not already finished in ``store``; store each as it completes.
 
     ``workers=0`` runs in this process (no Ray). ``progress(total)`` is called once with the
-    number of runs to do and must return a callable taking one completed run (or None).
+    number of runs to do; what it returns (if not None) is called as ``tick(run, error)``
+    after each run is stored.
     """
     runs = list(grid.runs())
     done = store.finished(r.key for r in runs)
@@ -157,5 +158,5 @@ def run_sweep(
         store.put(run, metrics, error, wall)
         failed += bool(error)
         if tick is not None:
-            tick(run)
+            tick(run, error)
     return SweepResult(ran=len(todo), skipped=len(runs) - len(todo), failed=failed, rows=store.count())

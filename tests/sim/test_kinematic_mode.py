@@ -1,0 +1,128 @@
+"""--physics kinematic: the arm follows its trajectories exactly; the same decisions and metrics."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from cellbrain.errors import UnknownNameError
+from cellbrain.sim import SimConfig, Simulation
+from cellbrain.sim.episode import STEPS
+from cellbrain.sim.kinematic_arm import KinematicArm
+from cellbrain.sim.layout import load_layout
+from cellbrain.sim.world import SimWorld
+
+
+@pytest.fixture
+def kworld(flags):
+    w = SimWorld(load_layout(), flags, physics="kinematic")
+    w.setup()
+    yield w
+    w.close()
+
+
+@pytest.fixture
+def karm(kworld):
+    a = KinematicArm(kworld)
+    a.setup()
+    return a
+
+
+def tick_until_idle(arm, limit=15.0):
+    w = arm.world
+    t0 = w.t
+    while arm.status().busy and w.t - t0 < limit:
+        w.advance(STEPS)
+        arm.control()
+    return w.t - t0
+
+
+def _pick(world, arm, slot):
+    ws = world.workspace
+    for pose in (slot.pose.above(ws.approach), slot.pose):
+        arm.move(pose)
+        tick_until_idle(arm)
+    arm.grasp()
+    tick_until_idle(arm)
+    arm.move(slot.pose.above(ws.approach))
+    tick_until_idle(arm)
+
+
+def test_the_arm_is_exactly_where_its_trajectory_says(kworld, karm):
+    target = kworld.workspace.handover["right"].above(0.1)
+    karm.move(target)
+    kworld.advance(STEPS * 5)
+    karm.control()
+    planned = karm.plan.traj.at_time(kworld.t - karm.plan.t0)[0]
+    measured, velocity = karm.measured()
+    assert max(abs(a - b) for a, b in zip(measured, planned, strict=True)) < 1e-9
+    assert max(abs(v) for v in velocity) > 0.05  # the joint velocities are set too
+    tick_until_idle(karm)
+    tcp, _ = karm.tcp_pose()
+    assert math.dist(tcp, (target.x, target.y, target.z)) < 1e-3
+
+
+def test_a_grasped_block_moves_with_the_tool_and_lands_on_the_mat(kworld, karm):
+    ws = kworld.workspace
+    slot = ws.slots[0]
+    _pick(kworld, karm, slot)
+    body = kworld.blocks[slot.block].body
+    assert karm.holding == slot.block and kworld.position(body)[2] > slot.pose.z + 0.05
+    target = ws.handover["left"]
+    karm.move(target.above(0.05))
+    worst = 0.0
+    while karm.status().busy:
+        kworld.advance(STEPS)
+        karm.control()
+        tcp, _ = karm.tcp_pose()
+        worst = max(worst, math.dist(tcp, kworld.position(body)))
+    assert worst < 0.002
+    karm.release()  # 5 cm above the mat: it comes straight down onto it
+    tick_until_idle(karm)
+    x, y, z = kworld.position(body)
+    assert z == pytest.approx(kworld.layout.block_size / 2)
+    assert kworld.handover_side((x, y, z)) == "left" and not karm.status().holding
+
+
+def test_a_released_block_rests_on_a_block_below_or_falls_off_the_table(kworld, karm):
+    ws = kworld.workspace
+    below, moved = ws.slots[0], ws.slots[1]
+    size = kworld.layout.block_size
+    _pick(kworld, karm, moved)
+    karm.move(below.pose.above(size + 0.03))
+    tick_until_idle(karm)
+    karm.release()
+    body = kworld.blocks[moved.block].body
+    assert kworld.position(body)[2] == pytest.approx(below.pose.z + size)
+    (cx, cy), (sx, _) = kworld.layout.table_center, kworld.layout.table_size
+    kworld.move_body(body, (cx + sx, cy, 0.3))
+    assert kworld.support_height(body, cx + sx, cy, 0.3) == -1.0
+
+
+def test_nothing_falls_by_itself(kworld):
+    body = next(iter(kworld.blocks.values())).body
+    kworld.move_body(body, (0.5, 0.0, 0.4))
+    kworld.advance(STEPS * 10)
+    assert kworld.position(body) == (0.5, 0.0, 0.4)
+
+
+def test_an_unknown_physics_mode_is_refused(flags):
+    with pytest.raises(UnknownNameError) as err:
+        Simulation(SimConfig(flags=flags, physics="kinetic"))
+    assert (
+        str(err.value)
+        == "unknown physics mode 'kinetic'; did you mean 'kinematic'? (valid: kinematic, physics)"
+    )
+
+
+@pytest.mark.parametrize("seed", [3, 11])
+def test_kinematic_episodes_decide_as_physics_ones(flags, rules, seed):
+    out = {}
+    for mode in ("physics", "kinematic"):
+        with Simulation(SimConfig(flags=flags, rules=rules, policy="probability", physics=mode)) as sim:
+            out[mode] = sim.run_episode(0, seed)
+    phys, kin = out["physics"], out["kinematic"]
+    for key in ("completed", "flag", "built", "explicit_requests", "wrong_fetches", "aborts", "lost_blocks"):
+        assert kin[key] == phys[key], key
+    assert kin["makespan_s"] == pytest.approx(phys["makespan_s"], rel=0.05)

@@ -1,0 +1,233 @@
+"""cellbrain sweep: the grid, the results store, resuming, failures, bad input."""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from cellbrain.errors import CellbrainError, UnknownNameError
+from cellbrain.sweep import Grid, ResultStore, Worker, export_parquet, read_results, run_sweep
+from cellbrain.sweep.runner import check_address, import_ray
+
+BROKEN_PLUGIN = '''
+class Broken:
+    """The oracle, until its lens cap falls on at t = 1 s."""
+
+    def __init__(self, oracle):
+        self.oracle = oracle
+
+    def observe(self, t):
+        if t >= 1.0:
+            raise RuntimeError("lens cap on")
+        return self.oracle.observe(t)
+
+
+perception = {"broken": lambda world, operator, oracle, rng: Broken(oracle)}
+'''
+
+
+def _grid(**kw):
+    base = {
+        "policies": ("rules", "probability"),
+        "seeds": range(2),
+        "physics": "kinematic",
+        "max_time": 120.0,
+    }
+    return Grid(**{**base, **kw})
+
+
+@pytest.fixture
+def store(tmp_path):
+    s = ResultStore(str(tmp_path / "results.db"))
+    s.setup()
+    yield s
+    s.close()
+
+
+def _cellbrain(*args, cwd=None):
+    return subprocess.run(
+        [sys.executable, "-m", "cellbrain", *args], capture_output=True, text=True, cwd=cwd, timeout=600
+    )
+
+
+def test_runs_are_keyed_by_their_whole_configuration(tmp_path):
+    runs = list(_grid().runs())
+    assert [(r.policy, r.seed) for r in runs] == [
+        ("rules", 0),
+        ("rules", 1),
+        ("probability", 0),
+        ("probability", 1),
+    ]
+    assert len({r.key for r in runs}) == 4
+    assert [r.key for r in _grid().runs()] == [r.key for r in runs]  # stable
+    assert {r.key for r in _grid(max_time=100.0).runs()}.isdisjoint(r.key for r in runs)
+    flags = tmp_path / "flags.yaml"
+    flags.write_text(Path("flags/default.yaml").read_text())
+    before = [r.key for r in _grid(flags=[str(flags)]).runs()]
+    flags.write_text(Path("flags/default.yaml").read_text() + "\n# edited\n")
+    assert [r.key for r in _grid(flags=[str(flags)]).runs()] != before  # the file's content counts
+
+
+def test_a_resumed_sweep_reruns_no_finished_run(store):
+    first = run_sweep(_grid(), store, workers=0)
+    assert first.as_dict() == {"ran": 4, "skipped": 0, "failed": 0, "rows": 4}
+    stamps = {r["key"]: r["finished"] for r in store.rows()}
+    second = run_sweep(_grid(seeds=range(3)), store, workers=0)
+    assert second.as_dict() == {"ran": 2, "skipped": 4, "failed": 0, "rows": 6}
+    rows = store.rows()
+    assert all(stamps[r["key"]] == r["finished"] for r in rows if r["key"] in stamps)  # untouched
+    assert sorted((r["policy"], r["seed"]) for r in rows if r["key"] not in stamps) == [
+        ("probability", 2),
+        ("rules", 2),
+    ]
+    assert all(r["status"] == "ok" and r["completed"] for r in rows)
+    assert run_sweep(_grid(seeds=range(3)), store, workers=0).ran == 0
+
+
+def test_stored_metrics_are_those_of_the_episode(store):
+    run_sweep(_grid(policies=("rules",), seeds=[5]), store, workers=0)
+    (row,) = store.rows()
+    worker = Worker()
+    try:
+        _, metrics, error, _ = worker.run(next(iter(_grid(policies=("rules",), seeds=[5]).runs())))
+    finally:
+        worker.close()
+    assert error == ""
+    assert row["makespan_s"] == metrics["makespan_s"] and row["wrong_fetches"] == metrics["wrong_fetches"]
+    assert json.loads(row["built"]) == metrics["built"]
+
+
+def test_a_failing_run_is_recorded_and_the_sweep_goes_on(tmp_path, store):
+    plugin = tmp_path / "broken.py"
+    plugin.write_text(BROKEN_PLUGIN)
+    grid = _grid(policies=("rules",), perceptions=("broken", "oracle"), plugins=[str(plugin)])
+    result = run_sweep(grid, store, workers=0)
+    assert result.as_dict() == {"ran": 4, "skipped": 0, "failed": 2, "rows": 4}
+    rows = {(r["perception"], r["seed"]): r for r in store.rows()}
+    for seed in (0, 1):
+        failed = rows[("broken", seed)]
+        assert failed["status"] == "failed"
+        assert failed["error"].startswith("RuntimeError: lens cap on (broken.py:")
+        assert rows[("oracle", seed)]["status"] == "ok" and rows[("oracle", seed)]["completed"]
+    again = run_sweep(grid, store, workers=0)  # failures are retried, finished runs are not
+    assert again.as_dict() == {"ran": 2, "skipped": 2, "failed": 2, "rows": 4}
+
+
+def test_grid_names_are_checked_before_anything_runs():
+    with pytest.raises(UnknownNameError, match="unknown policy 'rulez'"):
+        _grid(policies=("rules", "rulez")).validate()
+    with pytest.raises(UnknownNameError, match="unknown operator profile 'hastey'"):
+        _grid(operators=("hastey",)).validate()
+    with pytest.raises(CellbrainError, match="flag file nowhere.yaml does not exist"):
+        _grid(flags=["nowhere.yaml"]).validate()
+
+
+def test_export_and_read_back_parquet(tmp_path, store):
+    run_sweep(_grid(policies=("rules",)), store, workers=0)
+    out = tmp_path / "results.parquet"
+    export_parquet(store.rows(), out)
+    back = read_results(str(out))
+    assert [r["key"] for r in back] == [r["key"] for r in store.rows()]
+    assert [r["makespan_s"] for r in back] == [r["makespan_s"] for r in store.rows()]
+
+
+def test_sweep_cli_json_counts_and_resume(tmp_path):
+    db = tmp_path / "sweep.db"
+    args = ["sweep", "--policy", "rules", "--seeds", "2", "--physics", "kinematic", "--workers", "0"]
+    proc = _cellbrain(*args, "--store", str(db), "--json")
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout) == {"ran": 2, "skipped": 0, "failed": 0, "rows": 2}
+    proc = _cellbrain(*args, "--store", str(db), "--json", "--seeds", "3")
+    assert json.loads(proc.stdout) == {"ran": 1, "skipped": 2, "failed": 0, "rows": 3}
+    with sqlite3.connect(db) as conn:
+        assert conn.execute("select count(*) from sweep_results where status = 'ok'").fetchone() == (3,)
+
+
+HINT = "expected a URL such as sqlite:///cell.db or postgresql://user@host/dbname"
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (
+            ["--policy", "rules,rulez"],
+            "cellbrain: error: unknown policy 'rulez'; did you mean 'rules'? "
+            "(valid: expected, learned, oracle, probability, reactive, rules)",
+        ),
+        (
+            ["--operator", "hastey"],
+            "cellbrain: error: unknown operator profile 'hastey'; did you mean 'hasty'? "
+            "(valid: careful, default, erratic, hasty, intruder, starts_flags)",
+        ),
+        (["--flags", "nowhere.yaml"], "cellbrain: error: flag file nowhere.yaml does not exist"),
+        (["--store", "not a url://x"], f"cellbrain: error: malformed store URL 'not a url://x'; {HINT}"),
+        (
+            ["--store", "postgresql+nodriver://x/y"],
+            f"cellbrain: error: no database driver for postgresql+nodriver://x/y; {HINT}",
+        ),
+        (["--export", "out.csv"], "cellbrain: error: --export out.csv: expected a .parquet file"),
+        (
+            ["--workers", "-1"],
+            "cellbrain sweep: error: argument --workers: expected 0 (this process) or more, found -1 "
+            "(see cellbrain sweep --help)",
+        ),
+        (
+            ["--workers", "1", "--address", "127.0.0.1:9"],
+            "cellbrain: error: --address 127.0.0.1:9: no Ray cluster answers there (Connection refused)",
+        ),
+    ],
+)
+def test_sweep_bad_input_is_one_line_and_runs_nothing(tmp_path, extra, message):
+    db = tmp_path / "sweep.db"
+    proc = _cellbrain(
+        "sweep", "--physics", "kinematic", "--seeds", "1", "--workers", "0", "--store", str(db), *extra
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stdout == ""
+    assert proc.stderr == message + "\n"
+    if "--store" not in extra:
+        assert not db.exists()  # checked before the store is even created
+
+
+def test_missing_ray_names_the_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)
+    with pytest.raises(CellbrainError) as err:
+        import_ray()
+    assert str(err.value) == "sweeps on Ray need ray: pip install 'cellbrain[ray]' (or --workers 0)"
+
+
+def test_check_address_wants_host_and_port():
+    with pytest.raises(CellbrainError) as err:
+        check_address("localhost")
+    assert str(err.value) == "--address 'localhost': expected host:port (or ray://host:port, or auto)"
+
+
+@pytest.mark.slow
+def test_a_small_sweep_on_a_local_ray_cluster_stores_what_in_process_runs_give(tmp_path):
+    pytest.importorskip("ray")
+    grid = _grid(seeds=range(3))
+    on_ray = ResultStore(str(tmp_path / "ray.db"))
+    inline = ResultStore(str(tmp_path / "inline.db"))
+    for s in (on_ray, inline):
+        s.setup()
+    try:
+        assert run_sweep(grid, on_ray, workers=2).as_dict() == {
+            "ran": 6,
+            "skipped": 0,
+            "failed": 0,
+            "rows": 6,
+        }
+        run_sweep(grid, inline, workers=0)
+        keep = ("key", "makespan_s", "wrong_fetches", "explicit_requests", "completed", "built")
+        assert [{k: r[k] for k in keep} for r in on_ray.rows()] == [
+            {k: r[k] for k in keep} for r in inline.rows()
+        ]
+        assert run_sweep(grid, on_ray, workers=2).ran == 0
+    finally:
+        on_ray.close()
+        inline.close()
