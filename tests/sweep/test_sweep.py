@@ -123,7 +123,7 @@ def test_grid_names_are_checked_before_anything_runs():
         _grid(policies=("rules", "rulez")).validate()
     with pytest.raises(UnknownNameError, match="unknown operator profile 'hastey'"):
         _grid(operators=("hastey",)).validate()
-    with pytest.raises(CellbrainError, match="flag file nowhere.yaml does not exist"):
+    with pytest.raises(CellbrainError, match=r"flag file nowhere\.yaml does not exist"):
         _grid(flags=["nowhere.yaml"]).validate()
 
 
