@@ -12,6 +12,7 @@ nav:
       - Flag and rule files: tutorials/files.md
       - Your own cell as a plugin: tutorials/plugin.md
       - Embedding cellbrain: tutorials/embedding.md
+      - Comparing policies at scale: tutorials/sweeps.md
   - Safety and the decision loop: loop.md
   - API reference: reference.md
 plugins:

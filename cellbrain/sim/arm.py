@@ -169,11 +169,17 @@ class PybulletArm:
                 return np.asarray(q, dtype=float)
         return None
 
+    def tcp_state(self) -> Any:
+        """pybullet's link state of the TCP, with velocities."""
+        w = self.world
+        return w.p.getLinkState(
+            w.robot, self.tcp, computeLinkVelocity=1, computeForwardKinematics=True, physicsClientId=w.client
+        )
+
     def tcp_pose(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Measured TCP position and rotation matrix (from the physics state)."""
-        w = self.world
-        state = w.p.getLinkState(w.robot, self.tcp, computeForwardKinematics=True, physicsClientId=w.client)
-        rot = np.array(w.p.getMatrixFromQuaternion(state[5])).reshape(3, 3)
+        state = self.tcp_state()
+        rot = np.array(self.world.p.getMatrixFromQuaternion(state[5])).reshape(3, 3)
         return np.array(state[4]), rot
 
     def measured(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -272,10 +278,7 @@ class PybulletArm:
 
     def tcp_motion(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """Measured TCP position (m) and linear velocity (m/s) from the physics state."""
-        w = self.world
-        state = w.p.getLinkState(
-            w.robot, self.tcp, computeLinkVelocity=1, computeForwardKinematics=True, physicsClientId=w.client
-        )
+        state = self.tcp_state()
         (x, y, z), (vx, vy, vz) = state[4], state[6]
         return (x, y, z), (vx, vy, vz)
 

@@ -9,6 +9,8 @@ dynamics are gone.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -16,11 +18,23 @@ from .arm import PybulletArm
 
 
 class KinematicArm(PybulletArm):
-    """A ``PybulletArm`` whose joints are set, not driven (see the module doc)."""
+    """A ``PybulletArm`` whose joints are set, not driven (see the module doc).
+
+    Only the arm sets its joints, so the TCP's link state is read once per command, however
+    often perception, the safety monitor and the operator ask for it.
+    """
 
     _carry: tuple[int, tuple[float, ...], tuple[float, ...]] | None = None
+    _commanded = 0  # joint commands so far: the key of _tcp_cache
+    _tcp_cache: tuple[int, Any] | None = None
+
+    def tcp_state(self) -> Any:
+        if self._tcp_cache is None or self._tcp_cache[0] != self._commanded:
+            self._tcp_cache = (self._commanded, super().tcp_state())
+        return self._tcp_cache[1]
 
     def _command(self, q: NDArray[np.float64], dq: NDArray[np.float64]) -> None:
+        self._commanded += 1
         w = self.world
         w.p.resetJointStatesMultiDof(
             w.robot,
@@ -31,6 +45,7 @@ class KinematicArm(PybulletArm):
         )
 
     def _fingers(self, opening: float) -> None:
+        self._commanded += 1
         w = self.world
         for j in self.fingers:
             w.p.resetJointState(w.robot, j, opening, physicsClientId=w.client)
@@ -39,7 +54,7 @@ class KinematicArm(PybulletArm):
         w = self.world
         p, c = w.p, w.client
         body = w.blocks[name].body
-        state = p.getLinkState(w.robot, self.tcp, computeForwardKinematics=True, physicsClientId=c)
+        state = self.tcp_state()
         block_pos, block_orn = p.getBasePositionAndOrientation(body, physicsClientId=c)
         inv_pos, inv_orn = p.invertTransform(state[4], state[5])
         rel_pos, rel_orn = p.multiplyTransforms(inv_pos, inv_orn, block_pos, block_orn)
@@ -70,6 +85,6 @@ class KinematicArm(PybulletArm):
             return
         w = self.world
         body, rel_pos, rel_orn = self._carry
-        state = w.p.getLinkState(w.robot, self.tcp, computeForwardKinematics=True, physicsClientId=w.client)
+        state = self.tcp_state()
         pos, orn = w.p.multiplyTransforms(state[4], state[5], rel_pos, rel_orn)
         w.place_body(body, pos, orn)

@@ -271,14 +271,15 @@ class Operator:
         )
 
     def _block_on_handover(self) -> tuple[str, str] | None:
-        for side in self.world.layout.handover:
-            for name, block in self.world.blocks.items():
-                if (
-                    name != self.carrying
-                    and self.world.handover_side(self.world.position(block.body)) == side
-                ):
-                    return name, side
-        return None
+        """The first block (in block order) on the first mat (in layout order) that has one."""
+        w = self.world
+        first: dict[str, str] = {}
+        for name, block in w.blocks.items():
+            if name != self.carrying:
+                side = w.handover_side(w.position(block.body))
+                if side is not None:
+                    first.setdefault(side, name)
+        return next(((first[side], side) for side in w.layout.handover if side in first), None)
 
     def _hover_steps(self, color: str) -> list[Any]:
         i = self.world.layout.signal_colors(self.world.flags).index(color)

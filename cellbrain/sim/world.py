@@ -228,8 +228,10 @@ class SimWorld:
     # -- where things are ---------------------------------------------------------------
 
     def position(self, body: int) -> tuple[float, float, float]:
-        if self.kinematic and body in self._positions:
-            return self._positions[body]
+        if self.kinematic:
+            known = self._positions.get(body)
+            if known is not None:
+                return known
         pos, _ = self.p.getBasePositionAndOrientation(body, physicsClientId=self.client)
         return (float(pos[0]), float(pos[1]), float(pos[2]))
 
@@ -286,4 +288,7 @@ class SimWorld:
         return None
 
     def in_stock(self, block: str) -> bool:
-        return self.at(block, self.blocks[block].slot)
+        b = self.blocks[block]
+        x, y, z = self.position(b.body)
+        s = b.slot
+        return (x - s.x) ** 2 + (y - s.y) ** 2 + (z - s.z) ** 2 < TOL * TOL

@@ -11,6 +11,10 @@ from typing import Any
 from ..errors import CellbrainError
 
 DEFAULT_STORE = "sweep_results.db"
+PHYSICS_CHOICES = (
+    "physics",
+    "kinematic",
+)  # cellbrain.sim.world.PHYSICS_MODES, without importing the simulator
 
 
 def _listed(values: list[str] | None, default: str) -> list[str]:
@@ -112,8 +116,6 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 def add_parsers(sub: Any, positive_int: Any) -> None:
     """Add ``sweep`` and ``report`` to the ``cellbrain`` sub-commands."""
-    from ..sim.world import PHYSICS_MODES
-
     s = sub.add_parser("sweep", help="run a grid of episodes on Ray, each result stored as it completes")
     s.add_argument("--policy", action="append", metavar="P[,P]", help="policies (repeatable; default rules)")
     s.add_argument("--operator", action="append", metavar="O[,O]", help="operator profiles (default default)")
@@ -124,7 +126,7 @@ def add_parsers(sub: Any, positive_int: Any) -> None:
     s.add_argument("--seeds", type=positive_int, default=10, metavar="N", help="seeds per cell (default 10)")
     s.add_argument("--first-seed", type=int, default=0, metavar="S")
     s.add_argument(
-        "--physics", choices=PHYSICS_MODES, default="physics", help="physics (default) or kinematic"
+        "--physics", choices=PHYSICS_CHOICES, default="physics", help="physics (default) or kinematic"
     )
     s.add_argument("--rules", metavar="R", help="rule file (default: packaged, or generated from --flags)")
     s.add_argument("--max-time", type=float, default=240.0, metavar="S")

@@ -126,3 +126,16 @@ def test_kinematic_episodes_decide_as_physics_ones(flags, rules, seed):
     for key in ("completed", "flag", "built", "explicit_requests", "wrong_fetches", "aborts", "lost_blocks"):
         assert kin[key] == phys[key], key
     assert kin["makespan_s"] == pytest.approx(phys["makespan_s"], rel=0.05)
+
+
+@pytest.mark.parametrize("policy", ["rules", "probability"])
+def test_an_episode_does_not_depend_on_what_ran_before_it(flags, rules, policy):
+    """Sweep workers reuse simulations (Rete network, IK answers): results must not carry over."""
+    config = SimConfig(flags=flags, rules=rules, policy=policy, physics="kinematic")
+    with Simulation(config) as sim:
+        for seed in (8, 9, 10):
+            sim.run_episode(0, seed)
+        after_others = sim.run_episode(0, 5)
+    with Simulation(config) as sim:
+        alone = sim.run_episode(0, 5)
+    assert after_others == alone

@@ -231,3 +231,10 @@ def test_a_small_sweep_on_a_local_ray_cluster_stores_what_in_process_runs_give(t
     finally:
         on_ray.close()
         inline.close()
+
+
+def test_the_cli_offers_every_physics_mode():
+    from cellbrain.sim.world import PHYSICS_MODES
+    from cellbrain.sweep.command import PHYSICS_CHOICES
+
+    assert PHYSICS_CHOICES == PHYSICS_MODES
