@@ -153,7 +153,10 @@ def run_sweep(
     todo = [r for r in runs if r.key not in done]
     tick = progress(len(todo)) if progress is not None else None
     failed = 0
-    results = _inline(todo) if workers == 0 else _on_ray(todo, workers, address)
+    if not todo:  # nothing to do: no cluster to start
+        results: Iterator[tuple[Run, dict[str, Any] | None, str, float]] = iter(())
+    else:
+        results = _inline(todo) if workers == 0 else _on_ray(todo, workers, address)
     for run, metrics, error, wall in results:
         store.put(run, metrics, error, wall)
         failed += bool(error)
