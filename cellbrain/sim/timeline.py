@@ -21,6 +21,7 @@ def sample(ep: Any, record: Any, arm: Any) -> dict[str, Any]:
         "transitions": [f"{tr.source}->{tr.target}" for tr in record.transitions],
         "decisions": [_decision(d) for d in record.decisions],
         "tool": [round(v, 4) for v in status.tool],
+        "tool_orientation": [round(v, 4) for v in arm.tcp_state()[5]],  # quaternion x, y, z, w
         "tool_speed": round(ep.tool_speed, 4),
         "holding": arm.holding or "",
         "hand": [round(v, 4) for v in hand],

@@ -62,6 +62,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         rules=_absolute(args.rules) if args.rules else "",
         max_time=args.max_time,
         noise=args.noise,
+        realism=args.realism or "",
         plugins=[_absolute(p) for p in args.plugin or ()],
     )
     grid.validate()
@@ -131,6 +132,7 @@ def add_parsers(sub: Any, positive_int: Any) -> None:
     s.add_argument("--rules", metavar="R", help="rule file (default: packaged, or generated from --flags)")
     s.add_argument("--max-time", type=float, default=240.0, metavar="S")
     s.add_argument("--noise", action="store_true", help="hand detection dropouts")
+    s.add_argument("--realism", metavar="OPTS", help="camera perception: lighting,noise,occlusion")
     s.add_argument("--plugin", action="append", metavar="PATH.py|MODULE")
     s.add_argument(
         "--store",

@@ -115,6 +115,15 @@ class Grid:
                 from ..errors import UnknownNameError
 
                 raise UnknownNameError("perception", name, known)
+        if self.realism:
+            from ..sim.render import Realism
+
+            if set(self.perceptions) != {"camera"}:
+                raise CellbrainError("--realism applies to --perception camera")
+            try:
+                Realism.parse(self.realism)
+            except ValueError as exc:
+                raise CellbrainError(str(exc)) from None
         if self.physics not in PHYSICS_MODES:
             raise CellbrainError(f"--physics must be one of {', '.join(PHYSICS_MODES)}, not {self.physics!r}")
         for path in self.flags:

@@ -51,6 +51,7 @@ def test_the_timeline_has_every_tick_and_what_happened_in_it(tmp_path, flags, ru
     assert [r["t"] for r in rows[:3]] == [0.0, 0.1, 0.2]
     assert rows[-1]["t"] >= metrics["makespan_s"] - 0.1
     assert set(rows[0]) >= {"state", "decisions", "tool", "tool_speed", "hand", "separation_m", "margin_m"}
+    assert all(abs(sum(v * v for v in r["tool_orientation"]) - 1) < 1e-3 for r in rows)  # unit quaternions
     transitions = [t for r in rows for t in r["transitions"]]
     assert transitions[0] == "idle->picking_up"
     fetched = [d for r in rows for d in r["decisions"] if d.startswith("Fetch(")]

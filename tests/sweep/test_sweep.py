@@ -171,6 +171,11 @@ HINT = "expected a URL such as sqlite:///cell.db or postgresql://user@host/dbnam
             f"cellbrain: error: no database driver for postgresql+nodriver://x/y; {HINT}",
         ),
         (["--export", "out.csv"], "cellbrain: error: --export out.csv: expected a .parquet file"),
+        (["--realism", "noise"], "cellbrain: error: --realism applies to --perception camera"),
+        (
+            ["--perception", "camera", "--realism", "fog"],
+            "cellbrain: error: unknown realism option 'fog'; expected lighting, noise, occlusion",
+        ),
         (
             ["--workers", "-1"],
             "cellbrain sweep: error: argument --workers: expected 0 (this process) or more, found -1 "
@@ -238,3 +243,17 @@ def test_the_cli_offers_every_physics_mode():
     from cellbrain.sweep.command import PHYSICS_CHOICES
 
     assert PHYSICS_CHOICES == PHYSICS_MODES
+
+
+def test_a_sweep_into_postgresql_resumes_there(postgres):
+    store = ResultStore(postgres)
+    store.setup()
+    try:
+        grid = _grid(policies=("reactive",), max_time=119.0)  # a configuration no other test stores
+        before = store.count()
+        first = run_sweep(grid, store, workers=0)
+        assert (first.ran, first.failed, first.rows) == (2, 0, before + 2)
+        again = run_sweep(grid, store, workers=0)
+        assert (again.ran, again.skipped) == (0, 2)
+    finally:
+        store.close()
