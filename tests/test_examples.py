@@ -14,7 +14,14 @@ def load(name: str):
 
 
 def test_every_example_is_tested():
-    tested = {"cell_gif", "custom_cell", "decision_walkthrough", "flag_assembly", "tool_handover"}
+    tested = {
+        "cell_gif",
+        "custom_cell",
+        "decision_walkthrough",
+        "flag_assembly",
+        "policy_sweep",
+        "tool_handover",
+    }
     assert {p.stem for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -60,3 +67,16 @@ def test_tool_handover(capsys):
         r["wrong_fetches"] == 0 and r["explicit_requests"] == 0 for r in results
     )  # from the grasp alone
     assert "robot brought screws" in capsys.readouterr().out
+
+
+def test_policy_sweep(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "data"))  # the learning policies' counts
+    lines = load("policy_sweep").main(["--seeds", "1", "--out", str(tmp_path)])
+    by = {(line["policy"], line["operator"]): line for line in lines}
+    assert len(by) == 12 and all(line["n"] == 1 and line["failed"] == 0 for line in lines)
+    assert by[("oracle", "default")]["explicit_requests"][0] == 0
+    assert by[("reactive", "default")]["explicit_requests"][0] > 0
+    assert (tmp_path / "report" / "report.md").is_file()
+    assert "12 runs ran, 0 were already stored" in capsys.readouterr().out
+    load("policy_sweep").main(["--seeds", "1", "--out", str(tmp_path)])
+    assert "0 runs ran, 12 were already stored" in capsys.readouterr().out

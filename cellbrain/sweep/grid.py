@@ -137,7 +137,11 @@ class Grid:
 
 
 def sim_config(run: Run) -> Any:
-    """The ``SimConfig`` of a run (loads its files; as ``cellbrain simulate`` would)."""
+    """The ``SimConfig`` of a run (loads its files; as ``cellbrain simulate`` would).
+
+    Runs are independent of each other and of the order they run in: the learning policies
+    count flags in a store of their own (in memory), so each run starts from the prior.
+    """
     from ..assets import default_flags_path, default_rules_path
     from ..flags import load_flags
     from ..generate import rules_from_flags
@@ -165,4 +169,5 @@ def sim_config(run: Run) -> Any:
         realism=run.realism or None,
         plugins=plugins,
         physics=run.physics,
+        store="sqlite://",
     )

@@ -257,3 +257,22 @@ def test_a_sweep_into_postgresql_resumes_there(postgres):
         assert (again.ran, again.skipped) == (0, 2)
     finally:
         store.close()
+
+
+def test_learning_policies_in_a_sweep_do_not_depend_on_run_order(tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "data"))
+    grid = _grid(policies=("learned",), seeds=range(3))
+    forward, backward = ResultStore(str(tmp_path / "f.db")), ResultStore(str(tmp_path / "b.db"))
+    for s in (forward, backward):
+        s.setup()
+    try:
+        run_sweep(grid, forward, workers=0)
+        for seed in (2, 1, 0):
+            run_sweep(_grid(policies=("learned",), seeds=[seed]), backward, workers=0)
+        assert [(r["key"], r["makespan_s"]) for r in forward.rows()] == [
+            (r["key"], r["makespan_s"]) for r in backward.rows()
+        ]
+    finally:
+        forward.close()
+        backward.close()
+    assert not (tmp_path / "data").exists()  # nothing learned into the user's default store
