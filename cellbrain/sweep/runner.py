@@ -14,6 +14,7 @@ from .grid import Grid, Run, sim_config
 from .store import ResultStore
 
 KEEP_SIMULATIONS = 4  # per worker: open simulations (one per run group), the oldest closed first
+Outcome = tuple[Run, dict[str, Any] | None, str, float]  # run, metrics, error ("" if none), wall s
 
 
 class Worker:
@@ -22,7 +23,7 @@ class Worker:
     def __init__(self) -> None:
         self._sims: dict[tuple[Any, ...], Any] = {}
 
-    def run(self, run: Run) -> tuple[Run, dict[str, Any] | None, str, float]:
+    def run(self, run: Run) -> Outcome:
         """``(run, metrics, error, wall seconds)``; an exception becomes the error, not a crash."""
         t0 = time.perf_counter()
         try:
@@ -44,7 +45,11 @@ class Worker:
             if len(self._sims) >= KEEP_SIMULATIONS:
                 self._drop(next(iter(self._sims)))
             sim = Simulation(sim_config(run))
-            sim.setup()
+            try:
+                sim.setup()
+            except BaseException:
+                sim.close()
+                raise
         self._sims[run.group] = sim  # most recently used last
         return sim
 
@@ -71,7 +76,7 @@ class SweepResult:
         return {"ran": self.ran, "skipped": self.skipped, "failed": self.failed, "rows": self.rows}
 
 
-def _inline(runs: list[Run]) -> Iterator[tuple[Run, dict[str, Any] | None, str, float]]:
+def _inline(runs: list[Run]) -> Iterator[Outcome]:
     worker = Worker()
     try:
         for run in runs:
@@ -108,11 +113,10 @@ def check_address(address: str) -> None:
         ) from None
 
 
-def _on_ray(
-    runs: list[Run], workers: int, address: str | None
-) -> Iterator[tuple[Run, dict[str, Any] | None, str, float]]:
+def _on_ray(runs: list[Run], workers: int, address: str | None) -> Iterator[Outcome]:
+    """Each of ``workers`` actors runs one run at a time; a lost actor's run is a failure and the
+    actor is replaced."""
     ray = import_ray()
-    from ray.util import ActorPool
 
     started = not ray.is_initialized()
     if started:
@@ -126,9 +130,29 @@ def _on_ray(
         else:
             ray.init(num_cpus=workers, **options)
     try:
-        actor = ray.remote(num_cpus=1)(Worker)
-        pool = ActorPool([actor.remote() for _ in range(workers)])
-        yield from pool.map_unordered(lambda a, run: a.run.remote(run), runs)
+        actor = ray.remote(num_cpus=1, max_restarts=0)(Worker)
+        actors = [actor.remote() for _ in range(workers)]
+        queue = iter(runs)
+        pending: dict[Any, tuple[Run, int]] = {}
+
+        def submit(i: int) -> None:
+            run = next(queue, None)
+            if run is not None:
+                pending[actors[i].run.remote(run)] = (run, i)
+
+        for i in range(workers):
+            submit(i)
+        while pending:
+            [ref], _ = ray.wait(list(pending), num_returns=1)
+            run, i = pending.pop(ref)
+            try:
+                outcome: Outcome = ray.get(ref)
+            except ray.exceptions.RayError as exc:  # the worker process died (crash, out of memory)
+                reason = str(exc).strip().splitlines()[0][:300]
+                outcome = (run, None, f"{type(exc).__name__}: {reason}", 0.0)
+                actors[i] = actor.remote()
+            yield outcome
+            submit(i)
     finally:
         if started:
             ray.shutdown()
@@ -154,7 +178,7 @@ def run_sweep(
     tick = progress(len(todo)) if progress is not None else None
     failed = 0
     if not todo:  # nothing to do: no cluster to start
-        results: Iterator[tuple[Run, dict[str, Any] | None, str, float]] = iter(())
+        results: Iterator[Outcome] = iter(())
     else:
         results = _inline(todo) if workers == 0 else _on_ray(todo, workers, address)
     for run, metrics, error, wall in results:

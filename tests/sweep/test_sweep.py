@@ -276,3 +276,39 @@ def test_learning_policies_in_a_sweep_do_not_depend_on_run_order(tmp_path, monke
         forward.close()
         backward.close()
     assert not (tmp_path / "data").exists()  # nothing learned into the user's default store
+
+
+CRASHING_PLUGIN = """
+import os
+
+
+class Crash:
+    def __init__(self, oracle):
+        self.oracle = oracle
+
+    def observe(self, t):
+        if t >= 1.0:
+            os._exit(3)  # the whole worker process dies, as on a segfault
+        return self.oracle.observe(t)
+
+
+perception = {"crash": lambda world, operator, oracle, rng: Crash(oracle)}
+"""
+
+
+@pytest.mark.slow
+def test_a_worker_that_dies_is_a_failed_run_and_is_replaced(tmp_path):
+    pytest.importorskip("ray")
+    plugin = tmp_path / "crash.py"
+    plugin.write_text(CRASHING_PLUGIN)
+    store = ResultStore(str(tmp_path / "r.db"))
+    store.setup()
+    try:
+        grid = _grid(policies=("rules",), perceptions=("crash", "oracle"), plugins=[str(plugin)])
+        result = run_sweep(grid, store, workers=1)
+        assert result.as_dict() == {"ran": 4, "skipped": 0, "failed": 2, "rows": 4}
+        rows = {(r["perception"], r["seed"]): r for r in store.rows()}
+        assert all(rows[("crash", s)]["error"].startswith("ActorDiedError") for s in (0, 1)), rows
+        assert all(rows[("oracle", s)]["status"] == "ok" for s in (0, 1))
+    finally:
+        store.close()
