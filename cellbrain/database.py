@@ -37,8 +37,11 @@ class Database:
     def backend(self) -> str:
         return str(self.parsed.get_backend_name())
 
-    def connect(self, meta: Any) -> None:
-        """Connect and create ``meta``'s tables (a writer racing to create them is fine)."""
+    def connect(self, meta: Any, *, create: bool = True) -> None:
+        """Connect and create ``meta``'s tables (a writer racing to create them is fine).
+
+        With ``create=False`` nothing is written: the tables must exist (``CellbrainError``).
+        """
         import sqlalchemy as sa
         from sqlalchemy.exc import NoSuchModuleError, SQLAlchemyError
 
@@ -54,6 +57,11 @@ class Database:
                 f"the driver for {self.shown} is not installed ({exc.name}): "
                 "pip install 'cellbrain[postgres]'"
             ) from None
+        if not create:
+            missing = [name for name in meta.tables if not self._has_table(name)]
+            if missing:
+                raise CellbrainError(f"{self.shown} has no table {missing[0]!r}")
+            return
         try:
             meta.create_all(self.engine)
         except SQLAlchemyError as exc:

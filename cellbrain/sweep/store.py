@@ -32,7 +32,8 @@ class ResultStore:
     def shown(self) -> str:
         return self._db.shown
 
-    def setup(self) -> None:
+    def setup(self, *, create: bool = True) -> None:
+        """Connect (and create the table, unless ``create=False``: then it must exist)."""
         import sqlalchemy as sa
 
         meta = sa.MetaData()
@@ -48,7 +49,7 @@ class ResultStore:
             sa.Column("wall_s", sa.Float, nullable=False),
             sa.Column("finished", sa.Float, nullable=False),  # Unix time the row was written
         )
-        self._db.connect(meta)
+        self._db.connect(meta, create=create)
 
     def put(self, run: Run, metrics: dict[str, Any] | None, error: str, wall_s: float) -> None:
         """Store one run's outcome (replacing an earlier failure of the same run)."""
@@ -142,7 +143,10 @@ def read_results(spec: str) -> list[dict[str, Any]]:
     if "://" not in spec and not path.is_file():
         raise CellbrainError(f"results store {spec} does not exist (give a sweep's --store)")
     store = ResultStore(spec)
-    store.setup()
+    try:
+        store.setup(create=False)
+    except CellbrainError as exc:
+        raise CellbrainError(f"{exc}: not a sweep's results (give a sweep's --store)") from None
     try:
         return store.rows()
     finally:

@@ -88,3 +88,28 @@ def test_report_of_nothing_is_an_error(tmp_path):
         == f"cellbrain: error: results store {tmp_path / 'none.db'} does not exist (give a sweep's --store)\n"
     )
     assert not (tmp_path / "o").exists()
+
+
+def test_report_of_another_database_is_an_error_and_writes_nothing_there(tmp_path):
+    import sqlite3
+
+    from cellbrain.counts import FlagCounts
+
+    db = tmp_path / "counts.db"
+    counts = FlagCounts(f"sqlite:///{db}")
+    counts.setup()
+    counts.close()
+    before = db.read_bytes()
+    proc = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "report", str(db), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr == (
+        f"cellbrain: error: sqlite:///{db} has no table 'sweep_results': "
+        "not a sweep's results (give a sweep's --store)\n"
+    )
+    assert db.read_bytes() == before
+    with sqlite3.connect(db) as conn:
+        assert conn.execute("select name from sqlite_master where type = 'table'").fetchall() == [("flag_counts",)]
