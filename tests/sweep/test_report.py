@@ -112,4 +112,6 @@ def test_report_of_another_database_is_an_error_and_writes_nothing_there(tmp_pat
     )
     assert db.read_bytes() == before
     with sqlite3.connect(db) as conn:
-        assert conn.execute("select name from sqlite_master where type = 'table'").fetchall() == [("flag_counts",)]
+        assert conn.execute("select name from sqlite_master where type = 'table'").fetchall() == [
+            ("flag_counts",)
+        ]

@@ -312,3 +312,28 @@ def test_a_worker_that_dies_is_a_failed_run_and_is_replaced(tmp_path):
         assert all(rows[("oracle", s)]["status"] == "ok" for s in (0, 1))
     finally:
         store.close()
+
+
+@pytest.mark.slow
+def test_a_sweep_on_an_existing_cluster_by_address(tmp_path):
+    pytest.importorskip("ray")
+    import shutil
+    import socket
+
+    ray_cli = shutil.which("ray", path=str(Path(sys.executable).parent))
+    if ray_cli is None:
+        pytest.skip("no ray command beside this Python")
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    temp = tmp_path / "ray"
+    start = [ray_cli, "start", "--head", f"--port={port}", "--num-cpus=2", "--include-dashboard=false"]
+    subprocess.run([*start, f"--temp-dir={temp}"], check=True, capture_output=True, timeout=120)
+    try:
+        db = tmp_path / "r.db"
+        args = ["sweep", "--policy", "rules", "--seeds", "2", "--physics", "kinematic", "--store", str(db)]
+        proc = _cellbrain(*args, "--address", f"127.0.0.1:{port}", "--json")
+        assert proc.returncode == 0, proc.stderr
+        assert json.loads(proc.stdout) == {"ran": 2, "skipped": 0, "failed": 0, "rows": 2}
+    finally:
+        subprocess.run([ray_cli, "stop", "--force"], capture_output=True, timeout=120)
