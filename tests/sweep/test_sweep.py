@@ -326,7 +326,9 @@ def test_a_sweep_on_an_existing_cluster_by_address(tmp_path):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    temp = tmp_path / "ray"
+    import tempfile
+
+    temp = tempfile.mkdtemp(prefix="ray-")  # short: Ray's socket paths must fit in 107 characters
     start = [ray_cli, "start", "--head", f"--port={port}", "--num-cpus=2", "--include-dashboard=false"]
     subprocess.run([*start, f"--temp-dir={temp}"], check=True, capture_output=True, timeout=120)
     try:
@@ -337,3 +339,4 @@ def test_a_sweep_on_an_existing_cluster_by_address(tmp_path):
         assert json.loads(proc.stdout) == {"ran": 2, "skipped": 0, "failed": 0, "rows": 2}
     finally:
         subprocess.run([ray_cli, "stop", "--force"], capture_output=True, timeout=120)
+        shutil.rmtree(temp, ignore_errors=True)
