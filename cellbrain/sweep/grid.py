@@ -36,10 +36,14 @@ class Run:
     digests: tuple[str, ...] = field(default=(), compare=False)  # of flags, rules, plugin files
 
     def config(self) -> dict[str, Any]:
-        """The run's configuration (file contents by digest): what its key is made from."""
+        """The run's configuration (file contents by digest, and the cellbrain version that runs
+        it): what its key is made from."""
+        from .. import __version__
+
         doc = asdict(self)
         doc["plugins"] = list(self.plugins)
         doc["digests"] = list(self.digests)
+        doc["cellbrain"] = __version__
         return doc
 
     @property

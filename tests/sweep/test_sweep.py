@@ -71,6 +71,9 @@ def test_runs_are_keyed_by_their_whole_configuration(tmp_path):
     before = [r.key for r in _grid(flags=[str(flags)]).runs()]
     flags.write_text(Path("flags/default.yaml").read_text() + "\n# edited\n")
     assert [r.key for r in _grid(flags=[str(flags)]).runs()] != before  # the file's content counts
+    import cellbrain
+
+    assert runs[0].config()["cellbrain"] == cellbrain.__version__  # a new version runs again
 
 
 def test_a_resumed_sweep_reruns_no_finished_run(store):
