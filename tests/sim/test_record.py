@@ -45,8 +45,21 @@ def _record(tmp_path, flags, rules, **kw):
     return metrics
 
 
-def test_the_timeline_has_every_tick_and_what_happened_in_it(tmp_path, flags, rules):
-    metrics = _record(tmp_path, flags, rules)
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory, flags, rules):
+    """One recorded episode (with a Rerun file when rerun-sdk is installed): its folder, metrics."""
+    folder = tmp_path_factory.mktemp("recorded")
+    try:
+        import rerun  # noqa: F401
+
+        rerun_ok = True
+    except ImportError:
+        rerun_ok = False
+    return folder, _record(folder, flags, rules, rerun=rerun_ok)
+
+
+def test_the_timeline_has_every_tick_and_what_happened_in_it(recorded):
+    tmp_path, metrics = recorded
     rows = [json.loads(x) for x in (tmp_path / "episode_000_timeline.jsonl").read_text().splitlines()]
     assert [r["t"] for r in rows[:3]] == [0.0, 0.1, 0.2]
     assert rows[-1]["t"] >= metrics["makespan_s"] - 0.1
@@ -80,9 +93,9 @@ def _entities(path):
     return set(RrdReader(str(path)).store().schema().entity_paths())
 
 
-def test_a_rerun_recording_holds_the_scene_the_state_and_the_scalars(tmp_path, flags, rules):
+def test_a_rerun_recording_holds_the_scene_the_state_and_the_scalars(recorded):
     pytest.importorskip("rerun")
-    _record(tmp_path, flags, rules, rerun=True)
+    tmp_path, _ = recorded
     found = _entities(tmp_path / "episode_000.rrd")
     assert found >= SCENE, SCENE - found
     from rerun.chunk import RrdReader
