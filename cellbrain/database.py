@@ -37,10 +37,10 @@ class Database:
     def backend(self) -> str:
         return str(self.parsed.get_backend_name())
 
-    def connect(self, meta: Any, *, create: bool = True) -> None:
+    def connect(self, meta: Any, *, create: bool = True) -> bool:
         """Connect and create ``meta``'s tables (a writer racing to create them is fine).
 
-        With ``create=False`` nothing is written: the tables must exist (``CellbrainError``).
+        With ``create=False`` nothing is written; the result says whether the tables exist.
         """
         import sqlalchemy as sa
         from sqlalchemy.exc import NoSuchModuleError, SQLAlchemyError
@@ -58,17 +58,23 @@ class Database:
                 "pip install 'cellbrain[postgres]'"
             ) from None
         if not create:
-            missing = [name for name in meta.tables if not self._has_table(name)]
-            if missing:
-                raise CellbrainError(f"{self.shown} has no table {missing[0]!r}")
-            return
+            try:
+                with self.engine.connect():
+                    pass
+            except SQLAlchemyError as exc:
+                raise self._unreachable(exc) from None
+            return all(self._has_table(name) for name in meta.tables)
         try:
             meta.create_all(self.engine)
         except SQLAlchemyError as exc:
             if not all(self._has_table(name) for name in meta.tables):  # else another writer won
-                cause = getattr(exc, "orig", None) or exc
-                reason = str(cause).strip().splitlines()[0]
-                raise CellbrainError(f"store {self.shown} is unreachable: {reason}") from None
+                raise self._unreachable(exc) from None
+        return True
+
+    def _unreachable(self, exc: Exception) -> CellbrainError:
+        cause = getattr(exc, "orig", None) or exc
+        reason = str(cause).strip().splitlines()[0]
+        return CellbrainError(f"store {self.shown} is unreachable: {reason}")
 
     def _has_table(self, name: str) -> bool:
         import sqlalchemy as sa

@@ -66,6 +66,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         plugins=[_absolute(p) for p in args.plugin or ()],
     )
     grid.validate()
+    if args.dry_run:
+        return _dry_run(grid, args)
     if args.workers > 0:
         import_ray()
     if args.address:
@@ -102,6 +104,24 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if result.failed:
         print(f"cellbrain: {result.failed} runs failed; their errors are in the store", file=sys.stderr)
     return 1 if result.failed else 0
+
+
+def _dry_run(grid: Any, args: argparse.Namespace) -> int:
+    """How many runs the grid has and how many of them the store already holds (writes nothing)."""
+    from . import ResultStore
+
+    keys = [r.key for r in grid.runs()]
+    done = 0
+    if "://" in args.store or Path(args.store).is_file():  # a file not yet there holds nothing
+        store = ResultStore(args.store)
+        try:
+            if store.setup(create=False):
+                done = len(store.finished(keys))
+        finally:
+            store.close()
+    doc = {"runs": len(keys), "finished": done, "to_run": len(keys) - done}
+    print(json.dumps(doc) if args.json else f"{doc['runs']} runs, {done} finished, {doc['to_run']} to run")
+    return 0
 
 
 def cmd_report(args: argparse.Namespace) -> int:
@@ -148,6 +168,7 @@ def add_parsers(sub: Any, positive_int: Any) -> None:
     )
     s.add_argument("--export", metavar="FILE.parquet", help="also write every row of the store to Parquet")
     s.add_argument("--json", action="store_true", help='print {"ran", "skipped", "failed", "rows"}')
+    s.add_argument("--dry-run", action="store_true", help="count the runs and those already stored; run none")
     s.set_defaults(func=cmd_sweep)
 
     r = sub.add_parser("report", help="charts (PNG) and a Markdown table of a sweep's results")

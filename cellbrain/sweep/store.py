@@ -32,8 +32,9 @@ class ResultStore:
     def shown(self) -> str:
         return self._db.shown
 
-    def setup(self, *, create: bool = True) -> None:
-        """Connect (and create the table, unless ``create=False``: then it must exist)."""
+    def setup(self, *, create: bool = True) -> bool:
+        """Connect and create the table; with ``create=False`` write nothing and say whether the
+        table exists (the store's other methods need it)."""
         import sqlalchemy as sa
 
         meta = sa.MetaData()
@@ -49,7 +50,7 @@ class ResultStore:
             sa.Column("wall_s", sa.Float, nullable=False),
             sa.Column("finished", sa.Float, nullable=False),  # Unix time the row was written
         )
-        self._db.connect(meta, create=create)
+        return self._db.connect(meta, create=create)
 
     def put(self, run: Run, metrics: dict[str, Any] | None, error: str, wall_s: float) -> None:
         """Store one run's outcome (replacing an earlier failure of the same run)."""
@@ -144,10 +145,8 @@ def read_results(spec: str) -> list[dict[str, Any]]:
         raise CellbrainError(f"results store {spec} does not exist (give a sweep's --store)")
     store = ResultStore(spec)
     try:
-        store.setup(create=False)
-    except CellbrainError as exc:
-        raise CellbrainError(f"{exc}: not a sweep's results (give a sweep's --store)") from None
-    try:
+        if not store.setup(create=False):
+            raise CellbrainError(f"{store.shown} holds no sweep results (give a sweep's --store)")
         return store.rows()
     finally:
         store.close()

@@ -106,9 +106,8 @@ def test_report_of_another_database_is_an_error_and_writes_nothing_there(tmp_pat
         text=True,
     )
     assert proc.returncode == 2
-    assert proc.stderr == (
-        f"cellbrain: error: sqlite:///{db} has no table 'sweep_results': "
-        "not a sweep's results (give a sweep's --store)\n"
+    assert (
+        proc.stderr == f"cellbrain: error: sqlite:///{db} holds no sweep results (give a sweep's --store)\n"
     )
     assert db.read_bytes() == before
     with sqlite3.connect(db) as conn:

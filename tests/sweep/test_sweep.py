@@ -343,3 +343,57 @@ def test_a_sweep_on_an_existing_cluster_by_address(tmp_path):
     finally:
         subprocess.run([ray_cli, "stop", "--force"], capture_output=True, timeout=120)
         shutil.rmtree(temp, ignore_errors=True)
+
+
+def test_a_dry_run_counts_and_writes_nothing(tmp_path):
+    db = tmp_path / "s.db"
+    args = ["sweep", "--policy", "rules,reactive", "--seeds", "3", "--physics", "kinematic", "--workers", "0"]
+    proc = _cellbrain(*args, "--store", str(db), "--dry-run", "--json")
+    assert proc.returncode == 0 and json.loads(proc.stdout) == {"runs": 6, "finished": 0, "to_run": 6}
+    assert not db.exists()
+    ran = _cellbrain(*args, "--seeds", "1", "--store", str(db))  # the last --seeds counts
+    assert ran.returncode == 0, ran.stderr
+    before = db.read_bytes()
+    proc = _cellbrain(*args, "--store", str(db), "--dry-run")
+    assert proc.stdout == "6 runs, 2 finished, 4 to run\n"
+    assert db.read_bytes() == before
+
+
+def test_an_interrupted_sweep_keeps_what_finished_and_resumes(tmp_path):
+    import signal
+    import time
+
+    db = tmp_path / "s.db"
+    args = [
+        "sweep",
+        "--seeds",
+        "30",
+        "--physics",
+        "kinematic",
+        "--workers",
+        "0",
+        "--store",
+        str(db),
+        "--json",
+    ]
+    proc = subprocess.Popen([sys.executable, "-m", "cellbrain", *args], stdout=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and (not db.exists() or _ok_rows(db) < 3):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and out == ""
+    kept = _ok_rows(db)
+    assert 3 <= kept < 30
+    with sqlite3.connect(db) as conn:
+        assert all(json.loads(m)["completed"] for (m,) in conn.execute("select metrics from sweep_results"))
+    again = _cellbrain(*args)
+    assert json.loads(again.stdout) == {"ran": 30 - kept, "skipped": kept, "failed": 0, "rows": 30}
+
+
+def _ok_rows(db):
+    try:
+        with sqlite3.connect(db) as conn:
+            return conn.execute("select count(*) from sweep_results where status = 'ok'").fetchone()[0]
+    except sqlite3.OperationalError:  # not created yet
+        return 0
