@@ -42,7 +42,7 @@ def _on_a_terminal(args: list[str]) -> str:
 
 @pytest.mark.parametrize(("args", "unit"), [(SWEEP, "run"), (SIMULATE, "episode")])
 def test_a_terminal_gets_a_bar_with_an_eta(tmp_path, args, unit):
-    extra = ["--store", str(tmp_path / "s.db")] if args is SWEEP else []
+    extra = ["--out", str(tmp_path / "s.db")] if args is SWEEP else []
     out = _on_a_terminal([*args, *extra])
     assert re.search(rf"2/2 \[[0-9:]+<[0-9:]+, [ 0-9.?]+(s/{unit}|{unit}/s)", out), out
 
@@ -56,14 +56,14 @@ def test_grasp_training_shows_its_epochs(tmp_path):
 
 @pytest.mark.parametrize("args", [SWEEP, SIMULATE])
 def test_json_output_has_no_bar(tmp_path, args):
-    extra = ["--store", str(tmp_path / "s.db")] if args is SWEEP else []
+    extra = ["--out", str(tmp_path / "s.db")] if args is SWEEP else []
     out = _on_a_terminal([*args, *extra, "--json"])
     assert "it/s" not in out and "/2 [" not in out, out
 
 
 def test_no_bar_when_not_a_terminal(tmp_path):
     proc = subprocess.run(
-        [sys.executable, "-m", "cellbrain", *SWEEP, "--store", str(tmp_path / "s.db")],
+        [sys.executable, "-m", "cellbrain", *SWEEP, "--out", str(tmp_path / "s.db")],
         capture_output=True,
         text=True,
     )

@@ -58,6 +58,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         flags=[_absolute(f) for f in args.flags] if args.flags else [""],
         perceptions=_listed(args.perception, "oracle"),
         seeds=range(args.first_seed, args.first_seed + args.seeds),
+        episodes=args.episodes,
         physics=args.physics,
         rules=_absolute(args.rules) if args.rules else "",
         max_time=args.max_time,
@@ -138,14 +139,33 @@ def cmd_report(args: argparse.Namespace) -> int:
 def add_parsers(sub: Any, positive_int: Any) -> None:
     """Add ``sweep`` and ``report`` to the ``cellbrain`` sub-commands."""
     s = sub.add_parser("sweep", help="run a grid of episodes on Ray, each result stored as it completes")
-    s.add_argument("--policy", action="append", metavar="P[,P]", help="policies (repeatable; default rules)")
-    s.add_argument("--operator", action="append", metavar="O[,O]", help="operator profiles (default default)")
+    s.add_argument(
+        "--policies", "--policy", dest="policy", action="append", metavar="P[,P]", help="default rules"
+    )
+    s.add_argument(
+        "--operators",
+        "--operator",
+        dest="operator",
+        action="append",
+        metavar="O[,O]",
+        help="operator profiles (default default)",
+    )
     s.add_argument(
         "--flags", action="append", metavar="FILE", help="flag files (repeatable; default packaged)"
     )
-    s.add_argument("--perception", action="append", metavar="NAME[,NAME]", help="default oracle")
+    s.add_argument(
+        "--perceptions",
+        "--perception",
+        dest="perception",
+        action="append",
+        metavar="P[,P]",
+        help="default oracle",
+    )
     s.add_argument("--seeds", type=positive_int, default=10, metavar="N", help="seeds per cell (default 10)")
     s.add_argument("--first-seed", type=int, default=0, metavar="S")
+    s.add_argument(
+        "--episodes", type=positive_int, default=1, metavar="K", help="episodes per seed (default 1)"
+    )
     s.add_argument(
         "--physics", choices=PHYSICS_CHOICES, default="physics", help="physics (default) or kinematic"
     )
@@ -155,10 +175,12 @@ def add_parsers(sub: Any, positive_int: Any) -> None:
     s.add_argument("--realism", metavar="OPTS", help="camera perception: lighting,noise,occlusion")
     s.add_argument("--plugin", action="append", metavar="PATH.py|MODULE")
     s.add_argument(
+        "--out",
         "--store",
+        dest="store",
         default=DEFAULT_STORE,
         metavar="URL|FILE",
-        help=f"results database (default {DEFAULT_STORE})",
+        help=f"the results database (default {DEFAULT_STORE})",
     )
     s.add_argument(
         "--workers", type=_workers, default=2, metavar="N", help="Ray workers (0: in this process)"

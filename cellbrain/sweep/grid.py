@@ -27,6 +27,7 @@ class Run:
     flags: str  # a flag file, or "" for the packaged default
     perception: str
     seed: int
+    episode: int = 0  # the episode index under the seed (as in ``simulate --seed S --episodes K``)
     physics: str = "physics"
     rules: str = ""  # a rule file, or "" for the default (packaged, or generated from ``flags``)
     max_time: float = 240.0
@@ -54,21 +55,24 @@ class Run:
 
     @property
     def group(self) -> tuple[Any, ...]:
-        """Everything but the seed: runs of one group share a simulation in a worker."""
+        """Everything but the seed and episode: runs of one group share a simulation in a worker."""
         doc = self.config()
         doc.pop("seed")
+        doc.pop("episode")
         return tuple(sorted((k, json.dumps(v)) for k, v in doc.items()))
 
 
 @dataclass(frozen=True)
 class Grid:
-    """The cross product of the axes; ``runs()`` lists it, grouped so that seeds vary fastest."""
+    """The cross product of the axes, ``episodes`` episodes per seed; ``runs()`` lists it,
+    grouped so that seeds and episodes vary fastest."""
 
     policies: Sequence[str] = ("rules",)
     operators: Sequence[str] = ("default",)
     flags: Sequence[str] = ("",)
     perceptions: Sequence[str] = ("oracle",)
     seeds: Sequence[int] = (0,)
+    episodes: int = 1
     physics: str = "physics"
     rules: str = ""
     max_time: float = 240.0
@@ -80,8 +84,8 @@ class Grid:
         plugins = tuple(self.plugins)
         common = (_digest(self.rules or None), *(_digest(p) if p.endswith(".py") else p for p in plugins))
         digests = {f: (_digest(f or None), *common) for f in self.flags}
-        for policy, operator, flags, perception, seed in product(
-            self.policies, self.operators, self.flags, self.perceptions, self.seeds
+        for policy, operator, flags, perception, seed, episode in product(
+            self.policies, self.operators, self.flags, self.perceptions, self.seeds, range(self.episodes)
         ):
             yield Run(
                 policy=policy,
@@ -89,6 +93,7 @@ class Grid:
                 flags=flags,
                 perception=perception,
                 seed=seed,
+                episode=episode,
                 physics=self.physics,
                 rules=self.rules,
                 max_time=self.max_time,

@@ -28,7 +28,7 @@ class Worker:
         t0 = time.perf_counter()
         try:
             sim = self._simulation(run)
-            metrics: dict[str, Any] | None = sim.run_episode(0, run.seed)
+            metrics: dict[str, Any] | None = sim.run_episode(run.episode, run.seed)
             error = ""
         except Exception as exc:  # a failing run is recorded and the sweep goes on
             metrics = None

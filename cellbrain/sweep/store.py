@@ -13,7 +13,7 @@ from ..errors import CellbrainError
 from .grid import Run
 
 TABLE = "sweep_results"
-COLUMNS = ("policy", "operator", "flags", "perception", "physics", "seed")  # the grid's axes
+COLUMNS = ("policy", "operator", "flags", "perception", "physics", "seed", "episode")  # the grid's axes
 
 
 def store_url(spec: str) -> str:
@@ -42,7 +42,10 @@ class ResultStore:
             TABLE,
             meta,
             sa.Column("key", sa.String(64), primary_key=True),
-            *(sa.Column(c, sa.Integer if c == "seed" else sa.String(300), nullable=False) for c in COLUMNS),
+            *(
+                sa.Column(c, sa.Integer if c in ("seed", "episode") else sa.String(300), nullable=False)
+                for c in COLUMNS
+            ),
             sa.Column("status", sa.String(16), nullable=False),  # "ok" or "failed"
             sa.Column("error", sa.Text, nullable=False),
             sa.Column("config", sa.Text, nullable=False),
@@ -142,11 +145,11 @@ def read_results(spec: str) -> list[dict[str, Any]]:
         except Exception as exc:  # pyarrow raises its own error types
             raise CellbrainError(f"{spec}: not a readable Parquet file ({exc})") from None
     if "://" not in spec and not path.is_file():
-        raise CellbrainError(f"results store {spec} does not exist (give a sweep's --store)")
+        raise CellbrainError(f"results store {spec} does not exist (give a sweep's --out)")
     store = ResultStore(spec)
     try:
         if not store.setup(create=False):
-            raise CellbrainError(f"{store.shown} holds no sweep results (give a sweep's --store)")
+            raise CellbrainError(f"{store.shown} holds no sweep results (give a sweep's --out)")
         return store.rows()
     finally:
         store.close()

@@ -85,7 +85,7 @@ def test_report_of_nothing_is_an_error(tmp_path):
     assert proc.returncode == 2
     assert (
         proc.stderr
-        == f"cellbrain: error: results store {tmp_path / 'none.db'} does not exist (give a sweep's --store)\n"
+        == f"cellbrain: error: results store {tmp_path / 'none.db'} does not exist (give a sweep's --out)\n"
     )
     assert not (tmp_path / "o").exists()
 
@@ -106,9 +106,7 @@ def test_report_of_another_database_is_an_error_and_writes_nothing_there(tmp_pat
         text=True,
     )
     assert proc.returncode == 2
-    assert (
-        proc.stderr == f"cellbrain: error: sqlite:///{db} holds no sweep results (give a sweep's --store)\n"
-    )
+    assert proc.stderr == f"cellbrain: error: sqlite:///{db} holds no sweep results (give a sweep's --out)\n"
     assert db.read_bytes() == before
     with sqlite3.connect(db) as conn:
         assert conn.execute("select name from sqlite_master where type = 'table'").fetchall() == [

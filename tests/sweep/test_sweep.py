@@ -141,11 +141,11 @@ def test_export_and_read_back_parquet(tmp_path, store):
 
 def test_sweep_cli_json_counts_and_resume(tmp_path):
     db = tmp_path / "sweep.db"
-    args = ["sweep", "--policy", "rules", "--seeds", "2", "--physics", "kinematic", "--workers", "0"]
-    proc = _cellbrain(*args, "--store", str(db), "--json")
+    args = ["sweep", "--policies", "rules", "--seeds", "2", "--physics", "kinematic", "--workers", "0"]
+    proc = _cellbrain(*args, "--out", str(db), "--json")
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout) == {"ran": 2, "skipped": 0, "failed": 0, "rows": 2}
-    proc = _cellbrain(*args, "--store", str(db), "--json", "--seeds", "3")
+    proc = _cellbrain(*args, "--out", str(db), "--json", "--seeds", "3")
     assert json.loads(proc.stdout) == {"ran": 1, "skipped": 2, "failed": 0, "rows": 3}
     with sqlite3.connect(db) as conn:
         assert conn.execute("select count(*) from sweep_results where status = 'ok'").fetchone() == (3,)
@@ -158,25 +158,25 @@ HINT = "expected a URL such as sqlite:///cell.db or postgresql://user@host/dbnam
     ("extra", "message"),
     [
         (
-            ["--policy", "rules,rulez"],
+            ["--policies", "rules,rulez"],
             "cellbrain: error: unknown policy 'rulez'; did you mean 'rules'? "
             "(valid: expected, learned, oracle, probability, reactive, rules)",
         ),
         (
-            ["--operator", "hastey"],
+            ["--operators", "hastey"],
             "cellbrain: error: unknown operator profile 'hastey'; did you mean 'hasty'? "
             "(valid: careful, default, erratic, hasty, intruder, starts_flags)",
         ),
         (["--flags", "nowhere.yaml"], "cellbrain: error: flag file nowhere.yaml does not exist"),
-        (["--store", "not a url://x"], f"cellbrain: error: malformed store URL 'not a url://x'; {HINT}"),
+        (["--out", "not a url://x"], f"cellbrain: error: malformed store URL 'not a url://x'; {HINT}"),
         (
-            ["--store", "postgresql+nodriver://x/y"],
+            ["--out", "postgresql+nodriver://x/y"],
             f"cellbrain: error: no database driver for postgresql+nodriver://x/y; {HINT}",
         ),
         (["--export", "out.csv"], "cellbrain: error: --export out.csv: expected a .parquet file"),
         (["--realism", "noise"], "cellbrain: error: --realism applies to --perception camera"),
         (
-            ["--perception", "camera", "--realism", "fog"],
+            ["--perceptions", "camera", "--realism", "fog"],
             "cellbrain: error: unknown realism option 'fog'; expected lighting, noise, occlusion",
         ),
         (
@@ -193,12 +193,12 @@ HINT = "expected a URL such as sqlite:///cell.db or postgresql://user@host/dbnam
 def test_sweep_bad_input_is_one_line_and_runs_nothing(tmp_path, extra, message):
     db = tmp_path / "sweep.db"
     proc = _cellbrain(
-        "sweep", "--physics", "kinematic", "--seeds", "1", "--workers", "0", "--store", str(db), *extra
+        "sweep", "--physics", "kinematic", "--seeds", "1", "--workers", "0", "--out", str(db), *extra
     )
     assert proc.returncode == 2, proc.stderr
     assert proc.stdout == ""
     assert proc.stderr == message + "\n"
-    if "--store" not in extra:
+    if "--out" not in extra:
         assert not db.exists()  # checked before the store is even created
 
 
@@ -336,7 +336,7 @@ def test_a_sweep_on_an_existing_cluster_by_address(tmp_path):
     subprocess.run([*start, f"--temp-dir={temp}"], check=True, capture_output=True, timeout=120)
     try:
         db = tmp_path / "r.db"
-        args = ["sweep", "--policy", "rules", "--seeds", "2", "--physics", "kinematic", "--store", str(db)]
+        args = ["sweep", "--policies", "rules", "--seeds", "2", "--physics", "kinematic", "--out", str(db)]
         proc = _cellbrain(*args, "--address", f"127.0.0.1:{port}", "--json")
         assert proc.returncode == 0, proc.stderr
         assert json.loads(proc.stdout) == {"ran": 2, "skipped": 0, "failed": 0, "rows": 2}
@@ -347,14 +347,24 @@ def test_a_sweep_on_an_existing_cluster_by_address(tmp_path):
 
 def test_a_dry_run_counts_and_writes_nothing(tmp_path):
     db = tmp_path / "s.db"
-    args = ["sweep", "--policy", "rules,reactive", "--seeds", "3", "--physics", "kinematic", "--workers", "0"]
-    proc = _cellbrain(*args, "--store", str(db), "--dry-run", "--json")
+    args = [
+        "sweep",
+        "--policies",
+        "rules,reactive",
+        "--seeds",
+        "3",
+        "--physics",
+        "kinematic",
+        "--workers",
+        "0",
+    ]
+    proc = _cellbrain(*args, "--out", str(db), "--dry-run", "--json")
     assert proc.returncode == 0 and json.loads(proc.stdout) == {"runs": 6, "finished": 0, "to_run": 6}
     assert not db.exists()
-    ran = _cellbrain(*args, "--seeds", "1", "--store", str(db))  # the last --seeds counts
+    ran = _cellbrain(*args, "--seeds", "1", "--out", str(db))  # the last --seeds counts
     assert ran.returncode == 0, ran.stderr
     before = db.read_bytes()
-    proc = _cellbrain(*args, "--store", str(db), "--dry-run")
+    proc = _cellbrain(*args, "--out", str(db), "--dry-run")
     assert proc.stdout == "6 runs, 2 finished, 4 to run\n"
     assert db.read_bytes() == before
 
@@ -372,7 +382,7 @@ def test_an_interrupted_sweep_keeps_what_finished_and_resumes(tmp_path):
         "kinematic",
         "--workers",
         "0",
-        "--store",
+        "--out",
         str(db),
         "--json",
     ]
@@ -397,3 +407,29 @@ def _ok_rows(db):
             return conn.execute("select count(*) from sweep_results where status = 'ok'").fetchone()[0]
     except sqlite3.OperationalError:  # not created yet
         return 0
+
+
+def test_the_documented_command_line_and_episodes_numbered_as_simulate_numbers_them(tmp_path):
+    db = tmp_path / "r.db"
+    proc = _cellbrain(
+        *("sweep", "--policies", "rules,reactive", "--operators", "default,hasty", "--seeds", "1"),
+        *("--episodes", "2", "--workers", "0", "--out", str(db), "--physics", "kinematic", "--json"),
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout) == {"ran": 8, "skipped": 0, "failed": 0, "rows": 8}
+    rows = {(r["policy"], r["operator"], r["episode"]): r for r in read_results(str(db))}
+    assert sorted(rows) == [
+        (p, o, e) for p in ("reactive", "rules") for o in ("default", "hasty") for e in (0, 1)
+    ]
+    sim = _cellbrain(
+        *("simulate", "--policy", "rules", "--operator", "hasty", "--seed", "0", "--episodes", "2"),
+        *("--physics", "kinematic", "--json"),
+    )
+    episodes = json.loads(sim.stdout)["episodes"]
+    for e in (0, 1):
+        row = rows[("rules", "hasty", e)]
+        assert (row["flag"], row["makespan_s"], json.loads(row["built"])) == (
+            episodes[e]["flag"],
+            episodes[e]["makespan_s"],
+            episodes[e]["built"],
+        )
