@@ -25,14 +25,22 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected at least 1, found {value}")
-    return value
+def whole_number(least: int, expected: str | None = None) -> Callable[[str], int]:
+    """An argparse type: a whole number of at least ``least`` (``expected`` words the bound)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from None
+        if value < least:
+            raise argparse.ArgumentTypeError(f"expected {expected or f'at least {least}'}, found {value}")
+        return value
+
+    return parse
+
+
+_positive_int = whole_number(1)
 
 
 def _positive_float(text: str) -> float:
@@ -199,32 +207,17 @@ def _table(doc: dict[str, Any]) -> str:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from .assets import default_flags_path, default_rules_path
+    from .assets import default_flags_path
     from .flags import load_flags
-    from .rules import load_rules
+    from .sim.episode import simulation_rules
+    from .sim.render import check_realism
 
     plugins = _plugins(args)
-    if args.realism and args.perception != "camera":
-        raise CellbrainError("--realism applies to --perception camera")
-    if args.realism:
-        from .sim.render import Realism
-
-        try:
-            Realism.parse(args.realism)
-        except ValueError as exc:
-            raise CellbrainError(str(exc)) from None
+    check_realism(args.realism, [args.perception])
     flags = load_flags(args.flags or default_flags_path())
-    if args.rules:
-        rules = load_rules(args.rules, flags=flags)
-    elif not args.flags:
-        rules = load_rules(default_rules_path(), flags=flags)
-    elif args.policy == "rules":
-        from .generate import rules_from_flags
-
-        rules = rules_from_flags(flags)
+    rules = simulation_rules(flags, flags_file=args.flags, rules_file=args.rules, policy=args.policy)
+    if args.flags and not args.rules and args.policy == "rules":
         print(f"cellbrain: no --rules given: using rules generated from {args.flags}", file=sys.stderr)
-    else:
-        rules = None
     if args.target is not None:
         flags.flag(args.target)  # unknown flag: one-line error with a suggestion
     if (args.rerun or args.timeline != "jsonl") and not args.record:
@@ -667,7 +660,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .sweep.command import add_parsers as add_sweep_parsers
 
-    add_sweep_parsers(sub, _positive_int)
+    add_sweep_parsers(sub, whole_number)
 
     per = sub.add_parser("perception", help="camera perception tools")
     psub = per.add_subparsers(dest="perception_command", required=True, parser_class=_Parser)

@@ -258,25 +258,23 @@ class Engine:
     def _sync(self, specs: list[FactSpec]) -> bool:
         """Make working memory hold exactly these facts; True if anything changed.
 
-        A fact is built only when it is not already in working memory (most ticks build none).
+        A fact is built only when it is not already in working memory (most ticks build none);
+        when the keys differ, something is retracted or declared.
         """
         assert self._engine is not None
         wanted = {(cls.__name__, frozenset(items)): (cls, items) for cls, items in specs}
         if wanted.keys() == self._synced.keys():
             return False
-        changed = False
         # FactList-level changes are matched in one Rete pass when ``run()`` starts.
         factlist = self._engine.facts
         for key in [k for k in self._synced if k not in wanted]:
             factlist.retract(self._synced.pop(key))
-            changed = True
         for key, (cls, items) in wanted.items():
             if key not in self._synced:
                 declared = factlist.declare(cls(**dict(items)))
-                changed = True
                 if declared is not None:
                     self._synced[key] = declared
-        return changed
+        return True
 
     def tick(
         self,

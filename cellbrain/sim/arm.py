@@ -349,15 +349,20 @@ class PybulletArm:
                 return name
         return None
 
+    def grasp_offset(self, body: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Where ``body`` is in the TCP's frame: position and quaternion."""
+        p, c = self.world.p, self.world.client
+        state = self.tcp_state()
+        block_pos, block_orn = p.getBasePositionAndOrientation(body, physicsClientId=c)
+        inv_pos, inv_orn = p.invertTransform(state[4], state[5])
+        rel_pos, rel_orn = p.multiplyTransforms(inv_pos, inv_orn, block_pos, block_orn)
+        return tuple(rel_pos), tuple(rel_orn)
+
     def _attach(self, name: str) -> None:
         w = self.world
         p, c = w.p, w.client
         body = w.blocks[name].body
-        state = p.getLinkState(w.robot, self.tcp, computeForwardKinematics=True, physicsClientId=c)
-        tcp_pos, tcp_orn = state[4], state[5]
-        block_pos, block_orn = p.getBasePositionAndOrientation(body, physicsClientId=c)
-        inv_pos, inv_orn = p.invertTransform(tcp_pos, tcp_orn)
-        rel_pos, rel_orn = p.multiplyTransforms(inv_pos, inv_orn, block_pos, block_orn)
+        rel_pos, rel_orn = self.grasp_offset(body)
         self.constraint = p.createConstraint(
             w.robot,
             self.tcp,

@@ -56,6 +56,22 @@ def _xyz(pose: Pose) -> str:
     return f"({pose.x:.3f}, {pose.y:.3f}, {pose.z:.3f})"
 
 
+def simulation_rules(
+    flags: FlagSet, *, flags_file: str | None, rules_file: str | None, policy: str
+) -> RuleSet | None:
+    """The rules a simulation runs: ``rules_file``; else with the packaged flags the packaged
+    rules; else, for the ``rules`` policy, rules generated from the flags; else none."""
+    from ..assets import default_rules_path
+    from ..generate import rules_from_flags
+    from ..rules import load_rules
+
+    if rules_file:
+        return load_rules(rules_file, flags=flags)
+    if not flags_file:
+        return load_rules(default_rules_path(), flags=flags)
+    return rules_from_flags(flags) if policy == "rules" else None
+
+
 @dataclass
 class SimConfig:
     """What to simulate; building it does no I/O."""

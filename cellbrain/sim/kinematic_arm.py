@@ -51,14 +51,8 @@ class KinematicArm(PybulletArm):
             w.p.resetJointState(w.robot, j, opening, physicsClientId=w.client)
 
     def _attach(self, name: str) -> None:
-        w = self.world
-        p, c = w.p, w.client
-        body = w.blocks[name].body
-        state = self.tcp_state()
-        block_pos, block_orn = p.getBasePositionAndOrientation(body, physicsClientId=c)
-        inv_pos, inv_orn = p.invertTransform(state[4], state[5])
-        rel_pos, rel_orn = p.multiplyTransforms(inv_pos, inv_orn, block_pos, block_orn)
-        self._carry = (body, tuple(rel_pos), tuple(rel_orn))
+        body = self.world.blocks[name].body
+        self._carry = (body, *self.grasp_offset(body))
         self.holding = name
 
     def release(self) -> None:

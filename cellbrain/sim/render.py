@@ -9,12 +9,14 @@ operator's other arm resting over a signal block now and then.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import CellbrainError
 from ..vision.camera import Camera
 from .world import SimWorld
 
@@ -47,6 +49,18 @@ class Realism:
                 f"unknown realism option {sorted(unknown)[0]!r}; expected lighting, noise, occlusion"
             )
         return cls("lighting" in names, 20.0 if "noise" in names else 0.0, "occlusion" in names)
+
+
+def check_realism(realism: str | None, perceptions: Iterable[str]) -> None:
+    """Realism options must be known and apply only to camera perception (``CellbrainError``)."""
+    if not realism:
+        return
+    if set(perceptions) != {"camera"}:
+        raise CellbrainError("--realism applies to --perception camera")
+    try:
+        Realism.parse(realism)
+    except ValueError as exc:
+        raise CellbrainError(str(exc)) from None
 
 
 class SceneRenderer:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
-import math
 import os
 import sys
 from collections.abc import Iterator, Sequence
@@ -275,7 +274,7 @@ class SimWorld:
     def at(self, block: str, pose: Pose | tuple[float, float, float], tol: float = TOL) -> bool:
         x, y, z = self.position(self.blocks[block].body)
         px, py, pz = (pose.x, pose.y, pose.z) if isinstance(pose, Pose) else pose
-        return math.dist((x, y, z), (px, py, pz)) < tol
+        return (x - px) ** 2 + (y - py) ** 2 + (z - pz) ** 2 < tol * tol
 
     def handover_side(self, pos: tuple[float, float, float], *, resting: bool = True) -> str | None:
         """The handover mat under ``pos`` (and, if ``resting``, low enough to lie on it), if any."""
@@ -288,7 +287,4 @@ class SimWorld:
         return None
 
     def in_stock(self, block: str) -> bool:
-        b = self.blocks[block]
-        x, y, z = self.position(b.body)
-        s = b.slot
-        return (x - s.x) ** 2 + (y - s.y) ** 2 + (z - s.z) ** 2 < TOL * TOL
+        return self.at(block, self.blocks[block].slot)

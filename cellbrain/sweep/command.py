@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -32,16 +33,6 @@ def _absolute(path: str) -> str:
         if path.endswith(".py") or "/" in path or Path(path).exists()
         else path
     )
-
-
-def _workers(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected 0 (this process) or more, found {value}")
-    return value
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -136,8 +127,10 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_parsers(sub: Any, positive_int: Any) -> None:
-    """Add ``sweep`` and ``report`` to the ``cellbrain`` sub-commands."""
+def add_parsers(sub: Any, whole_number: Callable[..., Callable[[str], int]]) -> None:
+    """Add ``sweep`` and ``report`` to the ``cellbrain`` sub-commands (``whole_number`` is the
+    CLI's argparse type for bounded whole numbers)."""
+    positive_int = whole_number(1)
     s = sub.add_parser("sweep", help="run a grid of episodes on Ray, each result stored as it completes")
     s.add_argument(
         "--policies", "--policy", dest="policy", action="append", metavar="P[,P]", help="default rules"
@@ -183,7 +176,11 @@ def add_parsers(sub: Any, positive_int: Any) -> None:
         help=f"the results database (default {DEFAULT_STORE})",
     )
     s.add_argument(
-        "--workers", type=_workers, default=2, metavar="N", help="Ray workers (0: in this process)"
+        "--workers",
+        type=whole_number(0, "0 (this process) or more"),
+        default=2,
+        metavar="N",
+        help="Ray workers (0: in this process)",
     )
     s.add_argument(
         "--address", metavar="HOST:PORT", help="an existing Ray cluster (default: start a local one)"

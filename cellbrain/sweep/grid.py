@@ -124,15 +124,9 @@ class Grid:
                 from ..errors import UnknownNameError
 
                 raise UnknownNameError("perception", name, known)
-        if self.realism:
-            from ..sim.render import Realism
+        from ..sim.render import check_realism
 
-            if set(self.perceptions) != {"camera"}:
-                raise CellbrainError("--realism applies to --perception camera")
-            try:
-                Realism.parse(self.realism)
-            except ValueError as exc:
-                raise CellbrainError(str(exc)) from None
+        check_realism(self.realism, self.perceptions)
         if self.physics not in PHYSICS_MODES:
             raise CellbrainError(f"--physics must be one of {', '.join(PHYSICS_MODES)}, not {self.physics!r}")
         for path in self.flags:
@@ -151,22 +145,15 @@ def sim_config(run: Run) -> Any:
     Runs are independent of each other and of the order they run in: the learning policies
     count flags in a store of their own (in memory), so each run starts from the prior.
     """
-    from ..assets import default_flags_path, default_rules_path
+    from ..assets import default_flags_path
     from ..flags import load_flags
-    from ..generate import rules_from_flags
     from ..plugins import activate, load_plugin
-    from ..rules import RuleSet, load_rules
     from ..sim import SimConfig, profile
+    from ..sim.episode import simulation_rules
 
     plugins = activate([load_plugin(p) for p in run.plugins])
     flags = load_flags(run.flags or default_flags_path())
-    rules: RuleSet | None
-    if run.rules:
-        rules = load_rules(run.rules, flags=flags)
-    elif not run.flags:
-        rules = load_rules(default_rules_path(), flags=flags)
-    else:
-        rules = rules_from_flags(flags) if run.policy == "rules" else None
+    rules = simulation_rules(flags, flags_file=run.flags, rules_file=run.rules, policy=run.policy)
     return SimConfig(
         flags=flags,
         rules=rules,

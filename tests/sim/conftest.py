@@ -3,13 +3,15 @@ from __future__ import annotations
 import pytest
 
 from cellbrain.sim.arm import PybulletArm
+from cellbrain.sim.kinematic_arm import KinematicArm
 from cellbrain.sim.layout import load_layout
 from cellbrain.sim.world import SimWorld
 
 
 @pytest.fixture
-def world(flags):
-    w = SimWorld(load_layout(), flags)
+def world(request, flags):
+    """The pybullet scene; ``parametrize("world", ["kinematic"], indirect=True)`` for kinematic mode."""
+    w = SimWorld(load_layout(), flags, physics=getattr(request, "param", "physics"))
     w.setup()
     yield w
     w.close()
@@ -17,7 +19,7 @@ def world(flags):
 
 @pytest.fixture
 def arm(world):
-    a = PybulletArm(world)
+    a = (KinematicArm if world.kinematic else PybulletArm)(world)
     a.setup()
     return a
 

@@ -9,24 +9,8 @@ import pytest
 from cellbrain.errors import UnknownNameError
 from cellbrain.sim import SimConfig, Simulation
 from cellbrain.sim.episode import STEPS
-from cellbrain.sim.kinematic_arm import KinematicArm
-from cellbrain.sim.layout import load_layout
-from cellbrain.sim.world import SimWorld
 
-
-@pytest.fixture
-def kworld(flags):
-    w = SimWorld(load_layout(), flags, physics="kinematic")
-    w.setup()
-    yield w
-    w.close()
-
-
-@pytest.fixture
-def karm(kworld):
-    a = KinematicArm(kworld)
-    a.setup()
-    return a
+KINEMATIC = pytest.mark.parametrize("world", ["kinematic"], indirect=True)
 
 
 def tick_until_idle(arm, limit=15.0):
@@ -49,62 +33,66 @@ def _pick(world, arm, slot):
     tick_until_idle(arm)
 
 
-def test_the_arm_is_exactly_where_its_trajectory_says(kworld, karm):
-    target = kworld.workspace.handover["right"].above(0.1)
-    karm.move(target)
-    kworld.advance(STEPS * 5)
-    karm.control()
-    planned = karm.plan.traj.at_time(kworld.t - karm.plan.t0)[0]
-    measured, velocity = karm.measured()
+@KINEMATIC
+def test_the_arm_is_exactly_where_its_trajectory_says(world, arm):
+    target = world.workspace.handover["right"].above(0.1)
+    arm.move(target)
+    world.advance(STEPS * 5)
+    arm.control()
+    planned = arm.plan.traj.at_time(world.t - arm.plan.t0)[0]
+    measured, velocity = arm.measured()
     assert max(abs(a - b) for a, b in zip(measured, planned, strict=True)) < 1e-9
     assert max(abs(v) for v in velocity) > 0.05  # the joint velocities are set too
-    tick_until_idle(karm)
-    tcp, _ = karm.tcp_pose()
+    tick_until_idle(arm)
+    tcp, _ = arm.tcp_pose()
     assert math.dist(tcp, (target.x, target.y, target.z)) < 1e-3
 
 
-def test_a_grasped_block_moves_with_the_tool_and_lands_on_the_mat(kworld, karm):
-    ws = kworld.workspace
+@KINEMATIC
+def test_a_grasped_block_moves_with_the_tool_and_lands_on_the_mat(world, arm):
+    ws = world.workspace
     slot = ws.slots[0]
-    _pick(kworld, karm, slot)
-    body = kworld.blocks[slot.block].body
-    assert karm.holding == slot.block and kworld.position(body)[2] > slot.pose.z + 0.05
+    _pick(world, arm, slot)
+    body = world.blocks[slot.block].body
+    assert arm.holding == slot.block and world.position(body)[2] > slot.pose.z + 0.05
     target = ws.handover["left"]
-    karm.move(target.above(0.05))
+    arm.move(target.above(0.05))
     worst = 0.0
-    while karm.status().busy:
-        kworld.advance(STEPS)
-        karm.control()
-        tcp, _ = karm.tcp_pose()
-        worst = max(worst, math.dist(tcp, kworld.position(body)))
+    while arm.status().busy:
+        world.advance(STEPS)
+        arm.control()
+        tcp, _ = arm.tcp_pose()
+        worst = max(worst, math.dist(tcp, world.position(body)))
     assert worst < 0.002
-    karm.release()  # 5 cm above the mat: it comes straight down onto it
-    tick_until_idle(karm)
-    x, y, z = kworld.position(body)
-    assert z == pytest.approx(kworld.layout.block_size / 2)
-    assert kworld.handover_side((x, y, z)) == "left" and not karm.status().holding
+    arm.release()  # 5 cm above the mat: it comes straight down onto it
+    tick_until_idle(arm)
+    x, y, z = world.position(body)
+    assert z == pytest.approx(world.layout.block_size / 2)
+    assert world.handover_side((x, y, z)) == "left" and not arm.status().holding
 
 
-def test_a_released_block_rests_on_a_block_below_or_falls_off_the_table(kworld, karm):
-    ws = kworld.workspace
+@KINEMATIC
+def test_a_released_block_rests_on_a_block_below_or_falls_off_the_table(world, arm):
+    ws = world.workspace
     below, moved = ws.slots[0], ws.slots[1]
-    size = kworld.layout.block_size
-    _pick(kworld, karm, moved)
-    karm.move(below.pose.above(size + 0.03))
-    tick_until_idle(karm)
-    karm.release()
-    body = kworld.blocks[moved.block].body
-    assert kworld.position(body)[2] == pytest.approx(below.pose.z + size)
-    (cx, cy), (sx, _) = kworld.layout.table_center, kworld.layout.table_size
-    kworld.move_body(body, (cx + sx, cy, 0.3))
-    assert kworld.support_height(body, cx + sx, cy, 0.3) == -1.0
+    size = world.layout.block_size
+    _pick(world, arm, moved)
+    arm.move(below.pose.above(size + 0.03))
+    tick_until_idle(arm)
+    arm.release()
+    body = world.blocks[moved.block].body
+    assert world.position(body)[2] == pytest.approx(below.pose.z + size)
+    (cx, cy), (sx, _) = world.layout.table_center, world.layout.table_size
+    world.move_body(body, (cx + sx, cy, 0.3))
+    assert world.support_height(body, cx + sx, cy, 0.3) == -1.0
 
 
-def test_nothing_falls_by_itself(kworld):
-    body = next(iter(kworld.blocks.values())).body
-    kworld.move_body(body, (0.5, 0.0, 0.4))
-    kworld.advance(STEPS * 10)
-    assert kworld.position(body) == (0.5, 0.0, 0.4)
+@KINEMATIC
+def test_nothing_falls_by_itself(world):
+    body = next(iter(world.blocks.values())).body
+    world.move_body(body, (0.5, 0.0, 0.4))
+    world.advance(STEPS * 10)
+    assert world.position(body) == (0.5, 0.0, 0.4)
 
 
 def test_an_unknown_physics_mode_is_refused(flags):
