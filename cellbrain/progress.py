@@ -30,6 +30,9 @@ class Progress:
             if postfix:
                 self._bar.set_postfix(postfix, refresh=False)
             self._bar.update(n)
+            # tqdm redraws at most every ``mininterval``: the last step must always show
+            if self._bar.total is not None and self._bar.n >= self._bar.total:
+                self._bar.refresh()
 
     def total(self, total: int) -> None:
         """Set (or correct) the number of steps."""

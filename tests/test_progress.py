@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import fcntl
+import io
 import os
 import pty
 import re
@@ -74,3 +75,19 @@ def test_a_disabled_bar_does_nothing():
     with Progress(3, "x", enabled=False) as bar:
         bar.update(val=1)
         assert not bar.shown
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_the_last_step_is_always_drawn(monkeypatch):
+    """Steps faster than tqdm's redraw interval still end on the final frame (no timing)."""
+    term = _Terminal()
+    monkeypatch.setattr(sys, "stderr", term)
+    with Progress(3, "episode") as bar:
+        for _ in range(3):
+            bar.update()
+        assert bar.shown
+    assert "3/3 [" in term.getvalue(), term.getvalue()
