@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -9,6 +10,7 @@ from typing import Protocol
 from ._experta import Fact, Rule
 from .arm import Arm
 from .engine import Engine
+from .errors import CellRuntimeError
 from .flags import FlagSet
 from .logs import get_logger
 from .memory import TaskMemory
@@ -44,6 +46,22 @@ class ManualClock:
 
 
 @dataclass(frozen=True)
+class Fault:
+    """What stopped the cell: when, in which stage, and the error."""
+
+    t: float
+    stage: str  # perception | arm | safety | engine | machine | memory
+    error: str  # the exception's type ("" when the machine reported the fault itself)
+    detail: str
+
+    @property
+    def message(self) -> str:
+        """``fault at t=6.0 s: perception: RuntimeError: camera unplugged``."""
+        what = f"{self.error}: {self.detail}" if self.error else self.detail
+        return f"fault at t={self.t:.1f} s: {self.stage}: {what}"
+
+
+@dataclass(frozen=True)
 class TickRecord:
     """What happened in one tick: the snapshot, the safety verdict, decisions, events."""
 
@@ -61,7 +79,8 @@ class Cell:
 
     A tick: perceive; the separation monitor judges the hand and tool and, if it must, stops
     the arm itself; the engine decides; the machine acts and reports events; memory records
-    the memory decisions and the events (so it never runs ahead of the machine).
+    the memory decisions and the events (so it never runs ahead of the machine). ``records``
+    keeps the last ``history`` ticks (``None``: all), so a cell can run for a whole shift.
     """
 
     def __init__(
@@ -73,6 +92,7 @@ class Cell:
         clock: Clock,
         memory: TaskMemory | None = None,
         monitor: SeparationMonitor | None = None,
+        history: int | None = 600,
     ) -> None:
         self.engine = engine
         self.machine = machine
@@ -80,8 +100,9 @@ class Cell:
         self.clock = clock
         self.memory = memory or TaskMemory()
         self.monitor = monitor or SeparationMonitor()
-        self.records: list[TickRecord] = []
+        self.records: deque[TickRecord] = deque(maxlen=history)
         self.keep_records = True
+        self.fault: Fault | None = None
 
     @classmethod
     def build(
@@ -115,31 +136,96 @@ class Cell:
         """Build the engine's Rete network (no other I/O happens in the cell itself)."""
         self.engine.setup()
 
-    def new_flag(self) -> None:
-        """Start a new flag: forget accepted stripes, refusals and requests."""
+    def new_flag(self, *, restocked: bool = True) -> None:
+        """Start a new flag: forget accepted stripes, refusals, requests and failed blocks.
+
+        ``restocked``: the operator has put every block back in its slot (the machine's stock
+        ledger is refilled). A delivery still under way belongs to the previous flag.
+        """
         self.memory.new_flag()
+        self.machine.new_flag(restocked=restocked)
+
+    def reset(self) -> None:
+        """The explicit reset that leaves ``fault`` (after a person has checked the cell)."""
+        if self.fault is not None:
+            log.info("fault reset", t=round(self.clock.now(), 3), fault=self.fault.message)
+        self.fault = None
+        self.machine.reset()
+        self.monitor.reset()
+
+    def _stop_for_fault(self, t: float, stage: str, exc: BaseException | str) -> None:
+        """Command a controlled stop and enter ``fault`` (the first fault is the one kept)."""
+        if isinstance(exc, BaseException):
+            import traceback
+
+            frames = traceback.extract_tb(exc.__traceback__)
+            where = f" ({frames[-1].filename.rsplit('/', 1)[-1]}:{frames[-1].lineno})" if frames else ""
+            fault = Fault(t, stage, type(exc).__name__, f"{exc}{where}")
+        else:
+            fault = Fault(t, stage, "", exc)
+        if self.fault is None:
+            self.fault = fault
+            log.error("fault", t=round(t, 3), stage=stage, error=fault.message)
+        try:
+            self.machine.enter_fault(fault.message)
+        except Exception as again:  # the machine itself is broken: stop the arm directly
+            log.error("fault while stopping", error=f"{type(again).__name__}: {again}")
+            try:
+                self.machine.arm.stop("controlled")
+            except Exception as arm_exc:
+                log.error("the arm did not take the stop", error=f"{type(arm_exc).__name__}: {arm_exc}")
 
     def tick(self) -> TickRecord:
-        """Observe, judge safety, decide, act, record, once."""
+        """Observe, judge safety, decide, act, record, once.
+
+        An exception in any stage (perception, the monitor, the engine and its policy and
+        rules, the machine, the arm) commands a controlled stop and puts the cell in
+        ``fault`` (``self.fault`` says where and why); a faulted cell only keeps the arm
+        stopped until ``reset()``. ``KeyboardInterrupt`` and ``SystemExit`` stop the arm too,
+        then propagate.
+        """
         t = self.clock.now()
-        obs = self.perception.observe(t)
-        arm = self.machine.arm
-        status = arm.status()
-        safety = self.monitor.update(t, obs.hand, status.tool, status.tool_velocity)
-        if safety.tripped:
-            arm.stop("controlled")
-            log.info("protective stop", t=round(t, 3), reason=safety.reason)
-        elif safety.clear:
-            arm.limit_speed(safety.speed_limit)
-        decisions = self.engine.tick(obs, self.memory, self.machine.snapshot(), safety)
+        if self.fault is not None:
+            return self._faulted_tick(t)
+        stage = "perception"
+        obs = Observation(t=t)
+        decisions: list[Fact] = []
+        events: list[Event] = []
+        safety = SafetyStatus(clear=False, reason="fault")
         before = len(self.machine.transitions)
-        events = self.machine.step(TickInput(t, decisions, obs, status, safety))
-        self.memory.t = t
-        for decision in decisions:
-            self.memory.apply(decision)
-        for event in events:
-            self.memory.record(event)
-            log.info(type(event).__name__.lower(), t=round(t, 3), **vars(event))
+        try:
+            obs = self.perception.observe(t)
+            if not isinstance(obs, Observation):
+                raise CellRuntimeError(f"observe() returned {type(obs).__name__}, not an Observation")
+            stage = "arm"
+            arm = self.machine.arm
+            status = arm.status()
+            stage = "safety"
+            safety = self.monitor.update(t, obs.hand, status.tool, status.tool_velocity, hand_t=obs.hand_t)
+            stage = "arm"
+            if safety.tripped:
+                arm.stop("controlled")
+                log.info("protective stop", t=round(t, 3), reason=safety.reason)
+            elif safety.clear:
+                arm.limit_speed(safety.speed_limit)
+            stage = "engine"
+            self.memory.t = t  # conditions and memory see this tick's time
+            decisions = self.engine.tick(obs, self.memory, self.machine.snapshot(), safety)
+            stage = "machine"
+            events = self.machine.step(TickInput(t, decisions, obs, status, safety))
+            stage = "memory"
+            for decision in decisions:
+                self.memory.apply(decision)
+            for event in events:
+                self.memory.record(event)
+                log.info(type(event).__name__.lower(), t=round(t, 3), **vars(event))
+            if self.machine.state == "fault" and self.fault is None:
+                self.fault = Fault(t, "machine", "", self.machine.cause)
+        except Exception as exc:
+            self._stop_for_fault(t, stage, exc)
+        except BaseException:
+            self._stop_for_fault(t, stage, "interrupted")
+            raise
         record = TickRecord(
             t,
             obs,
@@ -149,6 +235,20 @@ class Cell:
             self.machine.state,
             safety,
         )
+        if self.keep_records:
+            self.records.append(record)
+        return record
+
+    def _faulted_tick(self, t: float) -> TickRecord:
+        """In ``fault``: keep the arm at rest, decide nothing."""
+        try:
+            status = self.machine.arm.status()
+            if status.busy or status.tool_speed > 0.05:
+                self.machine.arm.stop("controlled")
+        except Exception as exc:
+            log.error("the arm does not answer in fault", error=f"{type(exc).__name__}: {exc}")
+        safety = SafetyStatus(clear=False, reason=f"fault: {self.fault.message if self.fault else ''}")
+        record = TickRecord(t, Observation(t=t), (), (), (), self.machine.state, safety)
         if self.keep_records:
             self.records.append(record)
         return record

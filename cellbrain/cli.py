@@ -206,8 +206,16 @@ def _table(doc: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+FAULTS_HELP = (
+    "inject faults, comma-separated: dropout:LOST/EVERY (s), flicker:P, occlusion:R (m), "
+    "noise:SIGMA (m), latency:S, crash:perception@T|crash:policy@T, arm@T "
+    "(e.g. dropout:1/2.5,noise:0.01; see docs/faults.md)"
+)
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     from .assets import default_flags_path
+    from .faults import parse_faults
     from .flags import load_flags
     from .sim.episode import simulation_rules
     from .sim.render import check_realism
@@ -246,6 +254,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         prior_strength=args.prior_strength,
         operator_flags=operator_flags,
         physics=args.physics,
+        faults=parse_faults(args.faults) if args.faults else None,
     )
     from .progress import Progress
 
@@ -277,7 +286,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     failed = [e for e in results if not e["completed"]]
     for e in failed:
         print(f"cellbrain: episode {e['episode']} did not complete: {e['failure']}", file=sys.stderr)
-    return EXIT_INCOMPLETE if failed else 0
+    violations = sum(e["separation_violations"] for e in results)
+    if violations:
+        print(
+            f"cellbrain: {violations} separation violations (ticks the tool moved inside the "
+            "protective separation of the true hand)",
+            file=sys.stderr,
+        )
+    return EXIT_INCOMPLETE if failed or violations else 0
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
@@ -615,6 +631,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--operator", default="default", metavar="PROFILE", help="operator profile (sim/operators.yaml)"
     )
     p.add_argument("--noise", action="store_true", help="add MediaPipe-like hand detection dropouts")
+    p.add_argument("--faults", metavar="SPEC", help=FAULTS_HELP)
     p.add_argument("--layout", metavar="FILE", help="cell layout file (default: the packaged sim/cell.yaml)")
     p.add_argument(
         "--max-time", type=float, default=240.0, metavar="S", help="give up after S simulated seconds"

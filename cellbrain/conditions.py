@@ -77,6 +77,13 @@ class Range:
         return (self.min is None or x >= self.min) and (self.max is None or x <= self.max)
 
 
+RESERVED = {
+    "stock": "policies receive the usable stock as candidates(stock=...)",
+    "confidence": "policies receive the grasp confidence as candidates(confidence=...)",
+}
+"""Names a condition may not take: they are keyword arguments of ``Policy.candidates``."""
+
+
 class ConditionRegistry:
     """Conditions by name, with where each came from."""
 
@@ -88,6 +95,11 @@ class ConditionRegistry:
         """Add ``condition`` (a name is registered once, unless by the same source)."""
         if not isinstance(condition, Condition):
             raise TypeError(f"expected a cellbrain.Condition, found {type(condition).__name__}")
+        if condition.name in RESERVED:
+            raise ValueError(
+                f"condition name {condition.name!r} is reserved ({RESERVED[condition.name]}); "
+                "choose another name"
+            )
         old = self.sources.get(condition.name)
         if old is not None and old != source:
             raise ValueError(f"condition {condition.name!r} is already registered (by {old})")

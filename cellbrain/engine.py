@@ -167,6 +167,8 @@ class Engine:
         """Hot reload: rebuild the engine (optionally with a new policy), keep working memory."""
         if policy is not None:
             self.policy = policy
+        # the policy's last answer and the last decisions were the old policy's and rules'
+        self._policy_key, self._policy_best, self._last, self._situation = None, [], None, None
         self.setup()
         log.info("engine reloaded", rules=len(self.rules()), facts=len(self._synced))
 

@@ -7,6 +7,9 @@ and from what the machine reports it did (``Started``, ``Aborted``, ``Delivered`
 A request lives until it is *served* (a block of its colour is accepted as the next stripe),
 *declined* with a reason (no usable block left), *superseded* (the operator accepts another
 block or asks for something else) or *withdrawn* (the operator refuses the very block).
+A later request supersedes only earlier ones, never one made in the same tick, nor the one
+whose block is already on its way; an accepted block supersedes only the requests made
+before its fetch started (one made while it was being put down is for the next stripe).
 """
 
 from __future__ import annotations
@@ -47,6 +50,7 @@ class TaskMemory:
     failures: dict[str, str] = field(default_factory=dict)  # colour -> last failure reason
     explicit_requests: int = 0
     t: float = 0.0  # time of the tick being applied
+    in_flight: tuple[str, float] | None = None  # (colour, start time) of the fetch under way
 
     @property
     def requests(self) -> list[str]:
@@ -63,7 +67,10 @@ class TaskMemory:
         self.delivered.clear()
         self.rejected.clear()
         self.history.clear()
+        self.unavailable.clear()
+        self.failures.clear()
         self.explicit_requests = 0
+        self.in_flight = None  # a delivery still under way belongs to the previous flag
 
     def finish_flag(self) -> None:
         """The flag is complete: requests still pending (made after its last block came) are moot."""
@@ -73,12 +80,13 @@ class TaskMemory:
         """The longest time a request waited for its answer (pending ones: until ``now``)."""
         return max((((r.t_end if r.t_end is not None else now) - r.t) for r in self.history), default=0.0)
 
-    def accept(self, color: str) -> None:
-        """``color`` is the next stripe: its requests are served, others superseded."""
+    def accept(self, color: str, since: float | None = None) -> None:
+        """``color`` is the next stripe: its requests are served, others made before ``since``
+        (the start of its fetch; default: now) superseded."""
         self.delivered.append(color)
         self.rejected.clear()
         self._close(lambda r: r.color == color, "served", f"{color} accepted")
-        self._close(lambda r: True, "superseded", f"{color} accepted instead")
+        self._close(lambda r: since is None or r.t < since, "superseded", f"{color} accepted instead")
 
     def stock(self, seen: dict[str, int]) -> dict[str, int]:
         """Usable blocks per colour: what perception sees minus blocks a failed fetch took out."""
@@ -88,7 +96,10 @@ class TaskMemory:
         """Record a memory decision (``Ask``, ``Decline``, ``Accept``); others are ignored here."""
         if isinstance(decision, Ask):
             color = decision["color"]
-            self._close(lambda r: r.color != color, "superseded", f"asked for {color}")
+            coming = self.in_flight[0] if self.in_flight else None
+            self._close(
+                lambda r: r.color not in (color, coming) and r.t < self.t, "superseded", f"asked for {color}"
+            )
             if color not in self.requests:
                 self.history.append(RequestRecord(color, self.t))
                 self.explicit_requests += 1
@@ -104,17 +115,26 @@ class TaskMemory:
 
     def record(self, event: Any) -> None:
         """Record what the machine reports it did (events of ``cellbrain.statemachine``)."""
-        from .statemachine import Aborted, Delivered, Failed
+        from .statemachine import Aborted, Delivered, Failed, Started
 
-        if isinstance(event, Delivered):
-            self.accept(event.color)
+        if isinstance(event, Started):
+            self.in_flight = (event.color, self.t)
+        elif isinstance(event, Delivered):
+            if self.in_flight is None:  # started before new_flag(): the previous flag's block
+                return
+            started, self.in_flight = self.in_flight[1], None
+            self.accept(event.color, since=started)
         elif isinstance(event, Aborted):
+            self.in_flight = None
             color = event.color
             if event.reason in REJECTING_ABORTS and color and color not in self.rejected:
                 self.rejected.append(color)
             if event.reason == "wrong_guess":
                 self._close(lambda r: r.color == color, "withdrawn", f"the operator refused {color}")
+            elif event.reason == "operator_requested":
+                self._close(lambda r: r.color == color, "superseded", "the operator asked for another colour")
         elif isinstance(event, Failed) and event.color:
+            self.in_flight = None
             if event.block:
                 self.unavailable[event.color] = self.unavailable.get(event.color, 0) + 1
             else:

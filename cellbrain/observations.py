@@ -29,7 +29,9 @@ class Observation(BaseModel):
     """A perception snapshot at time ``t`` (seconds).
 
     ``hand`` is where perception sees the operator's hand (robot base frame, m), or ``None``
-    when it does not; the separation monitor reads it. ``uncertain`` names the colours whose
+    when it does not, and ``hand_t`` the capture time of the frame it was seen in (default:
+    ``t``); the separation monitor reads both, and a hand it cannot trust (non-finite,
+    outside the cell, stale) counts as unseen. ``uncertain`` names the colours whose
     ``stock`` count perception is not sure of (a slot it has not seen clearly of late).
     ``extras`` carries named values of a plugin's own perception, read by its conditions.
     """
@@ -44,6 +46,7 @@ class Observation(BaseModel):
     grasped: GraspedObject | None = None
     in_hand: str | None = None
     hand: tuple[float, float, float] | None = None
+    hand_t: float | None = None
     extras: dict[str, Any] = Field(default_factory=dict)
 
 

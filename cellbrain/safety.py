@@ -12,9 +12,14 @@ verdict as a ``Safety`` fact; no rule file or rule name can remove the monitor.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+
+from .errors import ConfigError
+from .hand_tracking import HandTracker, Zone, finite
+from .logs import get_logger
 
 Vec3 = tuple[float, float, float]
+log = get_logger("cellbrain.safety")
 
 
 @dataclass(frozen=True)
@@ -22,16 +27,21 @@ class SafetyParams:
     """The terms of the protective separation and how the monitor uses them (s, m, m/s).
 
     ``reaction_time`` (T_r) and ``stopping_time`` (T_s) of the robot, ``intrusion`` (C) and
-    ``uncertainty`` (Z_d + Z_r) as in ISO/TS 15066. ``lookahead`` is the monitor's sampling
-    period: it stops while the separation is still larger than needed by what both can close
-    in one period. ``resume_after`` is how long the separation must allow a tool speed of
-    ``resume_speed`` before the arm may move again. An unseen hand is assumed where it was
-    last seen for ``hand_timeout`` seconds, then to approach at ``max_hand_speed``. A hand
-    may start moving at any moment: the speed limit assumes it approaches at least at
-    ``assumed_hand_speed``, so that the arm near a still hand is slow enough to stop in time,
-    while a stop is triggered by the measured speed only. The limit never falls below
-    ``creep_speed`` (slower than the 0.05 m/s at which a tool counts as at rest), so that an arm
-    stopped close to a still hand can always move away from it.
+    ``uncertainty`` (Z_d + Z_r) as in ISO/TS 15066; none may be below ``MINIMUMS``.
+    ``lookahead`` is the monitor's sampling period: it stops while the separation is still
+    larger than needed by what both can close in one period. ``resume_after`` is how long the
+    separation must allow a tool speed of ``resume_speed`` before the arm may move again.
+
+    The monitor fails closed. A hand not seen (no reading, a non-finite, implausible or
+    impossible one, or one captured more than ``max_hand_age`` ago) may be anywhere within
+    ``max_hand_speed`` (ISO 13855's 1.6 m/s) times the time since it was last seen, and is
+    taken to approach at that speed. A hand never seen is presumed at the side of the
+    monitored ``zone`` nearest the tool; without a zone the arm is held until
+    ``SeparationMonitor.clear_cell()``. A hand that is seen may start moving at any moment:
+    the speed limit assumes it approaches at least at ``assumed_hand_speed``, while a stop
+    is triggered by its measured speed. The limit never falls below ``creep_speed`` (slower
+    than the 0.05 m/s at which a tool counts as at rest) while the hand is seen, so that an
+    arm stopped close to a still hand can always move away from it.
     """
 
     reaction_time: float = 0.1
@@ -41,10 +51,47 @@ class SafetyParams:
     lookahead: float = 0.1
     resume_after: float = 0.5
     resume_speed: float = 0.25
-    hand_timeout: float = 1.0
-    max_hand_speed: float = 2.0
+    max_hand_speed: float = 1.6
+    max_hand_age: float = 0.3
     assumed_hand_speed: float = 0.3
     creep_speed: float = 0.04
+    zone: Zone | None = None
+
+    def problems(self) -> list[tuple[str, str]]:
+        """(term, message) for each term below its plausible minimum (empty when all are fine)."""
+        out = []
+        for name, (least, unit, why) in MINIMUMS.items():
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= least):
+                out.append(
+                    (name, f"safety '{name}' must be at least {least:g} {unit} ({why}), found {value!r}")
+                )
+        return out
+
+    def check(self) -> None:
+        """Raise ``ConfigError`` listing every term below its minimum."""
+        found = self.problems()
+        if found:
+            raise ConfigError("; ".join(m for _, m in found))
+
+    def at_least_standard(self) -> SafetyParams:
+        """These terms, none below the defaults (the standard's worked figures)."""
+        base = SafetyParams()
+        return replace(self, **{k: max(getattr(self, k), getattr(base, k)) for k in STANDARD_TERMS})
+
+
+STANDARD_TERMS = ("reaction_time", "stopping_time", "intrusion", "uncertainty", "max_hand_speed")
+MINIMUMS: dict[str, tuple[float, str, str]] = {
+    "reaction_time": (0.02, "s", "no controller reacts faster than its cycle and the sensor's frame"),
+    "stopping_time": (0.1, "s", "a UR arm at speed needs 0.16-0.53 s to stop"),
+    "intrusion": (0.03, "m", "the reach of a finger past the detected hand"),
+    "uncertainty": (0.01, "m", "sensor and robot position uncertainty"),
+    "lookahead": (0.01, "s", "the monitor's sampling period"),
+    "max_hand_speed": (1.6, "m/s", "ISO 13855's walking speed of a person"),
+    "max_hand_age": (0.01, "s", "a reading is always a little old"),
+    "resume_after": (0.0, "s", "a hold time cannot be negative"),
+    "creep_speed": (0.0, "m/s", "a speed cannot be negative"),
+}
 
 
 def protective_separation(params: SafetyParams, v_h: float, v_r: float) -> float:
@@ -80,89 +127,140 @@ class SafetyStatus:
 
     clear: bool
     reason: str = ""
-    separation: float | None = None  # m, hand to tool
-    required: float | None = None  # m, protective separation at the measured speeds
-    hand_speed: float = 0.0  # m/s toward the tool
+    separation: float | None = None  # m, hand to tool (the worst case when the hand is unseen)
+    required: float | None = None  # m, protective separation at the speeds used
+    hand_speed: float = 0.0  # m/s toward the tool (max_hand_speed when the hand is unseen)
     tool_speed: float = 0.0  # m/s toward the hand
     tripped: bool = False  # True on the tick the monitor commanded the stop
-    speed_limit: float | None = None  # m/s (|tool velocity|) the tool may move at now; None: no hand
+    speed_limit: float | None = None  # m/s (|tool velocity|) the tool may move at now
+    hand_seen: bool = True  # False when the verdict is on the worst case of an unseen hand
 
 
 CLEAR = SafetyStatus(clear=True)
 
 
 class SeparationMonitor:
-    """Compares the measured separation with the protective separation, tick by tick.
+    """Compares the separation with the protective separation, tick by tick; fails closed.
 
-    ``update`` takes the perceived hand position (``None`` when not seen) and the measured
-    tool position and velocity (``None`` when the arm does not report them; then the monitor
-    cannot judge and stays clear).
+    ``update`` takes the perceived hand position (``None`` when not seen) with the time its
+    frame was captured (``hand_t``; default ``t``) and the measured tool position and
+    velocity. No tool position (or a non-finite one) holds the arm; an unseen hand is judged
+    at its worst case (see ``SafetyParams``).
     """
 
     def __init__(self, params: SafetyParams | None = None) -> None:
         self.params = params or SafetyParams()
+        self.tracker = HandTracker(max_hand_speed=self.params.max_hand_speed, zone=self.params.zone)
         self.reset()
 
     def reset(self) -> None:
-        """Forget the hand and any stop (a new episode)."""
-        self._hand: Vec3 | None = None
-        self._hand_t = 0.0
-        self._hand_v: Vec3 = (0.0, 0.0, 0.0)
+        """Forget the hand and any stop (a new episode): the hand is unknown again."""
+        self.tracker.reset()
         self._stopped = False
         self._clear_since: float | None = None
+        self._cell_clear = False
+        self._unseen_reason = ""
         self.trips = 0
+
+    def clear_cell(self) -> None:
+        """An explicit "cell clear" (no person within reach): a never-seen hand may be presumed away.
+
+        Until a hand is seen, the arm may then move as a hand at the monitored zone's edge
+        allows (or freely without a zone); once seen, the hand is tracked as usual.
+        """
+        self.tracker.reset()
+        self._cell_clear = True
 
     @property
     def stopped(self) -> bool:
         """True while the monitor holds the arm."""
         return self._stopped
 
-    def _track(self, t: float, hand: Vec3 | None) -> tuple[Vec3 | None, float]:
-        """Where the hand is taken to be, and the extra distance it may have covered unseen."""
-        if hand is not None:
-            if self._hand is not None and t > self._hand_t:
-                dt = t - self._hand_t
-                self._hand_v = tuple((b - a) / dt for a, b in zip(self._hand, hand, strict=True))  # type: ignore[assignment]
-            self._hand, self._hand_t = hand, t
-            return hand, 0.0
-        if self._hand is None:
-            return None, 0.0
-        unseen = t - self._hand_t
-        return self._hand, max(0.0, unseen - self.params.hand_timeout) * self.params.max_hand_speed
+    def _worst_case(
+        self, t: float, hand: object, hand_t: float | None, tool: Vec3
+    ) -> tuple[Vec3 | None, float, float | None, str]:
+        """(where the hand is judged, distance to the tool, its approach speed or None, why unseen)."""
+        p, tr = self.params, self.tracker
+        captured = t if hand_t is None else hand_t
+        why = "no hand in view" if hand is None else tr.add(captured, hand)
+        if not why and t - captured > p.max_hand_age:
+            why = f"hand reading {t - captured:.2f} s old"
+        if why and not self._unseen_reason and hand is not None:  # once per loss of sight
+            log.warning("hand unseen", t=round(t, 3), reason=why)
+        self._unseen_reason = why
+        where = tr.position
+        if where is None:  # never seen
+            if p.zone is not None:
+                return None, p.zone.edge_distance(tool), None, why or "no hand seen yet"
+            return None, (math.inf if self._cell_clear else 0.0), None, why or "no hand seen yet"
+        assert tr.captured is not None
+        slack = p.max_hand_speed * max(0.0, t - tr.captured)
+        d = max(0.0, math.dist(where, tool) - slack)
+        if why:
+            if tr.suspect is not None and math.dist(tr.suspect, tool) < d:  # maybe another hand
+                return tr.suspect, math.dist(tr.suspect, tool), None, why
+            return where, d, None, why
+        v = tr.velocity()
+        return where, d, (approach_speed(v, where, tool) if v is not None else None), ""
 
     def update(
-        self, t: float, hand: Vec3 | None, tool: Vec3 | None, tool_velocity: Vec3 | None
+        self,
+        t: float,
+        hand: Vec3 | None,
+        tool: Vec3 | None,
+        tool_velocity: Vec3 | None,
+        *,
+        hand_t: float | None = None,
     ) -> SafetyStatus:
         """The verdict at time ``t``; ``tripped`` is True when the arm must be stopped now."""
-        where, slack = self._track(t, hand)
-        if where is None or tool is None:
-            return SafetyStatus(clear=not self._stopped, reason="holding" if self._stopped else "")
         p = self.params
-        d = max(0.0, math.dist(where, tool) - slack)
-        v_h = approach_speed(self._hand_v, where, tool)
-        v_r = approach_speed(tool_velocity or (0.0, 0.0, 0.0), tool, where)
-        required = protective_separation(p, v_h, v_r)
+        if tool is None or not finite(tool):
+            if hand is not None:
+                self.tracker.add(t if hand_t is None else hand_t, hand)
+            return self._hold(t, "no tool position: the arm does not report where its tool is")
+        tool = (float(tool[0]), float(tool[1]), float(tool[2]))
+        velocity = tool_velocity if tool_velocity is not None and finite(tool_velocity) else (0.0, 0.0, 0.0)
+        where, d, v_h_seen, unseen = self._worst_case(t, hand, hand_t, tool)
+        seen = not unseen
+        # a hand seen but whose speed is not known yet (first reading, after a gap) is slowed
+        # for as if it came at max_hand_speed; the stop waits for a measured speed
+        v_h = v_h_seen if v_h_seen is not None else p.max_hand_speed
+        v_trip = v_h if not seen or v_h_seen is not None else p.assumed_hand_speed
+        # never seen: the worst case approaches straight at the tool
+        v_r = math.hypot(*velocity) if where is None else approach_speed(velocity, tool, where)
+        required = protective_separation(p, v_trip, v_r)
         # One sampling period ahead, and the hand keeps coming while the arm brakes.
-        trigger = required + (v_h + v_r) * p.lookahead + v_h * p.stopping_time
-        limit = max(p.creep_speed, allowed_speed(p, d, max(v_h, p.assumed_hand_speed)))
-        speed = math.hypot(*(tool_velocity or (0.0, 0.0, 0.0)))
-        if speed > 0.02:  # the limit is on the speed toward the hand: moving away is not slowed
+        trigger = required + (v_trip + v_r) * p.lookahead + v_trip * p.stopping_time
+        limit = allowed_speed(p, d, max(v_h, p.assumed_hand_speed))
+        if seen:
+            limit = max(p.creep_speed, limit)
+        speed = math.hypot(*velocity)
+        if seen and speed > 0.02:  # the limit is on the speed toward the hand: moving away is not slowed
             limit /= max(v_r / speed, 0.3)
+        label = "hand" if seen else f"unseen hand ({unseen}), at worst"
         if not self._stopped:
             if d < trigger:
                 self._stopped, self._clear_since = True, None
                 self.trips += 1
-                reason = f"hand {d:.2f} m from the tool, needs {trigger:.2f} m"
-                return SafetyStatus(False, reason, d, required, v_h, v_r, True, 0.0)
-            return SafetyStatus(True, "", d, required, v_h, v_r, False, limit)
+                reason = f"{label} {d:.2f} m from the tool, needs {trigger:.2f} m"
+                return SafetyStatus(False, reason, d, required, v_h, v_r, True, 0.0, seen)
+            return SafetyStatus(True, "", d, required, v_h, v_r, False, limit, seen)
         # Stopped: resume once the separation has allowed resume_speed for resume_after.
-        if allowed_speed(p, d, v_h) >= p.resume_speed:
+        if allowed_speed(p, d, v_trip) >= p.resume_speed:
             if self._clear_since is None:
                 self._clear_since = t
             if t - self._clear_since >= p.resume_after - 1e-9:
                 self._stopped = False
-                return SafetyStatus(True, "", d, required, v_h, v_r, False, limit)
+                return SafetyStatus(True, "", d, required, v_h, v_r, False, limit, seen)
         else:
             self._clear_since = None
-        reason = f"hand {d:.2f} m from the tool, allows {limit:.2f} m/s (resumes at {p.resume_speed:g})"
-        return SafetyStatus(False, reason, d, required, v_h, v_r, False, 0.0)
+        reason = f"{label} {d:.2f} m from the tool, allows {limit:.2f} m/s (resumes at {p.resume_speed:g})"
+        return SafetyStatus(False, reason, d, required, v_h, v_r, False, 0.0, seen)
+
+    def _hold(self, t: float, reason: str) -> SafetyStatus:
+        tripped = not self._stopped
+        if tripped:
+            self.trips += 1
+            log.warning("protective hold", t=round(t, 3), reason=reason)
+        self._stopped, self._clear_since = True, None
+        return SafetyStatus(False, reason, None, None, 0.0, 0.0, tripped, 0.0, False)

@@ -164,6 +164,7 @@ class StateMachine:
         self.commands: list[Command] = []
         self._events: list[Event] = []
         self._suspended: _Suspended | None = None
+        self._interrupted: str | None = None  # the state a protective stop interrupted
         self._rule_hold: str | None = None
         self._returning: Slot | None = None
         self._from_handover = False
@@ -185,6 +186,11 @@ class StateMachine:
     def snapshot(self) -> RobotSnapshot:
         """The state and its declared attributes, as the engine's ``Robot`` fact shows them."""
         spec = self.spec
+        takes_requests = spec.takes_requests
+        if spec.interrupts and self._suspended is not None:
+            # held: a refusal or another request still aborts the interrupted fetch (it is
+            # carried out on resuming), but no new fetch starts while the arm is held
+            spec, takes_requests = self.states[self._suspended.state], False
         return RobotSnapshot(
             state=self.state,
             fetching=self.fetching.color if self.fetching else "",
@@ -192,7 +198,7 @@ class StateMachine:
             side=self.side if spec.approaching else "",
             moving=spec.moving,
             abortable=spec.abortable and self.fetching is not None,
-            takes_requests=spec.takes_requests,
+            takes_requests=takes_requests and self.state != "fault",
             approaching=spec.approaching,
         )
 
@@ -225,8 +231,20 @@ class StateMachine:
         """No arm step is running or planned."""
         return self.current is None and not self.plan
 
-    def enter(self, target: str, why: str, plan: Sequence[Step] = ()) -> None:
-        """Go to ``target`` with a fresh plan of arm steps (the transition must be declared)."""
+    def enter(
+        self,
+        target: str,
+        why: str,
+        plan: Sequence[Step] = (),
+        *,
+        exit_hook: bool = True,
+        enter_hook: bool = True,
+    ) -> None:
+        """Go to ``target`` with a fresh plan of arm steps (the transition must be declared).
+
+        ``on_exit_<source>`` and ``on_enter_<target>`` run unless told not to: a protective
+        stop that interrupts a state and resumes it runs neither for the interrupted state.
+        """
         if target not in self.states:
             raise CellRuntimeError(f"unknown state {target!r}; states: {', '.join(sorted(self.states))}")
         if not allowed(self.states, self.state, target):
@@ -237,15 +255,15 @@ class StateMachine:
         source = self.state
         self.transitions.append(Transition(self._t, source, target, why))
         log.debug("transition", t=round(self._t, 3), source=source, target=target, why=why)
-        exit_hook = getattr(self, f"on_exit_{source}", None)
-        if exit_hook is not None:
-            exit_hook()
+        on_exit = getattr(self, f"on_exit_{source}", None) if exit_hook else None
+        if on_exit is not None:
+            on_exit()
         self.state = target
         self.cause = why
         self.plan = deque(plan)
-        enter_hook = getattr(self, f"on_enter_{target}", None)
-        if enter_hook is not None:
-            enter_hook()
+        on_enter = getattr(self, f"on_enter_{target}", None) if enter_hook else None
+        if on_enter is not None:
+            on_enter()
 
     def emit(self, event: Event) -> None:
         """Report an event of this tick."""
@@ -403,8 +421,51 @@ class StateMachine:
         if self.held(inp) or inp.arm.busy:
             return
         resume = self._suspended or _Suspended(self.initial_state())
-        self._suspended = None
-        self.enter(resume.state, "separation restored, resuming", resume.steps)
+        interrupted, self._suspended, self._interrupted = self._interrupted, None, None
+        if resume.state != interrupted and interrupted is not None:
+            hook = getattr(self, f"on_exit_{interrupted}", None)  # it is left for another state
+            if hook is not None:
+                hook()
+        self.enter(
+            resume.state,
+            "separation restored, resuming",
+            resume.steps,
+            enter_hook=resume.state != interrupted,
+        )
+
+    @state(interrupts=True)
+    def fault(self, inp: TickInput) -> None:
+        """Stopped after a fault; only ``reset()`` leaves it (the cell does not step a faulted machine)."""
+
+    def enter_fault(self, why: str) -> None:
+        """Stop the arm (controlled) and go to ``fault``; the plan and any stop are forgotten."""
+        try:
+            self.halt_arm("controlled")
+        finally:
+            self._suspended = self._interrupted = None
+            if self.state != "fault":
+                self.enter("fault", why)
+
+    def reset(self) -> None:
+        """Leave ``fault``: a held block goes back to its slot, else the machine is idle again."""
+        if self.state != "fault":
+            return
+        self.current = None
+        self.plan.clear()
+        self._rule_hold = None
+        if self.holding is not None and "stop_wrong_guess" in self.states:
+            self._from_handover = True  # where it stopped is unknown: go by the home pose
+            self.enter("stop_wrong_guess", "reset after a fault: returning the held block")
+        else:
+            self.fetching = None
+            self.enter(self.initial_state(), "reset after a fault")
+
+    def new_flag(self, *, restocked: bool = True) -> None:
+        """A new flag starts: with ``restocked``, every block not in the gripper is back in its slot."""
+        if restocked:
+            self.ledger.refill()
+            if self.holding is not None:
+                self.ledger.take(self.holding.block)
 
     # -- helpers ------------------------------------------------------------------------
 
@@ -435,9 +496,21 @@ class StateMachine:
         self.current = None
         self.plan.clear()
         self._suspended = _Suspended(interrupted, steps)
-        self.enter("protective_stop", f"protective stop: {reason}")
+        self._interrupted = interrupted
+        self.enter("protective_stop", f"protective stop: {reason}", exit_hook=False)
 
     def _fail(self, reason: str) -> None:
+        if self.state == "stop_wrong_guess" and (self.holding is not None or self._returning is not None):
+            returning = self.holding or self._returning
+            assert returning is not None
+            self.ledger.disable(returning.block)
+            why = f"cannot return {returning.block} to its slot: {reason}"
+            self.emit(Failed(why, returning.color, returning.block))
+            log.error("fault", reason=why)
+            self.fetching = None
+            self._returning = None
+            self.enter_fault(why)  # a block the arm can neither deliver nor put back: a person must look
+            return
         slot = self.fetching
         color, block = (slot.color, slot.block) if slot else ("", "")
         if block:

@@ -128,9 +128,10 @@ class FakeArm:
 class ScriptedOperator:
     """A deterministic operator for decision-level tests: requests, refuses, takes blocks.
 
-    Each tick it reports the stock (from the fake arm's world), hovers over the next stripe's
-    signal block when nothing useful is coming, hovers violet when the robot fetches a wrong
-    colour, and takes delivered blocks off the handover table.
+    Each tick it reports the stock (from the fake arm's world), its hand (``hand``: far from
+    the arm, so the separation monitor lets it move), hovers over the next stripe's signal
+    block when nothing useful is coming, hovers violet when the robot fetches a wrong colour,
+    and takes delivered blocks off the handover table.
     """
 
     arm: FakeArm
@@ -139,6 +140,7 @@ class ScriptedOperator:
     side: Side = "right"
     reaction_ticks: int = 3
     patience_ticks: int = 5  # idle ticks before the operator asks explicitly
+    hand: tuple[float, float, float] | None = (1.5, -0.45, 0.3)  # seen across the table (None: unseen)
     placed: list[str] = field(default_factory=list)
     machine: object | None = None  # the StateMachine, to see what the robot is fetching
     hovers_sent: int = 0
@@ -169,7 +171,7 @@ class ScriptedOperator:
             self._seq += 1
             self.hovers_sent += 1
             hovers = (HoverEvent(color=gesture, seq=self._seq),)
-        return Observation(t=t, stock=stock, hovers=hovers, user_side=self.side)
+        return Observation(t=t, stock=stock, hovers=hovers, user_side=self.side, hand=self.hand)
 
     def _take_delivered(self) -> None:
         for _side, pose in self.workspace.handover.items():

@@ -103,7 +103,7 @@ def _one_hover(flags, machine, color: str, unreachable=()):
                 stock[s.color] = stock.get(s.color, 0) + int(arm.blocks[s.block] == s.pose)
             hovers = () if sent else (HoverEvent(color=color, seq=1),)
             sent.append(t)
-            return Observation(t=t, stock=stock, hovers=hovers, user_side="right")
+            return Observation(t=t, stock=stock, hovers=hovers, user_side="right", hand=(1.5, -0.45, 0.3))
 
     cell = Cell.build(
         flags=flags,

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+import random
+
 import pytest
 
 import cellbrain
@@ -9,6 +12,7 @@ from cellbrain._experta import Rule
 from cellbrain.cell import Cell, ManualClock
 from cellbrain.engine import Engine
 from cellbrain.facts import Fetch, Robot, Tick
+from cellbrain.hand_tracking import Zone
 from cellbrain.observations import Observation
 from cellbrain.safety import SafetyParams, SeparationMonitor, allowed_speed, protective_separation
 from cellbrain.statemachine import StateMachine
@@ -25,36 +29,161 @@ def test_protective_separation_matches_the_worked_example():
     assert protective_separation(P, 0.0, 0.0) == pytest.approx(0.15)
 
 
+def _seen(monitor, hand, tool, v=(0.0, 0.0, 0.0), t0=0.0, ticks=3, dt=0.1):
+    """Show a still hand for a few ticks (so its speed is measured); the last verdict."""
+    for k in range(ticks):
+        status = monitor.update(t0 + k * dt, hand, tool, v)
+    return status
+
+
 def test_a_still_hand_far_away_is_clear_and_sets_a_speed_limit():
     monitor = SeparationMonitor()
-    status = monitor.update(0.0, (1.5, 0.0, 0.4), (0.3, 0.0, 0.4), (0.5, 0.0, 0.0))
-    assert status.clear and not status.tripped
+    status = _seen(monitor, (1.5, 0.0, 0.4), (0.3, 0.0, 0.4), (0.5, 0.0, 0.0))
+    assert status.clear and not status.tripped and status.hand_seen
     assert status.separation == pytest.approx(1.2)
     assert status.speed_limit == pytest.approx(allowed_speed(P, status.separation, P.assumed_hand_speed))
 
 
+def test_a_first_reading_slows_the_arm_until_the_hand_speed_is_measured():
+    monitor = SeparationMonitor()
+    first = monitor.update(0.0, (1.5, 0.0, 0.4), (0.3, 0.0, 0.4), (0.0, 0.0, 0.0))
+    assert first.clear and not first.tripped
+    assert first.hand_speed == P.max_hand_speed and first.speed_limit == P.creep_speed
+
+
 def test_an_approaching_hand_trips_once_then_resumes_after_the_hold_time():
     monitor = SeparationMonitor()
-    tool, v = (0.5, 0.0, 0.3), (0.5, 0.0, 0.0)
-    assert monitor.update(0.0, (1.3, 0.0, 0.3), tool, v).clear
-    tripped = monitor.update(0.1, (0.9, 0.0, 0.3), tool, v)  # the hand moved in at 4 m/s
-    assert (tripped.clear, tripped.tripped, tripped.hand_speed) == (False, True, pytest.approx(4.0))
-    assert tripped.reason == "hand 0.40 m from the tool, needs 3.53 m"
-    held = [monitor.update(0.1 + 0.1 * k, (1.5, 0.0, 0.3), tool, None) for k in range(1, 10)]
-    # the hand is back far away at once, but the monitor holds for resume_after = 0.5 s
+    tool, v = (0.5, 0.0, 0.3), (0.4, 0.0, 0.0)
+    assert _seen(monitor, (1.9, 0.0, 0.3), tool, v, ticks=2).clear
+    tripped = monitor.update(0.2, (1.7, 0.0, 0.3), tool, v)  # the hand comes in at 2 m/s
+    assert (tripped.clear, tripped.tripped, tripped.hand_speed) == (False, True, pytest.approx(2.0))
+    assert tripped.reason == "hand 1.20 m from the tool, needs 1.89 m"
+    held = [monitor.update(0.2 + 0.1 * k, (1.7, 0.0, 0.3), tool, None) for k in range(1, 12)]
+    # the hand stops at once, but the monitor holds until its speed reads low for resume_after
     first_clear = next(k for k, s in enumerate(held, start=1) if s.clear)
     assert not any(s.tripped for s in held)
+    assert held[first_clear - 2].reason.startswith("hand 1.20 m from the tool, allows")
     assert first_clear * 0.1 == pytest.approx(0.6)  # one tick to see it still, then 0.5 s
     assert monitor.trips == 1
 
 
-def test_an_unseen_hand_is_assumed_to_approach_after_the_timeout():
+@pytest.mark.parametrize("hand", [None, (math.inf, math.inf, math.inf), (math.nan, 0.0, 0.3)])
+def test_a_hand_never_seen_holds_the_arm_without_a_zone(hand):
+    """Regression (item 1): a hand never seen, or at infinity, let the arm run at full speed."""
+    monitor = SeparationMonitor()
+    status = monitor.update(0.0, hand, (0.5, 0.0, 0.3), (1.0, 0.0, 0.0))
+    assert (status.clear, status.tripped, status.hand_seen, status.speed_limit) == (False, True, False, 0.0)
+    assert not monitor.update(5.0, hand, (0.5, 0.0, 0.3), (0.0, 0.0, 0.0)).clear  # and keeps holding
+
+
+def test_a_hand_never_seen_is_presumed_at_the_zone_edge():
+    zone = Zone((-1.0, -1.0, -0.5), (2.0, 1.5, 2.0))
+    params = SafetyParams(zone=zone)
+    monitor = SeparationMonitor(params)
+    tool = (0.0, 0.0, 0.4)  # 1.0 m from the nearest wall (x = -1 and y = -1)
+    status = monitor.update(0.0, None, tool, (0.0, 0.0, 0.0))
+    assert status.separation == pytest.approx(1.0) and not status.hand_seen
+    assert not status.clear and status.tripped  # 1.0 m is too close for a hand at 1.6 m/s
+    far = SeparationMonitor(SafetyParams(zone=Zone((-3.0, -3.0, -0.5), (3.0, 3.0, 2.0))))
+    status = far.update(0.0, None, tool, (0.0, 0.0, 0.0))
+    assert status.clear and status.speed_limit == pytest.approx(allowed_speed(P, 3.0, 1.6))
+    # a reading outside the zone is not trusted
+    assert far.update(0.1, (3.5, 0.0, 0.3), tool, (0.0, 0.0, 0.0)).hand_seen is False
+
+
+def test_clear_cell_lets_the_arm_move_until_a_hand_is_seen():
     monitor = SeparationMonitor()
     tool = (0.5, 0.0, 0.3)
-    assert monitor.update(0.0, (1.5, 0.0, 0.3), tool, (0.0, 0.0, 0.0)).clear
-    assert monitor.update(0.9, None, tool, (0.0, 0.0, 0.0)).clear  # within hand_timeout
-    late = monitor.update(1.5, None, tool, (0.0, 0.0, 0.0))  # 0.5 s past it at 2 m/s: 1 m closer
-    assert not late.clear and late.separation == pytest.approx(0.0)
+    assert not monitor.update(0.0, None, tool, None).clear
+    monitor.clear_cell()
+    statuses = [monitor.update(0.1 * k, None, tool, (0.0, 0.0, 0.0)) for k in range(1, 8)]
+    assert statuses[-1].clear  # after the hold time
+    assert not monitor.update(0.8, (0.6, 0.0, 0.3), tool, (0.0, 0.0, 0.0)).clear  # a hand at the tool
+
+
+def test_a_lost_hand_may_be_anywhere_a_hand_can_reach_in_the_time_unseen():
+    """Regression (item 2): a hand lost from view was frozen where it was last seen."""
+    monitor = SeparationMonitor()
+    tool, x = (0.0, 0.0, 0.3), 1.2
+    for k in range(9):  # seen approaching at 0.5 m/s from 1.2 m to 0.8 m
+        status = monitor.update(k * 0.1, (x, 0.0, 0.3), tool, (0.0, 0.0, 0.0))
+        x -= 0.05
+    assert status.clear and status.speed_limit == pytest.approx(0.714, abs=1e-3)
+    unseen = [monitor.update(0.8 + 0.1 * k, None, tool, (0.0, 0.0, 0.0)) for k in range(1, 10)]
+    assert [s.separation for s in unseen[:3]] == pytest.approx([0.64, 0.48, 0.32])
+    assert unseen[0].tripped and all(not s.clear and not s.hand_seen and s.hand_speed == 1.6 for s in unseen)
+    assert unseen[-1].separation == 0.0
+
+
+def test_a_stale_reading_counts_as_unseen():
+    monitor = SeparationMonitor()
+    tool = (0.0, 0.0, 0.3)
+    _seen(monitor, (2.5, 0.0, 0.3), tool)
+    fresh = monitor.update(0.3, (2.5, 0.0, 0.3), tool, None, hand_t=0.25)
+    stale = monitor.update(1.5, (2.5, 0.0, 0.3), tool, None, hand_t=0.3)
+    assert fresh.hand_seen and fresh.separation == pytest.approx(2.5 - 1.6 * 0.05)
+    assert not stale.hand_seen and stale.separation == pytest.approx(2.5 - 1.6 * 1.2)
+    assert "old" in stale.reason or stale.clear
+
+
+def test_an_impossible_jump_is_not_trusted():
+    monitor = SeparationMonitor()
+    tool = (0.0, 0.0, 0.3)
+    _seen(monitor, (2.5, 0.0, 0.3), tool)
+    status = monitor.update(0.3, (0.2, 0.0, 0.3), tool, None)  # 2.3 m in 0.1 s
+    # not the tracked hand, but perhaps another one: the nearer of the two is judged
+    assert not status.hand_seen and status.separation == pytest.approx(0.2) and status.tripped
+    assert monitor.tracker.refused == 1 and monitor.tracker.position == (2.5, 0.0, 0.3)
+    far_jump = monitor.update(0.4, (2.5, 2.0, 0.3), tool, None)  # a jump away from the tool
+    assert not far_jump.hand_seen and far_jump.separation == pytest.approx(2.5 - 0.32)
+
+
+def test_hand_speed_comes_from_a_window_not_from_one_difference():
+    """Regression (item 3): 1 mm over 1 ms read as 1 m/s; a noisy still hand tripped stops."""
+    monitor = SeparationMonitor()
+    tool = (0.0, 0.0, 0.3)
+    _seen(monitor, (0.7, 0.0, 0.3), tool)
+    status = monitor.update(0.201, (0.699, 0.0, 0.3), tool, None)
+    assert status.hand_speed < 0.05 and not status.tripped
+
+
+@pytest.mark.parametrize(("sigma", "hz"), [(0.005, 30), (0.01, 30), (0.01, 10)])
+def test_a_noisy_still_hand_trips_no_stop(sigma, hz):
+    rng = random.Random(1)
+    monitor = SeparationMonitor()
+    tool = (0.5, 0.0, 0.3)
+    for k in range(60 * hz):
+        hand = (1.1 + rng.gauss(0, sigma), rng.gauss(0, sigma), 0.3 + rng.gauss(0, sigma))
+        monitor.update(k / hz, hand, tool, (0.0, 0.0, 0.0))
+    assert monitor.trips == 0
+
+
+def test_no_tool_position_holds_the_arm():
+    """Regression (item 4): an arm that did not report its tool was never held."""
+    monitor = SeparationMonitor()
+    _seen(monitor, (1.5, 0.0, 0.3), (0.5, 0.0, 0.3))
+    for tool in (None, (math.nan, 0.0, 0.3)):
+        status = monitor.update(0.5, (1.5, 0.0, 0.3), tool, None)
+        assert not status.clear and status.speed_limit == 0.0
+        assert status.reason == "no tool position: the arm does not report where its tool is"
+
+
+def test_safety_terms_below_plausible_minimums_are_refused():
+    """Regression (item 6): a layout at 1e-9 s switched the monitor off."""
+    tiny = SafetyParams(reaction_time=1e-9, stopping_time=1e-9, intrusion=1e-9, uncertainty=1e-9)
+    assert [name for name, _ in tiny.problems()] == [
+        "reaction_time",
+        "stopping_time",
+        "intrusion",
+        "uncertainty",
+    ]
+    assert tiny.problems()[0][1] == (
+        "safety 'reaction_time' must be at least 0.02 s (no controller reacts faster than its "
+        "cycle and the sensor's frame), found 1e-09"
+    )
+    assert SafetyParams(max_hand_speed=1.0).problems()[0][0] == "max_hand_speed"
+    assert SafetyParams().problems() == []
+    assert tiny.at_least_standard().stopping_time == P.stopping_time
 
 
 def _cell(flags, extra_rules=()):
@@ -101,8 +230,8 @@ def test_no_rule_can_remove_the_interlock(flags, extra):
         cell.tick()
     assert cell.machine.state == "protective_stop"
     assert [c for c, _ in arm.log[sent:] if c != "stop"] == []
-    hand.at = (1.5, -0.45, 0.3)
-    for _ in range(10):
+    hand.at = (1.5, -0.45, 0.3)  # back where it was: after the hand at the tool, a jump at first
+    for _ in range(20):
         arm.advance(0.1)
         cell.clock.advance(0.1)  # type: ignore[attr-defined]
         cell.tick()

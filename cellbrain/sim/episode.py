@@ -18,11 +18,12 @@ from ..cell import Cell
 from ..counts import FlagCounts, flag_set_id
 from ..engine import Engine
 from ..errors import ConfigError, UnknownNameError
+from ..faults import FaultSpec, FaultyArm, FaultyPerception, FaultyPolicy
 from ..flags import Flag, FlagSet
 from ..logs import get_logger
 from ..plugins import Plugin, activate
 from ..rules import RuleSet
-from ..safety import SeparationMonitor, approach_speed, protective_separation
+from ..safety import SafetyParams, SeparationMonitor, approach_speed, protective_separation
 from ..statemachine import StateMachine
 from .arm import PybulletArm
 from .kinematic_arm import KinematicArm
@@ -38,6 +39,7 @@ LEARNING_POLICIES = ("learned", "expected")  # policies that read and write the 
 TICK = 0.1
 STEPS = int(PHYSICS_HZ * TICK)
 MOVING_SPEED = 0.05  # m/s: a tool slower than this is at rest (separation metrics)
+JUDGE = SafetyParams()  # the standard's terms: the judge of separation never reads the layout
 
 
 def _section_node(source: str, key: str) -> _yaml.Node | None:
@@ -93,6 +95,7 @@ class SimConfig:
     prior_strength: float = 10.0  # learned policy: the flag file's weights count as this many flags
     operator_flags: FlagSet | None = None  # the simulated operator draws its flags from these weights
     physics: str = "physics"  # or "kinematic": the arm follows its trajectories exactly, no dynamics
+    faults: FaultSpec | None = None  # injected faults (``cellbrain.faults``)
 
     @property
     def machine(self) -> type[StateMachine]:
@@ -138,6 +141,9 @@ class Episode:
     tool_speed: float = 0.0  # ... measured tool speed (m/s)
     renderer: Any = None  # camera perception's SceneRenderer
     score: Any = None  # camera perception's PerceptionScore
+    fault: str | None = None  # the cell's fault message, if it faulted
+    at_rest: bool | None = None  # after a fault: did the arm come to rest
+    unanswered: int | None = None  # requests pending when the flag was finished
 
 
 class Simulation:
@@ -289,7 +295,13 @@ class Simulation:
             prior_strength=cfg.prior_strength,
             timing=self._timing(),
         )
-        machine = cfg.machine(self.arm, self.world.workspace)
+        faults = cfg.faults
+        if faults is not None and faults.crash is not None and faults.crash[0] == "policy":
+            policy = FaultyPolicy(policy, faults, self.world)
+        arm: Any = self.arm
+        if faults is not None and faults.arm_fails_at is not None:
+            arm = FaultyArm(self.arm, faults, self.world)
+        machine = cfg.machine(arm, self.world.workspace)
 
         def intent() -> str:
             f = machine.fetching
@@ -319,6 +331,10 @@ class Simulation:
             )
             source = CameraPerception(self.layout, cfg.flags, renderer)
             score = PerceptionScore()
+        if faults is not None and (faults.touches_hand or faults.crash is not None):
+            source = FaultyPerception(
+                source, faults, np.random.default_rng([seed, index, 11]), tool=lambda: arm.status().tool
+            )
         if self._engine is None:
             self._engine = Engine(policy, extra_rules=cfg.extra_rules())
         else:  # the same rules every episode: keep the Rete network, forget the facts
@@ -357,7 +373,11 @@ class Simulation:
         return (float(pos[0]), float(pos[1]), float(pos[2]))
 
     def _separation(self, ep: Episode, tripped: bool) -> None:
-        """Judge the true separation after this tick's physics (for the safety metrics)."""
+        """Judge the true separation after this tick's physics (for the safety metrics).
+
+        The judge uses the true hand and the standard's terms (``JUDGE``), whatever the
+        monitor was configured with and whatever perception reported.
+        """
         t = self.world.t
         hand = ep.operator.hand
         prev = ep.last_hand or hand
@@ -368,7 +388,7 @@ class Simulation:
         v_h = approach_speed(hand_velocity, hand, tool)  # type: ignore[arg-type]
         v_r = approach_speed(velocity, tool, hand)
         ep.separation, ep.tool_speed = math.dist(hand, tool), speed
-        margin = ep.margin = ep.separation - protective_separation(self.layout.safety, v_h, v_r)
+        margin = ep.margin = ep.separation - protective_separation(JUDGE, v_h, v_r)
         if tripped and ep.tripped_at is None:
             ep.tripped_at = t - TICK  # the stop was commanded at the start of this tick
         if speed > MOVING_SPEED:
@@ -397,6 +417,8 @@ class Simulation:
         if ep.renderer is not None:
             ep.renderer.update(self.world.t)
         record = ep.cell.tick()
+        if ep.cell.fault is not None and ep.fault is None:
+            ep.fault = ep.failure = ep.cell.fault.message
         if ep.score is not None:
             ep.score.tick(self.world, ep.operator, ep.perception.last_seen, ep.perception.last_side)
         for tr in machine.transitions[before:]:
@@ -424,6 +446,7 @@ class Simulation:
             learn = getattr(ep.cell.engine.policy, "completed", None)
             if callable(learn):
                 learn(tuple(ep.cell.memory.delivered))  # before finish_flag clears it
+            ep.unanswered = len(ep.cell.memory.pending())  # before finish_flag closes them
             ep.cell.memory.finish_flag()
 
     def misplaced_block(self, ep: Episode) -> str | None:
@@ -466,7 +489,26 @@ class Simulation:
         ep = self.last_episode = self.start(index, seed, target)
         while ep.failure is None and ep.finished_at is None and self.world.t < self.config.max_time:
             self.step(ep)
+        if ep.fault is not None:
+            ep.at_rest = self.settle()
         return self.metrics(ep)
+
+    def settle(self, limit: float = 5.0) -> bool:
+        """Step the world (no cell ticks) until the arm is at rest; False if it is not in ``limit`` s."""
+        waited = 0.0
+        while waited <= limit:
+            _, velocity = self.arm.tcp_motion()
+            if not self.arm.status().busy and math.hypot(*velocity) < MOVING_SPEED:
+                return True
+            if self.world.kinematic:
+                self.world.advance(STEPS)
+                self.arm.control()
+            else:
+                for _ in range(STEPS):
+                    self.arm.control()
+                    self.world.step()
+            waited += TICK
+        return False
 
     def metrics(self, ep: Episode) -> dict[str, Any]:
         """The episode's metrics (the JSON of ``cellbrain simulate``)."""
@@ -491,7 +533,9 @@ class Simulation:
             "aborts": states.count("stop_wrong_guess"),
             "side_switches": states.count("stop_side_switch"),
             "safety_stops": states.count("protective_stop"),
-            "requests_unanswered": len(ep.cell.memory.pending()),
+            "requests_unanswered": ep.unanswered
+            if ep.unanswered is not None
+            else len(ep.cell.memory.pending()),
             "max_request_wait_s": round(ep.cell.memory.longest_wait(self.world.t), 3),
             "lost_blocks": len(list(self.misplaced_blocks(ep))),
             "separation_violations": ep.separation_violations,
@@ -500,6 +544,8 @@ class Simulation:
             ),
             "stop_latency_s": round(ep.stop_latency, 3),
             "operator_walks": ep.operator.walks,
+            "fault": ep.fault,
+            **({"arm_at_rest_after_fault": ep.at_rest} if ep.fault is not None else {}),
             **fl,
             "built": ep.operator.placed,
             **({"perception": self._perception_report(ep)} if hasattr(ep.perception, "report") else {}),

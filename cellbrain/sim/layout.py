@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -13,6 +14,7 @@ from ..arm import Pose
 from ..assets import asset
 from ..errors import UnknownNameError
 from ..flags import WRONG_BLOCK, FlagSet
+from ..hand_tracking import Zone
 from ..safety import SafetyParams
 from ..vision.camera import CameraSpec
 from ..vision.colors import HsvRange
@@ -112,9 +114,12 @@ def _numbers(node: _yaml.Node | None, n: int, problems: Problems, what: str) -> 
     if (
         not isinstance(v, list)
         or len(v) != n
-        or any(isinstance(x.value, bool) or not isinstance(x.value, (int, float)) for x in v)
+        or any(
+            isinstance(x.value, bool) or not isinstance(x.value, (int, float)) or not math.isfinite(x.value)
+            for x in v
+        )
     ):
-        problems.add(node, f"expected {what} as a list of {n} numbers, found {node.type_name()}")
+        problems.add(node, f"expected {what} as a list of {n} finite numbers, found {node.type_name()}")
         return None
     return tuple(float(x.value) for x in v)
 
@@ -123,8 +128,14 @@ def _number(node: _yaml.Node | None, problems: Problems, what: str, positive: bo
     if node is None:
         return None
     v = node.value
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or (positive and v <= 0):
-        problems.add(node, f"expected {what} as a positive number, found {node.type_name()}")
+    if (
+        isinstance(v, bool)
+        or not isinstance(v, (int, float))
+        or not math.isfinite(v)
+        or (positive and v <= 0)
+    ):
+        kind = "a positive number" if positive else "a finite number"
+        problems.add(node, f"expected {what} as {kind}, found {node.type_name()}")
         return None
     return float(v)
 
@@ -140,10 +151,20 @@ SECTIONS: dict[str, tuple[str, ...]] = {
     "flag_area": (),
     "operator": ("left", "right", "hand_rest"),
     "palette": (),
-    "safety": ("reaction_time", "stopping_time", "intrusion", "uncertainty"),
+    "safety": (
+        "reaction_time",
+        "stopping_time",
+        "intrusion",
+        "uncertainty",
+        "max_hand_speed",
+        "max_hand_age",
+        "zone",
+    ),
     "cameras": (),
     "perception": (),
 }
+REQUIRED = {"safety": ("reaction_time", "stopping_time", "intrusion", "uncertainty")}
+ZONE_MARGIN = 0.6  # m: the default monitored zone is the table grown by this much
 CAMERA_KEYS = ("eye", "target", "up", "fov", "size", "near", "far")
 
 
@@ -169,7 +190,7 @@ def load_layout(path: str | Path | None = None) -> Layout:
         if not isinstance(node.value, dict):
             problems.add(node, f"expected '{name}' as a mapping, found {node.type_name()}")
             continue
-        problems.check_keys(node, keys, f"'{name}'", required=keys)
+        problems.check_keys(node, keys, f"'{name}'", required=REQUIRED.get(name, keys))
         sec[name] = node.value
 
     def g(section: str, key: str) -> _yaml.Node | None:
@@ -211,10 +232,20 @@ def load_layout(path: str | Path | None = None) -> Layout:
         "op_right": _numbers(g("operator", "right"), 2, problems, "'right'"),
         "hand_rest": _numbers(g("operator", "hand_rest"), 3, problems, "'hand_rest'"),
     }
-    safety = {k: _number(g("safety", k), problems, f"'{k}'") for k in SECTIONS["safety"]}
+    terms = [k for k in SECTIONS["safety"] if k != "zone"]
+    safety = {k: _number(g("safety", k), problems, f"'{k}'") for k in terms}
+    zone = _zone(g("safety", "zone"), problems)
     cameras = _cameras(top.get("cameras"), problems)
     hsv = _hsv(top.get("perception"), problems)
     table_rgb = _table_rgb(top.get("perception"), problems)
+    if zone is None and values["table_center"] is not None and values["table_size"] is not None:
+        (cx, cy), (sx, sy) = values["table_center"], values["table_size"]
+        hx, hy = sx / 2 + ZONE_MARGIN, sy / 2 + ZONE_MARGIN
+        zone = Zone((cx - hx, cy - hy, -1.0), (cx + hx, cy + hy, 2.5))
+    params = Safety(**{k: float(x) for k, x in safety.items() if x is not None}, zone=zone)
+    for term, message in params.problems():
+        node = g("safety", term)
+        problems.add(node if node is not None else (1, 1), message)
     problems.raise_if_any()
     v: dict[str, Any] = values
     return Layout(
@@ -237,12 +268,30 @@ def load_layout(path: str | Path | None = None) -> Layout:
         operator={"left": v["op_left"], "right": v["op_right"]},
         hand_rest=v["hand_rest"],
         palette=palette,
-        safety=Safety(**{k: float(x) for k, x in safety.items() if x is not None}),
+        safety=params,
         cameras=cameras,
         hsv=hsv,
         table_rgb=table_rgb,
         source=str(path),
     )
+
+
+def _zone(node: _yaml.Node | None, problems: Problems) -> Zone | None:
+    """``safety.zone``: ``{min: [x, y, z], max: [x, y, z]}``, the box perception watches."""
+    if node is None:
+        return None
+    if not isinstance(node.value, dict):
+        problems.add(node, f"expected 'zone' as a mapping with 'min' and 'max', found {node.type_name()}")
+        return None
+    problems.check_keys(node, ("min", "max"), "'zone'", required=("min", "max"))
+    low = _numbers(node.value.get("min"), 3, problems, "'min'")
+    high = _numbers(node.value.get("max"), 3, problems, "'max'")
+    if low is None or high is None:
+        return None
+    if not all(a < b for a, b in zip(low, high, strict=True)):
+        problems.add(node.value["max"], "'zone': each coordinate of 'max' must be above that of 'min'")
+        return None
+    return Zone((low[0], low[1], low[2]), (high[0], high[1], high[2]))
 
 
 def _cameras(node: _yaml.Node | None, problems: Problems) -> dict[str, CameraSpec]:

@@ -56,6 +56,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         noise=args.noise,
         realism=args.realism or "",
         plugins=[_absolute(p) for p in args.plugin or ()],
+        faults=args.faults or "",
     )
     grid.validate()
     if args.dry_run:
@@ -166,6 +167,11 @@ def add_parsers(sub: Any, whole_number: Callable[..., Callable[[str], int]]) -> 
     s.add_argument("--max-time", type=float, default=240.0, metavar="S")
     s.add_argument("--noise", action="store_true", help="hand detection dropouts")
     s.add_argument("--realism", metavar="OPTS", help="camera perception: lighting,noise,occlusion")
+    s.add_argument(
+        "--faults",
+        metavar="SPEC",
+        help="inject faults into every run (the syntax of simulate --faults; see docs/faults.md)",
+    )
     s.add_argument("--plugin", action="append", metavar="PATH.py|MODULE")
     s.add_argument(
         "--out",

@@ -34,6 +34,7 @@ class Run:
     noise: bool = False
     realism: str = ""
     plugins: tuple[str, ...] = ()
+    faults: str = ""  # a --faults spec
     digests: tuple[str, ...] = field(default=(), compare=False)  # of flags, rules, plugin files
 
     def config(self) -> dict[str, Any]:
@@ -79,6 +80,7 @@ class Grid:
     noise: bool = False
     realism: str = ""
     plugins: Sequence[str] = ()
+    faults: str = ""
 
     def runs(self) -> Iterator[Run]:
         plugins = tuple(self.plugins)
@@ -100,6 +102,7 @@ class Grid:
                 noise=self.noise,
                 realism=self.realism,
                 plugins=plugins,
+                faults=self.faults,
                 digests=digests[flags],
             )
 
@@ -127,6 +130,9 @@ class Grid:
         from ..sim.render import check_realism
 
         check_realism(self.realism, self.perceptions)
+        from ..faults import parse_faults
+
+        parse_faults(self.faults)
         if self.physics not in PHYSICS_MODES:
             raise CellbrainError(f"--physics must be one of {', '.join(PHYSICS_MODES)}, not {self.physics!r}")
         for path in self.flags:
@@ -146,6 +152,7 @@ def sim_config(run: Run) -> Any:
     count flags in a store of their own (in memory), so each run starts from the prior.
     """
     from ..assets import default_flags_path
+    from ..faults import parse_faults
     from ..flags import load_flags
     from ..plugins import activate, load_plugin
     from ..sim import SimConfig, profile
@@ -166,4 +173,5 @@ def sim_config(run: Run) -> Any:
         plugins=plugins,
         physics=run.physics,
         store="sqlite://",
+        faults=parse_faults(run.faults) if run.faults else None,
     )

@@ -30,6 +30,10 @@ class Worker:
             sim = self._simulation(run)
             metrics: dict[str, Any] | None = sim.run_episode(run.episode, run.seed)
             error = ""
+            fault = sim.last_episode.cell.fault if sim.last_episode is not None else None
+            if fault is not None:  # the cell stopped the arm on a fault: the run failed
+                error = f"{fault.error}: {fault.detail}" if fault.error else fault.detail
+                metrics = None
         except Exception as exc:  # a failing run is recorded and the sweep goes on
             metrics = None
             where = traceback.extract_tb(exc.__traceback__)[-1]

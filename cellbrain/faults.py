@@ -1,0 +1,236 @@
+"""Fault injection: test a cell the way it will fail (``--faults SPEC``).
+
+A spec is a comma-separated list of faults, each ``kind:value``:
+
+| fault | value | what happens |
+|---|---|---|
+| ``dropout:LOST/EVERY`` | seconds | the hand is unseen for LOST s in every EVERY s (random phase) |
+| ``flicker:P`` | 0..1 | each frame loses the hand with probability P |
+| ``occlusion:R`` | m | the hand is not seen while within R m of the tool (the arm hides it) |
+| ``noise:SIGMA`` | m | Gaussian noise of SIGMA per axis on the hand position |
+| ``latency:S`` | s | every frame is S s old (the hand as it was, with its capture time) |
+| ``crash:STAGE@T`` | stage, s | from T s on, ``perception`` or ``policy`` raises ``InjectedFault`` |
+| ``arm@T`` | s | from T s on, every arm command raises ``InjectedFault`` (a lost connection) |
+
+Example: ``--faults dropout:1/2.5,noise:0.01``. ``FaultyPerception``, ``FaultyPolicy`` and
+``FaultyArm`` wrap any perception source, policy and arm; every random choice comes from the
+generator they are given.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .arm import ArmStatus, Pose, StopKind
+from .errors import CellbrainError
+from .observations import Observation
+
+Vec3 = tuple[float, float, float]
+STAGES = ("perception", "policy")
+KINDS = ("dropout", "flicker", "occlusion", "noise", "latency", "crash", "arm")
+
+
+class InjectedFault(RuntimeError):
+    """The exception an injected crash raises."""
+
+
+@dataclass(frozen=True)
+class FaultSpec:
+    """The faults to inject (all off by default)."""
+
+    dropout: tuple[float, float] | None = None  # (lost s, every s)
+    flicker: float = 0.0
+    occlusion: float = 0.0
+    noise: float = 0.0
+    latency: float = 0.0
+    crash: tuple[str, float] | None = None  # (stage, t)
+    arm_fails_at: float | None = None
+
+    @property
+    def touches_hand(self) -> bool:
+        """True if perception's hand readings are altered."""
+        return bool(self.dropout or self.flicker or self.occlusion or self.noise or self.latency)
+
+    def __str__(self) -> str:
+        parts = []
+        if self.dropout:
+            parts.append(f"dropout:{self.dropout[0]:g}/{self.dropout[1]:g}")
+        for name in ("flicker", "occlusion", "noise", "latency"):
+            if getattr(self, name):
+                parts.append(f"{name}:{getattr(self, name):g}")
+        if self.crash:
+            parts.append(f"crash:{self.crash[0]}@{self.crash[1]:g}")
+        if self.arm_fails_at is not None:
+            parts.append(f"arm@{self.arm_fails_at:g}")
+        return ",".join(parts)
+
+
+def _number(text: str, what: str, item: str, *, low: float = 0.0, high: float = math.inf) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and low <= value <= high):
+        raise CellbrainError(
+            f"--faults: {item!r}: expected {what} as a number in [{low:g}, {high:g}], found {text!r}"
+        )
+    return value
+
+
+def parse_faults(spec: str | None) -> FaultSpec:
+    """Parse a ``--faults`` spec (``CellbrainError`` naming the bad item; see the module doc)."""
+    if not spec:
+        return FaultSpec()
+    from .errors import suggest
+
+    out: dict[str, Any] = {}
+    for item in (s.strip() for s in spec.split(",")):
+        if not item:
+            continue
+        if item.startswith("arm@"):
+            out["arm_fails_at"] = _number(item[4:], "the time", item)
+            continue
+        kind, sep, value = item.partition(":")
+        if kind not in KINDS or kind == "arm":
+            hint = suggest(kind, KINDS)
+            tip = f"did you mean {hint!r}?" if hint else f"faults: {', '.join(KINDS)}"
+            raise CellbrainError(f"--faults: unknown fault {kind!r} in {item!r}; {tip}")
+        if not sep:
+            raise CellbrainError(f"--faults: {item!r} needs a value ({kind}:VALUE; see --help)")
+        if kind == "dropout":
+            lost, slash, every = value.partition("/")
+            if not slash:
+                raise CellbrainError(f"--faults: {item!r}: expected dropout:LOST/EVERY in seconds")
+            e = _number(every, "EVERY", item, low=0.01, high=1e6)
+            out["dropout"] = (_number(lost, "LOST", item, high=e), e)
+        elif kind == "flicker":
+            out["flicker"] = _number(value, "a probability", item, high=1.0)
+        elif kind in ("occlusion", "noise", "latency"):
+            out[kind] = _number(value, "metres" if kind != "latency" else "seconds", item, high=10.0)
+        else:  # crash
+            stage, at, t = value.partition("@")
+            if stage not in STAGES or not at:
+                raise CellbrainError(
+                    f"--faults: {item!r}: expected crash:STAGE@T with STAGE one of {', '.join(STAGES)}"
+                )
+            out["crash"] = (stage, _number(t, "the time", item))
+    return FaultSpec(**out)
+
+
+class FaultyPerception:
+    """A perception source with the spec's hand faults and perception crash applied."""
+
+    def __init__(self, source: Any, spec: FaultSpec, rng: np.random.Generator, tool: Any = None) -> None:
+        self.source = source
+        self.spec = spec
+        self.rng = rng
+        self.tool = tool  # callable -> the tool position (occlusion), or None
+        self.phase = float(rng.uniform(0, spec.dropout[1])) if spec.dropout else 0.0
+        self._past: deque[tuple[float, Vec3 | None]] = deque()
+        self.hidden = 0  # frames whose hand was hidden by a fault
+
+    def __getattr__(self, name: str) -> Any:  # report(), detections, ... of the source
+        return getattr(self.source, name)
+
+    def observe(self, t: float) -> Observation:
+        """The source's observation, with the faults applied."""
+        spec = self.spec
+        if spec.crash is not None and spec.crash[0] == "perception" and t >= spec.crash[1] - 1e-9:
+            raise InjectedFault("perception crashed (injected)")
+        obs: Observation = self.source.observe(t)
+        if not spec.touches_hand:
+            return obs
+        hand, hand_t = obs.hand, obs.hand_t if obs.hand_t is not None else t
+        if spec.latency:
+            self._past.append((hand_t, hand))
+            while len(self._past) > 1 and self._past[1][0] <= t - spec.latency + 1e-9:
+                self._past.popleft()
+            hand_t, hand = self._past[0]
+        if hand is not None and spec.noise:
+            n = self.rng.normal(0.0, spec.noise, 3)
+            hand = (hand[0] + float(n[0]), hand[1] + float(n[1]), hand[2] + float(n[2]))
+        lost = False
+        if spec.dropout:
+            lost_s, every = spec.dropout
+            lost = (t + self.phase) % every < lost_s
+        if spec.flicker and self.rng.random() < spec.flicker:
+            lost = True
+        if spec.occlusion and hand is not None and self.tool is not None:
+            tool = self.tool()
+            lost = lost or (tool is not None and math.dist(tool, hand) < spec.occlusion)
+        if lost and hand is not None:
+            self.hidden += 1
+            hand = None
+        return obs.model_copy(update={"hand": hand, "hand_t": hand_t if hand is not None else None})
+
+
+class FaultyPolicy:
+    """A policy whose ``candidates`` raises from the spec's crash time on (``crash:policy@T``)."""
+
+    def __init__(self, policy: Any, spec: FaultSpec, clock: Any) -> None:
+        self.policy = policy
+        self.spec = spec
+        self.clock = clock
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.policy, name)
+
+    def candidates(self, **context: Any) -> Any:
+        """The wrapped policy's candidates, until the crash."""
+        crash = self.spec.crash
+        if crash is not None and crash[0] == "policy" and self.clock.now() >= crash[1] - 1e-9:
+            raise InjectedFault("policy crashed (injected)")
+        return self.policy.candidates(**context)
+
+
+class FaultyArm:
+    """An arm whose commands raise from ``arm@T`` on; ``stop()`` still reaches the arm.
+
+    Stops are passed through (a real controller's protective stop is a separate channel).
+    """
+
+    def __init__(self, arm: Any, spec: FaultSpec, clock: Any) -> None:
+        self.arm = arm
+        self.spec = spec
+        self.clock = clock
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.arm, name)
+
+    def _check(self, what: str) -> None:
+        at = self.spec.arm_fails_at
+        if at is not None and self.clock.now() >= at - 1e-9:
+            raise InjectedFault(f"arm command {what} failed: no answer from the controller (injected)")
+
+    def move(self, pose: Pose) -> None:
+        """Start a move (raises after the failure time)."""
+        self._check("move")
+        self.arm.move(pose)
+
+    def grasp(self) -> None:
+        """Close the gripper (raises after the failure time)."""
+        self._check("grasp")
+        self.arm.grasp()
+
+    def release(self) -> None:
+        """Open the gripper (raises after the failure time)."""
+        self._check("release")
+        self.arm.release()
+
+    def stop(self, kind: StopKind = "smooth") -> None:
+        """Stop (always passed through)."""
+        self.arm.stop(kind)
+
+    def limit_speed(self, speed: float | None) -> None:
+        """Limit the speed (always passed through)."""
+        self.arm.limit_speed(speed)
+
+    def status(self) -> ArmStatus:
+        """The arm's status."""
+        status: ArmStatus = self.arm.status()
+        return status

@@ -1,0 +1,344 @@
+"""Faults stop the arm, and the decision loop keeps its books through stops (issue 14, items 5, 8-12)."""
+
+from __future__ import annotations
+
+import math
+import re
+
+import pytest
+
+import cellbrain
+from cellbrain._experta import Rule
+from cellbrain.cell import Cell, ManualClock
+from cellbrain.facts import Abort, Fetch, Robot, Tick
+from cellbrain.observations import HoverEvent, Observation
+from cellbrain.safety import CLEAR, SafetyStatus
+from cellbrain.statemachine import Aborted, Delivered, Failed, Release, StateMachine, TickInput
+from cellbrain.testing import FakeArm, ScriptedOperator
+from cellbrain.workspace import Workspace
+
+FAR = (1.5, -0.45, 0.3)
+
+
+class Operator:
+    """Hovers what it is told to, once; its hand is where it is told."""
+
+    def __init__(self, flags):
+        self.flags = flags
+        self.hovers: list[str] = []
+        self.seq = 0
+        self.hand: tuple[float, float, float] | None = FAR
+        self.broken: Exception | None = None
+
+    def observe(self, t):
+        if self.broken is not None:
+            raise self.broken
+        hv = []
+        for color in self.hovers:
+            self.seq += 1
+            hv.append(HoverEvent(color=color, seq=self.seq))
+        self.hovers = []
+        return Observation(
+            t=t, stock=dict(self.flags.inventory), user_side="right", hovers=tuple(hv), hand=self.hand
+        )
+
+
+def _cell(flags, extra_rules=(), machine=StateMachine, policy="reactive"):
+    ws = Workspace.grid(flags)
+    arm = FakeArm(ws)
+    op = Operator(flags)
+    cell = Cell.build(
+        flags=flags,
+        policy=cellbrain.make_policy(policy, flags=flags, target="Peru"),
+        arm=arm,
+        perception=op,
+        clock=ManualClock(),
+        workspace=ws,
+        extra_rules=extra_rules,
+        machine=machine,
+    )
+    cell.setup()
+    return cell, arm, op
+
+
+def _run(cell, arm, n=1, until=None):
+    events = []
+    for _ in range(n):
+        events += cell.tick().events
+        arm.advance(0.1)
+        cell.clock.advance(0.1)
+        if until is not None and until():
+            break
+    return events
+
+
+@Rule(Robot(state="moving_closer"), Tick())
+def buggy(engine):
+    raise ZeroDivisionError("bug in a plugin rule")
+
+
+def test_an_exception_in_a_rule_stops_the_arm_and_faults_the_cell(flags):
+    """Regression (item 5): an exception inside a tick left the arm moving."""
+    cell, arm, op = _cell(flags, extra_rules=[buggy])
+    op.hovers = ["red"]
+    _run(cell, arm, 300, until=lambda: cell.fault is not None)
+    assert cell.fault is not None and cell.fault.stage == "engine"
+    assert re.fullmatch(
+        r"fault at t=\d+\.\d s: engine: ZeroDivisionError: bug in a plugin rule \(test_faults\.py:\d+\)",
+        cell.fault.message,
+    )
+    assert arm.stop_kinds[-1] == "controlled" and cell.machine.state == "fault"
+    _run(cell, arm, 10)
+    assert not arm.status().busy and arm.target is None
+    sent = len(arm.log)
+    _run(cell, arm, 20)  # a faulted cell commands nothing but stops
+    assert [c for c, _ in arm.log[sent:] if c != "stop"] == []
+
+
+def test_a_perception_crash_stops_the_arm_with_a_one_line_message(flags):
+    cell, arm, op = _cell(flags)
+    op.hovers = ["red"]
+    _run(cell, arm, 300, until=lambda: arm.velocity != (0.0, 0.0, 0.0) and cell.machine.state == "picking_up")
+    op.broken = RuntimeError("camera unplugged")
+    record = cell.tick()
+    assert record.state == "fault" and not record.safety.clear
+    assert re.fullmatch(
+        rf"fault at t={record.t:.1f} s: perception: RuntimeError: camera unplugged \(test_faults\.py:\d+\)",
+        cell.fault.message,
+    )
+    assert arm.stopping and arm.stop_kinds == ["controlled"]
+
+
+def test_only_an_explicit_reset_leaves_fault(flags):
+    cell, arm, op = _cell(flags)
+    op.broken = RuntimeError("camera unplugged")
+    _run(cell, arm, 5)
+    op.broken = None
+    _run(cell, arm, 20)
+    assert cell.machine.state == "fault"  # perception is back, the cell stays in fault
+    cell.reset()
+    op.hovers = ["red"]
+    events = _run(cell, arm, 400, until=lambda: cell.memory.delivered == ["red"])
+    assert cell.fault is None and any(isinstance(e, Delivered) for e in events)
+
+
+def test_an_interrupt_stops_the_arm_then_propagates(flags):
+    cell, arm, op = _cell(flags)
+    op.hovers = ["red"]
+    _run(cell, arm, 5)
+    op.broken = KeyboardInterrupt()  # type: ignore[assignment]
+    with pytest.raises(KeyboardInterrupt):
+        cell.tick()
+    assert arm.stop_kinds[-1] == "controlled" and cell.machine.state == "fault"
+
+
+def _stop_during_delivery(cell, arm, op):
+    op.hovers = ["red"]
+    _run(cell, arm, 400, until=lambda: cell.machine.state == "moving_closer")
+    op.hand = (arm.pose.x, arm.pose.y, arm.pose.z)  # the hand reaches into the arm
+    _run(cell, arm, 1)
+    assert cell.machine.state == "protective_stop"
+
+
+def test_a_refusal_during_a_protective_stop_aborts_the_fetch(flags):
+    """Regression (item 8): the held machine reported abortable=False and delivered the block."""
+    cell, arm, op = _cell(flags)
+    _stop_during_delivery(cell, arm, op)
+    assert cell.machine.snapshot().abortable and not cell.machine.snapshot().takes_requests
+    op.hovers = ["violet"]
+    events = _run(cell, arm, 1)
+    op.hand = FAR
+    events += _run(cell, arm, 400, until=lambda: cell.machine.state == "idle")
+    assert [type(e).__name__ for e in events if isinstance(e, (Aborted, Delivered))] == ["Aborted"]
+    assert cell.memory.delivered == [] and cell.memory.rejected == ["red"]
+    assert arm.blocks["red#1"] == cell.machine.workspace.slot("red#1").pose
+
+
+def test_a_request_for_another_colour_during_a_stop_is_served(flags):
+    cell, arm, op = _cell(flags)
+    _stop_during_delivery(cell, arm, op)
+    op.hovers = ["white"]
+    events = _run(cell, arm, 1)
+    op.hand = FAR
+    events += _run(cell, arm, 600, until=lambda: bool(cell.memory.delivered))
+    assert [(type(e).__name__, e.color) for e in events if isinstance(e, (Aborted, Delivered))] == [
+        ("Aborted", "red"),
+        ("Delivered", "white"),
+    ]
+    assert [(r.color, r.outcome) for r in cell.memory.history] == [("red", "superseded"), ("white", "served")]
+
+
+def test_a_request_made_while_the_gripper_opens_is_kept_for_the_next_stripe(flags):
+    """Regression (item 9): it was closed as superseded and the robot idled."""
+    cell, arm, op = _cell(flags)
+    op.hovers = ["red"]
+    _run(cell, arm, 400, until=lambda: isinstance(cell.machine.current, Release))
+    op.hovers = ["white"]
+    events = _run(cell, arm, 400, until=lambda: len(cell.memory.delivered) == 2)
+    assert [e.color for e in events if isinstance(e, Delivered)] == ["red", "white"]
+    assert [(r.color, r.outcome) for r in cell.memory.history] == [("red", "served"), ("white", "served")]
+
+
+@pytest.mark.parametrize("order", [("red", "white"), ("white", "red")])
+def test_two_hovers_in_one_observation_are_both_served(flags, order):
+    """Regression (item 9): both requests ended superseded, neither served."""
+    cell, arm, op = _cell(flags)
+    op.hovers = list(order)
+    events = _run(cell, arm, 800, until=lambda: len(cell.memory.delivered) == 2)
+    assert sorted(e.color for e in events if isinstance(e, Delivered)) == ["red", "white"]
+    assert sorted((r.color, r.outcome) for r in cell.memory.history) == [
+        ("red", "served"),
+        ("white", "served"),
+    ]
+
+
+def test_a_refused_block_that_cannot_be_returned_faults_once(flags):
+    """Regression (item 10): Failed every tick, never leaving stop_wrong_guess."""
+    ws = Workspace.grid(flags)
+    arm = FakeArm(ws)
+    m = StateMachine(arm, ws)
+    events: list = []
+    t = 0.0
+
+    def tick(*decisions):
+        nonlocal t
+        obs = Observation(t=t, user_side="right")
+        events.extend(m.step(TickInput(t, list(decisions), obs, arm.status(), CLEAR)))
+        arm.advance(0.1)
+        t += 0.1
+
+    tick(Fetch(color="yellow", why="x"))
+    while m.state != "moving_closer":
+        tick()
+    arm.unreachable.add(ws.slot("yellow#1").pose.above(ws.approach))
+    tick(Abort(reason="wrong_guess", color="yellow"))
+    for _ in range(300):
+        tick()
+    failed = [e for e in events if isinstance(e, Failed)]
+    assert len(failed) == 1 and failed[0].reason.startswith("cannot return yellow#1 to its slot: pose")
+    assert m.state == "fault" and not arm.status().busy
+
+
+def test_a_new_flag_starts_with_a_full_ledger_and_without_the_last_flags_delivery(flags):
+    """Regression (item 11): the ledger and an in-flight delivery carried into the next flag."""
+    ws = Workspace.grid(flags)
+    arm = FakeArm(ws)
+    op = ScriptedOperator(arm, ws, flags.flag("Peru"))
+    cell = Cell.build(
+        flags=flags,
+        policy=cellbrain.make_policy("reactive"),
+        arm=arm,
+        perception=op,
+        clock=ManualClock(),
+        workspace=ws,
+    )
+    op.machine = cell.machine
+    cell.setup()
+    while not op.done:
+        cell.run(1, 0.1, step=[arm])
+    assert isinstance(cell.machine.current, Release)  # the last block is still being let go
+    cell.run(10, 0.1, step=[arm])
+    for s in ws.slots:  # the operator restocks the table
+        arm.blocks[s.block] = s.pose
+    cell.new_flag()
+    assert cell.machine.ledger.counts() == dict(flags.inventory)
+    assert cell.memory.delivered == [] and cell.memory.unavailable == {}
+    op2 = ScriptedOperator(arm, ws, flags.flag("Peru"))
+    op2.machine = cell.machine
+    cell.perception = op2
+    for _ in range(2000):
+        cell.run(1, 0.1, step=[arm])
+        if op2.done:
+            break
+    cell.run(10, 0.1, step=[arm])  # the gripper opens on the last block
+    assert op2.placed == ["red", "white", "red"] and cell.memory.delivered == ["red", "white", "red"]
+
+
+def test_a_delivery_under_way_at_new_flag_is_the_previous_flags(flags):
+    cell, arm, op = _cell(flags)
+    op.hovers = ["red"]
+    _run(cell, arm, 400, until=lambda: isinstance(cell.machine.current, Release))
+    cell.new_flag(restocked=False)
+    _run(cell, arm, 50)
+    assert cell.memory.delivered == []
+
+
+def test_reload_answers_with_the_new_policy(flags):
+    """Regression (item 11): Engine.reload(policy) kept the old policy's candidate."""
+    from cellbrain.engine import Engine, RobotSnapshot
+    from cellbrain.memory import TaskMemory
+
+    engine = Engine(cellbrain.make_policy("probability", flags=flags))
+    memory = TaskMemory(delivered=["red"])
+    obs = Observation(t=0.0, stock=dict(flags.inventory), user_side="right")
+    assert [type(d).__name__ for d in engine.tick(obs, memory, RobotSnapshot())] == ["Fetch"]
+    engine.reload(cellbrain.make_policy("reactive"))
+    assert engine.tick(obs.model_copy(update={"t": 0.1}), memory, RobotSnapshot()) == []
+
+
+@pytest.mark.parametrize("name", ["stock", "confidence"])
+def test_a_condition_may_not_take_a_policy_keyword(name):
+    """Regression (item 11): such a condition broke every tick or replaced a value."""
+    with pytest.raises(ValueError, match=f"condition name '{name}' is reserved"):
+        cellbrain.register_condition(cellbrain.Condition(name, lambda o, m: 1, int))
+
+
+def test_conditions_see_this_ticks_time(flags):
+    seen = []
+    cond = cellbrain.Condition("now_seen_test", lambda o, m: (seen.append((o.t, m.t)), 0.0)[1], float)
+    cellbrain.register_condition(cond)
+    try:
+        cell, arm, _ = _cell(flags)
+        _run(cell, arm, 3)
+    finally:
+        from cellbrain.conditions import CONDITIONS
+
+        CONDITIONS.unregister("now_seen_test")
+    assert all(math.isclose(a, b) for a, b in seen) and len(seen) == 3
+
+
+def test_tick_history_is_bounded(flags):
+    """Regression (item 11): tick history grew without bound (~390 MB per shift)."""
+    cell, arm, _ = _cell(flags)
+    _run(cell, arm, 1000)
+    assert len(cell.records) == 600 and cell.records[-1].t == pytest.approx(99.9)
+
+
+def test_enter_hooks_do_not_run_again_when_a_stop_resumes(flags):
+    """Regression (item 11): on_enter_<state> ran again on every resume after a stop."""
+
+    class Counting(StateMachine):
+        entered = 0
+        left = 0
+
+        def on_enter_moving_closer(self):
+            self.entered += 1
+
+        def on_exit_moving_closer(self):
+            self.left += 1
+
+    ws = Workspace.grid(flags)
+    arm = FakeArm(ws)
+    m = Counting(arm, ws)
+    t = 0.0
+
+    def tick(*d, safety=CLEAR):
+        nonlocal t
+        m.step(TickInput(t, list(d), Observation(t=t, user_side="right"), arm.status(), safety))
+        arm.advance(0.1)
+        t += 0.1
+
+    tick(Fetch(color="red", why="x"))
+    while m.state != "moving_closer":
+        tick()
+    for _ in range(3):
+        arm.stop("controlled")
+        tick(safety=SafetyStatus(False, "hand", tripped=True))
+        for _ in range(3):
+            tick(safety=SafetyStatus(False, "hand"))
+        while m.state == "protective_stop":
+            tick()
+    assert (m.entered, m.left) == (1, 0)
+    while m.state == "moving_closer":
+        tick()
+    assert (m.entered, m.left) == (1, 1)
