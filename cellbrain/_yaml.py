@@ -18,6 +18,7 @@ from .errors import ConfigError, Problem
 
 MAX_VALUES = 100_000
 MAX_DEPTH = 64
+MAX_DIGITS = 18  # a whole number with more digits is no count or size a cell has
 _STANDARD_TAGS = {"tag:yaml.org,2002:" + t for t in ("str", "int", "float", "bool", "null", "map", "seq")}
 _INT = re.compile(r"[-+]?[0-9]+\Z")
 _FLOAT = re.compile(r"[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?\Z")
@@ -84,6 +85,7 @@ def parse(text: str, path: str | Path) -> Node | None:
     """Parse one YAML document into a ``Node`` tree; ``None`` if the document is empty."""
     name = str(path)
     try:
+        _check_depth(text, name)  # before composing: PyYAML's composer recurses per level
         root = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
@@ -95,6 +97,20 @@ def parse(text: str, path: str | Path) -> Node | None:
     if root is None:
         return None
     return _Builder(name).build(root)
+
+
+def _check_depth(text: str, name: str) -> None:
+    """Fail on nesting deeper than ``MAX_DEPTH`` from the parser's events (no recursion)."""
+    depth = 0
+    for event in yaml.parse(text, Loader=yaml.SafeLoader):
+        if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+            depth += 1
+            if depth > MAX_DEPTH + 1:
+                mark = event.start_mark
+                line, col = (mark.line + 1, mark.column + 1) if mark is not None else (1, 1)
+                raise ConfigError([Problem(name, line, col, f"nesting deeper than {MAX_DEPTH} levels")])
+        elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+            depth -= 1
 
 
 class _Builder:
@@ -137,7 +153,10 @@ class _Builder:
         if isinstance(node, yaml.SequenceNode):
             return Node([self.build(v, depth + 1) for v in node.value], line, col)
         assert isinstance(node, yaml.ScalarNode)
-        return Node(_scalar(node), line, col)
+        try:
+            return Node(_scalar(node), line, col)
+        except ValueError as exc:
+            raise self.fail(node, str(exc)) from None
 
 
 def _scalar(node: yaml.ScalarNode) -> Any:
@@ -151,9 +170,16 @@ def _scalar(node: yaml.ScalarNode) -> Any:
     if text in ("false", "False", "FALSE"):
         return False
     if _INT.match(text):
+        if len(text.lstrip("+-")) > MAX_DIGITS:
+            raise ValueError(
+                f"number with {len(text.lstrip('+-'))} digits is too large (at most {MAX_DIGITS})"
+            )
         return int(text)
     if _FLOAT.match(text) and any(ch.isdigit() for ch in text):
-        return float(text)
+        value = float(text)
+        if value in (float("inf"), float("-inf")):
+            raise ValueError(f"number {text} is too large (beyond a double); write a smaller one")
+        return value
     if text.lower() in _SPECIAL_FLOAT:
         return _SPECIAL_FLOAT[text.lower()]
     return text

@@ -4,14 +4,16 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
 from . import __version__
+from .arguments import MAX_TIME, SEED, whole_number
 from .errors import CellbrainError, ConfigError, Problem
-from .files import write_atomic
+from .files import check_output_dir, check_output_file, write_atomic
 from .logs import LEVELS, configure
 
 EXIT_BAD_INPUT = 2
@@ -25,21 +27,6 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def whole_number(least: int, expected: str | None = None) -> Callable[[str], int]:
-    """An argparse type: a whole number of at least ``least`` (``expected`` words the bound)."""
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from None
-        if value < least:
-            raise argparse.ArgumentTypeError(f"expected {expected or f'at least {least}'}, found {value}")
-        return value
-
-    return parse
-
-
 _positive_int = whole_number(1)
 
 
@@ -48,8 +35,8 @@ def _positive_float(text: str) -> float:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, found {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"expected a number above 0, found {text}")
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"expected a finite number above 0, found {text}")
     return value
 
 
@@ -142,6 +129,8 @@ def cmd_rules_generate(args: argparse.Namespace) -> int:
     from .flags import load_flags
     from .generate import render
 
+    if args.output is not None:
+        check_output_file(args.output, "-o")
     flags = load_flags(args.flags)
     text = render(flags, include_first=not args.no_first)
     if args.output is None:
@@ -230,6 +219,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         flags.flag(args.target)  # unknown flag: one-line error with a suggestion
     if (args.rerun or args.timeline != "jsonl") and not args.record:
         raise CellbrainError("--rerun and --timeline apply to --record DIR")
+    if args.record:
+        check_output_dir(args.record, "--record")
     if (args.store or args.operator_id) and args.policy not in ("learned", "expected"):
         raise CellbrainError("--store and --operator-id apply to --policy learned or expected")
     operator_flags = load_flags(args.operator_flags) if args.operator_flags else None
@@ -259,6 +250,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from .progress import Progress
 
     results = []
+    interrupted: CellbrainError | None = None
     progress = Progress(args.episodes, "episode", enabled=not args.json)
     sim = Simulation(config)
     recorder = None
@@ -269,7 +261,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
             recorder = Recorder(sim, Path(args.record), rerun=args.rerun, timeline=args.timeline)
         for i in range(args.episodes):
-            results.append(sim.run_episode(i, args.seed, args.target))
+            try:
+                results.append(sim.run_episode(i, args.seed, args.target))
+            except CellbrainError as exc:  # e.g. the store cannot take a count: keep what finished
+                if not results:
+                    raise
+                interrupted = exc
+                break
             progress.update()
     finally:
         if recorder is not None:
@@ -283,6 +281,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(json.dumps(doc, indent=2, sort_keys=False))
     else:
         print(_table(doc))
+    if interrupted is not None:
+        print(
+            f"cellbrain: error: {interrupted}; the {len(results)} finished episodes are above",
+            file=sys.stderr,
+        )
+        return EXIT_BAD_INPUT
     failed = [e for e in results if not e["completed"]]
     for e in failed:
         print(f"cellbrain: episode {e['episode']} did not complete: {e['failure']}", file=sys.stderr)
@@ -308,6 +312,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             "calibrated copy of the packaged layout (the installed package is never edited)"
         )
     path = Path(args.layout) if args.layout else asset("sim", "cell.yaml")
+    if args.out and not args.dry_run:
+        check_output_file(args.out, "--out")
     layout = load_layout(path)
     flags = load_flags(args.flags or default_flags_path())
     cal = calibrate_layout(layout, flags)
@@ -357,6 +363,7 @@ def cmd_grasp_synth(args: argparse.Namespace) -> int:
     from .grasp.synth import generate
 
     settings = {"users": args.users, "sessions": args.sessions, "frames": args.frames, "seed": args.seed}
+    check_output_dir(args.out, "--out")
     write_dataset(args.out, generate(**settings))
     manifest = {"generator": "cellbrain.grasp.synth", "version": __version__, **settings}
     write_atomic(Path(args.out) / SYNTH_MANIFEST, json.dumps(manifest, indent=2) + "\n")
@@ -403,6 +410,7 @@ def cmd_grasp_train(args: argparse.Namespace) -> int:
     from .grasp.store import save_model
     from .grasp.train import SETTINGS, predict, scores, stratified_split, train
 
+    check_output_file(args.out, "--out")
     ds = _grasp_data(args.data, args.seed, args.layout)
     evals = [_grasp_data(d, args.seed, args.layout, ds.classes) for d in args.eval or ()]
     from .progress import Progress
@@ -534,6 +542,7 @@ def cmd_grasp_enroll(args: argparse.Namespace) -> int:
     from .grasp.store import load_model, save_model
     from .grasp.train import predict, scores
 
+    check_output_file(args.out, "--out")
     model, classes, base_card = load_model(args.model)
     ds = _grasp_data(args.data, 0, args.layout, classes)
     plan = choose(ds, args.operator, args.session, args.seconds, source=args.data)
@@ -617,7 +626,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--target", metavar="FLAG", help="every episode builds this flag (default: drawn by weight)"
     )
     p.add_argument("--episodes", type=_positive_int, default=1, metavar="N")
-    p.add_argument("--seed", type=int, default=0, metavar="S")
+    p.add_argument("--seed", type=SEED, default=0, metavar="S")
     p.add_argument(
         "--perception", default="oracle", metavar="NAME", help="oracle (default), camera, or a plugin's"
     )
@@ -634,7 +643,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--faults", metavar="SPEC", help=FAULTS_HELP)
     p.add_argument("--layout", metavar="FILE", help="cell layout file (default: the packaged sim/cell.yaml)")
     p.add_argument(
-        "--max-time", type=float, default=240.0, metavar="S", help="give up after S simulated seconds"
+        "--max-time", type=MAX_TIME, default=240.0, metavar="S", help="give up after S simulated seconds"
     )
     p.add_argument("--realism", metavar="OPTS", help="camera perception: lighting,noise,occlusion")
     p.add_argument("--gui", action="store_true", help="show the pybullet window")
@@ -700,10 +709,15 @@ def build_parser() -> argparse.ArgumentParser:
     gsub = gr.add_subparsers(dest="grasp_command", required=True, parser_class=_Parser)
     g = gsub.add_parser("synth", help="write a synthetic keypoint dataset in the thesis layout")
     g.add_argument("--out", required=True, metavar="DIR")
-    g.add_argument("--users", type=_positive_int, default=3)
-    g.add_argument("--sessions", type=_positive_int, default=4)
-    g.add_argument("--frames", type=_positive_int, default=60, help="frames per object and session")
-    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--users", type=whole_number(1, most=100), default=3, help="1 to 100")
+    g.add_argument("--sessions", type=whole_number(1, most=20), default=4, help="1 to 20")
+    g.add_argument(
+        "--frames",
+        type=whole_number(1, most=2000),
+        default=60,
+        help="frames per object and session (to 2000)",
+    )
+    g.add_argument("--seed", type=SEED, default=0)
     g.set_defaults(func=cmd_grasp_synth)
     layouts = ("auto", "thesis", "larcc", "larcc-raw")
     layout_help = "dataset layout (default: auto-detected)"
@@ -717,7 +731,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--data", default="synthetic", metavar="synthetic|DIR")
     g.add_argument("--layout", choices=layouts, default="auto", help=layout_help)
     g.add_argument("--out", required=True, metavar="FILE.pt")
-    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--seed", type=SEED, default=0)
     g.add_argument("--max-epochs", type=_positive_int, metavar="N", help="default: the architecture's")
     g.add_argument("--patience", type=_positive_int, metavar="N", help="default: the architecture's")
     g.add_argument(
@@ -737,11 +751,13 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--layout", choices=layouts, default="auto", help=layout_help)
     g.add_argument("--out", required=True, metavar="NEW.pt")
     g.add_argument("--operator", metavar="NAME", help="the operator to enrol (needed if DIR holds several)")
-    g.add_argument("--session", type=int, metavar="N", help="session to enrol from (default: the first)")
+    g.add_argument(
+        "--session", type=whole_number(0), metavar="N", help="session to enrol from (default: the first)"
+    )
     g.add_argument(
         "--seconds", type=_positive_float, default=10.0, metavar="S", help="seconds per object (default 10)"
     )
-    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--seed", type=SEED, default=0)
     g.add_argument("--json", action="store_true")
     g.set_defaults(func=cmd_grasp_enroll)
     g = gsub.add_parser("evaluate", help="train and test with one of the thesis's protocols")
@@ -750,7 +766,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--runs", type=_positive_int, default=1)
     g.add_argument("--data", default="synthetic", metavar="synthetic|DIR")
     g.add_argument("--layout", choices=layouts, default="auto", help=layout_help)
-    g.add_argument("--seed", type=int, default=0, help="seed of the synthetic data")
+    g.add_argument("--seed", type=SEED, default=0, help="seed of the synthetic data")
     g.add_argument("--max-epochs", type=_positive_int, metavar="N", help="default: the architecture's")
     g.add_argument("--patience", type=_positive_int, metavar="N", help="default: the architecture's")
     g.add_argument("--json", action="store_true")

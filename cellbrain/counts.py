@@ -67,17 +67,37 @@ class FlagCounts:
     def counts(self, operator: str, flag_set: str) -> dict[str, int]:
         """Completed flags by name."""
         import sqlalchemy as sa
+        from sqlalchemy.exc import SQLAlchemyError
+
+        from .errors import CellbrainError
 
         t = self._table
         query = sa.select(t.c.flag, t.c.count).where(t.c.operator == operator, t.c.flag_set == flag_set)
-        with self._db.engine.connect() as conn:
-            return {flag: int(n) for flag, n in conn.execute(query)}
+        try:
+            with self._db.engine.connect() as conn:
+                rows = list(conn.execute(query))
+        except SQLAlchemyError as exc:
+            raise self._db.failure(exc, "reading the flag counts") from None
+        out: dict[str, int] = {}
+        for flag, n in rows:
+            if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+                raise CellbrainError(
+                    f"store {self.shown}: flag {flag!r} has the count {n!r}; counts are whole numbers "
+                    "of 0 or more: the store was not written by cellbrain (give another --store)"
+                )
+            out[flag] = n
+        return out
 
     def record(self, operator: str, flag_set: str, flag: str) -> None:
         """One more completed ``flag``: a single atomic upsert (no lost update under concurrency)."""
         t = self._table
+        from sqlalchemy.exc import SQLAlchemyError
+
         keys = {"operator": operator, "flag_set": flag_set, "flag": flag}
-        self._db.upsert(t, list(keys), {**keys, "count": 1}, {"count": t.c.count + 1})
+        try:
+            self._db.upsert(t, list(keys), {**keys, "count": 1}, {"count": t.c.count + 1})
+        except SQLAlchemyError as exc:
+            raise self._db.failure(exc, f"recording a completed {flag}") from None
 
     def close(self) -> None:
         self._db.close()

@@ -45,8 +45,16 @@ class Database:
         import sqlalchemy as sa
         from sqlalchemy.exc import NoSuchModuleError, SQLAlchemyError
 
-        if self.backend == "sqlite" and self.parsed.database not in (None, "", ":memory:"):
-            Path(self.parsed.database).expanduser().parent.mkdir(parents=True, exist_ok=True)
+        name = self.parsed.database
+        is_file = self.backend == "sqlite" and name not in (None, "", ":memory:")
+        if is_file and not create and not Path(str(name)).expanduser().is_file():
+            return False  # reading: a file that is not there holds nothing (and is not made)
+        if is_file:
+            folder = Path(str(name)).expanduser().parent
+            blocker = next((p for p in (folder, *folder.parents) if p.exists() and not p.is_dir()), None)
+            if blocker is not None:
+                raise CellbrainError(f"store {self.shown}: {blocker} is a file, not a folder")
+            folder.mkdir(parents=True, exist_ok=True)
         try:
             kwargs: dict[str, Any] = {"connect_args": {"timeout": 60}} if self.backend == "sqlite" else {}
             self.engine = sa.create_engine(self.parsed, **kwargs)
@@ -57,19 +65,55 @@ class Database:
                 f"the driver for {self.shown} is not installed ({exc.name}): "
                 "pip install 'cellbrain[postgres]'"
             ) from None
+        try:
+            with self.engine.connect():
+                pass
+            present = set(sa.inspect(self.engine).get_table_names())  # a corrupt file fails here
+        except SQLAlchemyError as exc:
+            raise self._unreachable(exc) from None
         if not create:
-            try:
-                with self.engine.connect():
-                    pass
-            except SQLAlchemyError as exc:
-                raise self._unreachable(exc) from None
-            return all(self._has_table(name) for name in meta.tables)
+            self._check_columns(meta, present)
+            return all(name in present for name in meta.tables)
         try:
             meta.create_all(self.engine)
         except SQLAlchemyError as exc:
             if not all(self._has_table(name) for name in meta.tables):  # else another writer won
                 raise self._unreachable(exc) from None
+        self._check_columns(meta, set(meta.tables))
+        for table in meta.tables.values():  # found now, not after the first result is lost
+            try:
+                with self.engine.begin() as conn:
+                    conn.execute(sa.delete(table).where(sa.false()))
+            except SQLAlchemyError as exc:
+                cause = getattr(exc, "orig", None) or exc
+                reason = str(cause).strip().splitlines()[0]
+                raise CellbrainError(f"store {self.shown} cannot be written: {reason}") from None
         return True
+
+    def _check_columns(self, meta: Any, present: set[str]) -> None:
+        """A table that exists must have the columns cellbrain writes (else a one-line error)."""
+        import sqlalchemy as sa
+        from sqlalchemy.exc import SQLAlchemyError
+
+        for name, table in meta.tables.items():
+            if name not in present:
+                continue
+            try:
+                found = {c["name"] for c in sa.inspect(self.engine).get_columns(name)}
+            except SQLAlchemyError as exc:
+                raise self._unreachable(exc) from None
+            missing = sorted(set(table.columns.keys()) - found)
+            if missing:
+                raise CellbrainError(
+                    f"store {self.shown}: table {name!r} lacks the columns {', '.join(missing)}; "
+                    "it was not written by this version of cellbrain: give another store"
+                )
+
+    def failure(self, exc: Exception, doing: str) -> CellbrainError:
+        """A one-line error for a database error while ``doing`` something."""
+        cause = getattr(exc, "orig", None) or exc
+        reason = str(cause).strip().splitlines()[0]
+        return CellbrainError(f"store {self.shown}: {doing} failed: {reason}")
 
     def _unreachable(self, exc: Exception) -> CellbrainError:
         cause = getattr(exc, "orig", None) or exc

@@ -21,3 +21,47 @@ def write_atomic(path: Path, text: str) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def _blocking_parent(path: Path) -> Path | None:
+    """The first existing ancestor of ``path`` that is not a directory, if any."""
+    for parent in path.parents:
+        if parent.exists():
+            return None if parent.is_dir() else parent
+    return None
+
+
+def check_output_file(path: str | Path, what: str) -> Path:
+    """A file path the command may write: not a folder, not under a file, writable.
+
+    Raises ``CellbrainError`` (one line naming ``what``, e.g. ``--out``) before any work is done.
+    """
+    from .errors import CellbrainError
+
+    p = Path(path)
+    if p.is_dir():
+        raise CellbrainError(f"{what} {p}: is a folder; give a file path")
+    blocker = _blocking_parent(p)
+    if blocker is not None:
+        raise CellbrainError(f"{what} {p}: {blocker} is a file, not a folder")
+    existing = next((a for a in (p, *p.parents) if a.exists()), None)
+    target = p if p.exists() else existing
+    if target is not None and not os.access(target, os.W_OK):
+        raise CellbrainError(f"{what} {p}: {target} is not writable")
+    return p
+
+
+def check_output_dir(path: str | Path, what: str) -> Path:
+    """A folder the command may create and write into (``CellbrainError`` if it cannot)."""
+    from .errors import CellbrainError
+
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise CellbrainError(f"{what} {p}: is a file; give a folder")
+    blocker = _blocking_parent(p)
+    if blocker is not None:
+        raise CellbrainError(f"{what} {p}: {blocker} is a file, not a folder")
+    existing = next((a for a in (p, *p.parents) if a.exists()), None)
+    if existing is not None and not os.access(existing, os.W_OK | os.X_OK):
+        raise CellbrainError(f"{what} {p}: {existing} is not writable")
+    return p

@@ -60,6 +60,10 @@ class FlagSet:
         return yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, allow_unicode=True)
 
 
+MAX_BLOCKS = 1000  # blocks of one colour: more than any cell's stock holds
+MAX_WEIGHT = 1e12  # weights are relative: a larger one is a typo (and sums overflow)
+
+
 def load_flags(path: str | Path) -> FlagSet:
     """Load and validate a flags YAML file; every problem is reported in one ``ConfigError``."""
     return parse_flags(_yaml.read_text(path), path)
@@ -104,6 +108,10 @@ def _inventory(node: _yaml.Node | None, problems: Problems) -> tuple[dict[str, i
             problems.add(count, f"expected a whole number of {color!r} blocks, found {count.type_name()}")
         elif value < 0:
             problems.add(count, f"negative count {value} for {color!r}; use 0 or more")
+        elif value > MAX_BLOCKS:
+            problems.add(
+                count, f"{value} {color!r} blocks is more than a cell holds (at most {MAX_BLOCKS} per colour)"
+            )
         else:
             inventory[color] = value
     return inventory, names
@@ -137,8 +145,16 @@ def _flag(
         stripes_node = spec.value["stripes"]
         if "weight" in spec.value:
             w = spec.value["weight"]
-            if isinstance(w.value, bool) or not isinstance(w.value, (int, float)) or not w.value > 0:
-                problems.add(w, f"expected a positive weight for flag {name!r}, found {w.type_name()}")
+            if (
+                isinstance(w.value, bool)
+                or not isinstance(w.value, (int, float))
+                or not 0 < w.value <= MAX_WEIGHT
+            ):
+                problems.add(
+                    w,
+                    f"expected a positive weight of at most {MAX_WEIGHT:g} for flag {name!r}, "
+                    f"found {w.type_name()}",
+                )
             else:
                 weight = float(w.value)
     if not isinstance(stripes_node.value, list):

@@ -122,6 +122,9 @@ def load_plugin(spec: str | Path) -> Plugin:
         raise _failure(text, exc, path) from None
     except Exception as exc:  # a plugin's own bug: one line, no traceback
         raise _failure(text, exc, path) from None
+    except (SystemExit, KeyboardInterrupt) as exc:  # a plugin may not end the program on import
+        what = f"called sys.exit({exc.code!r})" if isinstance(exc, SystemExit) else "raised KeyboardInterrupt"
+        raise PluginError(f"{text}: the plugin {what} while being imported; a plugin must not exit") from None
     return _collect(module, text, path)
 
 

@@ -14,6 +14,7 @@ smaller centroid x: facing the camera, the operator's right hand is on the image
 
 from __future__ import annotations
 
+import math
 import re
 from collections import Counter
 from collections.abc import Mapping, Sequence
@@ -123,7 +124,10 @@ def parse_points(line: str) -> NDArray[np.float64]:
         values = text.split()
         if len(values) != 3:
             raise ValueError(f"expected 3 numbers in a point, found {len(values)}: [{text.strip()}]")
-        pts.append([float(v) for v in values])
+        point = [float(v) for v in values]
+        if not all(math.isfinite(v) for v in point):
+            raise ValueError(f"a coordinate is not a finite number: [{text.strip()}]")
+        pts.append(point)
     rest = _POINT.sub("", line).replace(",", "").strip()
     if rest:
         raise ValueError(f"unexpected text {rest[:20]!r} between points")

@@ -69,6 +69,17 @@ def load_model(path: str | Path) -> tuple[Any, tuple[str, ...], dict[str, Any]]:
         raise ConfigError(
             f"weights do not fit the {blob['arch']} architecture: {str(exc).splitlines()[0]}", path=path
         ) from None
+    if not all(bool(torch.isfinite(v).all()) for v in model.state_dict().values() if v.is_floating_point()):
+        raise ConfigError("weights contain NaN or infinity: the model cannot predict; retrain it", path=path)
     model.eval()
-    card = json.loads(card_path(path).read_text()) if card_path(path).is_file() else {}
+    card: dict[str, Any] = {}
+    if card_path(path).is_file():
+        try:
+            card = json.loads(card_path(path).read_text(encoding="utf-8"))
+        except (ValueError, OSError) as exc:
+            raise ConfigError(
+                f"model card is not readable JSON ({type(exc).__name__})", path=card_path(path)
+            ) from None
+        if not isinstance(card, dict):
+            raise ConfigError("model card must be a JSON object", path=card_path(path))
     return model, classes, card

@@ -9,7 +9,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from ..arguments import MAX_TIME, SEED
 from ..errors import CellbrainError
+from ..files import check_output_dir, check_output_file
 
 DEFAULT_STORE = "sweep_results.db"
 PHYSICS_CHOICES = (
@@ -41,6 +43,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     if args.export and not args.export.endswith(".parquet"):
         raise CellbrainError(f"--export {args.export}: expected a .parquet file")
+    if args.export:
+        check_output_file(args.export, "--export")
     if args.address and args.workers == 0:
         raise CellbrainError("--address runs on a Ray cluster; --workers 0 runs in this process: give one")
     grid = Grid(
@@ -120,6 +124,7 @@ def _dry_run(grid: Any, args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     from . import read_results, write_report
 
+    check_output_dir(args.out, "--out")
     written = write_report(read_results(args.results), Path(args.out))
     if args.json:
         print(json.dumps({"written": [str(p) for p in written]}))
@@ -156,7 +161,7 @@ def add_parsers(sub: Any, whole_number: Callable[..., Callable[[str], int]]) -> 
         help="default oracle",
     )
     s.add_argument("--seeds", type=positive_int, default=10, metavar="N", help="seeds per cell (default 10)")
-    s.add_argument("--first-seed", type=int, default=0, metavar="S")
+    s.add_argument("--first-seed", type=SEED, default=0, metavar="S")
     s.add_argument(
         "--episodes", type=positive_int, default=1, metavar="K", help="episodes per seed (default 1)"
     )
@@ -164,7 +169,7 @@ def add_parsers(sub: Any, whole_number: Callable[..., Callable[[str], int]]) -> 
         "--physics", choices=PHYSICS_CHOICES, default="physics", help="physics (default) or kinematic"
     )
     s.add_argument("--rules", metavar="R", help="rule file (default: packaged, or generated from --flags)")
-    s.add_argument("--max-time", type=float, default=240.0, metavar="S")
+    s.add_argument("--max-time", type=MAX_TIME, default=240.0, metavar="S")
     s.add_argument("--noise", action="store_true", help="hand detection dropouts")
     s.add_argument("--realism", metavar="OPTS", help="camera perception: lighting,noise,occlusion")
     s.add_argument(

@@ -2,16 +2,21 @@
 
 from __future__ import annotations
 
+import contextlib
+import json
+import os
 import socket
+import sys
 import time
 import traceback
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from ..errors import CellbrainError
 from .grid import Grid, Run, sim_config
-from .store import ResultStore
+from .store import ResultStore, StoreWriteError
 
 KEEP_SIMULATIONS = 4  # per worker: open simulations (one per run group), the oldest closed first
 Outcome = tuple[Run, dict[str, Any] | None, str, float]  # run, metrics, error ("" if none), wall s
@@ -65,6 +70,32 @@ class Worker:
     def close(self) -> None:
         for group in list(self._sims):
             self._drop(group)
+
+
+@contextlib.contextmanager
+def stdout_to_stderr() -> Iterator[None]:
+    """File descriptor 1 points at stderr inside (also for child processes started inside)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        os.dup2(2, 1)
+        with contextlib.redirect_stdout(sys.stderr):
+            yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+UNSAVED = "cellbrain-unsaved-runs.jsonl"
+
+
+def keep_unsaved(row: dict[str, Any]) -> Path:
+    """Append a row the store could not take to ``UNSAVED`` in the current folder."""
+    path = Path.cwd() / UNSAVED
+    with path.open("a", encoding="utf-8") as f:
+        f.write(json.dumps(row, sort_keys=True) + "\n")
+    return path
 
 
 @dataclass
@@ -129,10 +160,11 @@ def _on_ray(runs: list[Run], workers: int, address: str | None) -> Iterator[Outc
             "log_to_driver": False,
             "configure_logging": False,
         }
-        if address:
-            ray.init(address=address, **options)
-        else:
-            ray.init(num_cpus=workers, **options)
+        with stdout_to_stderr():  # Ray and the processes it starts never write to our stdout (--json)
+            if address:
+                ray.init(address=address, **options)
+            else:
+                ray.init(num_cpus=workers, **options)
     try:
         actor = ray.remote(num_cpus=1, max_restarts=0)(Worker)
         actors = [actor.remote() for _ in range(workers)]
@@ -186,7 +218,11 @@ def run_sweep(
     else:
         results = _inline(todo) if workers == 0 else _on_ray(todo, workers, address)
     for run, metrics, error, wall in results:
-        store.put(run, metrics, error, wall)
+        try:
+            store.put(run, metrics, error, wall)
+        except StoreWriteError as exc:  # keep the finished run, say where, stop
+            kept = keep_unsaved(exc.row)
+            raise CellbrainError(f"{exc}; the run is kept in {kept}; the sweep stopped") from None
         failed += bool(error)
         if tick is not None:
             tick(run, error)

@@ -68,40 +68,77 @@ class ResultStore:
             "finished": time.time(),
         }
         update = {k: v for k, v in row.items() if k != "key"}
-        self._db.upsert(self._table, ["key"], row, update)
+        from sqlalchemy.exc import SQLAlchemyError
+
+        try:
+            self._db.upsert(self._table, ["key"], row, update)
+        except SQLAlchemyError as exc:
+            raise StoreWriteError(str(self._db.failure(exc, "storing a run")), row) from None
 
     def finished(self, keys: Iterable[str] | None = None) -> set[str]:
         """Keys of the runs that completed without an error (of ``keys``, if given)."""
         import sqlalchemy as sa
 
         t = self._table
+        from sqlalchemy.exc import SQLAlchemyError
+
         query = sa.select(t.c.key).where(t.c.status == "ok")
-        with self._db.engine.connect() as conn:
-            done = {k for (k,) in conn.execute(query)}
+        try:
+            with self._db.engine.connect() as conn:
+                done = {k for (k,) in conn.execute(query)}
+        except SQLAlchemyError as exc:
+            raise self._db.failure(exc, "reading the finished runs") from None
         return done if keys is None else done & set(keys)
 
     def count(self) -> int:
         import sqlalchemy as sa
+        from sqlalchemy.exc import SQLAlchemyError
 
-        with self._db.engine.connect() as conn:
-            return int(conn.execute(sa.select(sa.func.count()).select_from(self._table)).scalar_one())
+        try:
+            with self._db.engine.connect() as conn:
+                return int(conn.execute(sa.select(sa.func.count()).select_from(self._table)).scalar_one())
+        except SQLAlchemyError as exc:
+            raise self._db.failure(exc, "counting the runs") from None
 
     def rows(self) -> list[dict[str, Any]]:
         """Every row, metrics flattened into columns (``perception.<name>`` for a perception report)."""
         import sqlalchemy as sa
+        from sqlalchemy.exc import SQLAlchemyError
 
-        with self._db.engine.connect() as conn:
-            result = conn.execute(sa.select(self._table).order_by(*(self._table.c[c] for c in COLUMNS)))
-            return [flatten(dict(r._mapping)) for r in result]
+        try:
+            with self._db.engine.connect() as conn:
+                order = (self._table.c[c] for c in COLUMNS)
+                result = conn.execute(sa.select(self._table).order_by(*order))
+                raw = [dict(r._mapping) for r in result]
+        except SQLAlchemyError as exc:
+            raise self._db.failure(exc, "reading the runs") from None
+        return [flatten(r, self.shown) for r in raw]
 
     def close(self) -> None:
         self._db.close()
 
 
-def flatten(row: dict[str, Any]) -> dict[str, Any]:
+class StoreWriteError(CellbrainError):
+    """A run's row could not be stored; ``row`` is what was to be written."""
+
+    def __init__(self, message: str, row: dict[str, Any]) -> None:
+        super().__init__(message)
+        self.row = row
+
+
+def flatten(row: dict[str, Any], store: str = "the store") -> dict[str, Any]:
     """A stored row with its metrics as columns (lists as JSON text)."""
     out = {k: v for k, v in row.items() if k not in ("metrics", "config")}
-    for k, v in json.loads(row["metrics"]).items():
+    try:
+        metrics = json.loads(row["metrics"])
+    except (TypeError, ValueError):
+        metrics = None
+    if not isinstance(metrics, dict):
+        raise CellbrainError(
+            f"{store}: run {row.get('key')!r} has metrics that are not a JSON object; "
+            "it was not written by cellbrain sweep"
+        )
+    for k, v in metrics.items():
         if isinstance(v, dict):
             out.update({f"{k}.{kk}": vv for kk, vv in v.items()})
         elif isinstance(v, list):

@@ -1,0 +1,323 @@
+"""Bad input gets one line, exit 2, no traceback, and nothing written is lost (issue 14, items 13-16)."""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import subprocess
+import sys
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import cellbrain
+from cellbrain import _yaml
+from cellbrain.cli import main
+from cellbrain.counts import FlagCounts, flag_set_id
+from cellbrain.errors import CellbrainError, ConfigError
+
+
+def _run(capsys, *argv: str) -> tuple[int, str]:
+    code = main(list(argv))
+    err = capsys.readouterr().err
+    return code, err
+
+
+def _one_line(err: str) -> str:
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    return lines[0]
+
+
+# -- files that validate but could not be built (item 13) -------------------------------
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("inventory: " + "[" * 500 + "]" * 500 + "\nflags: {}\n", "1:76: nesting deeper than 64 levels"),
+        (
+            "inventory:\n  red: " + "9" * 5000 + "\nflags:\n  A: [red]\n",
+            "2:8: number with 5000 digits is too large (at most 18)",
+        ),
+        (
+            "inventory:\n  red: 100000000000000000000000000000000\nflags:\n  A: [red]\n",
+            "2:8: number with 33 digits is too large (at most 18)",
+        ),
+        (
+            "inventory:\n  red: 1000000\nflags:\n  A: [red]\n",
+            "2:8: 1000000 'red' blocks is more than a cell holds (at most 1000 per colour)",
+        ),
+        (
+            "inventory:\n  red: 1\nflags:\n  A: {stripes: [red], weight: 1e309}\n",
+            "4:31: number 1e309 is too large (beyond a double); write a smaller one",
+        ),
+        (
+            "inventory:\n  red: 1\nflags:\n  A: {stripes: [red], weight: .inf}\n",
+            "4:31: expected a positive weight of at most 1e+12 for flag 'A', found the number inf",
+        ),
+    ],
+)
+@pytest.mark.parametrize("command", [("validate",), ("rules", "generate")])
+def test_flag_files_that_cannot_be_built_are_refused(capsys, write, text, message, command):
+    path = write("flags.yaml", text)
+    code, err = _run(capsys, *command, str(path))
+    assert code == 2 and _one_line(err) == f"{path}:{message}"
+
+
+def test_a_nan_coordinate_in_a_dataset_is_bad_input():
+    from cellbrain.grasp.dataset import parse_points
+
+    with pytest.raises(ValueError, match=r"a coordinate is not a finite number: \[nan 0.5 0.1\]"):
+        parse_points("[nan 0.5 0.1]")
+
+
+def test_a_model_with_nan_weights_is_refused(tmp_path):
+    torch = pytest.importorskip("torch")
+    from cellbrain.grasp.models import ARCHITECTURES
+    from cellbrain.grasp.store import load_model, save_model
+
+    model = ARCHITECTURES["mlp"](4)
+    with torch.no_grad():
+        for p in model.parameters():
+            p.fill_(float("nan"))
+    path = tmp_path / "nan.pt"
+    save_model(model, path, {"arch": "mlp", "classes": ["bottle", "cube", "phone", "screwdriver"]})
+    with pytest.raises(ConfigError, match="weights contain NaN or infinity"):
+        load_model(path)
+
+
+def test_a_corrupt_model_card_is_bad_input(tmp_path):
+    pytest.importorskip("torch")
+    from cellbrain.grasp.models import ARCHITECTURES
+    from cellbrain.grasp.store import card_path, load_model, save_model
+
+    path = tmp_path / "m.pt"
+    save_model(ARCHITECTURES["mlp"](4), path, {"arch": "mlp", "classes": ["a", "b", "c", "d"]})
+    card_path(path).write_text("{not json")
+    with pytest.raises(ConfigError, match="model card is not readable JSON"):
+        load_model(path)
+
+
+# -- arguments (item 14) -------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["simulate", "--seed", "-1"], "argument --seed: expected a seed of 0 or more, found -1"),
+        (["simulate", "--max-time", "0"], "argument --max-time: expected a number above 0 and at most 86400"),
+        (
+            ["simulate", "--max-time", "nan"],
+            "argument --max-time: expected a number above 0 and at most 86400",
+        ),
+        (
+            ["simulate", "--max-time", "inf"],
+            "argument --max-time: expected a number above 0 and at most 86400",
+        ),
+        (["sweep", "--first-seed", "-3"], "argument --first-seed: expected a seed of 0 or more, found -3"),
+        (["grasp", "synth", "--users", "999999999999", "--out", "x"], "expected at most 100"),
+    ],
+)
+def test_arguments_out_of_bounds_are_one_line(capsys, argv, message):
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    err = capsys.readouterr().err
+    if exit_.value.code is None:
+        pytest.fail("no exit code")
+    assert exit_.value.code == 2 and message in _one_line(err)
+
+
+@pytest.mark.parametrize(
+    ("spec", "message"),
+    [
+        ("dropout:2/1", "--faults: 'dropout:2/1': expected LOST as a number in [0, 1], found '2'"),
+        ("nois:0.1", "--faults: unknown fault 'nois' in 'nois:0.1'; did you mean 'noise'?"),
+        ("crash:engine@3", "--faults: 'crash:engine@3': expected crash:STAGE@T with STAGE one of"),
+    ],
+)
+def test_a_fault_spec_error_exits_2(capsys, spec, message):
+    code, err = _run(capsys, "simulate", "--faults", spec, "--physics", "kinematic")
+    assert code == 2 and _one_line(err).startswith(f"cellbrain: error: {message}")
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["simulate", "--record", "{file}"], "--record {file}: is a file; give a folder"),
+        (["simulate", "--record", "{file}/sub"], "--record {file}/sub: {file} is a file, not a folder"),
+        (["rules", "generate", "{flags}", "-o", "{dir}"], "-o {dir}: is a folder; give a file path"),
+        (["rules", "generate", "{flags}", "-o", "{file}/x.yaml"], "-o {file}/x.yaml: {file} is a file"),
+        (["grasp", "synth", "--out", "{file}"], "--out {file}: is a file; give a folder"),
+        (["grasp", "train", "--out", "{dir}"], "--out {dir}: is a folder; give a file path"),
+        (["report", "{db}", "--out", "{file}"], "--out {file}: is a file; give a folder"),
+        (["sweep", "--seeds", "1", "--out", "{file}/x.db"], "{file} is a file, not a folder"),
+        (["perception", "calibrate", "--out", "{dir}"], "--out {dir}: is a folder; give a file path"),
+    ],
+)
+def test_output_paths_that_cannot_be_written_are_refused_first(capsys, tmp_path, argv, message):
+    from cellbrain.assets import default_flags_path
+
+    names = {
+        "file": str(tmp_path / "a_file"),
+        "dir": str(tmp_path),
+        "flags": str(default_flags_path()),
+        "db": str(tmp_path / "r.db"),
+    }
+    (tmp_path / "a_file").write_text("keep me")
+    code, err = _run(capsys, *(a.format(**names) for a in argv))
+    assert code == 2 and message.format(**names) in _one_line(err)
+    assert (tmp_path / "a_file").read_text() == "keep me"
+
+
+def test_report_on_a_missing_database_creates_nothing(capsys, tmp_path):
+    url = f"sqlite:///{tmp_path}/nonexist/deep/x.db"
+    code, err = _run(capsys, "report", url, "--out", str(tmp_path / "rep"))
+    assert code == 2 and "holds no sweep results" in _one_line(err)
+    assert not (tmp_path / "nonexist").exists()
+
+
+# -- stores (item 15) ----------------------------------------------------------------
+
+
+def test_a_corrupt_store_is_found_before_the_first_run(capsys, tmp_path):
+    db = tmp_path / "corrupt.db"
+    db.write_bytes(b"not a database " * 100)
+    for extra in ([], ["--dry-run"]):
+        code, err = _run(
+            capsys,
+            "sweep",
+            "--seeds",
+            "1",
+            "--physics",
+            "kinematic",
+            "--workers",
+            "0",
+            "--out",
+            str(db),
+            *extra,
+        )
+        assert code == 2
+        assert (
+            _one_line(err) == f"cellbrain: error: store sqlite:///{db} is unreachable: file is not a database"
+        )
+    assert db.read_bytes() == b"not a database " * 100
+
+
+def test_a_store_with_another_schema_is_refused(capsys, tmp_path):
+    db = tmp_path / "wrong.db"
+    with sqlite3.connect(db) as conn:
+        conn.execute("create table sweep_results(key text, foo text)")
+    for argv in (
+        ["sweep", "--seeds", "1", "--workers", "0", "--out", str(db)],
+        ["report", str(db), "--out", str(tmp_path / "r")],
+    ):
+        code, err = _run(capsys, *argv)
+        assert code == 2 and "table 'sweep_results' lacks the columns config, episode" in _one_line(err)
+
+
+def test_non_json_metrics_in_a_store_are_one_line(capsys, tmp_path):
+    from cellbrain.sweep import Grid, ResultStore, run_sweep
+
+    db = tmp_path / "s.db"
+    store = ResultStore(str(db))
+    store.setup()
+    run_sweep(Grid(seeds=[0], physics="kinematic"), store, workers=0)
+    store.close()
+    with sqlite3.connect(db) as conn:
+        conn.execute("update sweep_results set metrics = 'not json'")
+    code, err = _run(capsys, "report", str(db), "--out", str(tmp_path / "r"))
+    assert code == 2 and "has metrics that are not a JSON object" in _one_line(err)
+
+
+def test_a_store_that_cannot_take_a_run_keeps_it_and_says_where(tmp_path, monkeypatch):
+    from cellbrain.sweep import Grid, ResultStore, run_sweep, runner
+    from cellbrain.sweep.store import StoreWriteError
+
+    monkeypatch.chdir(tmp_path)
+    store = ResultStore(str(tmp_path / "s.db"))
+    store.setup()
+
+    def full(run, metrics, error, wall):  # the disk fills up after the run finished
+        raise StoreWriteError(
+            "store s.db: storing a run failed: database or disk is full", {"key": run.key, "metrics": metrics}
+        )
+
+    monkeypatch.setattr(store, "put", full)
+    with pytest.raises(
+        CellbrainError, match=r"disk is full; the run is kept in .*cellbrain-unsaved-runs.jsonl"
+    ):
+        run_sweep(Grid(seeds=[0], physics="kinematic"), store, workers=0)
+    (kept,) = (tmp_path / runner.UNSAVED).read_text().splitlines()
+    assert json.loads(kept)["metrics"]["completed"] is True
+    store.close()
+
+
+def test_negative_flag_counts_are_refused(tmp_path, flags):
+    url = f"sqlite:///{tmp_path}/counts.db"
+    counts = FlagCounts(url)
+    counts.setup()
+    counts.record("ana", flag_set_id(flags), "Peru")
+    counts.close()
+    with sqlite3.connect(tmp_path / "counts.db") as conn:
+        conn.execute("update flag_counts set count = -14000")
+    counts = FlagCounts(url)
+    counts.setup()
+    with pytest.raises(CellbrainError, match="flag 'Peru' has the count -14000; counts are whole numbers"):
+        counts.counts("ana", flag_set_id(flags))
+    counts.close()
+
+
+# -- plugins (item 16) ---------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("body", "what"),
+    [
+        ("import sys\nsys.exit(3)\n", "called sys.exit(3)"),
+        ("raise KeyboardInterrupt\n", "raised KeyboardInterrupt"),
+    ],
+)
+def test_a_plugin_may_not_exit_on_import(capsys, write, body, what):
+    path = write("p.py", body)
+    code, err = _run(capsys, "simulate", "--plugin", str(path))
+    assert code == 2
+    assert _one_line(err) == (
+        f"cellbrain: error: {path}: the plugin {what} while being imported; a plugin must not exit"
+    )
+
+
+# -- open-ended input: YAML never crashes the loader ------------------------------------
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.text(alphabet=st.sampled_from(list("[]{}:-, \n'\"#&*!|>9.e+aZ")), max_size=200))
+def test_any_text_is_a_node_tree_or_a_config_error(text):
+    try:
+        _yaml.parse(text, "x.yaml")
+    except ConfigError as exc:
+        assert all(p.line >= 1 and p.column >= 1 for p in exc.problems)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(min_value=1, max_value=400))
+def test_deep_nesting_of_any_depth_fails_cleanly(depth):
+    text = "a: " + "[" * depth + "]" * depth
+    if depth <= 64:
+        assert _yaml.parse(text, "x.yaml") is not None
+    else:
+        with pytest.raises(ConfigError, match="nesting deeper than 64 levels"):
+            _yaml.parse(text, "x.yaml")
+
+
+def test_the_cli_never_prints_a_traceback_for_a_bad_flag_file(tmp_path):
+    path = tmp_path / "f.yaml"
+    path.write_text("inventory: " + "[" * 3000 + "]" * 3000 + "\n")
+    proc = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "validate", str(path)], capture_output=True, text=True
+    )
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.stderr.strip() == f"{path}:1:76: nesting deeper than 64 levels"
+    assert cellbrain.CellbrainError  # the root error stays public
