@@ -67,7 +67,8 @@ class HandTracker:
         *,
         max_hand_speed: float,
         zone: Zone | None = None,
-        velocity_window: float = 0.1,
+        velocity_window: float = 0.4,
+        noise_factor: float = 3.0,
         min_dt: float = 0.05,
         jump_allowance: float = 0.1,
         max_gap: float = 0.5,
@@ -75,6 +76,7 @@ class HandTracker:
         self.max_hand_speed = max_hand_speed
         self.zone = zone
         self.velocity_window = velocity_window
+        self.noise_factor = noise_factor
         self.min_dt = min_dt
         self.jump_allowance = jump_allowance
         self.max_gap = max_gap
@@ -104,27 +106,28 @@ class HandTracker:
     def velocity(self) -> Vec3 | None:
         """The hand's velocity (m/s); ``None`` from a single reading.
 
-        Readings closer in time than ``min_dt`` give their displacement over ``min_dt``.
+        The least-squares slope over the window; but when the newest reading departs from the
+        line through the ones before by more than their own scatter explains (a hand that
+        starts, stops or turns), the newest step's. Readings closer in time than ``min_dt``
+        give their displacement over ``min_dt``.
         """
-        if len(self._readings) < 2:
+        readings = list(self._readings)
+        if len(readings) < 2:
             return None
-        ts = [t for t, _ in self._readings]
-        span = ts[-1] - ts[0]
-        if span < self.min_dt:
-            first, last = self._readings[0][1], self._readings[-1][1]
-            return (
-                (last[0] - first[0]) / self.min_dt,
-                (last[1] - first[1]) / self.min_dt,
-                (last[2] - first[2]) / self.min_dt,
-            )
-        mean_t = sum(ts) / len(ts)
-        den = sum((t - mean_t) ** 2 for t in ts)
-        out = []
-        for axis in range(3):
-            xs = [p[axis] for _, p in self._readings]
-            mean_x = sum(xs) / len(xs)
-            out.append(sum((t - mean_t) * (x - mean_x) for t, x in zip(ts, xs, strict=True)) / den)
-        return (out[0], out[1], out[2])
+        (t0, a), (t1, b) = readings[-2], readings[-1]
+        dt = max(t1 - t0, self.min_dt)
+        if len(readings) < 3:
+            return ((b[0] - a[0]) / dt, (b[1] - a[1]) / dt, (b[2] - a[2]) / dt)
+        before = readings[:-1]
+        line, scatter = _fit(before)
+        mean_t = sum(t for t, _ in before) / len(before)
+        predicted = tuple(c + k * (t1 - mean_t) for c, k in line)
+        if math.dist(b, predicted) > self.noise_factor * scatter + 1e-6:
+            # from where the line put the hand at the previous reading (less noisy than it)
+            start = tuple(c + k * (t0 - mean_t) for c, k in line)
+            return ((b[0] - start[0]) / dt, (b[1] - start[1]) / dt, (b[2] - start[2]) / dt)
+        fitted, _ = _fit(readings)
+        return (fitted[0][1], fitted[1][1], fitted[2][1])
 
     def check(self, captured: float, hand: object) -> str:
         """Why a reading would be refused ("" if it would be trusted)."""
@@ -161,3 +164,20 @@ class HandTracker:
         while len(self._readings) > 2 and captured - self._readings[0][0] > self.velocity_window + 1e-9:
             self._readings.popleft()
         return ""
+
+
+def _fit(readings: list[tuple[float, Vec3]]) -> tuple[list[tuple[float, float]], float]:
+    """Per axis (value at the mean time, slope) of a least-squares line, and the scatter (m)
+    of the readings about it (0 with two readings)."""
+    ts = [t for t, _ in readings]
+    mean_t = sum(ts) / len(ts)
+    den = sum((t - mean_t) ** 2 for t in ts) or 1e-12
+    line, squares = [], 0.0
+    for axis in range(3):
+        xs = [p[axis] for _, p in readings]
+        mean_x = sum(xs) / len(xs)
+        k = sum((t - mean_t) * (x - mean_x) for t, x in zip(ts, xs, strict=True)) / den
+        line.append((mean_x, k))
+        squares += sum((x - mean_x - k * (t - mean_t)) ** 2 for t, x in zip(ts, xs, strict=True))
+    dof = 3 * (len(readings) - 2)
+    return line, math.sqrt(squares / dof) * math.sqrt(3) if dof > 0 else 0.0

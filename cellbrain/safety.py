@@ -39,9 +39,12 @@ class SafetyParams:
     monitored ``zone`` nearest the tool; without a zone the arm is held until
     ``SeparationMonitor.clear_cell()``. A hand that is seen may start moving at any moment:
     the speed limit assumes it approaches at least at ``assumed_hand_speed``, while a stop
-    is triggered by its measured speed. The limit never falls below ``creep_speed`` (slower
-    than the 0.05 m/s at which a tool counts as at rest) while the hand is seen, so that an
-    arm stopped close to a still hand can always move away from it.
+    is triggered by its measured speed (from ``velocity_window`` s of readings), looked
+    ``hand_lookahead`` s further ahead when it is faster than that. The limit never falls
+    below ``creep_speed`` (slower than the 0.05 m/s at which a tool counts as at rest) while
+    the hand is seen, so that an arm stopped close to a still hand can always move away from
+    it. An arm stopped while the hand was unseen resumes only once the hand is seen farther
+    than a hand starting at ``resume_hand_speed`` could close (``resume_separation()``).
     """
 
     reaction_time: float = 0.1
@@ -54,6 +57,9 @@ class SafetyParams:
     max_hand_speed: float = 1.6
     max_hand_age: float = 0.3
     assumed_hand_speed: float = 0.3
+    hand_lookahead: float = 0.1
+    resume_hand_speed: float = 1.0
+    velocity_window: float = 0.4
     creep_speed: float = 0.04
     zone: Zone | None = None
 
@@ -150,13 +156,18 @@ class SeparationMonitor:
 
     def __init__(self, params: SafetyParams | None = None) -> None:
         self.params = params or SafetyParams()
-        self.tracker = HandTracker(max_hand_speed=self.params.max_hand_speed, zone=self.params.zone)
+        self.tracker = HandTracker(
+            max_hand_speed=self.params.max_hand_speed,
+            zone=self.params.zone,
+            velocity_window=self.params.velocity_window,
+        )
         self.reset()
 
     def reset(self) -> None:
         """Forget the hand and any stop (a new episode): the hand is unknown again."""
         self.tracker.reset()
         self._stopped = False
+        self._lost_while_stopped = False  # the hand was unseen at some time during this stop
         self._clear_since: float | None = None
         self._cell_clear = False
         self._unseen_reason = ""
@@ -230,7 +241,10 @@ class SeparationMonitor:
         v_r = math.hypot(*velocity) if where is None else approach_speed(velocity, tool, where)
         required = protective_separation(p, v_trip, v_r)
         # One sampling period ahead, and the hand keeps coming while the arm brakes.
-        trigger = required + (v_trip + v_r) * p.lookahead + v_trip * p.stopping_time
+        # a hand coming faster than assumed_hand_speed is looked further ahead: its measured
+        # speed lags the true one at the start of a reach (and under noise)
+        ahead = p.hand_lookahead if v_trip > p.assumed_hand_speed else 0.0
+        trigger = required + (v_trip + v_r) * p.lookahead + v_trip * (p.stopping_time + ahead)
         limit = allowed_speed(p, d, max(v_h, p.assumed_hand_speed))
         if seen:
             limit = max(p.creep_speed, limit)
@@ -238,29 +252,41 @@ class SeparationMonitor:
         if seen and speed > 0.02:  # the limit is on the speed toward the hand: moving away is not slowed
             limit /= max(v_r / speed, 0.3)
         label = "hand" if seen else f"unseen hand ({unseen}), at worst"
+        if self._stopped and not seen:
+            self._lost_while_stopped = True
         if not self._stopped:
             if d < trigger:
-                self._stopped, self._clear_since = True, None
+                self._stopped, self._clear_since, self._lost_while_stopped = True, None, not seen
                 self.trips += 1
                 reason = f"{label} {d:.2f} m from the tool, needs {trigger:.2f} m"
                 return SafetyStatus(False, reason, d, required, v_h, v_r, True, 0.0, seen)
             return SafetyStatus(True, "", d, required, v_h, v_r, False, limit, seen)
         # Stopped: resume once the separation has allowed resume_speed for resume_after.
-        if allowed_speed(p, d, v_trip) >= p.resume_speed:
+        # after a time unseen nobody knows what the hand did: resume only out of its reach
+        near = self._lost_while_stopped and d < self.resume_separation()
+        if allowed_speed(p, d, v_trip) >= p.resume_speed and not near:
             if self._clear_since is None:
                 self._clear_since = t
             if t - self._clear_since >= p.resume_after - 1e-9:
-                self._stopped = False
+                self._stopped = self._lost_while_stopped = False
                 return SafetyStatus(True, "", d, required, v_h, v_r, False, limit, seen)
         else:
             self._clear_since = None
         reason = f"{label} {d:.2f} m from the tool, allows {limit:.2f} m/s (resumes at {p.resume_speed:g})"
         return SafetyStatus(False, reason, d, required, v_h, v_r, False, 0.0, seen)
 
+    def resume_separation(self) -> float:
+        """After the hand was unseen during a stop: the least separation (m) to move again at,
+        so that a hand starting toward the arm at ``resume_hand_speed`` as it moves finds it
+        protective."""
+        p = self.params
+        v = p.resume_hand_speed
+        return p.intrusion + p.uncertainty + v * (p.reaction_time + p.stopping_time + p.lookahead)
+
     def _hold(self, t: float, reason: str) -> SafetyStatus:
         tripped = not self._stopped
         if tripped:
             self.trips += 1
             log.warning("protective hold", t=round(t, 3), reason=reason)
-        self._stopped, self._clear_since = True, None
+        self._stopped, self._clear_since, self._lost_while_stopped = True, None, True
         return SafetyStatus(False, reason, None, None, 0.0, 0.0, tripped, 0.0, False)

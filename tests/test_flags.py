@@ -106,7 +106,9 @@ def test_any_stripe_count_and_new_colours():
         ),
         (
             "inventory: {red: 1}\nflags:\n  A: {stripes: [red], weight: -1}\n",
-            ["flags.yaml:3:31: expected a positive weight for flag 'A', found the number -1"],
+            [
+                "flags.yaml:3:31: expected a positive weight of at most 1e+12 for flag 'A', found the number -1"
+            ],
         ),
         (
             "inventory: {red: 1}\nflags:\n  A: {weight: 2}\n",

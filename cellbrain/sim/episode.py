@@ -304,8 +304,9 @@ class Simulation:
         machine = cfg.machine(arm, self.world.workspace)
 
         def intent() -> str:
+            # what the robot is fetching, also while a protective stop holds the fetch
             f = machine.fetching
-            return f.color if f is not None and machine.spec.moving else ""
+            return f.color if f is not None and machine.snapshot().moving else ""
 
         operator = Operator(self.world, flag, self.profile, rng, intent, self._tcp_position)
         if self.profile.pick_first_probability > 0 and rng.random() < self.profile.pick_first_probability:
