@@ -14,6 +14,7 @@ nav:
       - Embedding cellbrain: tutorials/embedding.md
       - Comparing policies at scale: tutorials/sweeps.md
   - Safety and the decision loop: loop.md
+  - Fault injection: faults.md
   - API reference: reference.md
 plugins:
   - search

@@ -43,7 +43,9 @@ def _positive_float(text: str) -> float:
 # -- validate ---------------------------------------------------------------------------
 
 
-_KINDS = "a flag file ('inventory' and 'flags') or a rule file ('rules')"
+_KINDS = (
+    "a flag file ('inventory' and 'flags'), a rule file ('rules') or a cell layout ('table', 'robot', ...)"
+)
 
 
 def _kind(path: Path) -> str:
@@ -62,6 +64,8 @@ def _kind(path: Path) -> str:
         return "rules"
     if keys & {"inventory", "flags"} and "rules" not in keys:
         return "flags"
+    if {"table", "robot", "stock"} <= keys:
+        return "layout"
     raise ConfigError(f"cannot tell the file's kind from its keys; expected {_KINDS}", path=path)
 
 
@@ -105,6 +109,16 @@ def cmd_validate(args: argparse.Namespace) -> int:
             fs = load_flags(path)
             flag_sets.append(fs)
             print(f"{path}: ok ({len(fs.flags)} flags, {sum(fs.inventory.values())} blocks)")
+        except ConfigError as exc:
+            problems.extend(exc.problems)
+    for path, kind in kinds.items():
+        if kind != "layout":
+            continue
+        from .sim.layout import load_layout
+
+        try:
+            load_layout(path)
+            print(f"{path}: ok (cell layout)")
         except ConfigError as exc:
             problems.extend(exc.problems)
     against = flag_sets[0] if len(flag_sets) == 1 else None

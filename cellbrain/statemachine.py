@@ -464,7 +464,7 @@ class StateMachine:
         """A new flag starts: with ``restocked``, every block not in the gripper is back in its slot."""
         if restocked:
             self.ledger.refill()
-            if self.holding is not None:
+            if self.holding is not None and self.arm.status().holding:  # not if being let go
                 self.ledger.take(self.holding.block)
 
     # -- helpers ------------------------------------------------------------------------

@@ -252,9 +252,19 @@ def check_arm(
         raise _fail(name, f"status() must return cellbrain.ArmStatus, found {type(status).__name__}")
     if not isinstance(status.holding, bool):
         raise _fail(name, f"ArmStatus.holding must be a bool, found {type(status.holding).__name__}")
+    if status.tool is None or not all(math.isfinite(v) for v in status.tool):
+        raise _fail(
+            name,
+            f"status().tool is {status.tool}: report the tool position (base frame, m); "
+            "the separation monitor holds an arm that does not",
+        )
+    if status.tool_velocity is None or not all(math.isfinite(v) for v in status.tool_velocity):
+        raise _fail(
+            name,
+            f"status().tool_velocity is {status.tool_velocity}: report the tool velocity (m/s); "
+            "the separation monitor needs it to judge the arm's speed",
+        )
     if pose is None:
-        if status.tool is None:
-            raise _fail(name, "status().tool is None: give check_arm a reachable pose=")
         pose = Pose(status.tool[0], status.tool[1], status.tool[2] + 0.1)
     t0 = time.perf_counter()
     arm.move(pose)

@@ -13,6 +13,10 @@ from cellbrain.cli import main
 FLAGS = str(default_flags_path())
 RULES = str(default_rules_path())
 
+KINDS = (
+    "a flag file ('inventory' and 'flags'), a rule file ('rules') or a cell layout ('table', 'robot', ...)"
+)
+
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:
     try:
@@ -57,20 +61,14 @@ def test_rules_checked_against_flags_given(capsys, write):
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        ("", "1:1: file is empty; expected a flag file ('inventory' and 'flags') or a rule file ('rules')"),
-        (
-            "[1, 2]\n",
-            "1:1: expected a flag file ('inventory' and 'flags') or a rule file ('rules'), found a list",
-        ),
-        (
-            "rules: []\nflags: {}\n",
-            "1:1: cannot tell the file's kind from its keys; expected a flag file "
-            "('inventory' and 'flags') or a rule file ('rules')",
-        ),
+        ("", f"1:1: file is empty; expected {KINDS}"),
+        ("[1, 2]\n", f"1:1: expected {KINDS}, found a list"),
+        ("rules: []\nflags: {}\n", f"1:1: cannot tell the file's kind from its keys; expected {KINDS}"),
         ("a: [\n", "2:1: invalid YAML: expected the node content, but found '<stream end>'"),
     ],
 )
 def test_validate_bad_files(capsys, write, text, message):
+    """(KINDS: a flag file, a rule file or a cell layout.)"""
     path = write("x.yaml", text)
     code, _, err = run(capsys, "validate", str(path))
     assert code == 2
@@ -168,3 +166,18 @@ def test_log_json(tmp_path):
         text=True,
     )
     assert proc.returncode == 0
+
+
+def test_validate_checks_a_layouts_safety_terms(capsys, write):
+    """Regression (issue 14, item 6): a layout at 1e-9 s switched the monitor off."""
+    from cellbrain.assets import asset
+
+    text = asset("sim", "cell.yaml").read_text().replace("stopping_time: 0.3 ", "stopping_time: 1e-9")
+    path = write("cell.yaml", text)
+    code, _, err = run(capsys, "validate", str(path))
+    assert code == 2
+    line = next(i for i, t in enumerate(text.splitlines(), 1) if "stopping_time" in t)
+    assert err.strip() == (
+        f"{path}:{line}:18: safety 'stopping_time' must be at least 0.1 s (a UR arm at speed needs "
+        "0.16-0.53 s to stop), found 1e-09"
+    )

@@ -52,13 +52,13 @@ def test_the_pybullet_arm_and_perception_conform(flags, rules):
 class NoWait(FakeArm):
     def status(self):
         s = super().status()
-        return cellbrain.ArmStatus(busy=False, holding=s.holding, tool=s.tool)
+        return cellbrain.ArmStatus(busy=False, holding=s.holding, tool=s.tool, tool_velocity=s.tool_velocity)
 
 
 class BlockHolder(FakeArm):
     def status(self):
         s = super().status()
-        return cellbrain.ArmStatus(busy=s.busy, holding="red#1", tool=s.tool)  # type: ignore[arg-type]
+        return cellbrain.ArmStatus(busy=s.busy, holding="red#1", tool=s.tool, tool_velocity=s.tool_velocity)  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize(
@@ -145,3 +145,20 @@ def test_check_machine_names_the_broken_promise(flags):
     with pytest.raises(ConformanceError) as err:
         check_machine(Lazy, flags)
     assert str(err.value) == "Lazy: a Fetch in 'idle' started nothing (still takes requests)"
+
+
+def test_check_arm_fails_an_arm_that_does_not_report_its_tool(flags):
+    """Regression (issue 14, item 4): such an arm passed, and the monitor never held it."""
+    import dataclasses
+
+    from cellbrain.arm import Pose
+    from cellbrain.testing import ConformanceError, FakeArm, check_arm
+    from cellbrain.workspace import Workspace
+
+    class NoToolArm(FakeArm):
+        def status(self):
+            return dataclasses.replace(super().status(), tool=None, tool_velocity=None)
+
+    arm = NoToolArm(Workspace.grid(flags))
+    with pytest.raises(ConformanceError, match=r"NoToolArm: status\(\)\.tool is None: report the tool"):
+        check_arm(arm, arm.advance, pose=Pose(0.3, 0.0, 0.55))
