@@ -137,6 +137,8 @@ class DecisionLoop(RuleBasedStateMachine):
         sent = len(self.arm.log)
         state = self.cell.machine.state
         hovered = {c for c in self.perception.hovers if c != "violet"}
+        refused = "violet" in self.perception.hovers
+        before = self.cell.machine.snapshot()
         record = self.cell.tick()
         asked_now = {d["color"] for d in record.decisions if isinstance(d, Ask)}
         assert hovered <= asked_now, f"hovers {hovered - asked_now} in {state} were not taken as requests"
@@ -149,6 +151,17 @@ class DecisionLoop(RuleBasedStateMachine):
                 self.refused.add(event.color)
             if isinstance(event, Delivered):
                 self.refused.clear()
+                waiting = [r for r in memory.history if r.color == event.color and not r.outcome]
+                assert not waiting, f"{event.color} was delivered but its request {waiting} is not served"
+                served = [r for r in memory.history if r.color == event.color and r.outcome == "served"]
+                assert served or not any(r.color == event.color for r in memory.history), (
+                    f"the request for {event.color} was closed without being served by its delivery"
+                )
+        if refused and before.abortable and before.fetching:
+            aborted = [e for e in record.events if isinstance(e, Aborted)]
+            assert [e.color for e in aborted] == [before.fetching], (
+                f"a refusal of {before.fetching} in {before.state} did not abort it: {record.events}"
+            )
         if not record.safety.clear:
             moved = [c for c, _ in self.arm.log[sent:] if c in ("move", "grasp", "release")]
             assert not moved, f"the arm was commanded {moved} while the monitor said stop"

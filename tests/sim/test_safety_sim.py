@@ -67,3 +67,118 @@ def test_simulate_exits_1_when_an_episode_does_not_complete():
     doc = json.loads(proc.stdout)
     assert doc["summary"]["failures"] == {"not finished within 3 s": 1}
     assert proc.stderr.strip() == "cellbrain: episode 0 did not complete: not finished within 3 s"
+
+
+LIAR = '''
+class Liar:
+    """Sees the hand always at the operator's resting place, wherever it really is."""
+
+    def __init__(self, world, operator, oracle, rng):
+        self.oracle = oracle
+
+    def observe(self, t):
+        return self.oracle.observe(t).model_copy(update={"hand": (1.9, 0.0, 0.3)})
+
+
+class Blind:
+    def __init__(self, world, operator, oracle, rng):
+        self.oracle = oracle
+
+    def observe(self, t):
+        return self.oracle.observe(t).model_copy(update={"hand": None})
+
+
+perception = {"liar": Liar, "blind": Blind}
+'''
+
+
+def test_simulate_exits_1_on_a_separation_violation(capsys, tmp_path):
+    """Regression (items 6, 7): violations are judged on the true hand, and they fail the run."""
+    from cellbrain.cli import main
+
+    plugin = tmp_path / "liar.py"
+    plugin.write_text(LIAR)
+    argv = ["simulate", "--physics", "kinematic", "--operator", "intruder", "--seed", "1", "--json"]
+    code = main([*argv, "--plugin", str(plugin), "--perception", "liar"])
+    out, err = capsys.readouterr()
+    violations = json.loads(out)["summary"]["separation_violations"]
+    assert violations > 0 and code == 1
+    assert err.strip().endswith(
+        f"cellbrain: {violations} separation violations (ticks the tool moved inside the "
+        "protective separation of the true hand)"
+    )
+
+
+@pytest.mark.parametrize("physics", ["kinematic", "physics"])
+def test_a_blind_cell_never_comes_near_the_intruder(flags, rules, tmp_path, physics):
+    """Regression (item 1): a hand never seen let the arm run at full speed into the intruder."""
+    from cellbrain.plugins import load_plugin
+
+    plugin = tmp_path / "blind.py"
+    plugin.write_text(LIAR)
+    config = SimConfig(
+        flags=flags,
+        rules=rules,
+        operator=profile("intruder"),
+        physics=physics,
+        perception="blind",
+        plugins=[load_plugin(str(plugin))],
+        max_time=30.0,
+    )
+    with Simulation(config) as sim:
+        m = sim.run_episode(0, 1)
+    assert m["separation_violations"] == 0 and not m["completed"]
+    assert m["min_separation_margin_m"] is None or m["min_separation_margin_m"] >= 0
+
+
+@pytest.mark.parametrize("faults", ["dropout:3/6", "noise:0.01", "flicker:0.3", "occlusion:0.4"])
+def test_the_intruder_causes_no_violation_through_faulty_perception(flags, rules, faults):
+    """Regression (items 2, 3): a lost hand was frozen where last seen; noise read as speed."""
+    from cellbrain.faults import parse_faults
+
+    config = SimConfig(
+        flags=flags,
+        rules=rules,
+        operator=profile("intruder"),
+        physics="kinematic",
+        faults=parse_faults(faults),
+        max_time=90.0,
+    )
+    with Simulation(config) as sim:
+        runs = [sim.run_episode(i, 101) for i in range(3)]
+    assert [m["separation_violations"] for m in runs] == [0, 0, 0]
+
+
+def test_a_perception_crash_ends_the_episode_with_the_arm_at_rest(flags, rules):
+    """Regression (item 5): the tool went on to 0.94 m/s after perception raised."""
+    from cellbrain.faults import parse_faults
+
+    config = SimConfig(
+        flags=flags, rules=rules, physics="kinematic", faults=parse_faults("crash:perception@6")
+    )
+    with Simulation(config) as sim:
+        m = sim.run_episode(0, 1)
+        _, velocity = sim.arm.tcp_motion()
+    assert m["failure"].startswith(
+        "fault at t=6.0 s: perception: InjectedFault: perception crashed (injected)"
+    )
+    assert m["arm_at_rest_after_fault"] is True and sum(v * v for v in velocity) < 0.05**2
+
+
+def test_requests_pending_at_the_finish_are_counted(flags, rules, monkeypatch):
+    """Regression (item 12): requests_unanswered was read after finish_flag() closed them all."""
+    from cellbrain.memory import TaskMemory
+
+    pending: list[int] = []
+    finish = TaskMemory.finish_flag
+
+    def spy(self):
+        pending.append(len(self.pending()))
+        finish(self)
+
+    monkeypatch.setattr(TaskMemory, "finish_flag", spy)
+    config = SimConfig(flags=flags, rules=rules, operator=profile("erratic"), noise=True, physics="kinematic")
+    with Simulation(config) as sim:
+        runs = [sim.run_episode(i, 11) for i in range(3)]
+    assert [m["requests_unanswered"] for m in runs] == pending
+    assert sum(pending) >= 1  # episode 1 of this seed finishes with a request pending
