@@ -124,6 +124,15 @@ def test_a_fresh_venv_without_extras_simulates_outside_the_checkout(wheel, tmp_p
     )
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["episodes"][0]["completed"]
+    # issue 15, item 6: a plain install records (the Gantt chart needs matplotlib, a core dependency)
+    rec = subprocess.run(
+        [cellbrain, "simulate", "--physics", "kinematic", "--record", "rec"],
+        cwd=elsewhere,
+        capture_output=True,
+        text=True,
+    )
+    assert rec.returncode == 0, rec.stderr
+    assert (elsewhere / "rec" / "episode_000_gantt.png").stat().st_size > 0
     grasp = subprocess.run(
         [cellbrain, "grasp", "evaluate", "--runs", "1"], cwd=elsewhere, capture_output=True, text=True
     )

@@ -144,6 +144,8 @@ class Episode:
     fault: str | None = None  # the cell's fault message, if it faulted
     at_rest: bool | None = None  # after a fault: did the arm come to rest
     unanswered: int | None = None  # requests pending when the flag was finished
+    decisions: list[dict[str, Any]] = field(default_factory=list)  # each new decision, with its why
+    last_decisions: frozenset[Any] = frozenset()
 
 
 class Simulation:
@@ -402,6 +404,23 @@ class Simulation:
             ep.tripped_at = None
 
     @staticmethod
+    def _note_decisions(ep: Episode, record: Any) -> None:
+        """Keep each decision the engine made that it had not made the tick before."""
+        now = set()
+        for d in record.decisions:
+            fields = {k: v for k, v in dict(d).items() if isinstance(k, str)}
+            key = (type(d).__name__, tuple(sorted((k, str(v)) for k, v in fields.items())))
+            now.add(key)
+            if key in ep.last_decisions:
+                continue
+            color = fields.get("color", fields.get("side", ""))
+            why = fields.get("why", fields.get("reason", "requested" if type(d).__name__ == "Ask" else ""))
+            ep.decisions.append(
+                {"t": round(record.t, 3), "kind": type(d).__name__.lower(), "color": color, "why": why}
+            )
+        ep.last_decisions = frozenset(now)
+
+    @staticmethod
     def _perception_report(ep: Episode) -> dict[str, float]:
         """The perception's own report, and its scores against the truth when it was scored."""
         out: dict[str, float] = dict(ep.perception.report())
@@ -418,6 +437,7 @@ class Simulation:
         if ep.renderer is not None:
             ep.renderer.update(self.world.t)
         record = ep.cell.tick()
+        self._note_decisions(ep, record)
         if ep.cell.fault is not None and ep.fault is None:
             ep.fault = ep.failure = ep.cell.fault.message
         if ep.score is not None:
@@ -549,6 +569,7 @@ class Simulation:
             **({"arm_at_rest_after_fault": ep.at_rest} if ep.fault is not None else {}),
             **fl,
             "built": ep.operator.placed,
+            "decisions": ep.decisions,
             **({"perception": self._perception_report(ep)} if hasattr(ep.perception, "report") else {}),
         }
 
@@ -607,7 +628,7 @@ def run(
         for i in range(episodes):
             m = sim.run_episode(i, seed, target)
             results.append(m)
-            log.info("episode", **{k: v for k, v in m.items() if k != "built"})
+            log.info("episode", **{k: v for k, v in m.items() if k not in ("built", "decisions")})
             if progress is not None:
                 progress(m)
     return {"episodes": results, "summary": summarize(results)}

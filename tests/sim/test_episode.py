@@ -250,3 +250,15 @@ def test_operator_picking_the_first_block_starts_the_flag(flags, rules, policy, 
     assert m["completed"], m["failure"]
     assert m["built"] == ["green", "red", "red"]
     assert m["explicit_requests"] == requests
+
+
+def test_each_episode_lists_its_decisions_with_their_why(flags, rules):
+    """issue 15, item 7: `simulate --json` had no decisions at all."""
+    config = SimConfig(flags=flags, rules=rules, policy="oracle", physics="kinematic")
+    with Simulation(config) as sim:
+        m = sim.run_episode(0, 3, target="Peru")
+    fetches = [d for d in m["decisions"] if d["kind"] == "fetch"]
+    assert [d["color"] for d in fetches] == ["red", "white", "red"]
+    assert all(d["why"] == "anticipated by oracle" for d in fetches)
+    assert [d["t"] for d in m["decisions"]] == sorted(d["t"] for d in m["decisions"])
+    assert set(m["decisions"][0]) == {"t", "kind", "color", "why"}
