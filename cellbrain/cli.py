@@ -216,6 +216,23 @@ FAULTS_HELP = (
 )
 
 
+def _policy_help() -> str:
+    """The --policy help, from the registry (plugins add theirs with --plugin)."""
+    from .policies import POLICIES
+
+    return f"{', '.join(POLICIES.names())} (default rules), or a plugin's (cellbrain policies --plugin P)"
+
+
+def _operator_help() -> str:
+    """The --operator help, from the packaged profiles."""
+    from . import _yaml
+    from .assets import asset
+
+    root = _yaml.load(asset("sim", "operators.yaml"))
+    names = sorted(root.value["profiles"].value) if root is not None else []
+    return f"operator profile: {', '.join(names)} (default default; sim/operators.yaml)"
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     from .assets import default_flags_path
     from .faults import parse_faults
@@ -634,8 +651,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("simulate", help="run flag-assembly episodes in the pybullet cell")
     p.add_argument("--flags", metavar="F", help="flag file (default: the packaged flags/default.yaml)")
-    p.add_argument("--rules", metavar="R", help="rule file (default: the packaged rules/default.yaml)")
-    p.add_argument("--policy", default="rules", help="reactive, probability, rules (default) or oracle")
+    p.add_argument(
+        "--rules",
+        metavar="R",
+        help="rule file (default: the packaged rules/default.yaml; with --flags F, rules generated from F)",
+    )
+    p.add_argument("--policy", default="rules", help=_policy_help())
     p.add_argument(
         "--target", metavar="FLAG", help="every episode builds this flag (default: drawn by weight)"
     )
@@ -650,9 +671,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="PATH.py|MODULE",
         help="load a plugin (rules, machine, policies, conditions, perception); repeatable",
     )
-    p.add_argument(
-        "--operator", default="default", metavar="PROFILE", help="operator profile (sim/operators.yaml)"
-    )
+    p.add_argument("--operator", default="default", metavar="PROFILE", help=_operator_help())
     p.add_argument("--noise", action="store_true", help="add MediaPipe-like hand detection dropouts")
     p.add_argument("--faults", metavar="SPEC", help=FAULTS_HELP)
     p.add_argument("--layout", metavar="FILE", help="cell layout file (default: the packaged sim/cell.yaml)")

@@ -181,3 +181,14 @@ def test_validate_checks_a_layouts_safety_terms(capsys, write):
         f"{path}:{line}:18: safety 'stopping_time' must be at least 0.1 s (a UR arm at speed needs "
         "0.16-0.53 s to stop), found 1e-09"
     )
+
+
+def test_simulate_help_lists_the_registered_policies_and_profiles(capsys):
+    """issue 15, item 8: --help listed four of six policies and no profile."""
+    from cellbrain.policies import POLICIES
+
+    with pytest.raises(SystemExit):
+        main(["simulate", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert f"{', '.join(POLICIES.names())} (default rules)" in text
+    assert "careful, default, erratic, hasty, intruder, starts_flags" in text

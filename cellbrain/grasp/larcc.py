@@ -61,10 +61,10 @@ def load(root: Path, classes: tuple[str, ...], *, raw: bool) -> GraspDataset:
     if not files:
         raise ConfigError("no <object>_<user>_<session>.json files", path=folder)
     problems: list[Problem] = []
-    named: list[tuple[Path, str, str, int]] = []
+    named: list[tuple[Path, str, str, str]] = []
     for path in files:
         parts = path.stem.rsplit("_", 2)
-        if len(parts) != 3 or parts[0] not in classes or not parts[2].isdigit():
+        if len(parts) != 3 or parts[0] not in classes or not parts[1] or not parts[2]:
             problems.append(
                 Problem(
                     str(path),
@@ -74,11 +74,12 @@ def load(root: Path, classes: tuple[str, ...], *, raw: bool) -> GraspDataset:
                 )
             )
             continue
-        named.append((path, parts[0], parts[1], int(parts[2])))
+        named.append((path, parts[0], parts[1], parts[2]))
     user_names = tuple(sorted({u for _, _, u, _ in named}))
+    numbers = session_numbers([token for _, _, _, token in named])
     xs: list[NDArray[np.float32]] = []
     worlds: list[NDArray[np.float32]] = []
-    rows: list[tuple[int, int, int, int, float]] = []  # label, user, session, file, time
+    rows: list[tuple[int, int, int, int, float]] = []  # label, user, session number, file, time
     skipped: Counter[str] = Counter()
     for fid, (path, obj, user, session) in enumerate(named):
         text = _read(path)
@@ -96,7 +97,7 @@ def load(root: Path, classes: tuple[str, ...], *, raw: bool) -> GraspDataset:
                     worlds.append(got[1])
                 stamp = frame.get("timestamp") if isinstance(frame, dict) else None
                 t = float(stamp) if isinstance(stamp, int | float) else index / FRAME_RATE
-                rows.append((classes.index(obj), user_names.index(user), session, fid, t))
+                rows.append((classes.index(obj), user_names.index(user), numbers[session], fid, t))
         except ConfigError as exc:
             problems.extend(exc.problems)
     if problems:
@@ -164,6 +165,15 @@ def _elements(path: Path, text: str) -> Iterator[tuple[int, Any]]:
             return
         else:
             raise fail(pos, "expected ',' or ']' between frames")
+
+
+def session_numbers(tokens: list[str]) -> dict[str, int]:
+    """Session tokens as numbers: ``3`` is session 3; other tokens (``rt1``, ``morning``) are
+    numbered after the largest numeric one, in sorted order."""
+    numeric = {t: int(t) for t in tokens if t.isdigit()}
+    start = max(numeric.values(), default=0) + 1
+    others = sorted(set(tokens) - set(numeric))
+    return {**numeric, **{t: start + i for i, t in enumerate(others)}}
 
 
 def _points(value: Any, n: int | None, what: str) -> NDArray[np.float64]:

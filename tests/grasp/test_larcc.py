@@ -178,3 +178,15 @@ def test_reading_a_raw_recording_reproduces_its_preprocessed_file():
         a = raw.x[np.array(raw.files)[raw.file_ids] == name]
         b = pre.x[np.array(pre.files)[pre.file_ids] == name]
         assert a.shape == b.shape and np.abs(a - b).max() <= 1e-5, name
+
+
+def test_session_tokens_need_not_be_numbers(tmp_path):
+    """issue 15, item 11: bottle_pedro_rt1.json was refused although it is <object>_<user>_<session>."""
+    from cellbrain.grasp.larcc import session_numbers
+
+    assert session_numbers(["2", "rt1", "1", "morning", "rt1"]) == {"1": 1, "2": 2, "morning": 3, "rt1": 4}
+    frame = json.dumps([{"points": [[0.1 * i, 0.2, 0.0] for i in range(21)]}])
+    for name in ("bottle_pedro_rt1.json", "cube_pedro_2.json"):
+        (tmp_path / name).write_text(frame)
+    ds = load_dataset(tmp_path, layout="larcc")
+    assert sorted(ds.sessions.tolist()) == [2, 3]
