@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
 from typing import Any
 
 from ._experta import Fact, KnowledgeEngine, Rule, freeze
 from .conditions import CONDITIONS, Condition
+from .events import RobotSnapshot
 from .facts import (
     Accepted,
     Anticipate,
@@ -44,20 +44,6 @@ QUIET_MODULES = frozenset({"cellbrain.facts", "experta.fact"})  # derived vocabu
 SITUATION_FACTS = frozenset(
     {"Task", "Accepted", "Rejected", "Stock", "Grasped", "UserSide", "InHand", "Anticipate", "Value"}
 )
-
-
-@dataclass(frozen=True)
-class RobotSnapshot:
-    """What the state machine reports to the engine each tick (its state and what it declares)."""
-
-    state: str = "idle"
-    fetching: str = ""
-    holding: str = ""
-    side: str = ""
-    moving: bool = False
-    abortable: bool = False
-    takes_requests: bool = True
-    approaching: bool = False
 
 
 def reads_tick(pattern: object) -> bool:
@@ -330,3 +316,6 @@ class Engine:
     def working_memory(self) -> list[Fact]:
         """Copies of the perception and task-memory facts in working memory."""
         return [f.copy() for f in self._synced.values()]
+
+
+__all__ = ["Engine", "RobotSnapshot", "build_engine", "reads_tick"]

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ._experta import Fact
+from .events import Aborted, Delivered, Failed, Started
 from .facts import Accept, Ask, Decline
 
 REJECTING_ABORTS = ("wrong_guess", "operator_requested")
@@ -115,8 +116,6 @@ class TaskMemory:
 
     def record(self, event: Any) -> None:
         """Record what the machine reports it did (events of ``cellbrain.statemachine``)."""
-        from .statemachine import Aborted, Delivered, Failed, Started
-
         if isinstance(event, Started):
             self.in_flight = (event.color, self.t)
         elif isinstance(event, Delivered):

@@ -20,8 +20,8 @@ from typing import Any, ClassVar
 
 from ._experta import Fact
 from .arm import Arm, ArmStatus, Pose, StopKind
-from .engine import RobotSnapshot
 from .errors import CellRuntimeError
+from .events import Aborted, Delivered, Event, Failed, Returned, RobotSnapshot, Started
 from .facts import Abort, Fetch, Halt, Resume, Retarget
 from .logs import get_logger
 from .observations import Observation
@@ -50,52 +50,6 @@ class Release:
 
 
 Step = Move | Grasp | Release
-
-
-@dataclass(frozen=True)
-class Started:
-    """The machine took on a ``Fetch``: it goes for ``block``."""
-
-    block: str
-    color: str
-    why: str
-
-
-@dataclass(frozen=True)
-class Aborted:
-    """The machine carried out an ``Abort`` of the fetch of ``color``."""
-
-    color: str
-    reason: str
-
-
-@dataclass(frozen=True)
-class Delivered:
-    """A block was put down on the handover table of ``side``."""
-
-    block: str
-    color: str
-    side: str
-
-
-@dataclass(frozen=True)
-class Returned:
-    """A refused block is back in its own stock slot."""
-
-    block: str
-    color: str
-
-
-@dataclass(frozen=True)
-class Failed:
-    """A fetch could not be completed; ``block`` (if any) is out of use from now on."""
-
-    reason: str
-    color: str = ""
-    block: str = ""
-
-
-Event = Started | Aborted | Delivered | Returned | Failed
 
 
 @dataclass(frozen=True)
@@ -575,3 +529,20 @@ class StateMachine:
 
 
 StateMachine.states = collect(StateMachine, {})
+
+__all__ = [
+    "Aborted",
+    "Command",
+    "Delivered",
+    "Event",
+    "Failed",
+    "Grasp",
+    "Move",
+    "Release",
+    "Returned",
+    "Started",
+    "StateMachine",
+    "Step",
+    "TickInput",
+    "Transition",
+]
