@@ -44,7 +44,9 @@ class SafetyParams:
     below ``creep_speed`` (slower than the 0.05 m/s at which a tool counts as at rest) while
     the hand is seen, so that an arm stopped close to a still hand can always move away from
     it. An arm stopped while the hand was unseen resumes only once the hand is seen farther
-    than a hand starting at ``resume_hand_speed`` could close (``resume_separation()``).
+    than a hand starting at ``resume_hand_speed`` could close (``resume_separation()``). A
+    tool faster than ``overspeed_factor`` times its limit (plus 0.05 m/s) is stopped: the
+    arm's speed limiter may lag behind a limit that falls fast.
     """
 
     reaction_time: float = 0.1
@@ -60,6 +62,7 @@ class SafetyParams:
     hand_lookahead: float = 0.1
     resume_hand_speed: float = 1.0
     velocity_window: float = 0.4
+    overspeed_factor: float = 1.2
     creep_speed: float = 0.04
     zone: Zone | None = None
 
@@ -254,11 +257,18 @@ class SeparationMonitor:
         label = "hand" if seen else f"unseen hand ({unseen}), at worst"
         if self._stopped and not seen:
             self._lost_while_stopped = True
+        # the arm's speed limiter may lag behind a falling limit: well over it, stop
+        over = seen and v_h_seen is not None and speed > limit * p.overspeed_factor + 0.05
         if not self._stopped:
-            if d < trigger:
+            if d < trigger or over:
                 self._stopped, self._clear_since, self._lost_while_stopped = True, None, not seen
                 self.trips += 1
                 reason = f"{label} {d:.2f} m from the tool, needs {trigger:.2f} m"
+                if d >= trigger:
+                    reason = (
+                        f"tool at {speed:.2f} m/s, over its limit of {limit:.2f} m/s "
+                        f"with the {label} {d:.2f} m away"
+                    )
                 return SafetyStatus(False, reason, d, required, v_h, v_r, True, 0.0, seen)
             return SafetyStatus(True, "", d, required, v_h, v_r, False, limit, seen)
         # Stopped: resume once the separation has allowed resume_speed for resume_after.

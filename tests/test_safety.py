@@ -179,6 +179,16 @@ def test_an_arm_stopped_while_the_hand_was_unseen_resumes_only_out_of_reach():
     assert far[-1].clear
 
 
+def test_a_tool_well_over_its_limit_is_stopped():
+    """The arm's limiter may lag behind a falling limit; the monitor does not wait for it."""
+    monitor = SeparationMonitor()
+    tool = (0.0, 0.0, 0.3)
+    _seen(monitor, (0.8, 0.0, 0.3), tool, (1.0, 0.0, 0.0))
+    status = monitor.update(0.3, (0.8, 0.0, 0.3), tool, (1.5, 0.0, 0.0))
+    assert status.tripped
+    assert status.reason == "tool at 1.50 m/s, over its limit of 1.17 m/s with the hand 0.80 m away"
+
+
 def test_no_tool_position_holds_the_arm():
     """Regression (item 4): an arm that did not report its tool was never held."""
     monitor = SeparationMonitor()
