@@ -49,7 +49,14 @@ class Release:
     """Arm step: open the gripper."""
 
 
-Step = Move | Grasp | Release
+@dataclass(frozen=True)
+class Wait:
+    """A step of ``seconds`` with no arm command (a pause in a plan; it restarts after a stop)."""
+
+    seconds: float
+
+
+Step = Move | Grasp | Release | Wait
 
 
 @dataclass(frozen=True)
@@ -121,6 +128,8 @@ class StateMachine:
         self._interrupted: str | None = None  # the state a protective stop interrupted
         self._rule_hold: str | None = None
         self._returning: Slot | None = None
+        self._deferred: tuple[str, str, list[Step]] | None = None  # what a ``between`` state defers
+        self._wait_until = 0.0
         self._from_handover = False
         self._retreated = False
         self._t = 0.0
@@ -201,12 +210,18 @@ class StateMachine:
         """
         if target not in self.states:
             raise CellRuntimeError(f"unknown state {target!r}; states: {', '.join(sorted(self.states))}")
+        inserted = self.inserted().get((self.state, target))
+        if inserted is not None:  # a state declared between the two: it goes first
+            self._deferred = (target, why, list(plan))
+            target, why, plan = inserted, f"{why}; first {inserted}", ()
         if not allowed(self.states, self.state, target):
             raise CellRuntimeError(
                 f"{type(self).__name__}: transition {self.state} -> {target} is not declared; "
                 f"add {target!r} to the to=... of {self.state!r}"
             )
         source = self.state
+        if self.spec.between is not None and self._deferred is not None and target != self._deferred[0]:
+            self._deferred = None  # left otherwise (a refusal, a failure): nothing to proceed to
         self.transitions.append(Transition(self._t, source, target, why))
         log.debug("transition", t=round(self._t, 3), source=source, target=target, why=why)
         on_exit = getattr(self, f"on_exit_{source}", None) if exit_hook else None
@@ -218,6 +233,19 @@ class StateMachine:
         on_enter = getattr(self, f"on_enter_{target}", None) if enter_hook else None
         if on_enter is not None:
             on_enter()
+
+    @classmethod
+    def inserted(cls) -> dict[tuple[str, str], str]:
+        """(source, target) -> the state declared ``between`` them."""
+        return {s.between: s.name for s in cls.states.values() if s.between is not None}
+
+    def proceed(self, why: str = "") -> None:
+        """From a ``between`` state: go on to the state it was inserted before, with its plan."""
+        if self._deferred is None:
+            raise CellRuntimeError(f"proceed() in {self.state!r}: no transition is waiting for it")
+        target, original, plan = self._deferred
+        self._deferred = None
+        self.enter(target, f"{original} ({why})" if why else original, plan)
 
     def emit(self, event: Event) -> None:
         """Report an event of this tick."""
@@ -423,8 +451,16 @@ class StateMachine:
 
     # -- helpers ------------------------------------------------------------------------
 
+    def preempt(self, inp: TickInput) -> bool:
+        """An ``Abort`` of the block being fetched: stop and return it. True if preempted.
+
+        Every built-in ``abortable`` state calls it first; a state of your own declared
+        ``abortable=True`` should too (a refusal then returns the block).
+        """
+        return self._preempt(inp)
+
     def _preempt(self, inp: TickInput) -> bool:
-        """An ``Abort`` of the block being fetched: stop and return it. True if preempted."""
+        """See ``preempt``."""
         abort = inp.first(Abort)
         if abort is not None and self.fetching is not None and abort["color"] in ("", self.fetching.color):
             color = self.fetching.color
@@ -490,6 +526,10 @@ class StateMachine:
             self.ledger.take(f.block)
 
     def _complete_step(self, status: ArmStatus) -> None:
+        if isinstance(self.current, Wait):
+            if self._t >= self._wait_until - 1e-9:
+                self.current = None
+            return
         if self.current is None or status.busy:
             return
         step, self.current = self.current, None
@@ -516,6 +556,8 @@ class StateMachine:
         elif isinstance(step, Grasp):
             self._send("grasp", None)
             self.arm.grasp()
+        elif isinstance(step, Wait):
+            self._wait_until = self._t + step.seconds
         else:
             self._send("release", None)
             if self.state == "putting_down":
@@ -545,4 +587,5 @@ __all__ = [
     "Step",
     "TickInput",
     "Transition",
+    "Wait",
 ]

@@ -27,7 +27,11 @@ class StateSpec:
     stops the fetch; ``takes_requests``: the machine may start a fetch now; ``approaching``:
     heading to the handover, so a side change re-targets it; ``interrupts``: entered from any
     state (a protective stop) and left back to the state it interrupted; ``to``: the states
-    it may go to; ``initial``: where the machine starts.
+    it may go to; ``initial``: where the machine starts. ``between=(a, b)`` inserts the state
+    into the built-in transition ``a -> b``: when the machine would go from ``a`` to ``b`` it
+    enters this state instead, and ``StateMachine.proceed()`` then takes it on to ``b`` with
+    the plan ``a`` had made (neither ``a`` nor ``b`` is re-declared); it may go wherever ``a``
+    may (a refusal, a failure).
     """
 
     name: str
@@ -38,6 +42,7 @@ class StateSpec:
     takes_requests: bool = False
     approaching: bool = False
     interrupts: bool = False
+    between: tuple[str, str] | None = None
     doc: str = ""
 
 
@@ -50,6 +55,7 @@ def state(
     takes_requests: bool = False,
     approaching: bool = False,
     interrupts: bool = False,
+    between: tuple[str, str] | None = None,
 ) -> Callable[[F], F]:
     """Declare the decorated method ``name(self, inp)`` a state named after it."""
 
@@ -64,6 +70,7 @@ def state(
             takes_requests=takes_requests,
             approaching=approaching,
             interrupts=interrupts,
+            between=tuple(between) if between is not None else None,  # type: ignore[arg-type]
             doc=doc[0] if doc else "",
         )
         setattr(method, SPEC_ATTR, spec)
@@ -81,6 +88,25 @@ def collect(cls: type, inherited: Mapping[str, StateSpec]) -> dict[str, StateSpe
             specs[name] = replace(spec, name=name)
         elif name in specs and not callable(value):
             raise MachineDefinitionError(f"{cls.__name__}.{name} hides the state {name!r} with a non-method")
+    for spec in list(specs.values()):
+        if spec.between is None:
+            continue
+        source, target = spec.between
+        if source not in specs or target not in specs:
+            unknown = [n for n in (source, target) if n not in specs]
+            raise MachineDefinitionError(
+                f"{cls.__name__}.{spec.name} is declared between unknown state(s) "
+                f"{', '.join(map(repr, unknown))}; states: {', '.join(sorted(specs))}"
+            )
+        if target not in specs[source].to:
+            raise MachineDefinitionError(
+                f"{cls.__name__}.{spec.name} is declared between {source!r} and {target!r}, "
+                f"but {source!r} never goes to {target!r} (its to=: {', '.join(specs[source].to)})"
+            )
+        onward = tuple(t for t in specs[source].to if t not in (*spec.to, spec.name))
+        specs[spec.name] = replace(spec, to=(*spec.to, *onward))  # where the source may go
+        if spec.name not in specs[source].to:
+            specs[source] = replace(specs[source], to=(*specs[source].to, spec.name))
     validate(cls.__name__, specs, vars(cls))
     return specs
 

@@ -350,3 +350,68 @@ def test_fake_arm_stop_is_not_instant(flags):
     assert arm.status().busy
     arm.advance(arm.stop_time)
     assert not arm.status().busy
+
+
+def test_the_documented_states_are_the_machines():
+    """docs/loop.md lists every built-in state with what it declares and where it may go."""
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parent.parent / "docs" / "loop.md").read_text()
+    rows = {}
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 4 and cells[0].startswith("`") and cells[0].endswith("`"):
+            rows[cells[0].strip("`")] = cells
+    assert set(rows) == set(StateMachine.states)
+    for name, spec in StateMachine.states.items():
+        declared = [
+            k
+            for k in ("initial", "moving", "abortable", "takes_requests", "approaching", "interrupts")
+            if getattr(spec, k)
+        ]
+        assert rows[name][1] == ", ".join(declared), name
+        if spec.to:
+            assert rows[name][2] == ", ".join(spec.to), name
+
+
+def test_a_state_between_two_needs_no_copy_of_either(flags):
+    from cellbrain.statemachine import Move, Wait
+
+    class Inspecting(StateMachine):
+        @state(between=("picking_up", "moving_closer"), moving=True, abortable=True)
+        def inspecting(self, inp):
+            if self.preempt(inp):
+                return
+            if self.plan_done:
+                self.proceed("inspected")
+
+        def on_enter_inspecting(self):
+            self.plan.extend([Move(self.workspace.home.above(0.1)), Wait(1.0)])
+
+    assert "inspecting" in Inspecting.states["picking_up"].to
+    assert set(Inspecting.states["inspecting"].to) == {"moving_closer", "stop_wrong_guess", "idle"}
+    assert "inspecting" not in StateMachine.states  # the base class is untouched
+    ws = Workspace.grid(flags)
+    arm = FakeArm(ws)
+    m = Inspecting(arm, ws)
+    t, seen = 0.0, []
+
+    def tick(*d):
+        nonlocal t
+        m.step(TickInput(t, list(d), Observation(t=t, user_side="right"), arm.status(), CLEAR))
+        arm.advance(0.1)
+        t += 0.1
+        seen.append((round(t, 1), m.state))
+
+    tick(Fetch(color="red", why="x"))
+    while m.state != "moving_closer":
+        tick()
+    inspecting = [t for t, s in seen if s == "inspecting"]
+    assert inspecting and inspecting[-1] - inspecting[0] >= 1.0  # the Wait held it a second
+    assert m.plan or m.current is not None  # moving_closer got the plan picking_up had made
+    with pytest.raises(MachineDefinitionError, match="'idle' never goes to 'putting_down'"):
+
+        class Wrong(StateMachine):
+            @state(between=("idle", "putting_down"))
+            def lost(self, inp):
+                pass
