@@ -15,6 +15,7 @@ nav:
       - Comparing policies at scale: tutorials/sweeps.md
   - Safety and the decision loop: loop.md
   - Fault injection: faults.md
+  - How the package is layered: layers.md
   - API reference: reference.md
 plugins:
   - search

@@ -11,6 +11,7 @@ import collections
 import collections.abc
 import logging
 import sys
+from typing import Any
 
 
 def _import_frozendict() -> None:
@@ -54,6 +55,14 @@ from experta.utils import freeze  # noqa: E402
 for _handler in [h for h in _root.handlers if h not in _had_handlers]:
     _root.removeHandler(_handler)
 
+
+def build_engine(rules: Any) -> Any:
+    """An Experta engine whose rules are ``rules`` (a name -> rule mapping; rules cannot be
+    added to a live engine, so a new rule set is a new engine class)."""
+    cls = type("CellbrainEngine", (KnowledgeEngine,), dict(rules))
+    return cls()
+
+
 __all__ = [
     "AND",
     "AS",
@@ -69,5 +78,6 @@ __all__ = [
     "P",
     "Rule",
     "W",
+    "build_engine",
     "freeze",
 ]

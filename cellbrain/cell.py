@@ -121,7 +121,7 @@ class Cell:
         """The usual wiring: an engine over ``policy`` and a state machine over ``arm``.
 
         ``workspace`` defaults to the thesis's grid (``Workspace.grid``); a real cell passes
-        ``Workspace.from_layout(flags, "my_cell.yaml")``.
+        ``cellbrain.layout.load_workspace(flags, "my_cell.yaml")``.
         """
         ws = workspace or Workspace.grid(flags)
         return cls(

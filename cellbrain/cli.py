@@ -114,7 +114,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     for path, kind in kinds.items():
         if kind != "layout":
             continue
-        from .sim.layout import load_layout
+        from .layout import load_layout
 
         try:
             load_layout(path)
@@ -334,8 +334,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 def cmd_calibrate(args: argparse.Namespace) -> int:
     from .assets import asset, default_flags_path
     from .flags import load_flags
+    from .layout import load_layout
     from .sim.calibrate import calibrate_layout, render_section, write_ranges
-    from .sim.layout import load_layout
 
     if not (args.layout or args.out or args.dry_run):
         raise CellbrainError(

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-from ._experta import Fact, KnowledgeEngine, Rule, freeze
+from ._experta import Fact, KnowledgeEngine, Rule, build_engine, freeze
 from .conditions import CONDITIONS, Condition
 from .events import RobotSnapshot
 from .facts import (
@@ -53,12 +53,6 @@ def reads_tick(pattern: object) -> bool:
     if isinstance(pattern, tuple):  # Rule, NOT, AND, OR, ... are tuples of patterns
         return any(reads_tick(p) for p in pattern)
     return False
-
-
-def build_engine(rules: Mapping[str, Rule]) -> KnowledgeEngine:
-    """An Experta engine whose rules are ``rules`` (rules cannot be added to a live engine)."""
-    cls = type("CellbrainEngine", (KnowledgeEngine,), dict(rules))
-    return cls()
 
 
 class Engine:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from .arm import Pose
 from .errors import CellRuntimeError
@@ -37,16 +36,6 @@ class Workspace:
             if s.block == block:
                 return s
         raise CellRuntimeError(f"no stock slot for block {block!r}")
-
-    @classmethod
-    def from_layout(cls, flags: FlagSet, path: str | Path | None = None) -> Workspace:
-        """The stock slots, handover poses and home of a cell layout file (default: the packaged one).
-
-        Slots are filled in inventory order along the layout's stock grid.
-        """
-        from .sim.layout import load_layout
-
-        return load_layout(path).workspace(flags)
 
     @classmethod
     def grid(cls, flags: FlagSet) -> Workspace:

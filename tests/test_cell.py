@@ -5,6 +5,7 @@ import pytest
 import cellbrain
 from cellbrain.cell import Cell, ManualClock
 from cellbrain.flags import parse_flags
+from cellbrain.layout import load_workspace
 from cellbrain.testing import FakeArm, ScriptedOperator
 from cellbrain.workspace import Workspace
 
@@ -155,11 +156,10 @@ def test_a_failure_with_blocks_left_tries_the_next_slot(flags):
 
 
 def test_the_workspace_comes_from_a_layout_file(flags, tmp_path):
-    from cellbrain.workspace import Workspace
 
     text = cellbrain.default_path("layout").read_text().replace("left: [0.62, 0.52]", "left: [0.60, 0.50]")
     (tmp_path / "cell.yaml").write_text(text)
-    ws = Workspace.from_layout(flags, tmp_path / "cell.yaml")
+    ws = load_workspace(flags, tmp_path / "cell.yaml")
     assert (ws.handover["left"].x, ws.handover["left"].y) == (0.60, 0.50)
     assert [s.block for s in ws.slots][:3] == ["red#1", "red#2", "dark_blue#1"]
-    assert ws.slots[0].pose.y == Workspace.from_layout(flags).slots[0].pose.y
+    assert ws.slots[0].pose.y == load_workspace(flags).slots[0].pose.y

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
-from .dataset import OBJECTS, GraspDataset, load_dataset, normalise, parse_points, write_dataset
+from .dataset import OBJECTS, GraspDataset, normalise, parse_points, write_dataset
+from .loading import load_dataset
 
 __all__ = ["OBJECTS", "GraspDataset", "load_dataset", "normalise", "parse_points", "write_dataset"]

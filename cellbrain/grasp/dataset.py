@@ -150,34 +150,8 @@ def _right_hand(hands: NDArray[np.float64], pose: NDArray[np.float64] | None) ->
     return a if ca[0] <= cb[0] else b
 
 
-LAYOUTS = ("auto", "thesis", "larcc", "larcc-raw")
-
-
-def load_dataset(
-    folder: str | Path, classes: tuple[str, ...] = OBJECTS, *, layout: str = "auto"
-) -> GraspDataset:
-    """Read a keypoint dataset folder; malformed files are ``ConfigError`` with ``file:line:col``.
-
-    Layouts: ``thesis`` (``hands_keypoints/*.csv``), ``larcc`` (``<object>_<user>_<session>.json``
-    lists of normalised points, in the folder or its ``preprocessed/``) and ``larcc-raw``
-    (MediaPipe frames with hands and pose, in the folder or its ``raw/``). ``auto`` picks the
-    first that the folder holds, in that order.
-    """
-    from . import larcc
-
-    root = Path(folder)
-    if layout not in LAYOUTS:
-        raise ConfigError(f"unknown dataset layout {layout!r}; expected one of {', '.join(LAYOUTS)}")
-    if not root.is_dir():
-        raise ConfigError("dataset folder not found", path=root)
-    if layout == "auto":
-        layout = larcc.detect(root)
-    if layout == "thesis":
-        return _load_thesis(root, classes)
-    return larcc.load(root, classes, raw=layout == "larcc-raw")
-
-
-def _load_thesis(root: Path, classes: tuple[str, ...]) -> GraspDataset:
+def load_thesis(root: Path, classes: tuple[str, ...]) -> GraspDataset:
+    """Read the thesis layout (``hands_keypoints/*.csv``, optional ``pose_keypoints/``)."""
     hands_dir = root / "hands_keypoints"
     if not hands_dir.is_dir():
         raise ConfigError(

@@ -6,7 +6,7 @@ import functools
 from collections.abc import Collection, Mapping, Sequence
 from typing import Any
 
-from .._experta import NOT, Fact, P, Rule
+from .._experta import NOT, Fact, P, Rule, build_engine
 from ..conditions import Range
 from ..facts import Candidate as CandidateFact
 from ..facts import Grasped, InHand, Rejected, Situation, Stock, Task, UserSide, Value
@@ -113,8 +113,6 @@ class RulePolicy:
     ) -> list[Candidate]:
         """What the rules propose in this situation, best first (run outside a cell's engine)."""
         if self._engine is None:
-            from ..engine import build_engine
-
             self._engine = build_engine(self._all)
         engine = self._engine
         engine.reset()

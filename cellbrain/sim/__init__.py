@@ -5,8 +5,8 @@ Importing this package is cheap; pybullet and ruckig load when a simulation is s
 
 from __future__ import annotations
 
+from ..layout import Layout, load_layout
 from .episode import SimConfig, Simulation, run, summarize
-from .layout import Layout, load_layout
 from .operator import Profile, load_profiles, profile
 
 __all__ = [

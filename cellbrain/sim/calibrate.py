@@ -12,9 +12,9 @@ from numpy.typing import NDArray
 
 from ..files import write_atomic
 from ..flags import FlagSet
+from ..layout import Layout
 from ..vision.camera import Camera
 from ..vision.colors import HsvRange, calibrate
-from .layout import Layout
 from .world import SimWorld
 
 SKIN = "skin"

@@ -28,13 +28,13 @@ from numpy.typing import NDArray
 from ..errors import ConfigError
 from ..flags import FlagSet
 from ..intent import IntentEstimator
+from ..layout import Layout
 from ..observations import HoverEvent, Observation
 from ..vision.blobs import Blob, coverage, segment
 from ..vision.camera import Camera
 from ..vision.colors import HsvRange
 from ..vision.hover import HoverDetector, Pool, SideDetector
 from .calibrate import SKIN, TABLE_BAND
-from .layout import Layout
 from .render import Realism, Renderer
 from .world import HANDOVER_HALF
 

@@ -20,6 +20,7 @@ from ..engine import Engine
 from ..errors import ConfigError, UnknownNameError
 from ..faults import FaultSpec, FaultyArm, FaultyPerception, FaultyPolicy
 from ..flags import Flag, FlagSet
+from ..layout import Layout, load_layout
 from ..logs import get_logger
 from ..plugins import Plugin, activate
 from ..rules import RuleSet
@@ -27,7 +28,6 @@ from ..safety import SafetyParams, SeparationMonitor, approach_speed, protective
 from ..statemachine import StateMachine
 from .arm import PybulletArm
 from .kinematic_arm import KinematicArm
-from .layout import Layout, load_layout
 from .metrics import fluency, intervals_from_samples
 from .operator import Operator, Profile, profile
 from .perception import HandNoise, OraclePerception

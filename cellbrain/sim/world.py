@@ -14,8 +14,8 @@ from ..arm import Pose
 from ..assets import asset
 from ..errors import CellRuntimeError
 from ..flags import FlagSet
+from ..layout import Layout
 from ..workspace import Workspace
-from .layout import Layout
 
 PHYSICS_HZ = 240
 PHYSICS_MODES = ("physics", "kinematic")
