@@ -59,6 +59,15 @@ class Wait:
 Step = Move | Grasp | Release | Wait
 
 
+def abort_cause(color: str, reason: str) -> str:
+    """Why a fetch was aborted, in words: ``yellow refused by the operator``."""
+    if reason == "wrong_guess":
+        return f"{color} refused by the operator"
+    if reason == "operator_requested":
+        return f"{color} aborted: the operator asked for another colour"
+    return f"{color} aborted: {reason.replace('_', ' ')}"
+
+
 @dataclass(frozen=True)
 class Transition:
     """The machine went from ``source`` to ``target`` at ``t`` because of ``why``."""
@@ -468,7 +477,7 @@ class StateMachine:
             # brake hard: a long smooth stop drifts off the planned path, down into the stock
             self.halt_arm("controlled")
             self.emit(Aborted(color, str(abort["reason"])))
-            self.enter("stop_wrong_guess", f"{abort['reason']}: {color}")
+            self.enter("stop_wrong_guess", abort_cause(color, str(abort["reason"])))
             return True
         return False
 

@@ -415,3 +415,12 @@ def test_a_state_between_two_needs_no_copy_of_either(flags):
             @state(between=("idle", "putting_down"))
             def lost(self, inp):
                 pass
+
+
+def test_an_abort_reads_the_right_way_round():
+    from cellbrain.statemachine import abort_cause
+
+    assert abort_cause("yellow", "operator_requested") == (
+        "yellow aborted: the operator asked for another colour"
+    )
+    assert abort_cause("red", "wrong_guess") == "red refused by the operator"

@@ -127,9 +127,9 @@ class Recorder:
     def close(self) -> None:
         """Finish the episode being recorded (its timeline, chart and Rerun file)."""
         if self.current is not None:
-            self.timeline.write(
-                self.folder / f"episode_{self.current.index:03d}", self.current.operator.activity
-            )
+            ep = self.current
+            title = f"{ep.flag.name} · policy {self.sim.config.policy} · seed {ep.seed} · episode {ep.index}"
+            self.timeline.write(self.folder / f"episode_{ep.index:03d}", ep.operator.activity, title)
             self.current = None
         if self.rerun_log is not None:
             self.rerun_log.close()

@@ -54,7 +54,7 @@ class Timeline:
     def add(self, row: dict[str, Any]) -> None:
         self.samples.append(row)
 
-    def write(self, stem: Path, human: Sequence[tuple[float, float, str]]) -> list[Path]:
+    def write(self, stem: Path, human: Sequence[tuple[float, float, str]], title: str = "") -> list[Path]:
         """``<stem>_timeline.jsonl|parquet`` and ``<stem>_gantt.png``; the paths written."""
         if not self.samples:
             return []
@@ -71,7 +71,7 @@ class Timeline:
             pq.write_table(pa.Table.from_pylist(self.samples), tmp)
         tmp.replace(path)
         gantt = Path(f"{stem}_gantt.png")
-        write_gantt(self.samples, human, gantt)
+        write_gantt(self.samples, human, gantt, title)
         return [path, gantt]
 
 
@@ -89,8 +89,40 @@ def robot_intervals(samples: Sequence[dict[str, Any]]) -> list[tuple[float, floa
     return out
 
 
+KNOWN_ACTIVITIES = (
+    "idle",
+    "picking_up",
+    "moving_closer",
+    "putting_down",
+    "stop_side_switch",
+    "stop_wrong_guess",
+    "protective_stop",
+    "fault",
+    "hover",
+    "take",
+    "intrude",
+    "walk",
+)
+
+
+def activity_colour(name: str) -> Any:
+    """The same colour for the same state or activity in every chart (tab20)."""
+    import zlib
+
+    import matplotlib.pyplot as plt
+
+    cmap = plt.get_cmap("tab20")
+    if name in KNOWN_ACTIVITIES:
+        return cmap(KNOWN_ACTIVITIES.index(name))
+    spare = 20 - len(KNOWN_ACTIVITIES)
+    return cmap(len(KNOWN_ACTIVITIES) + zlib.crc32(name.encode()) % spare)
+
+
 def write_gantt(
-    samples: Sequence[dict[str, Any]], human: Sequence[tuple[float, float, str]], path: Path
+    samples: Sequence[dict[str, Any]],
+    human: Sequence[tuple[float, float, str]],
+    path: Path,
+    title: str = "",
 ) -> None:
     """Operator and robot activity as bars over time, the separation margin below them."""
     import matplotlib
@@ -102,8 +134,7 @@ def write_gantt(
     robot = robot_intervals(samples)
     human = [(s, e, w.split()[0] if w else "task") for s, e, w in human]  # "take white#1" -> "take"
     labels = sorted({w for _, _, w in human} | {w for _, _, w in robot})
-    cmap = plt.get_cmap("tab20")
-    colour = {w: cmap(i % 20) for i, w in enumerate(labels)}
+    colour = {w: activity_colour(w) for w in labels}
     fig, (ax, low) = plt.subplots(
         2, 1, figsize=(11, 4.2), sharex=True, gridspec_kw={"height_ratios": [2.2, 1]}
     )
@@ -113,14 +144,16 @@ def write_gantt(
     for row in samples:
         if row["decisions"]:  # the first decision of the tick, marked above the robot's lane
             ax.plot(row["t"], 0.5, marker="v", color="black", markersize=4)
-            ax.annotate(row["decisions"][0], (row["t"], 0.52), fontsize=6, rotation=60)
-    ax.set_yticks([0, 1], ["robot", "operator"])
+            ax.annotate(row["decisions"][0], (row["t"], 0.52), fontsize=7, rotation=45)
+    ax.set_yticks([0, 1], ["robot", "operator"], fontsize=10)
+    if title:
+        fig.suptitle(title, fontsize=10, y=0.995)
     handles = [Rectangle((0, 0), 1, 1, color=colour[w]) for w in labels]
     if labels:
         ax.legend(
             handles,
             labels,
-            fontsize=6,
+            fontsize=8,
             ncol=min(6, len(labels)),
             loc="upper center",
             bbox_to_anchor=(0.5, 1.35),

@@ -11,15 +11,32 @@ from ..errors import CellbrainError
 from ..files import write_atomic
 
 METRICS = (
-    ("makespan_s", "s per flag"),
-    ("explicit_requests", "explicit requests"),
-    ("wrong_fetches", "wrong fetches"),
-    ("completed", "completed"),
-    ("human_idle", "human idle"),
-    ("robot_idle", "robot idle"),
-    ("concurrent_activity", "concurrent activity"),
-    ("functional_delay", "functional delay"),
+    ("makespan_s", "makespan (s per flag)"),
+    ("explicit_requests", "explicit requests (per flag)"),
+    ("wrong_fetches", "wrong fetches (per flag)"),
+    ("completed", "completed (fraction of runs)"),
+    ("human_idle", "human idle (fraction of makespan)"),
+    ("robot_idle", "robot idle (fraction of makespan)"),
+    ("concurrent_activity", "concurrent activity (fraction of makespan)"),
+    ("functional_delay", "functional delay (fraction of makespan)"),
 )
+FRACTIONS = {"completed", "human_idle", "robot_idle", "concurrent_activity", "functional_delay"}
+
+
+def bounds(metric: str) -> tuple[float, float]:
+    """The values ``metric`` can take: counts and times are never negative, fractions within 0..1."""
+    return (0.0, 1.0) if metric in FRACTIONS else (0.0, math.inf)
+
+
+def interval(metric: str, value: tuple[float, float]) -> tuple[float, float]:
+    """The 95 % interval of ``value`` (mean, half-width) clipped to what ``metric`` can take."""
+    mean, ci = value
+    low, high = bounds(metric)
+    if math.isnan(ci):
+        return mean, mean
+    return max(low, mean - ci), min(high, mean + ci)
+
+
 # two-sided 95 % Student t quantiles by degrees of freedom (then the normal's 1.96)
 _T95 = {
     **{1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262},
@@ -69,11 +86,17 @@ def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def _cell(value: tuple[float, float]) -> str:
+def _cell(metric: str, value: tuple[float, float]) -> str:
+    """``mean ± half-width``, or ``mean [low, high]`` when the interval is clipped to the range."""
     mean, ci = value
     if math.isnan(mean):
         return "–"
-    return f"{mean:.3g}" if math.isnan(ci) else f"{mean:.3g} ± {ci:.2g}"
+    if math.isnan(ci):
+        return f"{mean:.3g}"
+    low, high = interval(metric, value)
+    if low > mean - ci or high < mean + ci:
+        return f"{mean:.3g} [{low:.2g}, {high:.2g}]"
+    return f"{mean:.3g} ± {ci:.2g}"
 
 
 def markdown(lines: list[dict[str, Any]]) -> str:
@@ -83,7 +106,7 @@ def markdown(lines: list[dict[str, Any]]) -> str:
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for line in lines:
         cells = [str(line[a]) for a in axes] + [str(line["n"]), str(line["failed"])]
-        cells += [_cell(line[m]) for m, _ in METRICS]
+        cells += [_cell(m, line[m]) for m, _ in METRICS]
         out.append("| " + " | ".join(cells) + " |")
     return "\n".join(out) + "\n"
 
@@ -94,7 +117,8 @@ def _series(line: dict[str, Any]) -> tuple[str, ...]:
 
 
 def chart(lines: list[dict[str, Any]], metric: str, label: str, path: Path) -> None:
-    """Bars of ``metric`` per policy, one colour per operator (and other varying axes), 95 % CIs."""
+    """Bars of ``metric`` per policy, one colour per operator (and other varying axes), with
+    their 95 % intervals clipped to what the metric can take and each bar's n above it."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -102,23 +126,34 @@ def chart(lines: list[dict[str, Any]], metric: str, label: str, path: Path) -> N
 
     policies = sorted({line["policy"] for line in lines})
     series = sorted({_series(line) for line in lines})
+    axes = [k for k in lines[0] if k in ("operator", "flags", "perception", "physics")]
     width = 0.8 / len(series)
-    fig, ax = plt.subplots(figsize=(max(5.0, 1.3 * len(policies) + 2), 3.6))
+    fig, ax = plt.subplots(figsize=(max(5.5, 1.4 * len(policies) + 2.5), 4.0))
     for i, s in enumerate(series):
-        xs, ys, es = [], [], []
+        xs, ys, below, above, ns = [], [], [], [], []
         for j, policy in enumerate(policies):
             match = [ln for ln in lines if ln["policy"] == policy and _series(ln) == s]
             if match and not math.isnan(match[0][metric][0]):
-                mean, ci = match[0][metric]
+                mean = match[0][metric][0]
+                low, high = interval(metric, match[0][metric])
                 xs.append(j - 0.4 + width * (i + 0.5))
                 ys.append(mean)
-                es.append(0.0 if math.isnan(ci) else ci)
+                below.append(mean - low)
+                above.append(high - mean)
+                ns.append(match[0]["n"])
         name = " / ".join(Path(v).stem if "/" in v else v for v in s)
-        ax.bar(xs, ys, width, yerr=es, capsize=3, label=name)
-    ax.set_xticks(range(len(policies)), policies)
+        ax.bar(xs, ys, width, yerr=[below, above], capsize=3, label=name)
+        for x, y, up, n in zip(xs, ys, above, ns, strict=True):
+            ax.annotate(f"n={n}", (x, y + up), ha="center", va="bottom", fontsize=8)
+    ax.set_xticks(range(len(policies)), policies, fontsize=10)
+    ax.set_xlabel("policy")
     ax.set_ylabel(label)
-    ax.set_title(f"{label} (mean, 95 % CI)")
-    ax.legend(fontsize=8, frameon=False)
+    if bounds(metric)[1] == 1.0:
+        ax.set_ylim(0.0, 1.1)
+    else:
+        ax.set_ylim(bottom=0.0)
+    ax.set_title(f"{label}: mean and 95 % interval")
+    ax.legend(title=" / ".join(axes), fontsize=8, title_fontsize=8, frameon=False)
     fig.tight_layout()
     tmp = path.with_name(f".{path.name}.tmp.png")
     fig.savefig(tmp, dpi=100)
@@ -140,7 +175,10 @@ def write_report(rows: list[dict[str, Any]], out: Path) -> list[Path]:
     md = out / "report.md"
     charts = "\n".join(f"![{label}]({metric}.png)" for metric, label in METRICS)
     write_atomic(
-        md, f"# Sweep report\n\n{len(rows)} runs; mean ± 95 % CI half-width.\n\n{markdown(lines)}\n{charts}\n"
+        md,
+        f"# Sweep report\n\n{len(rows)} runs; mean ± 95 % CI half-width, or mean [low, high] where "
+        f"the interval is clipped to what the metric can take (no negative counts, fractions in 0..1).\n\n"
+        f"{markdown(lines)}\n{charts}\n",
     )
     written.append(md)
     return written

@@ -128,3 +128,13 @@ def test_rerun_needs_record_and_names_its_extra(tmp_path, flags, monkeypatch):
         Recorder(sim, tmp_path / "r", rerun=True)
     assert str(err.value) == "--rerun needs rerun-sdk: pip install 'cellbrain[rerun]'"
     assert not (tmp_path / "r").exists()
+
+
+def test_a_state_has_one_colour_in_every_chart():
+    """issue 15, item 10: state colours changed from chart to chart."""
+    from cellbrain.sim.timeline import KNOWN_ACTIVITIES, activity_colour
+
+    colours = [activity_colour(name) for name in KNOWN_ACTIVITIES]
+    assert len(set(colours)) == len(KNOWN_ACTIVITIES)  # the built-in ones never share one
+    assert activity_colour("inspecting") == activity_colour("inspecting")
+    assert activity_colour("inspecting") not in colours

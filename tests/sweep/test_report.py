@@ -112,3 +112,18 @@ def test_report_of_another_database_is_an_error_and_writes_nothing_there(tmp_pat
         assert conn.execute("select name from sqlite_master where type = 'table'").fetchall() == [
             ("flag_counts",)
         ]
+
+
+def test_intervals_are_clipped_to_what_a_metric_can_take():
+    """issue 15, item 10: "1 ± 13 wrong fetches" was drawn below zero."""
+    from cellbrain.sweep.report import interval
+
+    rows = [
+        {"policy": "rules", "operator": "default", "status": "ok", "wrong_fetches": w, "completed": c}
+        for w, c in ((0, True), (2, False))
+    ]
+    (line,) = summarize(rows)
+    assert interval("wrong_fetches", line["wrong_fetches"]) == (0.0, pytest.approx(13.706))
+    assert interval("completed", line["completed"]) == (0.0, 1.0)
+    table = markdown([line])
+    assert "| rules | default | 2 | 0 | – | – | 1 [0, 14] | 0.5 [0, 1] |" in table
