@@ -167,3 +167,15 @@ for _c in (
     Condition("holding", lambda o, m: o.in_hand, str, "colour of the block in the operator's hand", "colour"),
 ):
     CONDITIONS.register(_c, BUILTIN)
+
+
+def _waited(obs: Observation, memory: TaskMemory) -> float | None:
+    """Seconds the oldest pending request has waited (None when none is pending)."""
+    pending = memory.pending()
+    return round(memory.t - min(r.t for r in pending), 1) if pending else None
+
+
+# A float key like a plugin's (matched by {min: a, max: b}), so that a rule can decline late requests.
+CONDITIONS.register(
+    Condition("waited", _waited, float, "seconds the oldest pending request has waited"), "cellbrain"
+)

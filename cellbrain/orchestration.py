@@ -66,6 +66,7 @@ def note_request(engine: Any, color: str) -> None:
     Robot(takes_requests=True),
     Stock(color=MATCH.color, count=_in_stock),
     NOT(Fetch()),
+    NOT(Decline(color=MATCH.color)),
     Tick(),
     salience=61,
 )
@@ -84,6 +85,7 @@ def adopt_held_block(engine: Any, color: str) -> None:
     Robot(takes_requests=True),
     Stock(color=MATCH.color, count=_in_stock),
     NOT(Fetch()),
+    NOT(Decline(color=MATCH.color)),
     Tick(),
     salience=60,
 )

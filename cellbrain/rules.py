@@ -16,7 +16,8 @@ from .flags import FlagSet
 SIDES = ("left", "right")
 WHEN_KEYS = ("delivered", "rejected", "grasped", "min_confidence", "user_side", "holding")  # built-in
 RULE_KEYS = ("name", "when", "then", "salience")
-THEN_KEYS = ("fetch",)
+THEN_KEYS = ("fetch", "anticipate", "decline")
+DECLINE = "\0decline:"  # how _then hands a decline reason back (never a colour name)
 SALIENCE_RANGE = (-1000, 1000)
 MAX_RULES = 100_000
 
@@ -40,13 +41,22 @@ class When:
 
 @dataclass(frozen=True)
 class RuleSpec:
-    """One anticipation rule: when ``when`` holds, propose fetching ``fetch``."""
+    """One anticipation rule: when ``when`` holds, propose fetching ``fetch``; with ``fetch``
+    empty (``then: {anticipate: false}``), propose nothing: no rule of lower salience anticipates
+    and the robot waits to be asked; with ``decline`` (``then: {decline: REASON}``), decline the
+    pending requests with that reason."""
 
     name: str
     when: When
     fetch: str
     salience: int = 0
     line: int = field(default=0, compare=False)
+    decline: str = ""  # ``then: {decline: REASON}``: pending requests are declined with it
+
+    @property
+    def holds_back(self) -> bool:
+        """True for a ``then: {anticipate: false}`` rule."""
+        return not self.fetch and not self.decline
 
 
 @dataclass(frozen=True)
@@ -79,7 +89,10 @@ def _rule_doc(rule: RuleSpec) -> dict[str, Any]:
     fields = {k: v for k, v in vars(rule.when).items() if k != "extra"}
     when = {k: _yaml_value(v) for k, v in [*fields.items(), *rule.when.extra] if v is not None}
     doc: dict[str, Any] = {"name": rule.name, "when": when}
-    doc["then"] = {"fetch": rule.fetch}
+    if rule.decline:
+        doc["then"] = {"decline": rule.decline}
+    else:
+        doc["then"] = {"fetch": rule.fetch} if rule.fetch else {"anticipate": False}
     if rule.salience:
         doc["salience"] = rule.salience
     return doc
@@ -155,10 +168,12 @@ def _rule(item: _yaml.Node, problems: Problems, colors: tuple[str, ...] | None) 
             )
         else:
             salience = node.value
-    if when is not None and fetch is not None and when.rejected and fetch in when.rejected:
+    if when is not None and fetch and when.rejected and fetch in when.rejected:
         problems.add(item.value["then"], f"{label} fetches {fetch!r}, which its 'rejected' list refuses")
     if len(problems.items) > before or name is None or when is None or fetch is None:
         return None
+    if fetch.startswith(DECLINE):
+        return RuleSpec(name, when, "", salience, line=item.line, decline=fetch[len(DECLINE) :])
     return RuleSpec(name, when, fetch, salience, line=item.line)
 
 
@@ -288,7 +303,30 @@ def _then(
             node, f"expected 'then' of {label} as a mapping like {{fetch: red}}, found {node.type_name()}"
         )
         return None
-    problems.check_keys(node, THEN_KEYS, f"'then' of {label}", required=("fetch",))
-    if "fetch" not in node.value:
+    problems.check_keys(node, THEN_KEYS, f"'then' of {label}")
+    given = [k for k in THEN_KEYS if k in node.value]
+    if len(given) != 1:
+        what = "nothing" if not given else " and ".join(repr(k) for k in given)
+        problems.add(
+            node,
+            f"'then' of {label} needs one of fetch: COLOUR, anticipate: false or decline: REASON, "
+            f"found {what}",
+        )
         return None
+    if given == ["decline"]:
+        reason = node.value["decline"]
+        if not isinstance(reason.value, str) or not reason.value.strip():
+            problems.add(reason, f"'decline' of {label} needs the reason as text, found {reason.type_name()}")
+            return None
+        return DECLINE + reason.value.strip()
+    if given == ["anticipate"]:
+        value = node.value["anticipate"]
+        if value.value is not False:
+            problems.add(
+                value,
+                f"'anticipate' of {label} can only be false (anticipating is what happens when no "
+                f"rule holds back); found {value.type_name()}",
+            )
+            return None
+        return ""
     return _color(node.value["fetch"], problems, colors, "the colour to fetch")

@@ -86,8 +86,12 @@ def rules_schema() -> dict[str, Any]:
             "then": {
                 "type": "object",
                 "additionalProperties": False,
-                "required": ["fetch"],
-                "properties": {"fetch": _NAME},
+                "minProperties": 1,
+                "maxProperties": 1,
+                "properties": {
+                    "fetch": _NAME,
+                    "anticipate": {"const": False, "description": "hold back: wait to be asked"},
+                },
             },
             "salience": {"type": "integer", "minimum": lo, "maximum": hi, "default": 0},
         },

@@ -163,3 +163,53 @@ def test_the_workspace_comes_from_a_layout_file(flags, tmp_path):
     assert (ws.handover["left"].x, ws.handover["left"].y) == (0.60, 0.50)
     assert [s.block for s in ws.slots][:3] == ["red#1", "red#2", "dark_blue#1"]
     assert ws.slots[0].pose.y == load_workspace(flags).slots[0].pose.y
+
+
+LATE = """\
+rules:
+  - name: too-late
+    when: {waited: {min: 30}}
+    then: {decline: nobody could bring it within 30 s}
+  - name: after-red-white
+    when: {delivered: [red]}
+    then: {fetch: white}
+"""
+
+
+def test_a_rule_declines_requests_that_waited_too_long(flags):
+    """issue 15, item 5: "decline requests after 30 s" could not be written."""
+    from cellbrain.rules import parse_rules
+
+    rules = parse_rules(LATE, "late.yaml", flags=flags)
+    assert rules.rules[0].decline == "nobody could bring it within 30 s"
+    assert parse_rules(rules.to_yaml(), "again.yaml", flags=flags) == rules
+    ws = Workspace.grid(flags)
+    arm = FakeArm(ws)
+    sent = []
+
+    class Operator:
+        def observe(self, t):
+            from cellbrain.observations import HoverEvent, Observation
+
+            hovers = () if sent else (HoverEvent(color="orange", seq=1),)
+            sent.append(t)
+            return Observation(
+                t=t, stock=dict(flags.inventory), hovers=hovers, user_side="right", hand=(1.5, -0.45, 0.3)
+            )
+
+    cell = Cell.build(
+        flags=flags,
+        policy=cellbrain.make_policy("rules", flags=flags, rules=rules),
+        arm=arm,
+        perception=Operator(),
+        clock=ManualClock(),
+        workspace=ws,
+        machine=NoOrange,  # the request cannot be served
+    )
+    cell.setup()
+    cell.run(290, 0.1, step=[arm])
+    assert cell.memory.requests == ["orange"]
+    cell.run(20, 0.1, step=[arm])
+    (request,) = cell.memory.history
+    assert (request.outcome, request.reason) == ("declined", "nobody could bring it within 30 s")
+    assert request.t_end == pytest.approx(30.0)

@@ -7,6 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import cellbrain
+from cellbrain.errors import ConfigError
 from cellbrain.generate import render, rules_from_flags
 from cellbrain.rules import RuleSpec, When, parse_rules
 
@@ -77,7 +78,9 @@ def test_colours_checked_only_against_given_flags(flags):
         ),
         (
             "rules:\n  - name: a\n    when: {delivered: [red]}\n    then: {}\n",
-            ["rules.yaml:4:11: 'then' of rule 'a' has no 'fetch'; add it"],
+            [
+                "rules.yaml:4:11: 'then' of rule 'a' needs one of fetch: COLOUR, anticipate: false or decline: REASON, found nothing"
+            ],
         ),
         (
             "rules:\n  - {name: a, when: {delivered: [whit]}, then: {fetch: red}}\n",
@@ -137,7 +140,9 @@ def test_colours_checked_only_against_given_flags(flags):
         ),
         (
             "rules:\n  - {name: a, when: {}, then: {fetch: red, speed: 2}}\n",
-            ["rules.yaml:2:44: unknown key 'speed' in 'then' of rule 'a'; expected one of: fetch"],
+            [
+                "rules.yaml:2:44: unknown key 'speed' in 'then' of rule 'a'; expected one of: fetch, anticipate, decline"
+            ],
         ),
     ],
 )
@@ -199,3 +204,60 @@ def test_arbitrary_rules_raise_only_config_error(rule):
 
     with contextlib.suppress(cellbrain.ConfigError):
         parse_rules(yaml.safe_dump({"rules": [rule]}), "x.yaml")
+
+
+HOLD_BACK = """\
+rules:
+  - name: never-on-the-left
+    when: {user_side: left}
+    then: {anticipate: false}
+    salience: 10
+  - name: after-red-white
+    when: {delivered: [red]}
+    then: {fetch: white}
+"""
+
+
+def test_a_rule_can_hold_anticipation_back(flags):
+    """issue 15, item 5: "never anticipate on the left" had to be written the other way round."""
+    from cellbrain.engine import Engine, RobotSnapshot
+    from cellbrain.memory import TaskMemory
+    from cellbrain.observations import Observation
+
+    rules = parse_rules(HOLD_BACK, "hold.yaml", flags=flags)
+    assert rules.rules[0].holds_back and rules.rules[0].fetch == ""
+    assert parse_rules(rules.to_yaml(), "again.yaml", flags=flags) == rules
+    policy = cellbrain.make_policy("rules", flags=flags, rules=rules)
+    stock = dict(flags.inventory)
+    assert policy.candidates(delivered=("red",), stock=stock, user_side="left") == []
+    assert [c.color for c in policy.candidates(delivered=("red",), stock=stock, user_side="right")] == [
+        "white"
+    ]
+    engine = Engine(policy)
+    for side, expected in (("left", []), ("right", ["white"])):
+        engine.restart(policy)
+        obs = Observation(t=0.0, stock=stock, user_side=side)
+        decisions = engine.tick(obs, TaskMemory(delivered=["red"]), RobotSnapshot())
+        assert [d["color"] for d in decisions if type(d).__name__ == "Fetch"] == expected
+
+
+@pytest.mark.parametrize(
+    ("then", "message"),
+    [
+        (
+            "{anticipate: true}",
+            "3:24: 'anticipate' of rule 'a' can only be false (anticipating is what happens when no "
+            "rule holds back); found a boolean",
+        ),
+        (
+            "{fetch: red, anticipate: false}",
+            "3:11: 'then' of rule 'a' needs one of fetch: COLOUR, anticipate: false or decline: REASON, "
+            "found 'fetch' and 'anticipate'",
+        ),
+    ],
+)
+def test_hold_back_is_validated(flags, then, message):
+    text = f"rules:\n  - name: a\n    then: {then}\n    when: {{}}\n"
+    with pytest.raises(ConfigError) as info:
+        parse_rules(text, "rules.yaml", flags=flags)
+    assert [str(p) for p in info.value.problems] == [f"rules.yaml:{message}"]

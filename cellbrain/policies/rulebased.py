@@ -6,10 +6,10 @@ import functools
 from collections.abc import Collection, Mapping, Sequence
 from typing import Any
 
-from .._experta import NOT, Fact, P, Rule, build_engine
+from .._experta import MATCH, NOT, Fact, P, Rule, build_engine
 from ..conditions import Range
 from ..facts import Candidate as CandidateFact
-from ..facts import Grasped, InHand, Rejected, Situation, Stock, Task, UserSide, Value
+from ..facts import Decline, Grasped, InHand, Rejected, Request, Situation, Stock, Task, UserSide, Value
 from ..flags import FlagSet
 from ..rules import MAX_RULES, SALIENCE_RANGE, RuleSet, RuleSpec
 from .base import Candidate, eligible
@@ -22,12 +22,8 @@ def engine_salience(spec: RuleSpec, index: int) -> int:
     return (spec.salience - SALIENCE_RANGE[0] + 1) * MAX_RULES + (MAX_RULES - 1 - index)
 
 
-def compile_rule(spec: RuleSpec, index: int, *, exclusive: bool = True) -> Rule:
-    """One YAML rule as an Experta rule that declares a ``Candidate`` fact.
-
-    ``exclusive`` rules also require the colour to be in stock and not refused, and fire
-    only while no candidate exists: the first to fire (highest salience) is the best.
-    """
+def _when_patterns(spec: RuleSpec) -> list[Any]:
+    """The Experta patterns of a rule's ``when``."""
     when = spec.when
     patterns: list[Any] = []
     task: dict[str, tuple[str, ...]] = {}
@@ -49,8 +45,21 @@ def compile_rule(spec: RuleSpec, index: int, *, exclusive: bool = True) -> Rule:
             patterns.append(Value(name=name, value=P(lambda x, r=value: x in r)))
         else:
             patterns.append(Value(name=name, value=value))
-    if exclusive:
+    return patterns
+
+
+def compile_rule(spec: RuleSpec, index: int, *, exclusive: bool = True) -> Rule:
+    """One YAML rule as an Experta rule that declares a ``Candidate`` fact (of no colour for a
+    rule that holds back: the built-in ``fetch_candidate`` finds no stock of it, so nothing is
+    fetched unasked, and no exclusive rule of lower salience fires).
+
+    ``exclusive`` rules also require the colour to be in stock and not refused, and fire
+    only while no candidate exists: the first to fire (highest salience) is the best.
+    """
+    patterns = _when_patterns(spec)
+    if exclusive and not spec.holds_back:
         patterns += [Stock(color=spec.fetch, count=_in_stock), NOT(Rejected(color=spec.fetch))]
+    if exclusive:
         patterns.append(NOT(CandidateFact()))
     # Last: the joins above stay cached; the rule re-evaluates when the situation changes.
     patterns.append(Situation())
@@ -68,6 +77,18 @@ def compile_rule(spec: RuleSpec, index: int, *, exclusive: bool = True) -> Rule:
     return Rule(*patterns, salience=engine_salience(spec, index))(propose)
 
 
+def compile_decline(spec: RuleSpec, index: int) -> Rule:
+    """A ``then: {decline: REASON}`` rule: each pending request is declined with the reason."""
+    patterns = [*_when_patterns(spec), Request(color=MATCH.color), Situation()]
+    reason = spec.decline
+
+    def decline(engine: Any, color: str) -> None:
+        engine.declare(Decline(color=color, reason=reason))
+
+    decline.__name__ = decline.__qualname__ = spec.name
+    return Rule(*patterns, salience=engine_salience(spec, index))(decline)
+
+
 def compile_rules(rules: RuleSet, *, exclusive: bool = True) -> dict[str, Rule]:
     """All rules of a file, keyed by engine attribute name.
 
@@ -79,9 +100,14 @@ def compile_rules(rules: RuleSet, *, exclusive: bool = True) -> dict[str, Rule]:
 
 @functools.lru_cache(maxsize=64)
 def _compiled(rules: RuleSet, exclusive: bool) -> tuple[tuple[str, Rule], ...]:
-    return tuple(
-        (f"yaml_rule_{i}", compile_rule(r, i, exclusive=exclusive)) for i, r in enumerate(rules.rules)
-    )
+    out = []
+    for i, r in enumerate(rules.rules):
+        if r.decline:
+            if exclusive:  # in a cell's engine only: a policy asked outside one proposes fetches
+                out.append((f"yaml_rule_{i}", compile_decline(r, i)))
+        else:
+            out.append((f"yaml_rule_{i}", compile_rule(r, i, exclusive=exclusive)))
+    return tuple(out)
 
 
 class RulePolicy:
@@ -133,5 +159,9 @@ class RulePolicy:
         found = sorted(
             (f for f in engine.facts.values() if isinstance(f, CandidateFact)), key=lambda f: f["rank"]
         )
-        out = [Candidate(f["color"], f["score"], f["source"]) for f in found]
+        out = []
+        for f in found:
+            if not f["color"]:  # a rule that holds back: nothing of lower rank is proposed
+                break
+            out.append(Candidate(f["color"], f["score"], f["source"]))
         return eligible(out, rejected, stock)
