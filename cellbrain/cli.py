@@ -76,6 +76,21 @@ def _plugins(args: argparse.Namespace) -> list[Any]:
     return activate([*installed_plugins(), *(load_plugin(p) for p in getattr(args, "plugin", None) or ())])
 
 
+def _warn_undrawable(flags: Any) -> None:
+    """A warning for inventory colours the packaged simulator cannot draw (a real cell may not care)."""
+    from .flags import WRONG_BLOCK
+    from .layout import load_layout
+
+    layout = load_layout()
+    known = [c for c in layout.known_colours() if c != WRONG_BLOCK]
+    for color in (c for c in flags.inventory if c not in known):
+        print(
+            f"{flags.source}: warning: colour {color!r} has no RGB in the packaged layout: simulate will "
+            "refuse it; copy sim/cell.yaml, add it to the palette and pass --layout COPY",
+            file=sys.stderr,
+        )
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
     from .flags import load_flags
     from .rules import load_rules
@@ -109,6 +124,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
             fs = load_flags(path)
             flag_sets.append(fs)
             print(f"{path}: ok ({len(fs.flags)} flags, {sum(fs.inventory.values())} blocks)")
+            _warn_undrawable(fs)
         except ConfigError as exc:
             problems.extend(exc.problems)
     for path, kind in kinds.items():
@@ -127,7 +143,11 @@ def cmd_validate(args: argparse.Namespace) -> int:
             continue
         try:
             rs = load_rules(path, flags=against)
-            note = f" against {against.source}" if against else ""
+            note = (
+                f" against {against.source}"
+                if against
+                else "; colours not checked: give one flag file with it (cellbrain validate FLAGS RULES)"
+            )
             print(f"{path}: ok ({len(rs)} rules{note})")
         except ConfigError as exc:
             problems.extend(exc.problems)

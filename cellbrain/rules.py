@@ -11,6 +11,7 @@ import yaml
 from . import _yaml
 from ._validate import Problems
 from .conditions import CONDITIONS, Range
+from .errors import suggest
 from .flags import FlagSet
 
 SIDES = ("left", "right")
@@ -249,7 +250,16 @@ def _when(
     if not isinstance(node.value, dict):
         problems.add(node, f"expected 'when' of {label} as a mapping, found {node.type_name()}")
         return None
-    problems.check_keys(node, CONDITIONS.names(), f"'when' of {label}")
+    known = CONDITIONS.names()
+    for key in node.value:
+        if key not in known:
+            hint = suggest(key, known)
+            tip = (
+                f"did you mean {hint!r}?"
+                if hint
+                else f"known: {', '.join(known)}; if it is a plugin's condition, load the plugin (--plugin)"
+            )
+            problems.add(node.key_pos[key], f"unknown key {key!r} in 'when' of {label}; {tip}")
     v = node.value
     fields: dict[str, Any] = {}
     ok = True

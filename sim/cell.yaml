@@ -15,7 +15,7 @@ operator:
   left: [1.35, 0.30]
   right: [1.35, -0.30]
   hand_rest: [0.16, 0.0, 0.20]    # hand offset from the body when idle
-palette:                          # RGB 0..1; colours not listed get distinct generated colours
+palette:                          # RGB 0..1; a colour must be here or a named colour (cellbrain.vision.palette)
   red: [0.80, 0.08, 0.08]
   orange: [0.95, 0.45, 0.05]
   yellow: [0.95, 0.85, 0.10]

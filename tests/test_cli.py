@@ -13,6 +13,7 @@ from cellbrain.cli import main
 FLAGS = str(default_flags_path())
 RULES = str(default_rules_path())
 
+UNCHECKED = "; colours not checked: give one flag file with it (cellbrain validate FLAGS RULES)"
 KINDS = (
     "a flag file ('inventory' and 'flags'), a rule file ('rules') or a cell layout ('table', 'robot', ...)"
 )
@@ -46,7 +47,7 @@ def test_validate_reports_every_problem_of_every_file(capsys, write):
         f"{flags}:4:6: flag 'B' needs 2 'red' blocks but the inventory holds 1; add blocks or drop the flag",
     ]
     # the flag file is broken, so the rules can only be checked for their structure
-    assert out.splitlines() == [f"{rules}: ok (1 rules)"]
+    assert out.splitlines() == [f"{rules}: ok (1 rules{UNCHECKED})"]
 
 
 def test_rules_checked_against_flags_given(capsys, write):
@@ -55,7 +56,8 @@ def test_rules_checked_against_flags_given(capsys, write):
     assert code == 2
     assert err.splitlines() == [f"{rules}:2:34: unknown colour 'grean'; did you mean 'green'?"]
     code, out, err = run(capsys, "validate", str(rules))
-    assert code == 0 and out.strip() == f"{rules}: ok (1 rules)"
+    # issue 15, item 9: alone, the colours were skipped silently
+    assert code == 0 and out.strip() == f"{rules}: ok (1 rules{UNCHECKED})"
 
 
 @pytest.mark.parametrize(
@@ -192,3 +194,22 @@ def test_simulate_help_lists_the_registered_policies_and_profiles(capsys):
     text = " ".join(capsys.readouterr().out.split())
     assert f"{', '.join(POLICIES.names())} (default rules)" in text
     assert "careful, default, erratic, hasty, intruder, starts_flags" in text
+
+
+def test_validate_hints_at_a_plugin_for_an_unknown_condition(capsys, write):
+    rules = write("r.yaml", "rules:\n  - {name: x, when: {elapsed: {min: 3}}, then: {fetch: red}}\n")
+    code, _, err = run(capsys, "validate", str(rules))
+    assert code == 2
+    assert err.strip().endswith("if it is a plugin's condition, load the plugin (--plugin)")
+
+
+def test_validate_warns_of_a_colour_the_simulator_cannot_draw(capsys, write):
+    flags = write("f.yaml", "inventory: {zorro: 1, red: 1}\nflags:\n  A: [zorro, red]\n")
+    code, _, err = run(capsys, "validate", str(flags))
+    assert code == 0
+    assert err.strip() == (
+        f"{flags}: warning: colour 'zorro' has no RGB in the packaged layout: simulate will refuse it; "
+        "copy sim/cell.yaml, add it to the palette and pass --layout COPY"
+    )
+    code, _, err = run(capsys, "simulate", "--flags", str(flags), "--physics", "kinematic")
+    assert code == 2 and "pass --layout COPY" in err and "violet" not in err

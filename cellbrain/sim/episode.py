@@ -19,7 +19,7 @@ from ..counts import FlagCounts, flag_set_id
 from ..engine import Engine
 from ..errors import ConfigError, UnknownNameError
 from ..faults import FaultSpec, FaultyArm, FaultyPerception, FaultyPolicy
-from ..flags import Flag, FlagSet
+from ..flags import WRONG_BLOCK, Flag, FlagSet
 from ..layout import Layout, load_layout
 from ..logs import get_logger
 from ..plugins import Plugin, activate
@@ -52,6 +52,19 @@ def _section_node(source: str, key: str) -> _yaml.Node | None:
         return None
     node = root.value.get(key) if root is not None and isinstance(root.value, dict) else None
     return node if node is not None and isinstance(node.value, dict) else None
+
+
+def colour_hint(color: str, known: Sequence[str], layout: str) -> str:
+    """The message for an inventory colour the simulator cannot draw, and how to give it one."""
+    from ..assets import asset
+
+    message = str(UnknownNameError("colour", color, known))
+    if Path(layout).resolve() == asset("sim", "cell.yaml").resolve():
+        return (
+            f"{message}; or copy the packaged layout ({layout}), give {color!r} an RGB in its "
+            "palette and pass --layout COPY"
+        )
+    return f"{message}; or give it an RGB in the palette of {layout}"
 
 
 def _xyz(pose: Pose) -> str:
@@ -207,7 +220,7 @@ class Simulation:
     def check_colours(self) -> None:
         """Every inventory colour must be a named colour or in the layout's palette (ConfigError)."""
         flags = self.config.flags
-        known = self.layout.known_colours()
+        known = [c for c in self.layout.known_colours() if c != WRONG_BLOCK]  # violet is the signal's
         unknown = [c for c in flags.inventory if c not in known]
         if not unknown:
             return
@@ -215,8 +228,7 @@ class Simulation:
         inventory = _section_node(flags.source, "inventory")
         for color in unknown:
             where = inventory.key_pos.get(color, (1, 1)) if inventory is not None else (1, 1)
-            message = str(UnknownNameError("colour", color, known))
-            problems.add(where, f"{message}; or give it an RGB in the palette of {self.layout.source}")
+            problems.add(where, colour_hint(color, known, self.layout.source))
         problems.raise_if_any()
 
     def check_reach(self) -> None:
