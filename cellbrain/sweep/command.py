@@ -177,7 +177,13 @@ def add_parsers(sub: Any, whole_number: Callable[..., Callable[[str], int]]) -> 
         metavar="SPEC",
         help="inject faults into every run (the syntax of simulate --faults; see docs/faults.md)",
     )
-    s.add_argument("--plugin", action="append", metavar="PATH.py|MODULE")
+    s.add_argument(
+        "--plugin",
+        action="append",
+        metavar="PATH.py|MODULE",
+        help="load a plugin for every run of the grid (its machine, rules and perception apply to "
+        "every policy; sweep twice to compare with and without it)",
+    )
     s.add_argument(
         "--out",
         "--store",
