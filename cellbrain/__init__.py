@@ -14,10 +14,15 @@ from .rules import RuleSet, RuleSpec, load_rules
 
 if TYPE_CHECKING:
     from .arm import Arm, ArmStatus, Pose
-    from .cell import Cell, ManualClock
+    from .cell import Cell, Fault, ManualClock
     from .engine import Engine
-    from .observations import Observation, PerceptionSource
-    from .statemachine import StateMachine
+    from .facts import Decision
+    from .hand_tracking import Zone
+    from .layout import load_workspace
+    from .observations import HoverEvent, Observation, PerceptionSource
+    from .safety import SafetyParams, SeparationMonitor
+    from .statemachine import Grasp, Move, Release, StateMachine, TickInput, Wait
+    from .states import state
     from .workspace import Workspace
 
 __version__ = "0.1.0"
@@ -27,13 +32,26 @@ _LAZY = {
     "Arm": "arm",
     "ArmStatus": "arm",
     "Cell": "cell",
+    "Decision": "facts",
     "Engine": "engine",
+    "Fault": "cell",
+    "Grasp": "statemachine",
+    "HoverEvent": "observations",
     "ManualClock": "cell",
+    "Move": "statemachine",
     "Observation": "observations",
     "PerceptionSource": "observations",
     "Pose": "arm",
+    "Release": "statemachine",
+    "SafetyParams": "safety",
+    "SeparationMonitor": "safety",
     "StateMachine": "statemachine",
+    "TickInput": "statemachine",
+    "Wait": "statemachine",
     "Workspace": "workspace",
+    "Zone": "hand_tracking",
+    "load_workspace": "layout",
+    "state": "states",
 }
 
 
@@ -54,25 +72,38 @@ __all__ = [
     "CellbrainError",
     "Condition",
     "ConfigError",
+    "Decision",
     "Engine",
+    "Fault",
     "Flag",
     "FlagSet",
+    "Grasp",
+    "HoverEvent",
     "ManualClock",
+    "Move",
     "Observation",
     "PerceptionSource",
     "PluginError",
     "Policy",
     "Pose",
+    "Release",
     "RuleSet",
     "RuleSpec",
+    "SafetyParams",
+    "SeparationMonitor",
     "StateMachine",
+    "TickInput",
     "UnknownNameError",
+    "Wait",
     "Workspace",
+    "Zone",
     "__version__",
     "default_path",
     "load_flags",
     "load_rules",
+    "load_workspace",
     "make_policy",
     "register_condition",
     "register_policy",
+    "state",
 ]
