@@ -46,6 +46,22 @@ SITUATION_FACTS = frozenset(
 )
 
 
+def value_names(pattern: object) -> set[str] | None:
+    """The condition names a rule's ``Value`` patterns match (``None``: a name that is not a
+    literal, so any condition may be read)."""
+    if isinstance(pattern, Value):
+        name = pattern.get("name")
+        return {name} if isinstance(name, str) else None
+    names: set[str] = set()
+    if isinstance(pattern, tuple):
+        for p in pattern:
+            found = value_names(p)
+            if found is None:
+                return None
+            names |= found
+    return names
+
+
 def reads_tick(pattern: object) -> bool:
     """True if a rule (or pattern) constrains or binds a ``Tick`` fact's values."""
     if isinstance(pattern, Tick):
@@ -89,6 +105,7 @@ class Engine:
         self._embeds: tuple[object, bool] = (object(), False)
         self._policy_best: list[FactSpec] = []
         self.time_rules: list[str] = []  # rules reading Tick values: no tick is skipped
+        self.value_names: set[str] | None = None  # conditions the rules read (None: any)
         self._engine: KnowledgeEngine | None = None
         self._built: dict[str, Rule] = {}  # the rules self._engine's network was built from
         self._synced: dict[FactKey, Fact] = {}
@@ -117,6 +134,11 @@ class Engine:
         """
         rules = self.rules()
         self.time_rules = sorted(name for name, rule in rules.items() if reads_tick(rule))
+        read: set[str] | None = set()
+        for rule in rules.values():
+            found = value_names(rule)
+            read = None if found is None or read is None else read | found
+        self.value_names = read  # None: every condition may be read
         built = self._built
         if (
             self._engine is None
@@ -173,6 +195,10 @@ class Engine:
         """The perception and task-memory facts that are true now."""
         return [cls(**dict(values)) for cls, values in self._snapshot(obs, memory, robot, safety)]
 
+    def _reads(self, name: str) -> bool:
+        """True if some rule may read the condition ``name``."""
+        return self.value_names is None or name in self.value_names
+
     def _snapshot(
         self, obs: Observation, memory: TaskMemory, robot: RobotSnapshot, safety: SafetyStatus
     ) -> list[FactSpec]:
@@ -195,6 +221,8 @@ class Engine:
         )
         values: dict[str, object] = {}
         for cond in self.conditions if self.conditions is not None else CONDITIONS.extras():
+            if CONDITIONS.sources.get(cond.name) == "cellbrain" and not self._reads(cond.name):
+                continue  # cellbrain's own extra keys (``waited``) cost a tick only for rules reading them
             value = cond.value(obs, memory)
             if value is not None:
                 values[cond.name] = value
