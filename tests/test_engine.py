@@ -290,3 +290,23 @@ def test_a_derived_fact_that_is_no_decision_is_reported(flags, caplog):
     engine = Engine(cellbrain.make_policy("reactive"), extra_rules=[note])
     engine.tick(obs(flags, "red"), TaskMemory())
     assert "derived fact retracted after the tick" in caplog.text and "fact='Note'" in caplog.text
+
+
+def test_the_waited_key_costs_nothing_unless_a_rule_reads_it(flags):
+    from cellbrain.memory import RequestRecord, TaskMemory
+    from cellbrain.rules import parse_rules
+
+    memory = TaskMemory(history=[RequestRecord("red", 0.0)], t=12.0)
+    obs = Observation(t=12.0, stock=dict(flags.inventory))
+    plain = Engine(cellbrain.make_policy("reactive"))
+    plain.setup()
+    assert not [f for f in plain.snapshot_facts(obs, memory, RobotSnapshot()) if type(f).__name__ == "Value"]
+    text = "rules:\n  - {name: late, when: {waited: {min: 30}}, then: {decline: too late}}\n"
+    reading = Engine(
+        cellbrain.make_policy("rules", flags=flags, rules=parse_rules(text, "r.yaml", flags=flags))
+    )
+    reading.setup()
+    values = [
+        dict(f) for f in reading.snapshot_facts(obs, memory, RobotSnapshot()) if type(f).__name__ == "Value"
+    ]
+    assert values == [{"name": "waited", "value": 12.0}]
