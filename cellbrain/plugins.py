@@ -23,11 +23,13 @@ modules under the entry-point group ``cellbrain.plugins``.
 from __future__ import annotations
 
 import ast
+import contextlib
 import importlib
 import importlib.util
 import sys
 import traceback
-from collections.abc import Callable, Iterable, Mapping
+from collections import Counter
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -190,12 +192,20 @@ def installed_plugins() -> list[Plugin]:
     return out
 
 
+_ACTIVE: Counter[str] = Counter()  # plugin source -> how many activations hold it
+
+
 def activate(plugins: Iterable[Plugin]) -> list[Plugin]:
-    """Register the plugins' conditions and policies (again for the same source is a no-op)."""
+    """Register the plugins' conditions and policies (again for the same source is a no-op).
+
+    Each activation is counted; ``deactivate`` with the same plugins takes it back, and the
+    names a plugin registered go when no activation holds it any more.
+    """
     from .policies import POLICIES, POLICY_HELP, POLICY_SOURCES
 
     plugins = list(plugins)
     for plugin in plugins:
+        _ACTIVE[plugin.source] += 1
         for cond in plugin.conditions:
             try:
                 CONDITIONS.register(cond, plugin.source)
@@ -212,3 +222,54 @@ def activate(plugins: Iterable[Plugin]) -> list[Plugin]:
             POLICY_SOURCES[name] = plugin.source
             POLICY_HELP[name] = (factory.__doc__ or "").strip().splitlines()[0] if factory.__doc__ else ""
     return plugins
+
+
+def deactivate(plugins: Iterable[Plugin]) -> None:
+    """Take back an ``activate`` of these plugins: what they registered is forgotten once no
+    activation holds them (a ``Simulation`` does this when it closes)."""
+    from .policies import POLICIES, POLICY_HELP, POLICY_SOURCES
+
+    for plugin in plugins:
+        if _ACTIVE[plugin.source] <= 0:
+            continue
+        _ACTIVE[plugin.source] -= 1
+        if _ACTIVE[plugin.source]:
+            continue
+        for cond in plugin.conditions:
+            if CONDITIONS.sources.get(cond.name) == plugin.source:
+                CONDITIONS.unregister(cond.name)
+        for name in plugin.policies:
+            if POLICY_SOURCES.get(name) == plugin.source:
+                POLICIES.unregister(name)
+                POLICY_SOURCES.pop(name, None)
+                POLICY_HELP.pop(name, None)
+
+
+@contextlib.contextmanager
+def isolated() -> Iterator[None]:
+    """Registries as they were before, after the block (for tests and one-off runs)."""
+    from .policies import POLICIES, POLICY_HELP, POLICY_SOURCES
+
+    policies = {n: POLICIES.get(n) for n in POLICIES.names()}
+    helps, sources = dict(POLICY_HELP), dict(POLICY_SOURCES)
+    conditions = {c.name: (c, CONDITIONS.sources.get(c.name, "")) for c in CONDITIONS}
+    active = Counter(_ACTIVE)
+    try:
+        yield
+    finally:
+        for name in POLICIES.names():
+            POLICIES.unregister(name)
+        for name, factory in policies.items():
+            POLICIES.register(name)(factory)
+        POLICY_HELP.clear()
+        POLICY_HELP.update(helps)
+        POLICY_SOURCES.clear()
+        POLICY_SOURCES.update(sources)
+        for cond in list(CONDITIONS):
+            if cond.name not in conditions:
+                CONDITIONS.unregister(cond.name)
+        for cond, source in conditions.values():
+            if cond.name not in CONDITIONS:
+                CONDITIONS.register(cond, source)
+        _ACTIVE.clear()
+        _ACTIVE.update(active)

@@ -35,6 +35,10 @@ class Registry(Generic[T]):
         except KeyError:
             raise UnknownNameError(self.kind, name, self._items) from None
 
+    def unregister(self, name: str) -> None:
+        """Forget ``name`` (nothing happens if it is not registered)."""
+        self._items.pop(name, None)
+
     def names(self) -> list[str]:
         """Registered names, sorted."""
         return sorted(self._items)

@@ -40,18 +40,10 @@ def write(tmp_path: Path) -> Callable[[str, str], Path]:
 @pytest.fixture(autouse=True)
 def _registries_as_they_were():
     """Plugins loaded by one test (the examples register policies) do not leak into the next."""
-    from cellbrain.conditions import CONDITIONS
-    from cellbrain.policies import POLICIES, POLICY_HELP, POLICY_SOURCES
+    from cellbrain.plugins import isolated
 
-    saved = (dict(POLICIES._items), dict(POLICY_HELP), dict(POLICY_SOURCES))
-    saved_conditions = (dict(CONDITIONS._items), dict(CONDITIONS.sources))
-    yield
-    for live, before in zip((POLICIES._items, POLICY_HELP, POLICY_SOURCES), saved, strict=True):
-        live.clear()
-        live.update(before)
-    for live, before in zip((CONDITIONS._items, CONDITIONS.sources), saved_conditions, strict=True):
-        live.clear()
-        live.update(before)
+    with isolated():
+        yield
 
 
 # -- a real PostgreSQL server, started here ------------------------------------------------

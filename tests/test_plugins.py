@@ -24,7 +24,7 @@ def clean_registries():
     yield
     for name in ("fits", "entry_policy"):
         if POLICY_SOURCES.get(name, "built-in") != "built-in":
-            POLICIES._items.pop(name, None)
+            POLICIES.unregister(name)
             POLICY_SOURCES.pop(name, None)
     CONDITIONS.unregister("reach")
 
@@ -127,3 +127,19 @@ def test_a_plugin_runs_in_the_pybullet_cell(tmp_path, args, cause):
     transitions = [t["transition"] for t in trace if "transition" in t]
     assert ["idle", "waiting_ready"] in transitions and ["waiting_ready", "picking_up"] in transitions
     assert any(cause in t.get("cause", "") for t in trace)
+
+
+
+def test_a_simulation_takes_back_the_plugins_it_activated(flags):
+    """issue 15, item 13: plugins activated by one Simulation stayed active."""
+    from cellbrain.sim import SimConfig, Simulation
+
+    plugin = load_plugin(EXAMPLE)
+    name = next(iter(plugin.policies))
+    sim = Simulation(SimConfig(flags=flags, policy="reactive", plugins=[plugin], physics="kinematic"))
+    assert name in POLICIES
+    sim.close()
+    assert name not in POLICIES and "reach" not in CONDITIONS
+    activate([plugin])  # held elsewhere too: a simulation's close leaves it
+    Simulation(SimConfig(flags=flags, policy="reactive", plugins=[plugin], physics="kinematic")).close()
+    assert name in POLICIES

@@ -22,7 +22,7 @@ from ..faults import FaultSpec, FaultyArm, FaultyPerception, FaultyPolicy
 from ..flags import WRONG_BLOCK, Flag, FlagSet
 from ..layout import Layout, load_layout
 from ..logs import get_logger
-from ..plugins import Plugin, activate
+from ..plugins import Plugin, activate, deactivate
 from ..rules import RuleSet
 from ..safety import SafetyParams, SeparationMonitor, approach_speed, protective_separation
 from ..statemachine import StateMachine
@@ -169,6 +169,7 @@ class Simulation:
         if config.perception not in known:
             raise UnknownNameError("perception", config.perception, known)
         activate(config.plugins)
+        self._activated = True
         self.config = config
         self.layout = config.layout or load_layout()
         extra = {k: v for p in config.plugins for k, v in p.palette.items()}
@@ -268,7 +269,11 @@ class Simulation:
         problems.raise_if_any()
 
     def close(self) -> None:
-        """Disconnect from pybullet (and the flag-count store)."""
+        """Disconnect from pybullet (and the flag-count store); the plugins it activated are
+        deactivated (their policies and conditions are forgotten unless activated elsewhere)."""
+        if self._activated:
+            deactivate(self.config.plugins)
+            self._activated = False
         self.world.close()
         if self.counts is not None:
             self.counts.close()
