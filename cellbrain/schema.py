@@ -81,7 +81,7 @@ def rules_schema() -> dict[str, Any]:
         "additionalProperties": False,
         "required": ["name", "when", "then"],
         "properties": {
-            "name": {"type": "string", "minLength": 1, "description": "unique"},
+            "name": {"type": "string", "pattern": "\\S", "description": "unique; not blank"},
             "when": when,
             "then": {
                 "type": "object",
@@ -91,6 +91,11 @@ def rules_schema() -> dict[str, Any]:
                 "properties": {
                     "fetch": _NAME,
                     "anticipate": {"const": False, "description": "hold back: wait to be asked"},
+                    "decline": {
+                        "type": "string",
+                        "pattern": "\\S",
+                        "description": "decline the pending requests with this reason",
+                    },
                 },
             },
             "salience": {"type": "integer", "minimum": lo, "maximum": hi, "default": 0},

@@ -213,3 +213,37 @@ def test_validate_warns_of_a_colour_the_simulator_cannot_draw(capsys, write):
     )
     code, _, err = run(capsys, "simulate", "--flags", str(flags), "--physics", "kinematic")
     assert code == 2 and "pass --layout COPY" in err and "violet" not in err
+
+
+@pytest.mark.parametrize(
+    "rule",
+    [
+        {"name": "a", "when": {}, "then": {"fetch": "red"}},
+        {"name": "  ", "when": {}, "then": {"fetch": "red"}},
+        {"name": "a", "when": {}, "then": {"anticipate": False}},
+        {"name": "a", "when": {}, "then": {"anticipate": True}},
+        {"name": "a", "when": {}, "then": {"decline": "too late"}},
+        {"name": "a", "when": {}, "then": {"fetch": "red", "anticipate": False}},
+        {"name": "a", "when": {}, "then": {}},
+    ],
+)
+def test_the_rules_schema_and_the_loader_agree(capsys, rule):
+    """issue 15, item 13: the JSON Schema accepted a rule named "  " that the loader refused."""
+    jsonschema = pytest.importorskip("jsonschema")
+    import yaml
+
+    from cellbrain.errors import ConfigError
+    from cellbrain.rules import parse_rules
+
+    schema = json.loads(run(capsys, "schema", "rules")[1])
+    try:
+        jsonschema.validate({"rules": [rule]}, schema)
+        by_schema = True
+    except jsonschema.ValidationError:
+        by_schema = False
+    try:
+        parse_rules(yaml.safe_dump({"rules": [rule]}), "r.yaml")
+        by_loader = True
+    except ConfigError:
+        by_loader = False
+    assert by_schema == by_loader

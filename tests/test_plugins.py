@@ -129,7 +129,6 @@ def test_a_plugin_runs_in_the_pybullet_cell(tmp_path, args, cause):
     assert any(cause in t.get("cause", "") for t in trace)
 
 
-
 def test_a_simulation_takes_back_the_plugins_it_activated(flags):
     """issue 15, item 13: plugins activated by one Simulation stayed active."""
     from cellbrain.sim import SimConfig, Simulation
