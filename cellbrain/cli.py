@@ -268,10 +268,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(f"cellbrain: no --rules given: using rules generated from {args.flags}", file=sys.stderr)
     if args.target is not None:
         flags.flag(args.target)  # unknown flag: one-line error with a suggestion
-    if (args.rerun or args.timeline != "jsonl") and not args.record:
-        raise CellbrainError("--rerun and --timeline apply to --record DIR")
+    if args.record and args.trace:
+        raise CellbrainError("give --record DIR (with video) or --trace DIR (without), not both")
+    if (args.rerun or args.timeline != "jsonl") and not (args.record or args.trace):
+        raise CellbrainError("--rerun and --timeline apply to --record DIR or --trace DIR")
+    args.video = not args.trace
+    args.record = args.record or args.trace
     if args.record:
-        check_output_dir(args.record, "--record")
+        check_output_dir(args.record, "--trace" if args.trace else "--record")
     if (args.store or args.operator_id) and args.policy not in ("learned", "expected"):
         raise CellbrainError("--store and --operator-id apply to --policy learned or expected")
     operator_flags = load_flags(args.operator_flags) if args.operator_flags else None
@@ -310,7 +314,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         if args.record:
             from .sim.record import Recorder
 
-            recorder = Recorder(sim, Path(args.record), rerun=args.rerun, timeline=args.timeline)
+            recorder = Recorder(
+                sim, Path(args.record), rerun=args.rerun, timeline=args.timeline, video=args.video
+            )
         for i in range(args.episodes):
             try:
                 results.append(sim.run_episode(i, args.seed, args.target))
@@ -705,6 +711,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--record",
         metavar="DIR",
         help="per episode: a video, a JSONL command trace, a per-tick timeline and its Gantt chart",
+    )
+    p.add_argument(
+        "--trace",
+        metavar="DIR",
+        help="per episode: the JSONL command trace, the per-tick timeline and its Gantt chart, no video",
     )
     p.add_argument("--rerun", action="store_true", help="with --record: also a Rerun recording (.rrd)")
     p.add_argument(

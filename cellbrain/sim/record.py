@@ -24,7 +24,13 @@ class Recorder:
     ``episode_NNN.rrd``; ``episode_NNN_camera.mp4`` under camera perception."""
 
     def __init__(
-        self, sim: Simulation, folder: Path, *, rerun: bool = False, timeline: str = "jsonl"
+        self,
+        sim: Simulation,
+        folder: Path,
+        *,
+        rerun: bool = False,
+        timeline: str = "jsonl",
+        video: bool = True,
     ) -> None:
         if rerun:
             from .rerun_log import import_rerun
@@ -37,6 +43,7 @@ class Recorder:
         self.sim = sim
         self.folder = folder
         self.rerun = rerun
+        self.with_video = video  # False: trace and timeline only (much faster)
         self.timeline_format = timeline
         folder.mkdir(parents=True, exist_ok=True)
         self.timeline = Timeline(timeline)
@@ -67,8 +74,9 @@ class Recorder:
             self.rerun_log = RerunLog(self.sim, ep, stem.with_suffix(".rrd"))
         self.trace = stem.with_suffix(".jsonl").open("w", encoding="utf-8")
         fourcc = cv2.VideoWriter.fourcc(*"mp4v")
-        self.video = cv2.VideoWriter(str(stem.with_suffix(".mp4")), fourcc, 5, SIZE)
-        if hasattr(ep.perception, "annotated"):
+        if self.with_video:
+            self.video = cv2.VideoWriter(str(stem.with_suffix(".mp4")), fourcc, 5, SIZE)
+        if self.with_video and hasattr(ep.perception, "annotated"):
             spec = ep.perception.top.spec
             path = str(stem) + "_camera.mp4"
             self.camera_video = cv2.VideoWriter(path, fourcc, 5, (spec.width, spec.height))
@@ -112,7 +120,7 @@ class Recorder:
         row = sample(ep, record, self.sim.arm)
         self.timeline.add(row)
         camera = None
-        if self.ticks % FRAME_EVERY == 0:
+        if self.video is not None and self.ticks % FRAME_EVERY == 0:
             frame = np.ascontiguousarray(render(self.sim))
             _caption(frame, row)
             self.video.write(frame[:, :, ::-1].copy())

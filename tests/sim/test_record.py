@@ -122,7 +122,7 @@ def test_rerun_needs_record_and_names_its_extra(tmp_path, flags, monkeypatch):
         [sys.executable, "-m", "cellbrain", "simulate", "--rerun"], capture_output=True, text=True
     )
     assert proc.returncode == 2
-    assert proc.stderr == "cellbrain: error: --rerun and --timeline apply to --record DIR\n"
+    assert proc.stderr == "cellbrain: error: --rerun and --timeline apply to --record DIR or --trace DIR\n"
     monkeypatch.setitem(sys.modules, "rerun", None)
     with Simulation(SimConfig(flags=flags)) as sim, pytest.raises(CellbrainError) as err:
         Recorder(sim, tmp_path / "r", rerun=True)
@@ -138,3 +138,16 @@ def test_a_state_has_one_colour_in_every_chart():
     assert len(set(colours)) == len(KNOWN_ACTIVITIES)  # the built-in ones never share one
     assert activity_colour("inspecting") == activity_colour("inspecting")
     assert activity_colour("inspecting") not in colours
+
+
+def test_trace_writes_the_trace_and_timeline_without_video(tmp_path):
+    """issue 15, item 7: checking one's rule needed --record, which also encodes an MP4."""
+    from cellbrain.cli import main
+
+    out = tmp_path / "trace"
+    assert main(["simulate", "--physics", "kinematic", "--trace", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == [
+        "episode_000.jsonl",
+        "episode_000_gantt.png",
+        "episode_000_timeline.jsonl",
+    ]
