@@ -382,7 +382,10 @@ def test_an_unknown_colour_is_an_error_at_its_place_in_the_flag_file(write):
     with pytest.raises(ConfigError) as info, Simulation(SimConfig(flags=fs, rules=None, policy="oracle")):
         pass
     assert str(info.value).startswith(f"{path}:1:23: unknown colour 'chartreuse' (valid: black, blue, brown")
-    assert str(info.value).endswith(f"; or give it an RGB in the palette of {load_layout().source}")
+    assert str(info.value).endswith(
+        f"; or copy the packaged layout ({load_layout().source}), give 'chartreuse' an RGB in its "
+        "palette and pass --layout COPY"
+    )
 
 
 def test_calibrate_never_edits_the_packaged_layout(tmp_path):
