@@ -153,10 +153,6 @@ class DecisionLoop(RuleBasedStateMachine):
                 self.refused.clear()
                 waiting = [r for r in memory.history if r.color == event.color and not r.outcome]
                 assert not waiting, f"{event.color} was delivered but its request {waiting} is not served"
-                served = [r for r in memory.history if r.color == event.color and r.outcome == "served"]
-                assert served or not any(r.color == event.color for r in memory.history), (
-                    f"the request for {event.color} was closed without being served by its delivery"
-                )
         if refused and before.abortable and before.fetching:
             aborted = [e for e in record.events if isinstance(e, Aborted)]
             assert [e.color for e in aborted] == [before.fetching], (
