@@ -467,13 +467,7 @@ class Simulation:
         t = self.world.t
         ep.operator.update(t, TICK)
         ep.robot_samples.append((t, self.arm.status().busy))
-        if self.world.kinematic:
-            self.world.advance(STEPS)
-            self.arm.control()
-        else:
-            for _ in range(STEPS):
-                self.arm.control()
-                self.world.step()
+        self.advance_world()
         self._separation(ep, record.safety.tripped)
         for hook in self.on_tick:
             hook(ep, record)
@@ -538,15 +532,20 @@ class Simulation:
             _, velocity = self.arm.tcp_motion()
             if not self.arm.status().busy and math.hypot(*velocity) < MOVING_SPEED:
                 return True
-            if self.world.kinematic:
-                self.world.advance(STEPS)
-                self.arm.control()
-            else:
-                for _ in range(STEPS):
-                    self.arm.control()
-                    self.world.step()
+            self.advance_world()
             waited += TICK
         return False
+
+    def advance_world(self) -> None:
+        """One control tick of the world: the arm's controller and 24 physics steps (or, in
+        kinematic mode, the clock and the arm set on its trajectory)."""
+        if self.world.kinematic:
+            self.world.advance(STEPS)
+            self.arm.control()
+        else:
+            for _ in range(STEPS):
+                self.arm.control()
+                self.world.step()
 
     def metrics(self, ep: Episode) -> dict[str, Any]:
         """The episode's metrics (the JSON of ``cellbrain simulate``)."""
