@@ -10,7 +10,7 @@ from typing import Protocol
 from ._experta import Fact, Rule
 from .arm import Arm
 from .engine import Engine
-from .errors import CellRuntimeError
+from .errors import CellRuntimeError, raised_at
 from .flags import FlagSet
 from .logs import get_logger
 from .memory import TaskMemory
@@ -156,11 +156,7 @@ class Cell:
     def _stop_for_fault(self, t: float, stage: str, exc: BaseException | str) -> None:
         """Command a controlled stop and enter ``fault`` (the first fault is the one kept)."""
         if isinstance(exc, BaseException):
-            import traceback
-
-            frames = traceback.extract_tb(exc.__traceback__)
-            where = f" ({frames[-1].filename.rsplit('/', 1)[-1]}:{frames[-1].lineno})" if frames else ""
-            fault = Fault(t, stage, type(exc).__name__, f"{exc}{where}")
+            fault = Fault(t, stage, type(exc).__name__, f"{exc}{raised_at(exc)}")
         else:
             fault = Fault(t, stage, "", exc)
         if self.fault is None:

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import CellbrainError
+from .files import blocking_file
 
 SCHEME_HINT = "expected a URL such as sqlite:///cell.db or postgresql://user@host/dbname"
 
@@ -51,7 +52,7 @@ class Database:
             return False  # reading: a file that is not there holds nothing (and is not made)
         if is_file:
             folder = Path(str(name)).expanduser().parent
-            blocker = next((p for p in (folder, *folder.parents) if p.exists() and not p.is_dir()), None)
+            blocker = blocking_file(Path(str(name)).expanduser())
             if blocker is not None:
                 raise CellbrainError(f"store {self.shown}: {blocker} is a file, not a folder")
             folder.mkdir(parents=True, exist_ok=True)

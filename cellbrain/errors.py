@@ -87,3 +87,11 @@ def unknown_message(kind: str, name: str, valid: Iterable[str]) -> str:
     if hint:
         text += f"; did you mean {hint!r}?"
     return f"{text} (valid: {', '.join(valid)})"
+
+
+def raised_at(exc: BaseException) -> str:
+    """`` (file.py:LINE)`` of the innermost frame an exception was raised in ("" if none)."""
+    import traceback
+
+    frames = traceback.extract_tb(exc.__traceback__)
+    return f" ({frames[-1].filename.rsplit('/', 1)[-1]}:{frames[-1].lineno})" if frames else ""

@@ -51,6 +51,10 @@ class FaultSpec:
     crash: tuple[str, float] | None = None  # (stage, t)
     arm_fails_at: float | None = None
 
+    def crashes(self, stage: str, t: float = math.inf) -> bool:
+        """True if ``stage`` has crashed by time ``t`` (by default: ever does)."""
+        return self.crash is not None and self.crash[0] == stage and t >= self.crash[1] - 1e-9
+
     @property
     def touches_hand(self) -> bool:
         """True if perception's hand readings are altered."""
@@ -140,7 +144,7 @@ class FaultyPerception:
     def observe(self, t: float) -> Observation:
         """The source's observation, with the faults applied."""
         spec = self.spec
-        if spec.crash is not None and spec.crash[0] == "perception" and t >= spec.crash[1] - 1e-9:
+        if spec.crashes("perception", t):
             raise InjectedFault("perception crashed (injected)")
         obs: Observation = self.source.observe(t)
         if not spec.touches_hand:
@@ -182,8 +186,7 @@ class FaultyPolicy:
 
     def candidates(self, **context: Any) -> Any:
         """The wrapped policy's candidates, until the crash."""
-        crash = self.spec.crash
-        if crash is not None and crash[0] == "policy" and self.clock.now() >= crash[1] - 1e-9:
+        if self.spec.crashes("policy", self.clock.now()):
             raise InjectedFault("policy crashed (injected)")
         return self.policy.candidates(**context)
 

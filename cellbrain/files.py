@@ -23,8 +23,8 @@ def write_atomic(path: Path, text: str) -> None:
         raise
 
 
-def _blocking_parent(path: Path) -> Path | None:
-    """The first existing ancestor of ``path`` that is not a directory, if any."""
+def blocking_file(path: Path) -> Path | None:
+    """The first existing ancestor of ``path`` if it is a file, not a directory (else None)."""
     for parent in path.parents:
         if parent.exists():
             return None if parent.is_dir() else parent
@@ -41,7 +41,7 @@ def check_output_file(path: str | Path, what: str) -> Path:
     p = Path(path)
     if p.is_dir():
         raise CellbrainError(f"{what} {p}: is a folder; give a file path")
-    blocker = _blocking_parent(p)
+    blocker = blocking_file(p)
     if blocker is not None:
         raise CellbrainError(f"{what} {p}: {blocker} is a file, not a folder")
     existing = next((a for a in (p, *p.parents) if a.exists()), None)
@@ -58,7 +58,7 @@ def check_output_dir(path: str | Path, what: str) -> Path:
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise CellbrainError(f"{what} {p}: is a file; give a folder")
-    blocker = _blocking_parent(p)
+    blocker = blocking_file(p)
     if blocker is not None:
         raise CellbrainError(f"{what} {p}: {blocker} is a file, not a folder")
     existing = next((a for a in (p, *p.parents) if a.exists()), None)

@@ -89,11 +89,6 @@ class HandTracker:
         self.suspect: Vec3 | None = None  # the last refused reading, if it was a jump
 
     @property
-    def seen(self) -> bool:
-        """True once a reading has been trusted (since the last reset)."""
-        return bool(self._readings)
-
-    @property
     def position(self) -> Vec3 | None:
         """The last trusted reading (``None`` before the first)."""
         return self._readings[-1][1] if self._readings else None

@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from .errors import ConfigError
 from .hand_tracking import HandTracker, Zone, finite
 from .logs import get_logger
 
@@ -76,12 +75,6 @@ class SafetyParams:
                     (name, f"safety '{name}' must be at least {least:g} {unit} ({why}), found {value!r}")
                 )
         return out
-
-    def check(self) -> None:
-        """Raise ``ConfigError`` listing every term below its minimum."""
-        found = self.problems()
-        if found:
-            raise ConfigError("; ".join(m for _, m in found))
 
     def at_least_standard(self) -> SafetyParams:
         """These terms, none below the defaults (the standard's worked figures)."""
@@ -229,7 +222,7 @@ class SeparationMonitor:
         """The verdict at time ``t``; ``tripped`` is True when the arm must be stopped now."""
         p = self.params
         if tool is None or not finite(tool):
-            if hand is not None:
+            if hand is not None:  # still tracked, so that its speed is known when the tool is back
                 self.tracker.add(t if hand_t is None else hand_t, hand)
             return self._hold(t, "no tool position: the arm does not report where its tool is")
         tool = (float(tool[0]), float(tool[1]), float(tool[2]))
@@ -240,8 +233,9 @@ class SeparationMonitor:
         # for as if it came at max_hand_speed; the stop waits for a measured speed
         v_h = v_h_seen if v_h_seen is not None else p.max_hand_speed
         v_trip = v_h if not seen or v_h_seen is not None else p.assumed_hand_speed
+        speed = math.hypot(*velocity)
         # never seen: the worst case approaches straight at the tool
-        v_r = math.hypot(*velocity) if where is None else approach_speed(velocity, tool, where)
+        v_r = speed if where is None else approach_speed(velocity, tool, where)
         required = protective_separation(p, v_trip, v_r)
         # One sampling period ahead, and the hand keeps coming while the arm brakes.
         # a hand coming faster than assumed_hand_speed is looked further ahead: its measured
@@ -251,7 +245,6 @@ class SeparationMonitor:
         limit = allowed_speed(p, d, max(v_h, p.assumed_hand_speed))
         if seen:
             limit = max(p.creep_speed, limit)
-        speed = math.hypot(*velocity)
         if seen and speed > 0.02:  # the limit is on the speed toward the hand: moving away is not slowed
             limit /= max(v_r / speed, 0.3)
         label = "hand" if seen else f"unseen hand ({unseen}), at worst"

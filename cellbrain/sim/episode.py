@@ -315,7 +315,7 @@ class Simulation:
             timing=self._timing(),
         )
         faults = cfg.faults
-        if faults is not None and faults.crash is not None and faults.crash[0] == "policy":
+        if faults is not None and faults.crashes("policy"):
             policy = FaultyPolicy(policy, faults, self.world)
         arm: Any = self.arm
         if faults is not None and faults.arm_fails_at is not None:

@@ -8,13 +8,12 @@ import os
 import socket
 import sys
 import time
-import traceback
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..errors import CellbrainError
+from ..errors import CellbrainError, raised_at
 from .grid import Grid, Run, sim_config
 from .store import ResultStore, StoreWriteError
 
@@ -41,8 +40,7 @@ class Worker:
                 metrics = None
         except Exception as exc:  # a failing run is recorded and the sweep goes on
             metrics = None
-            where = traceback.extract_tb(exc.__traceback__)[-1]
-            error = f"{type(exc).__name__}: {exc} ({where.filename.rsplit('/', 1)[-1]}:{where.lineno})"
+            error = f"{type(exc).__name__}: {exc}{raised_at(exc)}"
             self._drop(run.group)
         return run, metrics, error, time.perf_counter() - t0
 
