@@ -154,11 +154,15 @@ class Episode:
     tool_speed: float = 0.0  # ... measured tool speed (m/s)
     renderer: Any = None  # camera perception's SceneRenderer
     score: Any = None  # camera perception's PerceptionScore
-    fault: str | None = None  # the cell's fault message, if it faulted
     at_rest: bool | None = None  # after a fault: did the arm come to rest
     unanswered: int | None = None  # requests pending when the flag was finished
     decisions: list[dict[str, Any]] = field(default_factory=list)  # each new decision, with its why
     last_decisions: frozenset[Any] = frozenset()
+
+    @property
+    def fault(self) -> str | None:
+        """The cell's fault message, if it faulted."""
+        return self.cell.fault.message if self.cell.fault is not None else None
 
 
 class Simulation:
@@ -455,8 +459,8 @@ class Simulation:
             ep.renderer.update(self.world.t)
         record = ep.cell.tick()
         self._note_decisions(ep, record)
-        if ep.cell.fault is not None and ep.fault is None:
-            ep.fault = ep.failure = ep.cell.fault.message
+        if ep.fault is not None and ep.failure is None:
+            ep.failure = ep.fault
         if ep.score is not None:
             ep.score.tick(self.world, ep.operator, ep.perception.last_seen, ep.perception.last_side)
         for tr in machine.transitions[before:]:
