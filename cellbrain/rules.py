@@ -18,7 +18,6 @@ SIDES = ("left", "right")
 WHEN_KEYS = ("delivered", "rejected", "grasped", "min_confidence", "user_side", "holding")  # built-in
 RULE_KEYS = ("name", "when", "then", "salience")
 THEN_KEYS = ("fetch", "anticipate", "decline")
-DECLINE = "\0decline:"  # how _then hands a decline reason back (never a colour name)
 SALIENCE_RANGE = (-1000, 1000)
 MAX_RULES = 100_000
 
@@ -157,7 +156,8 @@ def _rule(item: _yaml.Node, problems: Problems, colors: tuple[str, ...] | None) 
     problems.check_keys(item, RULE_KEYS, label, required=("name", "when", "then"))
     name = _rule_name(raw_name, problems)
     when = _when(item.value.get("when"), problems, colors, label)
-    fetch = _then(item.value.get("then"), problems, colors, label)
+    then = _then(item.value.get("then"), problems, colors, label)
+    fetch, decline = then if then is not None else (None, "")
     salience = 0
     if "salience" in item.value:
         node = item.value["salience"]
@@ -173,8 +173,8 @@ def _rule(item: _yaml.Node, problems: Problems, colors: tuple[str, ...] | None) 
         problems.add(item.value["then"], f"{label} fetches {fetch!r}, which its 'rejected' list refuses")
     if len(problems.items) > before or name is None or when is None or fetch is None:
         return None
-    if fetch.startswith(DECLINE):
-        return RuleSpec(name, when, "", salience, line=item.line, decline=fetch[len(DECLINE) :])
+    if decline:
+        return RuleSpec(name, when, "", salience, line=item.line, decline=decline)
     return RuleSpec(name, when, fetch, salience, line=item.line)
 
 
@@ -305,7 +305,8 @@ def _when(
 
 def _then(
     node: _yaml.Node | None, problems: Problems, colors: tuple[str, ...] | None, label: str
-) -> str | None:
+) -> tuple[str, str] | None:
+    """(colour to fetch, decline reason) of a rule's ``then``: ("", "") holds back; None if bad."""
     if node is None:
         return None
     if not isinstance(node.value, dict):
@@ -328,7 +329,7 @@ def _then(
         if not isinstance(reason.value, str) or not reason.value.strip():
             problems.add(reason, f"'decline' of {label} needs the reason as text, found {reason.type_name()}")
             return None
-        return DECLINE + reason.value.strip()
+        return "", reason.value.strip()
     if given == ["anticipate"]:
         value = node.value["anticipate"]
         if value.value is not False:
@@ -338,5 +339,6 @@ def _then(
                 f"rule holds back); found {value.type_name()}",
             )
             return None
-        return ""
-    return _color(node.value["fetch"], problems, colors, "the colour to fetch")
+        return "", ""
+    color = _color(node.value["fetch"], problems, colors, "the colour to fetch")
+    return (color, "") if color is not None else None
