@@ -173,9 +173,7 @@ def _rule(item: _yaml.Node, problems: Problems, colors: tuple[str, ...] | None) 
         problems.add(item.value["then"], f"{label} fetches {fetch!r}, which its 'rejected' list refuses")
     if len(problems.items) > before or name is None or when is None or fetch is None:
         return None
-    if decline:
-        return RuleSpec(name, when, "", salience, line=item.line, decline=decline)
-    return RuleSpec(name, when, fetch, salience, line=item.line)
+    return RuleSpec(name, when, fetch, salience, line=item.line, decline=decline)
 
 
 def _rule_name(node: _yaml.Node | None, problems: Problems) -> str | None:
