@@ -78,11 +78,9 @@ def _plugins(args: argparse.Namespace) -> list[Any]:
 
 def _warn_undrawable(flags: Any) -> None:
     """A warning for inventory colours the packaged simulator cannot draw (a real cell may not care)."""
-    from .flags import WRONG_BLOCK
     from .layout import load_layout
 
-    layout = load_layout()
-    known = [c for c in layout.known_colours() if c != WRONG_BLOCK]
+    known = load_layout().block_colours()
     for color in (c for c in flags.inventory if c not in known):
         print(
             f"{flags.source}: warning: colour {color!r} has no RGB in the packaged layout: simulate will "

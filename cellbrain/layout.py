@@ -110,6 +110,10 @@ class Layout:
     def known_colours(self) -> list[str]:
         return sorted({*self.palette, *NAMED_COLOURS})
 
+    def block_colours(self) -> list[str]:
+        """The colours a stock block may have: every known colour but the wrong-block signal's."""
+        return [c for c in self.known_colours() if c != WRONG_BLOCK]
+
 
 def _numbers(node: _yaml.Node | None, n: int, problems: Problems, what: str) -> tuple[float, ...] | None:
     if node is None:

@@ -19,7 +19,7 @@ from ..counts import FlagCounts, flag_set_id
 from ..engine import Engine
 from ..errors import ConfigError, UnknownNameError
 from ..faults import FaultSpec, FaultyArm, FaultyPerception, FaultyPolicy
-from ..flags import WRONG_BLOCK, Flag, FlagSet
+from ..flags import Flag, FlagSet
 from ..layout import Layout, load_layout
 from ..logs import get_logger
 from ..plugins import Plugin, activate, deactivate
@@ -225,7 +225,7 @@ class Simulation:
     def check_colours(self) -> None:
         """Every inventory colour must be a named colour or in the layout's palette (ConfigError)."""
         flags = self.config.flags
-        known = [c for c in self.layout.known_colours() if c != WRONG_BLOCK]  # violet is the signal's
+        known = self.layout.block_colours()
         unknown = [c for c in flags.inventory if c not in known]
         if not unknown:
             return
