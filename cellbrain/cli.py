@@ -251,14 +251,16 @@ def _operator_help() -> str:
     return f"operator profile: {', '.join(names)} (default default; sim/operators.yaml)"
 
 
-def cmd_simulate(args: argparse.Namespace) -> int:
+def sim_config(args: argparse.Namespace, plugins: list[Any]) -> Any:
+    """The ``SimConfig`` of ``simulate``'s and ``run``'s cell options (bad input: exit 2)."""
     from .assets import default_flags_path
     from .faults import parse_faults
     from .flags import load_flags
+    from .policies import POLICIES
+    from .sim import SimConfig, load_layout, profile
     from .sim.episode import simulation_rules
     from .sim.render import check_realism
 
-    plugins = _plugins(args)
     check_realism(args.realism, [args.perception])
     flags = load_flags(args.flags or default_flags_path())
     rules = simulation_rules(flags, flags_file=args.flags, rules_file=args.rules, policy=args.policy)
@@ -266,22 +268,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(f"cellbrain: no --rules given: using rules generated from {args.flags}", file=sys.stderr)
     if args.target is not None:
         flags.flag(args.target)  # unknown flag: one-line error with a suggestion
-    if args.record and args.trace:
-        raise CellbrainError("give --record DIR (with video) or --trace DIR (without), not both")
-    if (args.rerun or args.timeline != "jsonl") and not (args.record or args.trace):
-        raise CellbrainError("--rerun and --timeline apply to --record DIR or --trace DIR")
-    args.video = not args.trace
-    args.record = args.record or args.trace
-    if args.record:
-        check_output_dir(args.record, "--trace" if args.trace else "--record")
     if (args.store or args.operator_id) and args.policy not in ("learned", "expected"):
         raise CellbrainError("--store and --operator-id apply to --policy learned or expected")
     operator_flags = load_flags(args.operator_flags) if args.operator_flags else None
-    from .policies import POLICIES
-    from .sim import SimConfig, Simulation, load_layout, profile, summarize
-
     POLICIES.get(args.policy)
-    config = SimConfig(
+    return SimConfig(
         flags=flags,
         rules=rules,
         policy=args.policy,
@@ -290,7 +281,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         operator=profile(args.operator),
         noise=args.noise,
         gui=args.gui,
-        max_time=args.max_time,
+        max_time=getattr(args, "max_time", 240.0),
         realism=args.realism,
         plugins=plugins,
         store=args.store,
@@ -300,7 +291,26 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         physics=args.physics,
         faults=parse_faults(args.faults) if args.faults else None,
     )
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    args.perception = args.perception or "oracle"
+    plugins = _plugins(args)
+    if args.record and args.trace:
+        raise CellbrainError("give --record DIR (with video) or --trace DIR (without), not both")
+    if (args.rerun or args.timeline != "jsonl") and not (args.record or args.trace):
+        raise CellbrainError("--rerun and --timeline apply to --record DIR or --trace DIR")
+    args.video = not args.trace
+    args.record = args.record or args.trace
+    if args.record:
+        check_output_dir(args.record, "--trace" if args.trace else "--record")
+    config = sim_config(args, plugins)
+    if config.faults is not None and config.faults.hang_at is not None:
+        raise CellbrainError(
+            "--faults hang:perception@T needs cellbrain run (its watchdog); simulate would wait for ever"
+        )
     from .progress import Progress
+    from .sim import Simulation, summarize
 
     results = []
     interrupted: CellbrainError | None = None
@@ -649,31 +659,8 @@ def cmd_grasp_enroll(args: argparse.Namespace) -> int:
 Command = Callable[[argparse.Namespace], int]
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="cellbrain", description="Run a human-robot collaborative cell from a rule engine.")
-    parser.add_argument("--version", action="version", version=f"cellbrain {__version__}")
-    parser.add_argument("--log-level", choices=LEVELS, default="warning", help="log level (default: warning)")
-    parser.add_argument("--log-json", action="store_true", help="log JSON lines instead of key=value")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-
-    p = sub.add_parser("validate", help="check flag and rule files (rules against the flags given)")
-    p.add_argument("paths", nargs="+", metavar="PATH")
-    p.add_argument("--plugin", action="append", metavar="PATH.py|MODULE", help="conditions of a plugin")
-    p.set_defaults(func=cmd_validate)
-
-    rules = sub.add_parser("rules", help="work with rule files")
-    rsub = rules.add_subparsers(dest="rules_command", required=True, parser_class=_Parser)
-    g = rsub.add_parser("generate", help="write rules that rank like the probability table")
-    g.add_argument("flags", metavar="FLAGS")
-    g.add_argument("-o", "--output", metavar="OUT", help="write here (atomically) instead of stdout")
-    g.add_argument("--no-first", action="store_true", help="no rules for the first stripe")
-    g.set_defaults(func=cmd_rules_generate)
-
-    p = sub.add_parser("policies", help="list the registered anticipation policies")
-    p.add_argument("--plugin", action="append", metavar="PATH.py|MODULE", help="also list a plugin's")
-    p.set_defaults(func=cmd_policies)
-
-    p = sub.add_parser("simulate", help="run flag-assembly episodes in the pybullet cell")
+def add_cell_options(p: argparse.ArgumentParser) -> None:
+    """The options that say what cell to build (``simulate`` and ``run``)."""
     p.add_argument("--flags", metavar="F", help="flag file (default: the packaged flags/default.yaml)")
     p.add_argument(
         "--rules",
@@ -684,10 +671,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--target", metavar="FLAG", help="every episode builds this flag (default: drawn by weight)"
     )
-    p.add_argument("--episodes", type=_positive_int, default=1, metavar="N")
     p.add_argument("--seed", type=SEED, default=0, metavar="S")
     p.add_argument(
-        "--perception", default="oracle", metavar="NAME", help="oracle (default), camera, or a plugin's"
+        "--perception",
+        metavar="NAME",
+        help="oracle (default), camera, or a plugin's; run --arm ur: none (default) or a plugin's",
     )
     p.add_argument(
         "--plugin",
@@ -699,26 +687,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--noise", action="store_true", help="add MediaPipe-like hand detection dropouts")
     p.add_argument("--faults", metavar="SPEC", help=FAULTS_HELP)
     p.add_argument("--layout", metavar="FILE", help="cell layout file (default: the packaged sim/cell.yaml)")
-    p.add_argument(
-        "--max-time", type=MAX_TIME, default=240.0, metavar="S", help="give up after S simulated seconds"
-    )
     p.add_argument("--realism", metavar="OPTS", help="camera perception: lighting,noise,occlusion")
     p.add_argument("--gui", action="store_true", help="show the pybullet window")
-    p.add_argument("--json", action="store_true", help="print one JSON document")
-    p.add_argument(
-        "--record",
-        metavar="DIR",
-        help="per episode: a video, a JSONL command trace, a per-tick timeline and its Gantt chart",
-    )
-    p.add_argument(
-        "--trace",
-        metavar="DIR",
-        help="per episode: the JSONL command trace, the per-tick timeline and its Gantt chart, no video",
-    )
-    p.add_argument("--rerun", action="store_true", help="with --record: also a Rerun recording (.rrd)")
-    p.add_argument(
-        "--timeline", choices=("jsonl", "parquet"), default="jsonl", help="with --record: timeline format"
-    )
     p.add_argument(
         "--physics",
         choices=("physics", "kinematic"),
@@ -744,7 +714,58 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FILE",
         help="the simulated operator draws its flags from this file's weights",
     )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="cellbrain", description="Run a human-robot collaborative cell from a rule engine.")
+    parser.add_argument("--version", action="version", version=f"cellbrain {__version__}")
+    parser.add_argument("--log-level", choices=LEVELS, default="warning", help="log level (default: warning)")
+    parser.add_argument("--log-json", action="store_true", help="log JSON lines instead of key=value")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("validate", help="check flag and rule files (rules against the flags given)")
+    p.add_argument("paths", nargs="+", metavar="PATH")
+    p.add_argument("--plugin", action="append", metavar="PATH.py|MODULE", help="conditions of a plugin")
+    p.set_defaults(func=cmd_validate)
+
+    rules = sub.add_parser("rules", help="work with rule files")
+    rsub = rules.add_subparsers(dest="rules_command", required=True, parser_class=_Parser)
+    g = rsub.add_parser("generate", help="write rules that rank like the probability table")
+    g.add_argument("flags", metavar="FLAGS")
+    g.add_argument("-o", "--output", metavar="OUT", help="write here (atomically) instead of stdout")
+    g.add_argument("--no-first", action="store_true", help="no rules for the first stripe")
+    g.set_defaults(func=cmd_rules_generate)
+
+    p = sub.add_parser("policies", help="list the registered anticipation policies")
+    p.add_argument("--plugin", action="append", metavar="PATH.py|MODULE", help="also list a plugin's")
+    p.set_defaults(func=cmd_policies)
+
+    p = sub.add_parser("simulate", help="run flag-assembly episodes in the pybullet cell")
+    add_cell_options(p)
+    p.add_argument("--episodes", type=_positive_int, default=1, metavar="N")
+    p.add_argument(
+        "--max-time", type=MAX_TIME, default=240.0, metavar="S", help="give up after S simulated seconds"
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON document")
+    p.add_argument(
+        "--record",
+        metavar="DIR",
+        help="per episode: a video, a JSONL command trace, a per-tick timeline and its Gantt chart",
+    )
+    p.add_argument(
+        "--trace",
+        metavar="DIR",
+        help="per episode: the JSONL command trace, the per-tick timeline and its Gantt chart, no video",
+    )
+    p.add_argument("--rerun", action="store_true", help="with --record: also a Rerun recording (.rrd)")
+    p.add_argument(
+        "--timeline", choices=("jsonl", "parquet"), default="jsonl", help="with --record: timeline format"
+    )
     p.set_defaults(func=cmd_simulate)
+
+    from .run_command import add_parser as add_run_parser
+
+    add_run_parser(sub, add_cell_options)
 
     from .sweep.command import add_parsers as add_sweep_parsers
 

@@ -11,6 +11,7 @@ A spec is a comma-separated list of faults, each ``kind:value``:
 | ``latency:S`` | s | every frame is S s old (the hand as it was, with its capture time) |
 | ``crash:STAGE@T`` | stage, s | from T s on, ``perception`` or ``policy`` raises ``InjectedFault`` |
 | ``arm@T`` | s | from T s on, every arm command raises ``InjectedFault`` (a lost connection) |
+| ``hang:perception@T`` | s | from T s on, ``observe`` never returns (``cellbrain run`` only: its watchdog) |
 
 Example: ``--faults dropout:1/2.5,noise:0.01``. ``FaultyPerception``, ``FaultyPolicy`` and
 ``FaultyArm`` wrap any perception source, policy and arm; every random choice comes from the
@@ -20,6 +21,7 @@ generator they are given.
 from __future__ import annotations
 
 import math
+import threading
 from collections import deque
 from dataclasses import dataclass
 from typing import Any
@@ -32,7 +34,7 @@ from .observations import Observation
 
 Vec3 = tuple[float, float, float]
 STAGES = ("perception", "policy")
-KINDS = ("dropout", "flicker", "occlusion", "noise", "latency", "crash", "arm")
+KINDS = ("dropout", "flicker", "occlusion", "noise", "latency", "crash", "hang", "arm")
 
 
 class InjectedFault(RuntimeError):
@@ -50,10 +52,16 @@ class FaultSpec:
     latency: float = 0.0
     crash: tuple[str, float] | None = None  # (stage, t)
     arm_fails_at: float | None = None
+    hang_at: float | None = None  # perception stops returning (a hung camera driver)
 
     def crashes(self, stage: str, t: float = math.inf) -> bool:
         """True if ``stage`` has crashed by time ``t`` (by default: ever does)."""
         return self.crash is not None and self.crash[0] == stage and t >= self.crash[1] - 1e-9
+
+    @property
+    def touches_perception(self) -> bool:
+        """True if perception is wrapped at all (hand faults, a crash or a hang)."""
+        return self.touches_hand or self.crash is not None or self.hang_at is not None
 
     @property
     def touches_hand(self) -> bool:
@@ -69,6 +77,8 @@ class FaultSpec:
                 parts.append(f"{name}:{getattr(self, name):g}")
         if self.crash:
             parts.append(f"crash:{self.crash[0]}@{self.crash[1]:g}")
+        if self.hang_at is not None:
+            parts.append(f"hang:perception@{self.hang_at:g}")
         if self.arm_fails_at is not None:
             parts.append(f"arm@{self.arm_fails_at:g}")
         return ",".join(parts)
@@ -116,6 +126,11 @@ def parse_faults(spec: str | None) -> FaultSpec:
             out["flicker"] = _number(value, "a probability", item, high=1.0)
         elif kind in ("occlusion", "noise", "latency"):
             out[kind] = _number(value, "metres" if kind != "latency" else "seconds", item, high=10.0)
+        elif kind == "hang":
+            stage, at, t = value.partition("@")
+            if stage != "perception" or not at:
+                raise CellbrainError(f"--faults: {item!r}: expected hang:perception@T")
+            out["hang_at"] = _number(t, "the time", item)
         else:  # crash
             stage, at, t = value.partition("@")
             if stage not in STAGES or not at:
@@ -137,6 +152,7 @@ class FaultyPerception:
         self.phase = float(rng.uniform(0, spec.dropout[1])) if spec.dropout else 0.0
         self._past: deque[tuple[float, Vec3 | None]] = deque()
         self.hidden = 0  # frames whose hand was hidden by a fault
+        self.hung = threading.Event()  # set: a hung observe() returns (tests and shutdown)
 
     def __getattr__(self, name: str) -> Any:  # report(), detections, ... of the source
         return getattr(self.source, name)
@@ -146,6 +162,9 @@ class FaultyPerception:
         spec = self.spec
         if spec.crashes("perception", t):
             raise InjectedFault("perception crashed (injected)")
+        if spec.hang_at is not None and t >= spec.hang_at - 1e-9:
+            self.hung.wait()  # never returns unless released: only a watchdog gets past this
+            raise InjectedFault("perception hung (injected)")
         obs: Observation = self.source.observe(t)
         if not spec.touches_hand:
             return obs

@@ -437,6 +437,25 @@ class StateMachine:
             if self.state != "fault":
                 self.enter("fault", why)
 
+    @classmethod
+    def adopt(cls, other: StateMachine) -> StateMachine:
+        """A machine of this class carrying on where ``other`` is (hot reload): the same arm,
+        workspace, stock ledger, state, plan and history. ``CellRuntimeError`` if ``other`` is
+        in (or a protective stop interrupted) a state this class does not declare."""
+        missing = [
+            s
+            for s in (other.state, other._interrupted, other._suspended and other._suspended.state)
+            if s and s not in cls.states
+        ]
+        if missing:
+            raise CellRuntimeError(
+                f"the cell is in state {missing[0]!r}, which {cls.__name__} does not declare "
+                f"(states: {', '.join(sorted(cls.states))}); reload when the cell has left it"
+            )
+        new = cls(other.arm, other.workspace, other.ledger)
+        vars(new).update(vars(other))
+        return new
+
     def reset(self) -> None:
         """Leave ``fault``: a held block goes back to its slot, else the machine is idle again."""
         if self.state != "fault":

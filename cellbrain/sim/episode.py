@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,6 +28,7 @@ from ..plugins import Plugin, activate, deactivate
 from ..rules import RuleSet
 from ..safety import SafetyParams, SeparationMonitor, approach_speed, protective_separation
 from ..statemachine import StateMachine
+from ..watchdog import LockedPerception
 from .arm import PybulletArm
 from .kinematic_arm import KinematicArm
 from .metrics import fluency, intervals_from_samples
@@ -186,6 +189,7 @@ class Simulation:
         arm_class = KinematicArm if config.physics == "kinematic" else PybulletArm
         self.arm = arm_class(self.world, speed_scale=config.speed_scale)
         self.on_tick: list[Callable[[Episode, Any], None]] = []
+        self.perception_lock: threading.Lock | None = None  # see cellbrain.watchdog
         self.last_episode: Episode | None = None
         self._engine: Engine | None = None
         self.counts: FlagCounts | None = None
@@ -308,28 +312,20 @@ class Simulation:
         self.world.reset()
         self.arm.setup()
         cfg = self.config
-        policy = make_policy(
-            cfg.policy,
-            flags=cfg.flags,
-            rules=cfg.rules,
-            target=flag.name,
-            store=self.counts,
-            operator_id=cfg.operator_id,
-            prior_strength=cfg.prior_strength,
-            timing=self._timing(),
-        )
+        policy = self.make_policy(flag)
         faults = cfg.faults
-        if faults is not None and faults.crashes("policy"):
-            policy = FaultyPolicy(policy, faults, self.world)
         arm: Any = self.arm
         if faults is not None and faults.arm_fails_at is not None:
             arm = FaultyArm(self.arm, faults, self.world)
         machine = cfg.machine(arm, self.world.workspace)
 
+        cells: list[Cell] = []  # the machine is the cell's, which a hot reload may replace
+
         def intent() -> str:
             # what the robot is fetching, also while a protective stop holds the fetch
-            f = machine.fetching
-            return f.color if f is not None and machine.snapshot().moving else ""
+            m = cells[0].machine if cells else machine
+            f = m.fetching
+            return f.color if f is not None and m.snapshot().moving else ""
 
         operator = Operator(self.world, flag, self.profile, rng, intent, self._tcp_position)
         if self.profile.pick_first_probability > 0 and rng.random() < self.profile.pick_first_probability:
@@ -355,10 +351,16 @@ class Simulation:
             )
             source = CameraPerception(self.layout, cfg.flags, renderer)
             score = PerceptionScore()
-        if faults is not None and (faults.touches_hand or faults.crash is not None):
-            source = FaultyPerception(
-                source, faults, np.random.default_rng([seed, index, 11]), tool=lambda: arm.status().tool
-            )
+        lock = self.perception_lock
+        if lock is not None:  # perception in a watchdog's thread shares pybullet with the loop
+            source = LockedPerception(source, lock)
+        if faults is not None and faults.touches_perception:
+
+            def tool() -> Any:
+                with lock if lock is not None else contextlib.nullcontext():
+                    return arm.status().tool
+
+            source = FaultyPerception(source, faults, np.random.default_rng([seed, index, 11]), tool=tool)
         if self._engine is None:
             self._engine = Engine(policy, extra_rules=cfg.extra_rules())
         else:  # the same rules every episode: keep the Rete network, forget the facts
@@ -372,9 +374,28 @@ class Simulation:
         )
         cell.keep_records = False
         cell.setup()
+        cells.append(cell)
         return Episode(
             index, seed, flag, cell, operator, source, last_hand=operator.hand, renderer=renderer, score=score
         )
+
+    def make_policy(self, flag: Flag, config: SimConfig | None = None) -> Any:
+        """The policy of an episode building ``flag`` (with ``config``'s flags and rules;
+        default: this simulation's), with the configured policy faults."""
+        cfg = config or self.config
+        policy = make_policy(
+            cfg.policy,
+            flags=cfg.flags,
+            rules=cfg.rules,
+            target=flag.name,
+            store=self.counts,
+            operator_id=cfg.operator_id,
+            prior_strength=cfg.prior_strength,
+            timing=self._timing(),
+        )
+        if cfg.faults is not None and cfg.faults.crashes("policy"):
+            policy = FaultyPolicy(policy, cfg.faults, self.world)
+        return policy
 
     def _hand_over_first_block(self, flag: Flag, side: str, machine: StateMachine) -> None:
         """The operator starts the flag with a block of its first stripe, left on their table."""
@@ -396,7 +417,7 @@ class Simulation:
         pos, _ = self.arm.tcp_pose()
         return (float(pos[0]), float(pos[1]), float(pos[2]))
 
-    def _separation(self, ep: Episode, tripped: bool) -> None:
+    def _separation(self, ep: Episode, tripped: bool, dt: float = TICK) -> None:
         """Judge the true separation after this tick's physics (for the safety metrics).
 
         The judge uses the true hand and the standard's terms (``JUDGE``), whatever the
@@ -406,7 +427,7 @@ class Simulation:
         hand = ep.operator.hand
         prev = ep.last_hand or hand
         ep.last_hand = hand
-        hand_velocity = tuple((b - a) / TICK for a, b in zip(prev, hand, strict=True))
+        hand_velocity = tuple((b - a) / dt for a, b in zip(prev, hand, strict=True))
         tool, velocity = self.arm.tcp_motion()
         speed = math.hypot(*velocity)
         v_h = approach_speed(hand_velocity, hand, tool)  # type: ignore[arg-type]
@@ -414,7 +435,7 @@ class Simulation:
         ep.separation, ep.tool_speed = math.dist(hand, tool), speed
         margin = ep.margin = ep.separation - protective_separation(JUDGE, v_h, v_r)
         if tripped and ep.tripped_at is None:
-            ep.tripped_at = t - TICK  # the stop was commanded at the start of this tick
+            ep.tripped_at = t - dt  # the stop was commanded at the start of this tick
         if speed > MOVING_SPEED:
             if margin < 0:
                 ep.separation_violations += 1
@@ -450,8 +471,9 @@ class Simulation:
             out = ep.score.report(gestures, ep.perception.detections) | out
         return out
 
-    def step(self, ep: Episode) -> None:
-        """One control tick: perceive, decide, act; then the operator and 24 physics steps."""
+    def step(self, ep: Episode, steps: int = STEPS) -> None:
+        """One control tick: perceive, decide, act; then the operator and ``steps`` physics
+        steps (24: the 0.1 s of a simulated tick; ``cellbrain run`` passes the wall time)."""
         machine = ep.cell.machine
         before = len(machine.transitions)
         position = len(ep.cell.memory.delivered)
@@ -469,10 +491,11 @@ class Simulation:
                 if position >= len(stripes) or machine.fetching.color != stripes[position]:
                     ep.wrong_fetches += 1
         t = self.world.t
-        ep.operator.update(t, TICK)
+        dt = steps / PHYSICS_HZ
+        ep.operator.update(t, dt)
         ep.robot_samples.append((t, self.arm.status().busy))
-        self.advance_world()
-        self._separation(ep, record.safety.tripped)
+        self.advance_world(steps)
+        self._separation(ep, record.safety.tripped, dt)
         for hook in self.on_tick:
             hook(ep, record)
         ep.failure = ep.failure or self.misplaced_block(ep)
@@ -540,14 +563,14 @@ class Simulation:
             waited += TICK
         return False
 
-    def advance_world(self) -> None:
-        """One control tick of the world: the arm's controller and 24 physics steps (or, in
-        kinematic mode, the clock and the arm set on its trajectory)."""
+    def advance_world(self, steps: int = STEPS) -> None:
+        """One control tick of the world: the arm's controller and ``steps`` physics steps (or,
+        in kinematic mode, the clock and the arm set on its trajectory)."""
         if self.world.kinematic:
-            self.world.advance(STEPS)
+            self.world.advance(steps)
             self.arm.control()
         else:
-            for _ in range(STEPS):
+            for _ in range(steps):
                 self.arm.control()
                 self.world.step()
 

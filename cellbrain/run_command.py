@@ -1,0 +1,220 @@
+"""``cellbrain run``: the cell against the wall clock, on the simulated arm or a UR robot."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from .errors import CellbrainError
+
+EXIT_BAD_INPUT = 2
+
+
+def _number(what: str, low: float, high: float) -> Callable[[str], float]:
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not (math.isfinite(value) and low < value <= high):
+            raise argparse.ArgumentTypeError(f"expected {what} in ({low:g}, {high:g}], found {text!r}")
+        return value
+
+    parse.__name__ = what
+    return parse
+
+
+RATE = _number("a rate in Hz", 0.0, 1000.0)
+DURATION = _number("seconds", 0.0, 7 * 24 * 3600.0)
+TIMEOUT = _number("seconds", 0.0, 60.0)
+
+
+def add_parser(sub: Any, add_cell_options: Callable[[argparse.ArgumentParser], None]) -> None:
+    """Add ``run`` with ``simulate``'s cell options."""
+    p = sub.add_parser(
+        "run",
+        help="run the cell against the wall clock: the simulated arm (a rehearsal) or a UR robot",
+        description=(
+            "Tick the cell at --rate Hz on a monotonic clock until --duration or Ctrl-C. --arm sim "
+            "steps the pybullet UR10e and the simulated operator in real time; --arm ur drives a "
+            "UR controller through ur_rtde (pip install 'cellbrain[ur]'). Exit 0 when the duration "
+            "ended, 1 on a fault, 2 for bad input (an unreachable robot too), 130/143 on SIGINT/SIGTERM."
+        ),
+    )
+    add_cell_options(p)
+    p.add_argument("--arm", choices=("sim", "ur"), default="sim", help="sim (default: the rehearsal) or ur")
+    p.add_argument("--host", metavar="H", help="--arm ur: the controller's address")
+    p.add_argument("--rate", type=RATE, default=10.0, metavar="HZ", help="ticks per second (default 10)")
+    p.add_argument("--duration", type=DURATION, metavar="S", help="stop after S seconds (default: at Ctrl-C)")
+    p.add_argument(
+        "--watch", action="store_true", help="reload the flag, rule and plugin files when they change"
+    )
+    p.add_argument(
+        "--perception-timeout",
+        type=TIMEOUT,
+        default=0.5,
+        metavar="S",
+        help="a hand seen longer ago than S s, or perception late, is unknown (default 0.5)",
+    )
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON document")
+    p.set_defaults(func=cmd_run)
+
+
+def _watched(args: argparse.Namespace) -> list[str]:
+    from .assets import default_flags_path, default_rules_path
+
+    files = [str(args.flags or default_flags_path())]
+    if args.rules or not args.flags:
+        files.append(str(args.rules or default_rules_path()))
+    files += [p for p in args.plugin or () if p.endswith(".py")]
+    return files
+
+
+def _hot_reload(args: argparse.Namespace, driver: Any, config: Any) -> Any:
+    from .flags import load_flags
+    from .reload import Definition, FileWatcher, HotReload
+    from .sim.episode import simulation_rules
+
+    files = _watched(args)
+    flags_file = files[0]
+
+    def load(plugins: Any) -> Definition:
+        flags = load_flags(flags_file)
+        rules = simulation_rules(flags, flags_file=args.flags, rules_file=args.rules, policy=args.policy)
+        return Definition(flags, rules, tuple(plugins))
+
+    def report(applied: bool, message: str) -> None:
+        if applied:
+            print(f"cellbrain: reload {message}", file=sys.stderr)  # "applied: FILES in MS ms"
+        else:
+            print(f"cellbrain: reload rejected: {message}; the cell goes on as it was", file=sys.stderr)
+
+    return HotReload(
+        driver,
+        current=Definition(config.flags, config.rules, tuple(config.plugins)),
+        load=load,
+        plugin_files=[p for p in args.plugin or () if p.endswith(".py")] or (),
+        watcher=FileWatcher(files),
+        on_result=report,
+    )
+
+
+def _live(args: argparse.Namespace, config: Any, budget: float) -> Any:
+    """The cell around a UR controller (connects: UnreachableRobotError if nothing answers)."""
+    import numpy as np
+
+    from .cell import Cell
+    from .engine import Engine
+    from .live import LiveCell, NoPerception, WallClock
+    from .plugins import activate
+    from .policies import make_policy
+    from .safety import SeparationMonitor
+    from .ur import URArm
+
+    activate(config.plugins)
+    factories = config.perception_factories()
+    if config.perception == "none":
+        perception: Any = NoPerception()
+    elif config.perception in factories:
+        perception = factories[config.perception](
+            world=None, operator=None, oracle=None, rng=np.random.default_rng(args.seed)
+        )
+    else:
+        from .errors import UnknownNameError
+
+        raise UnknownNameError("perception for --arm ur", config.perception, ("none", *factories))
+    arm = URArm(args.host)
+    arm.setup()
+    policy = make_policy(config.policy, flags=config.flags, rules=config.rules)
+    cell = Cell(
+        engine=Engine(policy, extra_rules=config.extra_rules()),
+        machine=config.machine(arm, config.layout.workspace(config.flags)),
+        perception=perception,
+        clock=WallClock(),
+        monitor=SeparationMonitor(config.layout.safety),
+    )
+    return LiveCell(
+        cell,
+        flags=config.flags,
+        policy=config.policy,
+        budget=budget,
+        timeout=args.perception_timeout,
+        on_close=arm.close,
+    )
+
+
+def _table(doc: dict[str, Any]) -> str:
+    ms = doc["tick_ms"]
+    jitter = doc["jitter_ms"]
+    lines = [
+        f"ran {doc['wall_s']:.1f} s at {doc['rate_hz']:g} Hz: "
+        f"{doc['ticks']} ticks, {doc['overruns']} overruns",
+        f"tick work (ms): median {ms['median']}, p99 {ms['p99']}, max {ms['max']}; "
+        f"period jitter (ms): median {jitter['median']}, p99 {jitter['p99']}",
+        f"flags completed {doc['flags_completed']}, protective stops {doc['stops']}, faults {doc['faults']}",
+        f"reloads applied {doc['reloads']['applied']}, rejected {doc['reloads']['rejected']}",
+        f"ended by: {doc['exit_reason']}" + (f" ({doc['fault']})" if doc.get("fault") else ""),
+    ]
+    return "\n".join(lines)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """``cellbrain run`` (see ``add_parser``)."""
+    from .cli import _plugins, sim_config
+    from .realtime import ShutdownSignals
+    from .runner import run_cell
+
+    if args.arm == "ur" and not args.host:
+        raise CellbrainError("--arm ur needs --host H, the address of the robot's controller")
+    if args.arm == "sim" and args.host:
+        raise CellbrainError("--host applies to --arm ur")
+    if args.perception is None:
+        args.perception = "oracle" if args.arm == "sim" else "none"
+    elif args.arm == "ur" and args.perception in ("oracle", "camera"):
+        raise CellbrainError(
+            f"--perception {args.perception} sees the simulated cell; with --arm ur give "
+            "--perception none or a plugin's perception"
+        )
+    for path in _watched(args) if args.watch else ():
+        if not Path(path).is_file():
+            raise CellbrainError(f"--watch: {path}: no such file")
+    plugins = _plugins(args)
+    config = sim_config(args, plugins)
+    budget = min(0.5 / args.rate, args.perception_timeout)
+    if args.arm == "sim":
+        from .sim.rehearsal import Rehearsal
+
+        driver: Any = Rehearsal(
+            config, seed=args.seed, target=args.target, budget=budget, timeout=args.perception_timeout
+        )
+        driver.setup()
+    else:
+        driver = _live(args, config, budget)
+        driver.setup()
+    reload = None
+    try:
+        if args.watch:
+            reload = _hot_reload(args, driver, config)
+            reload.watcher.start()
+            reload.watcher.ready.wait(2.0)
+        with ShutdownSignals() as signals:
+            if not args.json:
+                until = f"for {args.duration:g} s" if args.duration else "until Ctrl-C"
+                print(f"cellbrain: running {until} at {args.rate:g} Hz (--arm {args.arm})", file=sys.stderr)
+            result = run_cell(driver, rate=args.rate, duration=args.duration, signals=signals, reload=reload)
+    finally:
+        if reload is not None and reload.watcher is not None:
+            reload.watcher.close()
+        driver.close()
+    print(json.dumps(result.doc, indent=2) if args.json else _table(result.doc))
+    if result.doc.get("fault"):
+        print(f"cellbrain: {result.doc['fault']}", file=sys.stderr)
+    return result.exit_code
+
+
+__all__ = ["add_parser", "cmd_run"]

@@ -1,0 +1,159 @@
+"""The rehearsal: the simulated cell stepped against the wall clock (``cellbrain run --arm sim``).
+
+Each tick the cell ticks once and the world (the pybullet UR10e, its controller and the
+simulated operator) advances by the wall time since the previous tick, so a slow tick costs
+what it would cost a real cell: the arm and the person kept moving meanwhile. Flags follow
+one another; between flags the scene is reset (the operator clears the flag and restocks).
+
+Perception runs under a ``PerceptionWatchdog``: the loop holds the world's lock while it
+ticks and the watchdog lets it go only while it waits, so perception in its thread never
+touches pybullet at the same time as the loop does.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import threading
+from typing import Any
+
+from ..errors import CellbrainError, CellRuntimeError
+from ..reload import Definition, swap_into
+from ..watchdog import PerceptionWatchdog
+from .episode import MOVING_SPEED, Episode, SimConfig, Simulation
+from .world import PHYSICS_HZ
+
+MAX_STEP = 1.0  # s: the most world time one tick may advance (a stalled loop does not leap)
+
+
+class Rehearsal:
+    """A ``cellbrain.runner.Driver`` over a ``Simulation``; ``setup()`` connects to pybullet."""
+
+    def __init__(
+        self,
+        config: SimConfig,
+        *,
+        seed: int,
+        target: str | None = None,
+        budget: float = 0.05,
+        timeout: float = 0.5,
+    ) -> None:
+        self.sim = Simulation(config)
+        self.lock = threading.Lock()
+        self.sim.perception_lock = self.lock
+        self.seed = seed
+        self.target = target
+        self.budget = budget
+        self.timeout = timeout
+        self.flags_completed = 0
+        self.episode: Episode | None = None
+        self.watchdog: PerceptionWatchdog | None = None
+        self._index = 0
+        self._past_stops = 0
+        self._past_stale = 0
+        self._failure: str | None = None
+
+    # -- lifecycle ----------------------------------------------------------------------
+
+    def setup(self) -> None:
+        """Connect to pybullet, check the scene and start the first flag."""
+        self.sim.setup()
+        self.lock.acquire()
+        self._start()
+
+    def close(self) -> None:
+        """Disconnect (the lock is given back first)."""
+        if self.lock.locked():
+            self.lock.release()
+        self.sim.close()
+
+    def _start(self) -> None:
+        ep = self.sim.start(self._index, self.seed, self.target)
+        self.watchdog = PerceptionWatchdog(
+            ep.cell.perception, budget=self.budget, timeout=self.timeout, lock=self.lock
+        )
+        ep.cell.perception = self.watchdog
+        self.episode = ep
+
+    @property
+    def cell(self) -> Any:
+        """The cell of the flag under way."""
+        assert self.episode is not None, "setup() first"
+        return self.episode.cell
+
+    # -- the Driver protocol ------------------------------------------------------------
+
+    def tick(self, elapsed: float) -> None:
+        """Tick the cell, then advance the world by ``elapsed`` wall seconds."""
+        ep = self.episode
+        assert ep is not None, "setup() first"
+        steps = max(1, min(round(elapsed * PHYSICS_HZ), int(MAX_STEP * PHYSICS_HZ)))
+        self.sim.step(ep, steps)
+        if ep.finished_at is not None and ep.failure is None:
+            self.flags_completed += 1
+            self._past_stops += self._stops(ep)
+            self._past_stale += self.watchdog.stale_ticks if self.watchdog else 0
+            self._index += 1
+            self._start()
+        elif ep.failure is not None and ep.fault is None and self._failure is None:
+            self._failure = ep.failure  # e.g. a block lost: the cell cannot go on
+            self.cell.machine.arm.stop("controlled")
+
+    def stop(self) -> None:
+        """A controlled stop of the arm."""
+        self.sim.arm.stop("controlled")
+
+    def settle(self, elapsed: float) -> bool:
+        """Advance the world (not the cell); True once the arm is at rest."""
+        steps = max(1, min(round(elapsed * PHYSICS_HZ), int(MAX_STEP * PHYSICS_HZ)))
+        self.sim.advance_world(steps)
+        _, velocity = self.sim.arm.tcp_motion()
+        return not self.sim.arm.status().busy and math.hypot(*velocity) < MOVING_SPEED
+
+    @staticmethod
+    def _stops(ep: Episode) -> int:
+        return sum(tr.target == "protective_stop" for tr in ep.cell.machine.transitions)
+
+    def stops(self) -> int:
+        """Protective stops over every flag so far."""
+        return self._past_stops + (self._stops(self.episode) if self.episode is not None else 0)
+
+    def fault(self) -> str | None:
+        """The cell's fault, or the episode failure that ended the rehearsal."""
+        ep = self.episode
+        return ep.fault if ep is not None and ep.fault is not None else self._failure
+
+    def report(self) -> dict[str, Any]:
+        """The perception watchdog's counts and the simulated time."""
+        stale = self._past_stale + (self.watchdog.stale_ticks if self.watchdog else 0)
+        return {"perception_stale_ticks": stale, "sim_time_s": round(self.sim.world.t, 3)}
+
+    # -- hot reload ---------------------------------------------------------------------
+
+    def swap(self, new: Definition) -> None:
+        """Take new flags, rules and plugins (``cellbrain.reload.ReloadTarget``)."""
+        old = self.sim.config
+        if dict(new.flags.inventory) != dict(old.flags.inventory):
+            raise CellRuntimeError(
+                f"{new.flags.source}: the inventory changed ({_inventory(old.flags)} -> "
+                f"{_inventory(new.flags)}); the blocks on the table cannot change while the cell "
+                "runs: restart it"
+            )
+        config = dataclasses.replace(old, flags=new.flags, rules=new.rules, plugins=new.plugins)
+        ep = self.episode
+        assert ep is not None
+        try:
+            policy = self.sim.make_policy(ep.flag, config)
+        except CellbrainError:
+            raise
+        except (TypeError, ValueError) as exc:
+            raise CellRuntimeError(f"policy {config.policy!r} cannot be built: {exc}") from None
+        swap_into(ep.cell, policy=policy, extra_rules=new.extra_rules, machine=new.machine)
+        self.sim.config = config
+
+
+def _inventory(flags: Any) -> str:
+    return ", ".join(f"{c} {n}" for c, n in flags.inventory.items())
+
+
+__all__ = ["Rehearsal"]

@@ -1,0 +1,145 @@
+"""Watchdogs of a cell run against the wall clock: perception that stops delivering.
+
+``PerceptionWatchdog`` runs a perception source's ``observe`` in a worker thread and waits
+for it at most ``budget`` seconds per tick. A source that is late, hangs, or keeps
+delivering frames older than ``timeout`` yields an observation with **the hand unknown**
+(and every stock count marked uncertain): the separation monitor then treats the hand as
+unseen and holds or slows the arm (see ``cellbrain.safety``). An exception in ``observe`` is
+raised in the tick, where the cell turns it into a fault. A hung call is never started
+twice: the next ticks wait on the same call.
+
+``lock`` (optional) is for sources that share a library which is not thread-safe with the
+loop (the simulator's pybullet client): the loop holds it while it ticks, the watchdog
+releases it only while it waits, and the source takes it around its own calls into that
+library (``LockedPerception``), so that a source that hangs outside them never blocks the loop.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+from .logs import get_logger
+from .observations import Observation, PerceptionSource
+
+log = get_logger("cellbrain.watchdog")
+
+
+class _Call:
+    """One ``observe`` call running in its own daemon thread."""
+
+    def __init__(self, fn: Callable[[], Observation]) -> None:
+        self.done = threading.Event()
+        self.result: Observation | None = None
+        self.error: BaseException | None = None
+        self._fn = fn
+        threading.Thread(target=self._run, name="cellbrain-perception", daemon=True).start()
+
+    def _run(self) -> None:
+        try:
+            self.result = self._fn()
+        except BaseException as exc:  # handed to the tick, which faults on it
+            self.error = exc
+        finally:
+            self.done.set()
+
+
+class PerceptionWatchdog:
+    """A perception source that never makes a tick wait longer than ``budget`` seconds.
+
+    ``timeout``: an observation whose hand was captured more than ``timeout`` s before the
+    tick (``hand_t``), or no fresh observation for that long, counts as stale. ``clock`` is
+    the cell's clock (for ``hand_t``); ``wall`` the monotonic clock the budget is kept on.
+    """
+
+    def __init__(
+        self,
+        source: PerceptionSource,
+        *,
+        budget: float,
+        timeout: float,
+        lock: threading.Lock | None = None,
+        wall: Callable[[], float] = time.monotonic,
+    ) -> None:
+        if not (budget > 0 and timeout > 0):
+            raise ValueError(f"budget and timeout must be > 0 s, not {budget!r} and {timeout!r}")
+        self.source = source
+        self.budget = budget
+        self.timeout = timeout
+        self.lock = lock
+        self.wall = wall
+        self.stale_ticks = 0  # ticks that ran with the hand unknown because of the watchdog
+        self.late_calls = 0  # observe calls that did not return within the budget
+        self._call: _Call | None = None
+        self._last: Observation | None = None
+        self._last_fresh: float | None = None  # wall time of the last fresh observation
+        self._stale_logged = False
+
+    def __getattr__(self, name: str) -> Any:  # report(), detections, ... of the source
+        return getattr(self.source, name)
+
+    def observe(self, t: float) -> Observation:
+        """The source's observation at ``t``, or the last one with the hand unknown."""
+        if self._call is None:
+            self._call = _Call(lambda: self.source.observe(t))
+        call = self._call
+        if self.lock is not None:
+            self.lock.release()
+        try:
+            arrived = call.done.wait(self.budget)
+        finally:
+            if self.lock is not None:
+                self.lock.acquire()
+        if not arrived:
+            if not self._stale_logged:
+                self.late_calls += 1
+                log.warning("perception is late: the hand is unknown", budget_s=self.budget, t=round(t, 3))
+                self._stale_logged = True
+            return self._stale(t)
+        self._call = None
+        self._stale_logged = False
+        if call.error is not None:
+            raise call.error
+        obs = call.result
+        if not isinstance(obs, Observation):
+            return obs  # type: ignore[return-value]  # the cell reports the wrong type
+        self._last = obs
+        hand_t = obs.hand_t if obs.hand_t is not None else obs.t
+        if obs.hand is not None and t - hand_t > self.timeout:
+            return self._stale(t)
+        self._last_fresh = self.wall()
+        return obs
+
+    def _stale(self, t: float) -> Observation:
+        """The last observation with the hand unknown and its stock uncertain."""
+        self.stale_ticks += 1
+        last = self._last or Observation(t=t)
+        return last.model_copy(
+            update={"t": t, "hand": None, "hand_t": None, "uncertain": tuple(sorted(last.stock))}
+        )
+
+    @property
+    def silent_for(self) -> float:
+        """Wall seconds since the last fresh observation (inf if there was none)."""
+        return float("inf") if self._last_fresh is None else self.wall() - self._last_fresh
+
+
+class LockedPerception:
+    """A perception source whose ``observe`` holds ``lock`` (see the module doc)."""
+
+    def __init__(self, source: PerceptionSource, lock: threading.Lock) -> None:
+        self.source = source
+        self.lock = lock
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.source, name)
+
+    def observe(self, t: float) -> Observation:
+        """The source's observation, taken with the lock held."""
+        with self.lock:
+            return self.source.observe(t)
+
+
+__all__ = ["LockedPerception", "PerceptionWatchdog"]
