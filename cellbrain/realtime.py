@@ -168,8 +168,12 @@ class ShutdownSignals:
             log.warning("second stop request: stopping the arm now", signal=signal.Signals(signum).name)
 
     def wait(self, seconds: float) -> None:
-        """Sleep ``seconds`` or until a stop is requested."""
+        """Sleep ``seconds`` or until a stop is requested (and not yet ``acknowledge``d)."""
         self._event.wait(max(0.0, seconds))
+
+    def acknowledge(self) -> None:
+        """The loop has acted on the requests so far: ``wait`` sleeps again until the next."""
+        self._event.clear()
 
     def __enter__(self) -> ShutdownSignals:
         if threading.current_thread() is threading.main_thread():

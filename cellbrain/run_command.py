@@ -90,9 +90,11 @@ def _hot_reload(args: argparse.Namespace, driver: Any, config: Any) -> Any:
 
     def report(applied: bool, message: str) -> None:
         if applied:
-            print(f"cellbrain: reload {message}", file=sys.stderr)  # "applied: FILES in MS ms"
+            print(f"cellbrain: reload {message}", file=sys.stderr, flush=True)  # "applied: FILES in MS ms"
         else:
-            print(f"cellbrain: reload rejected: {message}; the cell goes on as it was", file=sys.stderr)
+            print(
+                f"cellbrain: reload rejected: {message}; the cell goes on as it was", file=sys.stderr, flush=True
+            )
 
     return HotReload(
         driver,
@@ -203,9 +205,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             reload.watcher.start()
             reload.watcher.ready.wait(2.0)
         with ShutdownSignals() as signals:
-            if not args.json:
-                until = f"for {args.duration:g} s" if args.duration else "until Ctrl-C"
-                print(f"cellbrain: running {until} at {args.rate:g} Hz (--arm {args.arm})", file=sys.stderr)
+            until = f"for {args.duration:g} s" if args.duration else "until Ctrl-C"
+            print(f"cellbrain: running {until} at {args.rate:g} Hz (--arm {args.arm})", file=sys.stderr, flush=True)
             result = run_cell(driver, rate=args.rate, duration=args.duration, signals=signals, reload=reload)
     finally:
         if reload is not None and reload.watcher is not None:

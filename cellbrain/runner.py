@@ -129,10 +129,11 @@ def run_cell(
 def _bring_to_rest(driver: Driver, pacer: Pacer, signals: ShutdownSignals) -> bool:
     """Stop the arm and keep ticking the world (not the cell) until it is at rest."""
     seen = signals.count
+    signals.acknowledge()  # the waits below sleep again, until a further signal
     driver.stop()
-    waited = 0.0
     last = pacer.clock()
-    while waited <= SETTLE_LIMIT:
+    give_up = last + SETTLE_LIMIT
+    while pacer.clock() <= give_up:
         if signals.count > seen:  # a second Ctrl-C: the stop is commanded again, no more waiting
             driver.stop()
             return False
@@ -141,7 +142,6 @@ def _bring_to_rest(driver: Driver, pacer: Pacer, signals: ShutdownSignals) -> bo
             return True
         last = now
         pacer.wait_next()
-        waited += pacer.period
     log.error("the arm did not come to rest after the stop", waited_s=SETTLE_LIMIT)
     return False
 

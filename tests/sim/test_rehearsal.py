@@ -1,0 +1,114 @@
+"""The rehearsal driver, ticked here with fixed wall periods (no wall clock in these tests)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from cellbrain.errors import CellRuntimeError
+from cellbrain.faults import parse_faults
+from cellbrain.flags import load_flags
+from cellbrain.reload import Definition
+from cellbrain.rules import parse_rules
+from cellbrain.sim import SimConfig
+from cellbrain.sim.rehearsal import Rehearsal
+
+
+@pytest.fixture
+def rehearsal(flags, rules):
+    made: list[Rehearsal] = []
+
+    def make(**config) -> Rehearsal:
+        cfg = SimConfig(flags=flags, rules=rules, physics="kinematic", **config)
+        r = Rehearsal(cfg, seed=3, target="Peru", budget=1.0, timeout=0.5)
+        r.setup()
+        made.append(r)
+        return r
+
+    yield make
+    for r in made:
+        r.close()
+
+
+def fetches(r: Rehearsal, ticks: int) -> list[str]:
+    """Colours of the fetches started in ``ticks`` ticks of 0.1 s."""
+    out: list[str] = []
+    for _ in range(ticks):
+        before = len(r.cell.machine.transitions)
+        r.tick(0.1)
+        for tr in r.cell.machine.transitions[before:]:
+            if tr.target == "picking_up" and r.cell.machine.fetching is not None:
+                out.append(r.cell.machine.fetching.color)
+    return out
+
+
+def test_flags_follow_one_another_and_are_counted(rehearsal):
+    r = rehearsal()
+    for _ in range(1500):
+        r.tick(0.1)
+        if r.flags_completed == 2:
+            break
+    assert r.flags_completed == 2
+    assert r.fault() is None
+    assert r.report()["perception_stale_ticks"] == 0
+
+
+def test_the_world_advances_by_the_wall_time_of_each_tick(rehearsal):
+    r = rehearsal()
+    t0 = r.sim.world.t
+    r.tick(0.25)  # a late tick: the world moved on meanwhile
+    r.tick(0.1)
+    assert r.sim.world.t - t0 == pytest.approx(0.35)
+    r.tick(30.0)  # a stalled loop does not leap more than MAX_STEP
+    assert r.sim.world.t - t0 == pytest.approx(1.35)
+
+
+def test_a_reload_changes_the_next_guess_and_keeps_the_cell(rehearsal, flags):
+    r = rehearsal()
+    baseline = fetches(r, 200)
+    assert baseline[:2] == ["red", "dark_blue"]  # Peru: the packaged rules guess dark_blue after red
+    r2 = rehearsal()
+    machine = r2.cell.machine
+    new = parse_rules(
+        "rules:\n- name: after red, green\n  when: {delivered: [red]}\n  then: {fetch: green}\n",
+        "new.yaml",
+        flags=flags,
+    )
+    r2.tick(0.1)
+    r2.swap(Definition(flags, new))
+    assert r2.cell.machine is machine  # same machine class: the machine is kept as it is
+    assert fetches(r2, 200)[:2] == ["red", "green"]
+
+
+def test_an_inventory_change_is_refused(rehearsal, flags, write):
+    r = rehearsal()
+    text = open(flags.source, encoding="utf-8").read().replace("red: 2", "red: 3", 1)
+    assert text != open(flags.source, encoding="utf-8").read()
+    changed = load_flags(write("flags.yaml", text))
+    with pytest.raises(CellRuntimeError, match=r"flags.yaml: the inventory changed \(.*red 2.*-> .*red 3"):
+        r.swap(Definition(changed, None))
+    assert r.sim.config.flags is flags
+
+
+def test_a_hung_perception_makes_the_hand_unknown_and_the_arm_is_held(rehearsal):
+    r = rehearsal(faults=parse_faults("hang:perception@5"), operator=None)
+    r.watchdog.budget = 0.01
+    held = []
+    for _ in range(150):
+        r.tick(0.1)
+        if r.sim.world.t > 5.5:
+            held.append(r.sim.arm.status().tool_speed)
+    assert r.report()["perception_stale_ticks"] >= 90
+    assert r.fault() is None  # not a fault: the monitor holds the arm while the hand is unknown
+    assert max(held[-60:]) < 0.05  # unseen for seconds: the arm is at rest
+    r.episode.perception.hung.set()  # let the hung call end before the world is closed
+
+
+def test_swap_builds_the_policy_before_changing_anything(rehearsal, flags):
+    r = rehearsal()
+    policy = r.cell.engine.policy
+    r.sim.config = dataclasses.replace(r.sim.config, policy="rules")
+    with pytest.raises(CellRuntimeError, match="policy 'rules' cannot be built: the rules policy needs rules="):
+        r.swap(Definition(flags, None))
+    assert r.cell.engine.policy is policy

@@ -1,0 +1,131 @@
+"""``cellbrain run`` from outside: a process, its output and its exit status."""
+
+from __future__ import annotations
+
+import json
+import queue
+import signal
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import pytest
+
+from cellbrain.cli import main
+
+CELLBRAIN = [sys.executable, "-m", "cellbrain"]
+
+
+class Process:
+    """A cellbrain process whose stderr lines are read as they come."""
+
+    def __init__(self, *args: str) -> None:
+        self.proc = subprocess.Popen(
+            [*CELLBRAIN, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
+        self.lines: queue.Queue[str] = queue.Queue()
+        self.seen: list[str] = []
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self) -> None:
+        assert self.proc.stderr is not None
+        for line in self.proc.stderr:
+            self.lines.put(line.rstrip("\n"))
+
+    def wait_for(self, text: str, timeout: float = 60.0) -> str:
+        """The first stderr line containing ``text`` (fails after ``timeout`` s)."""
+        while True:
+            try:
+                line = self.lines.get(timeout=timeout)
+            except queue.Empty:
+                self.proc.kill()
+                pytest.fail(f"no stderr line with {text!r}; saw {self.seen}")
+            self.seen.append(line)
+            if text in line:
+                return line
+
+    def finish(self, timeout: float = 30.0) -> tuple[int, str]:
+        out, _ = self.proc.communicate(timeout=timeout)
+        return self.proc.returncode, out
+
+
+def test_a_duration_runs_its_ticks_and_prints_the_summary():
+    proc = subprocess.run(
+        [*CELLBRAIN, "run", "--arm", "sim", "--physics", "kinematic", "--duration", "1", "--rate", "20", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads(proc.stdout)
+    assert doc["ticks"] == 20 and doc["exit_reason"] == "duration" and doc["faults"] == 0
+    assert doc["rate_hz"] == 20 and doc["arm_at_rest"] is True
+    assert set(doc["tick_ms"]) == {"median", "p99", "max"}
+    assert doc["reloads"] == {"applied": 0, "rejected": 0}
+    assert doc["tick_ms"]["max"] <= 1000 * doc["wall_s"]
+
+
+def test_ctrl_c_while_the_arm_moves_stops_it_and_exits_130_with_the_summary():
+    p = Process("--log-level", "info", "run", "--arm", "sim", "--json")
+    p.wait_for("cellbrain.cell: started")  # the arm has begun a fetch
+    p.proc.send_signal(signal.SIGINT)
+    code, out = p.finish()
+    assert code == 130
+    doc = json.loads(out)
+    assert doc["exit_reason"] == "SIGINT" and doc["arm_at_rest"] is True
+
+
+def test_sigterm_exits_143():
+    p = Process("run", "--arm", "sim", "--physics", "kinematic", "--json")
+    p.wait_for("cellbrain: running until Ctrl-C")
+    p.proc.send_signal(signal.SIGTERM)
+    code, out = p.finish()
+    assert code == 143 and json.loads(out)["exit_reason"] == "SIGTERM"
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--arm", "ur"], "cellbrain: error: --arm ur needs --host H, the address of the robot's controller"),
+        (["--host", "h"], "cellbrain: error: --host applies to --arm ur"),
+        (
+            ["--arm", "ur", "--host", "h", "--perception", "oracle"],
+            "cellbrain: error: --perception oracle sees the simulated cell; with --arm ur give "
+            "--perception none or a plugin's perception",
+        ),
+        (["--rules", "nowhere.yaml", "--watch"], "cellbrain: error: --watch: nowhere.yaml: no such file"),
+    ],
+)
+def test_bad_run_arguments_are_one_line_and_exit_2(argv, message, capsys):
+    assert main(["run", *argv]) == 2
+    assert capsys.readouterr().err.splitlines() == [message]
+
+
+def test_a_rate_of_zero_is_refused_by_the_parser(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["run", "--rate", "0"])
+    assert exit_.value.code == 2
+    assert "argument --rate: expected a rate in Hz in (0, 1000], found '0'" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_editing_the_rules_during_run_watch(tmp_path: Path):
+    """An invalid edit is rejected (the cell goes on), a valid one is applied; both counted."""
+    from cellbrain.assets import default_rules_path
+
+    rules = tmp_path / "rules.yaml"
+    rules.write_text(Path(default_rules_path()).read_text(encoding="utf-8"), encoding="utf-8")
+    p = Process("run", "--arm", "sim", "--physics", "kinematic", "--rules", str(rules), "--watch", "--json")
+    p.wait_for("cellbrain: running until Ctrl-C")
+    rules.write_text("rules:\n- name: x\n  when: {delivered: []}\n  then: {fetch: purple}\n", encoding="utf-8")
+    line = p.wait_for("cellbrain: reload")
+    assert line.startswith(f"cellbrain: reload rejected: {rules}:4:17: unknown colour 'purple'")
+    rules.write_text("rules:\n- name: y\n  when: {delivered: [red]}\n  then: {fetch: green}\n", encoding="utf-8")
+    assert p.wait_for("cellbrain: reload").startswith("cellbrain: reload applied: rules.yaml in ")
+    p.proc.send_signal(signal.SIGINT)
+    code, out = p.finish()
+    doc = json.loads(out)
+    assert code == 130
+    assert (doc["reloads"]["applied"], doc["reloads"]["rejected"]) == (1, 1)
+    assert doc["overruns"] == 0

@@ -1,0 +1,190 @@
+"""The UR backend against a stand-in controller with ur_rtde's own method signatures."""
+
+from __future__ import annotations
+
+import inspect
+import math
+import re
+import subprocess
+import sys
+import time
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from cellbrain.arm import Pose
+from cellbrain.cell import Cell
+from cellbrain.engine import Engine
+from cellbrain.observations import Observation
+from cellbrain.policies import make_policy
+from cellbrain.safety import SeparationMonitor
+from cellbrain.sim.ur_standin import StandInController, _Control, _IO, _Receive
+from cellbrain.statemachine import StateMachine
+from cellbrain.testing import check_arm
+from cellbrain.ur import RobotConnectionError, URArm, from_controller, to_controller
+
+rtde_control = pytest.importorskip("rtde_control")
+rtde_receive = pytest.importorskip("rtde_receive")
+rtde_io = pytest.importorskip("rtde_io")
+
+DEFAULT = re.compile(r"^(\w+): [^=]+?(?: = (.+))?$")
+
+
+def rtde_signatures(cls: type, name: str) -> list[list[tuple[str, str | None]]]:
+    """Each overload of a pybind11 method as (parameter, default) pairs, from its docstring."""
+    doc = getattr(cls, name).__doc__ or ""
+    out = []
+    for line in doc.splitlines():
+        m = re.match(rf"^(?:\d+\. )?{name}\(self: [\w.]+(?:, (.*))?\) -> ", line)
+        if not m:
+            continue
+        params = []
+        for part in re.split(r", (?=\w+: )", m.group(1)) if m.group(1) else []:
+            pm = DEFAULT.match(part)
+            assert pm, part
+            params.append((pm.group(1), pm.group(2)))
+        out.append(params)
+    return out
+
+
+def standin_signature(cls: type, name: str) -> list[tuple[str, str | None]]:
+    sig = inspect.signature(getattr(cls, name))
+    return [
+        (p.name, None if p.default is inspect.Parameter.empty else repr(p.default).replace("'", ""))
+        for p in list(sig.parameters.values())[1:]
+    ]
+
+
+STANDINS = [
+    (_Control, rtde_control.RTDEControlInterface),
+    (_Receive, rtde_receive.RTDEReceiveInterface),
+    (_IO, rtde_io.RTDEIOInterface),
+]
+
+
+@pytest.mark.parametrize(("standin", "real"), STANDINS, ids=lambda c: c.__name__)
+def test_every_standin_method_has_the_installed_ur_rtde_signature(standin, real):
+    names = [n for n in vars(standin) if not n.startswith("_")]
+    assert names, standin
+    for name in names:
+        overloads = rtde_signatures(real, name)
+        assert overloads, f"ur_rtde's {real.__name__} has no method {name}"
+        mine = standin_signature(standin, name)
+        assert mine in overloads, f"{standin.__name__}.{name}{mine} is not one of {overloads}"
+
+
+def test_urarm_calls_only_what_the_standin_provides(world, arm):
+    controller = StandInController(world, arm)
+    ur = URArm("standin", connect=controller.connect, clock=lambda: world.t, check_host=False)
+    ur.setup()
+    check_arm(ur, controller.advance)
+    provided = {n for cls, _ in STANDINS for n in vars(cls) if not n.startswith("_")}
+    assert set(controller.calls) <= provided
+    assert {"moveJ_IK", "stopJ", "setSpeedSlider", "kickWatchdog", "getActualTCPPose"} <= set(controller.calls)
+
+
+@given(
+    x=st.floats(-1.2, 1.2),
+    y=st.floats(-1.2, 1.2),
+    z=st.floats(0, 1),
+    yaw=st.floats(-3.1, 3.1),
+    base=st.sampled_from([0.0, math.pi, math.pi / 2]),
+)
+def test_poses_survive_the_trip_through_the_controller_frame(x, y, z, yaw, base):
+    back = from_controller(to_controller(Pose(x, y, z, yaw), base), base)
+    assert back.distance(Pose(x, y, z)) < 1e-9
+    assert abs(math.remainder(back.yaw - yaw, math.tau)) < 1e-9
+
+
+def test_the_controller_frame_is_turned_half_a_turn_by_default():
+    vec = to_controller(Pose(0.3, 0.5, 0.2, 0.0), math.pi)
+    assert vec[:3] == pytest.approx([-0.3, -0.5, 0.2])
+
+
+def live_cell(world, arm, flags, controller):
+    ur = URArm("standin", connect=controller.connect, clock=lambda: world.t, check_host=False)
+    ur.setup()
+
+    class Clock:
+        def now(self) -> float:
+            return world.t
+
+    class Sees:
+        def observe(self, t: float) -> Observation:
+            return Observation(t=t, hand=(0.9, 1.6, 0.1), hovers=())
+
+    cell = Cell(
+        engine=Engine(make_policy("reactive", flags=flags)),
+        machine=StateMachine(ur, world.workspace),
+        perception=Sees(),
+        clock=Clock(),
+        monitor=SeparationMonitor(),
+    )
+    cell.setup()
+    return cell, ur
+
+
+def test_a_dropped_connection_faults_the_cell(world, arm, flags):
+    controller = StandInController(world, arm)
+    cell, ur = live_cell(world, arm, flags, controller)
+    cell.tick()
+    ur.move(Pose(0.1, 0.4, 0.4))
+    controller.advance(0.1)
+    controller.drop()
+    cell.tick()
+    assert cell.fault is not None
+    assert cell.fault.message.startswith(
+        "fault at t=0.1 s: arm: RobotConnectionError: the connection to the UR controller at standin dropped"
+    )
+    assert cell.machine.state == "fault"
+
+
+def test_a_controller_that_stops_answering_faults_the_cell_and_is_stopped(world, arm, flags):
+    controller = StandInController(world, arm)
+    cell, ur = live_cell(world, arm, flags, controller)
+    ur.move(Pose(0.1, 0.4, 0.6))
+    controller.advance(0.1)
+    cell.tick()
+    controller.freeze()
+    for _ in range(10):
+        controller.advance(0.1)
+        cell.tick()
+    assert cell.fault is not None and "stopped answering: no new data for 0.6 s" in cell.fault.message
+    assert controller.calls.count("stopJ") >= 1  # the stop still reached the controller
+    for _ in range(30):
+        controller.advance(0.1)
+    assert arm.plan is None  # at rest
+
+
+def test_the_controller_watchdog_stops_a_robot_whose_cell_went_silent(world, arm):
+    controller = StandInController(world, arm)
+    ur = URArm("standin", connect=controller.connect, clock=lambda: world.t, check_host=False, watchdog_hz=2.0)
+    ur.setup()
+    ur.move(Pose(0.1, 0.4, 0.6))
+    ur.status()
+    for _ in range(6):  # nobody calls status(): no kicks for 0.6 s
+        controller.advance(0.1)
+    assert controller.watchdog_tripped
+    assert not controller.connect("x")[0].moveJ_IK(to_controller(Pose(0.1, 0.4, 0.5), math.pi))
+
+
+def test_status_before_setup_is_a_connection_error():
+    with pytest.raises(RobotConnectionError, match=r"URArm\('h'\) is not connected: call setup\(\) first"):
+        URArm("h").status()
+
+
+def test_run_against_an_unreachable_robot_is_one_line_and_exit_2_in_under_10_s():
+    start = time.monotonic()
+    proc = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "run", "--arm", "ur", "--host", "127.0.0.1", "--duration", "1"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert time.monotonic() - start < 10
+    assert proc.returncode == 2
+    assert proc.stderr.splitlines() == [
+        "cellbrain: error: cannot reach the UR controller at 127.0.0.1:30004 (Connection refused); "
+        "check that the robot is on, in remote control, and that --host is its address"
+    ]

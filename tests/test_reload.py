@@ -1,0 +1,183 @@
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+import cellbrain
+from cellbrain.cell import Cell, ManualClock
+from cellbrain.errors import CellRuntimeError
+from cellbrain.plugins import load_plugin
+from cellbrain.reload import Definition, FileWatcher, HotReload, swap_into
+from cellbrain.rules import load_rules
+from cellbrain.statemachine import StateMachine, TickInput, state
+from cellbrain.testing import FakeArm, ScriptedOperator
+from cellbrain.workspace import Workspace
+
+# Peru is red, white, red: what the robot fetches after the first red is the rules' guess
+AFTER_RED_GREEN = "rules:\n- name: after red, green\n  when: {delivered: [red]}\n  then: {fetch: green}\n"
+AFTER_RED_WHITE = "rules:\n- name: after red, white\n  when: {delivered: [red]}\n  then: {fetch: white}\n"
+
+
+def rules_cell(flags: Any, rules_path: Path, flag: str = "Peru") -> tuple[Cell, ScriptedOperator, FakeArm]:
+    ws = Workspace.grid(flags)
+    arm = FakeArm(ws)
+    operator = ScriptedOperator(arm, ws, flags.flag(flag))
+    policy = cellbrain.make_policy("rules", flags=flags, rules=load_rules(rules_path, flags=flags))
+    cell = Cell.build(flags=flags, policy=policy, arm=arm, perception=operator, clock=ManualClock(), workspace=ws)
+    operator.machine = cell.machine
+    cell.setup()
+    return cell, operator, arm
+
+
+class CellTarget:
+    """The ``swap`` of ``LiveCell``, reduced to what these tests need."""
+
+    def __init__(self, cell: Cell) -> None:
+        self.cell = cell
+
+    def swap(self, new: Definition) -> None:
+        policy = cellbrain.make_policy("rules", flags=new.flags, rules=new.rules)
+        swap_into(self.cell, policy=policy, extra_rules=new.extra_rules, machine=new.machine)
+
+
+def reloader(cell: Cell, flags: Any, rules_path: Path, plugins: tuple[str, ...] = ()) -> HotReload:
+    return HotReload(
+        CellTarget(cell),
+        current=Definition(flags, load_rules(rules_path, flags=flags)),
+        load=lambda p: Definition(flags, load_rules(rules_path, flags=flags), tuple(p)),
+        plugin_files=plugins,
+    )
+
+
+def first_fetch(cell: Cell, arm: FakeArm, ticks: int = 2000) -> str | None:
+    """The colour of the first fetch the robot starts after the first delivery (its guess)."""
+    fetching = None
+    for _ in range(ticks):
+        cell.run(1, 0.1, step=[arm])
+        now = cell.machine.fetching
+        if now is not None and now is not fetching and cell.memory.delivered:
+            return now.color
+        fetching = now
+    return None
+
+
+def test_a_valid_edit_changes_what_the_cell_fetches_next(flags, write):
+    path = write("rules.yaml", AFTER_RED_WHITE)
+    cell, _, arm = rules_cell(flags, path)
+    cell.run(2, 0.1, step=[arm])
+    facts_before = len(cell.engine.working_memory())
+    path.write_text(AFTER_RED_GREEN, encoding="utf-8")
+    reload = reloader(cell, flags, path)
+    assert reload.apply([str(path)]) is True
+    assert len(cell.engine.working_memory()) == facts_before  # working memory kept
+    assert first_fetch(cell, arm) == "green"
+    assert reload.stats.applied == 1 and reload.stats.rejected == 0
+
+
+def test_without_the_edit_the_same_cell_fetches_white(flags, write):
+    path = write("rules.yaml", AFTER_RED_WHITE)
+    cell, _, arm = rules_cell(flags, path)
+    assert first_fetch(cell, arm) == "white"
+
+
+def test_an_invalid_edit_is_rejected_with_its_position_and_the_cell_goes_on(flags, write):
+    path = write("rules.yaml", AFTER_RED_GREEN)
+    cell, _, arm = rules_cell(flags, path)
+    policy = cell.engine.policy
+    reload = reloader(cell, flags, path)
+    path.write_text("rules:\n- name: x\n  when: {delivered: []}\n  then: {fetch: purple}\n", encoding="utf-8")
+    results: list[tuple[bool, str]] = []
+    reload.on_result = lambda ok, message: results.append((ok, message))
+    assert reload.apply([str(path)]) is False
+    assert results == [
+        (
+            False,
+            f"{path}:4:17: unknown colour 'purple'; known: dark_blue, green, light_blue, orange, red, white, yellow",
+        )
+    ]
+    assert cell.engine.policy is policy
+    assert first_fetch(cell, arm) == "green"  # the old rules still run
+    assert reload.stats.rejected == 1 and reload.stats.last_error == results[0][1]
+
+
+def test_a_yaml_syntax_error_is_rejected_as_one_line(flags, write):
+    path = write("rules.yaml", AFTER_RED_GREEN)
+    cell, _, _ = rules_cell(flags, path)
+    reload = reloader(cell, flags, path)
+    path.write_text("rules: [\n", encoding="utf-8")
+    assert reload.apply([str(path)]) is False
+    message = reload.stats.last_error or ""
+    assert message.startswith(f"{path}:") and "\n" not in message
+
+
+class WithInspecting(StateMachine):
+    @state(initial=True, takes_requests=True, to=("picking_up", "inspecting"))
+    def idle(self, inp: TickInput) -> None:
+        super().idle(inp)
+
+    @state(to=("idle",))
+    def inspecting(self, inp: TickInput) -> None:
+        self.enter("idle", "inspected")
+
+
+def test_a_machine_without_the_current_state_is_refused_and_nothing_changes(flags, write):
+    ws = Workspace.grid(flags)
+    arm = FakeArm(ws)
+    machine = WithInspecting(arm, ws)
+    machine.state = "inspecting"
+    with pytest.raises(CellRuntimeError) as err:
+        StateMachine.adopt(machine)
+    assert str(err.value) == (
+        "the cell is in state 'inspecting', which StateMachine does not declare (states: "
+        + ", ".join(sorted(StateMachine.states))
+        + "); reload when the cell has left it"
+    )
+
+
+def test_adopt_carries_the_state_plan_and_ledger(flags):
+    ws = Workspace.grid(flags)
+    old = StateMachine(FakeArm(ws), ws)
+    old.state, old.cause = "picking_up", "anticipating"
+    new = WithInspecting.adopt(old)
+    assert type(new) is WithInspecting
+    assert (new.state, new.cause, new.ledger, new.arm) == ("picking_up", "anticipating", old.ledger, old.arm)
+
+
+PLUGIN_OK = '''
+from cellbrain import Condition
+
+conditions = [Condition("always", lambda obs, memory: 1.0, float, "a test condition")]
+'''
+
+
+def test_a_plugin_that_no_longer_imports_is_rejected_and_its_registrations_kept(flags, write):
+    rules_path = write("rules.yaml", AFTER_RED_GREEN)
+    plugin = write("plug.py", PLUGIN_OK)
+    from cellbrain.conditions import CONDITIONS
+    from cellbrain.plugins import activate
+
+    first = load_plugin(str(plugin))
+    activate([first])
+    cell, _, _ = rules_cell(flags, rules_path)
+    reload = HotReload(
+        CellTarget(cell),
+        current=Definition(flags, load_rules(rules_path, flags=flags), (first,)),
+        load=lambda p: Definition(flags, load_rules(rules_path, flags=flags), tuple(p)),
+        plugin_files=(str(plugin),),
+    )
+    plugin.write_text("import nothing_here_at_all\n", encoding="utf-8")
+    assert reload.apply([str(plugin)]) is False
+    assert reload.stats.last_error == f"{plugin}:1: plugin imports 'nothing_here_at_all', which is not installed"
+    assert "always" in CONDITIONS.names()  # the old plugin's condition is still registered
+
+
+def test_the_file_watcher_reports_a_changed_file_once(tmp_path):
+    path = tmp_path / "rules.yaml"
+    path.write_text(AFTER_RED_GREEN, encoding="utf-8")
+    watcher = FileWatcher([path])
+    watcher.notify(path)
+    watcher.notify(path)
+    assert watcher.changed() == [str(path.resolve())]
+    assert watcher.changed() == []
