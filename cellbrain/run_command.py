@@ -92,9 +92,8 @@ def _hot_reload(args: argparse.Namespace, driver: Any, config: Any) -> Any:
         if applied:
             print(f"cellbrain: reload {message}", file=sys.stderr, flush=True)  # "applied: FILES in MS ms"
         else:
-            print(
-                f"cellbrain: reload rejected: {message}; the cell goes on as it was", file=sys.stderr, flush=True
-            )
+            line = f"cellbrain: reload rejected: {message}; the cell goes on as it was"
+            print(line, file=sys.stderr, flush=True)
 
     return HotReload(
         driver,
@@ -206,7 +205,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             reload.watcher.ready.wait(2.0)
         with ShutdownSignals() as signals:
             until = f"for {args.duration:g} s" if args.duration else "until Ctrl-C"
-            print(f"cellbrain: running {until} at {args.rate:g} Hz (--arm {args.arm})", file=sys.stderr, flush=True)
+            line = f"cellbrain: running {until} at {args.rate:g} Hz (--arm {args.arm})"
+            print(line, file=sys.stderr, flush=True)
             result = run_cell(driver, rate=args.rate, duration=args.duration, signals=signals, reload=reload)
     finally:
         if reload is not None and reload.watcher is not None:

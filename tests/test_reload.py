@@ -25,7 +25,9 @@ def rules_cell(flags: Any, rules_path: Path, flag: str = "Peru") -> tuple[Cell, 
     arm = FakeArm(ws)
     operator = ScriptedOperator(arm, ws, flags.flag(flag))
     policy = cellbrain.make_policy("rules", flags=flags, rules=load_rules(rules_path, flags=flags))
-    cell = Cell.build(flags=flags, policy=policy, arm=arm, perception=operator, clock=ManualClock(), workspace=ws)
+    cell = Cell.build(
+        flags=flags, policy=policy, arm=arm, perception=operator, clock=ManualClock(), workspace=ws
+    )
     operator.machine = cell.machine
     cell.setup()
     return cell, operator, arm
@@ -145,11 +147,11 @@ def test_adopt_carries_the_state_plan_and_ledger(flags):
     assert (new.state, new.cause, new.ledger, new.arm) == ("picking_up", "anticipating", old.ledger, old.arm)
 
 
-PLUGIN_OK = '''
+PLUGIN_OK = """
 from cellbrain import Condition
 
 conditions = [Condition("always", lambda obs, memory: 1.0, float, "a test condition")]
-'''
+"""
 
 
 def test_a_plugin_that_no_longer_imports_is_rejected_and_its_registrations_kept(flags, write):
@@ -169,7 +171,9 @@ def test_a_plugin_that_no_longer_imports_is_rejected_and_its_registrations_kept(
     )
     plugin.write_text("import nothing_here_at_all\n", encoding="utf-8")
     assert reload.apply([str(plugin)]) is False
-    assert reload.stats.last_error == f"{plugin}:1: plugin imports 'nothing_here_at_all', which is not installed"
+    assert (
+        reload.stats.last_error == f"{plugin}:1: plugin imports 'nothing_here_at_all', which is not installed"
+    )
     assert "always" in CONDITIONS.names()  # the old plugin's condition is still registered
 
 

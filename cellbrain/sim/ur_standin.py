@@ -50,7 +50,7 @@ class StandInController:
         """The three interfaces, as ``cellbrain.ur.connect_rtde`` would return them."""
         self.connected = True
         self.last_kick = self.world.t
-        return _Control(self), _Receive(self), _IO(self)
+        return StandInControl(self), StandInReceive(self), StandInIO(self)
 
     def drop(self) -> None:
         """The connection drops (a cable pulled, the controller rebooting)."""
@@ -85,7 +85,7 @@ class StandInController:
             raise RuntimeError(f"{call}: the RTDE connection is not established")
 
 
-class _Control:
+class StandInControl:
     """``rtde_control.RTDEControlInterface``'s methods that ``URArm`` uses."""
 
     def __init__(self, c: StandInController) -> None:
@@ -139,7 +139,7 @@ class _Control:
         return 0 if self._c.arm.plan is not None else -1
 
 
-class _Receive:
+class StandInReceive:
     """``rtde_receive.RTDEReceiveInterface``'s methods that ``URArm`` uses."""
 
     def __init__(self, c: StandInController) -> None:
@@ -178,7 +178,7 @@ class _Receive:
         return [co * vx - si * vy, si * vx + co * vy, vz, 0.0, 0.0, 0.0]
 
 
-class _IO:
+class StandInIO:
     """``rtde_io.RTDEIOInterface``'s methods that ``URArm`` uses."""
 
     def __init__(self, c: StandInController) -> None:
@@ -203,4 +203,4 @@ class _IO:
         return True
 
 
-__all__ = ["StandInController"]
+__all__ = ["StandInControl", "StandInController", "StandInIO", "StandInReceive"]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import pytest
 
@@ -83,8 +84,9 @@ def test_a_reload_changes_the_next_guess_and_keeps_the_cell(rehearsal, flags):
 
 def test_an_inventory_change_is_refused(rehearsal, flags, write):
     r = rehearsal()
-    text = open(flags.source, encoding="utf-8").read().replace("red: 2", "red: 3", 1)
-    assert text != open(flags.source, encoding="utf-8").read()
+    original = Path(flags.source).read_text(encoding="utf-8")
+    text = original.replace("red: 2", "red: 3", 1)
+    assert text != original
     changed = load_flags(write("flags.yaml", text))
     with pytest.raises(CellRuntimeError, match=r"flags.yaml: the inventory changed \(.*red 2.*-> .*red 3"):
         r.swap(Definition(changed, None))
@@ -109,6 +111,8 @@ def test_swap_builds_the_policy_before_changing_anything(rehearsal, flags):
     r = rehearsal()
     policy = r.cell.engine.policy
     r.sim.config = dataclasses.replace(r.sim.config, policy="rules")
-    with pytest.raises(CellRuntimeError, match="policy 'rules' cannot be built: the rules policy needs rules="):
+    with pytest.raises(
+        CellRuntimeError, match="policy 'rules' cannot be built: the rules policy needs rules="
+    ):
         r.swap(Definition(flags, None))
     assert r.cell.engine.policy is policy

@@ -52,7 +52,19 @@ class Process:
 
 def test_a_duration_runs_its_ticks_and_prints_the_summary():
     proc = subprocess.run(
-        [*CELLBRAIN, "run", "--arm", "sim", "--physics", "kinematic", "--duration", "1", "--rate", "20", "--json"],
+        [
+            *CELLBRAIN,
+            "run",
+            "--arm",
+            "sim",
+            "--physics",
+            "kinematic",
+            "--duration",
+            "1",
+            "--rate",
+            "20",
+            "--json",
+        ],
         capture_output=True,
         text=True,
         timeout=120,
@@ -118,10 +130,14 @@ def test_editing_the_rules_during_run_watch(tmp_path: Path):
     rules.write_text(Path(default_rules_path()).read_text(encoding="utf-8"), encoding="utf-8")
     p = Process("run", "--arm", "sim", "--physics", "kinematic", "--rules", str(rules), "--watch", "--json")
     p.wait_for("cellbrain: running until Ctrl-C")
-    rules.write_text("rules:\n- name: x\n  when: {delivered: []}\n  then: {fetch: purple}\n", encoding="utf-8")
+    rules.write_text(
+        "rules:\n- name: x\n  when: {delivered: []}\n  then: {fetch: purple}\n", encoding="utf-8"
+    )
     line = p.wait_for("cellbrain: reload")
     assert line.startswith(f"cellbrain: reload rejected: {rules}:4:17: unknown colour 'purple'")
-    rules.write_text("rules:\n- name: y\n  when: {delivered: [red]}\n  then: {fetch: green}\n", encoding="utf-8")
+    rules.write_text(
+        "rules:\n- name: y\n  when: {delivered: [red]}\n  then: {fetch: green}\n", encoding="utf-8"
+    )
     assert p.wait_for("cellbrain: reload").startswith("cellbrain: reload applied: rules.yaml in ")
     p.proc.send_signal(signal.SIGINT)
     code, out = p.finish()

@@ -19,7 +19,7 @@ from cellbrain.engine import Engine
 from cellbrain.observations import Observation
 from cellbrain.policies import make_policy
 from cellbrain.safety import SeparationMonitor
-from cellbrain.sim.ur_standin import StandInController, _Control, _IO, _Receive
+from cellbrain.sim.ur_standin import StandInControl, StandInController, StandInIO, StandInReceive
 from cellbrain.statemachine import StateMachine
 from cellbrain.testing import check_arm
 from cellbrain.ur import RobotConnectionError, URArm, from_controller, to_controller
@@ -57,9 +57,9 @@ def standin_signature(cls: type, name: str) -> list[tuple[str, str | None]]:
 
 
 STANDINS = [
-    (_Control, rtde_control.RTDEControlInterface),
-    (_Receive, rtde_receive.RTDEReceiveInterface),
-    (_IO, rtde_io.RTDEIOInterface),
+    (StandInControl, rtde_control.RTDEControlInterface),
+    (StandInReceive, rtde_receive.RTDEReceiveInterface),
+    (StandInIO, rtde_io.RTDEIOInterface),
 ]
 
 
@@ -81,7 +81,9 @@ def test_urarm_calls_only_what_the_standin_provides(world, arm):
     check_arm(ur, controller.advance)
     provided = {n for cls, _ in STANDINS for n in vars(cls) if not n.startswith("_")}
     assert set(controller.calls) <= provided
-    assert {"moveJ_IK", "stopJ", "setSpeedSlider", "kickWatchdog", "getActualTCPPose"} <= set(controller.calls)
+    assert {"moveJ_IK", "stopJ", "setSpeedSlider", "kickWatchdog", "getActualTCPPose"} <= set(
+        controller.calls
+    )
 
 
 @given(
@@ -159,7 +161,9 @@ def test_a_controller_that_stops_answering_faults_the_cell_and_is_stopped(world,
 
 def test_the_controller_watchdog_stops_a_robot_whose_cell_went_silent(world, arm):
     controller = StandInController(world, arm)
-    ur = URArm("standin", connect=controller.connect, clock=lambda: world.t, check_host=False, watchdog_hz=2.0)
+    ur = URArm(
+        "standin", connect=controller.connect, clock=lambda: world.t, check_host=False, watchdog_hz=2.0
+    )
     ur.setup()
     ur.move(Pose(0.1, 0.4, 0.6))
     ur.status()
