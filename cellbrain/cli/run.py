@@ -10,7 +10,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from .errors import CellbrainError
+from ..errors import CellbrainError
 
 EXIT_BAD_INPUT = 2
 
@@ -66,7 +66,7 @@ def add_parser(sub: Any, add_cell_options: Callable[[argparse.ArgumentParser], N
 
 
 def _watched(args: argparse.Namespace) -> list[str]:
-    from .assets import default_flags_path, default_rules_path
+    from ..assets import default_flags_path, default_rules_path
 
     files = [str(args.flags or default_flags_path())]
     if args.rules or not args.flags:
@@ -76,9 +76,9 @@ def _watched(args: argparse.Namespace) -> list[str]:
 
 
 def _hot_reload(args: argparse.Namespace, driver: Any, config: Any) -> Any:
-    from .flags import load_flags
-    from .reload import Definition, FileWatcher, HotReload
-    from .sim.episode import simulation_rules
+    from ..flags import load_flags
+    from ..reload import Definition, FileWatcher, HotReload
+    from ..sim.episode import simulation_rules
 
     files = _watched(args)
     flags_file = files[0]
@@ -109,13 +109,13 @@ def _live(args: argparse.Namespace, config: Any, budget: float) -> Any:
     """The cell around a UR controller (connects: UnreachableRobotError if nothing answers)."""
     import numpy as np
 
-    from .cell import Cell
-    from .engine import Engine
-    from .live import LiveCell, NoPerception, WallClock
-    from .plugins import activate
-    from .policies import make_policy
-    from .safety import SeparationMonitor
-    from .ur import URArm
+    from ..cell import Cell
+    from ..engine import Engine
+    from ..live import LiveCell, NoPerception, WallClock
+    from ..plugins import activate
+    from ..policies import make_policy
+    from ..safety import SeparationMonitor
+    from ..ur import URArm
 
     activate(config.plugins)
     factories = config.perception_factories()
@@ -126,7 +126,7 @@ def _live(args: argparse.Namespace, config: Any, budget: float) -> Any:
             world=None, operator=None, oracle=None, rng=np.random.default_rng(args.seed)
         )
     else:
-        from .errors import UnknownNameError
+        from ..errors import UnknownNameError
 
         raise UnknownNameError("perception for --arm ur", config.perception, ("none", *factories))
     arm = URArm(args.host)
@@ -166,9 +166,9 @@ def _table(doc: dict[str, Any]) -> str:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """``cellbrain run`` (see ``add_parser``)."""
-    from .cli import _plugins, sim_config
-    from .realtime import ShutdownSignals
-    from .runner import run_cell
+    from ..realtime import ShutdownSignals
+    from ..runner import run_cell
+    from .cell_options import load_plugins, sim_config
 
     if args.arm == "ur" and not args.host:
         raise CellbrainError("--arm ur needs --host H, the address of the robot's controller")
@@ -184,11 +184,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     for path in _watched(args) if args.watch else ():
         if not Path(path).is_file():
             raise CellbrainError(f"--watch: {path}: no such file")
-    plugins = _plugins(args)
+    plugins = load_plugins(args)
     config = sim_config(args, plugins)
     budget = min(0.5 / args.rate, args.perception_timeout)
     if args.arm == "sim":
-        from .sim.rehearsal import Rehearsal
+        from ..sim.rehearsal import Rehearsal
 
         driver: Any = Rehearsal(
             config, seed=args.seed, target=args.target, budget=budget, timeout=args.perception_timeout

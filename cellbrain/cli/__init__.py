@@ -4,17 +4,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from . import __version__
-from .arguments import MAX_TIME, SEED, whole_number
-from .errors import CellbrainError, ConfigError, Problem
-from .files import check_output_dir, check_output_file, write_atomic
-from .logs import LEVELS, configure
+from .. import __version__
+from ..arguments import MAX_TIME, SEED, whole_number
+from ..errors import CellbrainError, ConfigError, Problem
+from ..files import check_output_dir, check_output_file, write_atomic
+from ..logs import LEVELS, configure
+from .cell_options import add_cell_options, load_plugins, positive_float, sim_config
 
 EXIT_BAD_INPUT = 2
 EXIT_INCOMPLETE = 1  # simulate: some episode did not complete
@@ -30,16 +30,6 @@ class _Parser(argparse.ArgumentParser):
 _positive_int = whole_number(1)
 
 
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, found {text!r}") from None
-    if not (value > 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"expected a finite number above 0, found {text}")
-    return value
-
-
 # -- validate ---------------------------------------------------------------------------
 
 
@@ -50,7 +40,7 @@ _KINDS = (
 
 def _kind(path: Path) -> str:
     """'flags' or 'rules' from the file's top-level keys; a ``ConfigError`` if it cannot tell."""
-    from . import _yaml
+    from .. import _yaml
 
     root = _yaml.load(path)
     if root is None:
@@ -69,16 +59,9 @@ def _kind(path: Path) -> str:
     raise ConfigError(f"cannot tell the file's kind from its keys; expected {_KINDS}", path=path)
 
 
-def _plugins(args: argparse.Namespace) -> list[Any]:
-    """Load ``--plugin`` modules and installed ones, and register what they add."""
-    from .plugins import activate, installed_plugins, load_plugin
-
-    return activate([*installed_plugins(), *(load_plugin(p) for p in getattr(args, "plugin", None) or ())])
-
-
 def _warn_undrawable(flags: Any) -> None:
     """A warning for inventory colours the packaged simulator cannot draw (a real cell may not care)."""
-    from .layout import load_layout
+    from ..layout import load_layout
 
     known = load_layout().block_colours()
     for color in (c for c in flags.inventory if c not in known):
@@ -90,10 +73,10 @@ def _warn_undrawable(flags: Any) -> None:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    from .flags import load_flags
-    from .rules import load_rules
+    from ..flags import load_flags
+    from ..rules import load_rules
 
-    _plugins(args)
+    load_plugins(args)
     problems: list[Problem] = []
     flag_sets = []
     kinds: dict[Path, str] = {}
@@ -128,7 +111,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     for path, kind in kinds.items():
         if kind != "layout":
             continue
-        from .layout import load_layout
+        from ..layout import load_layout
 
         try:
             load_layout(path)
@@ -158,8 +141,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_rules_generate(args: argparse.Namespace) -> int:
-    from .flags import load_flags
-    from .generate import render
+    from ..flags import load_flags
+    from ..generate import render
 
     if args.output is not None:
         check_output_file(args.output, "-o")
@@ -177,9 +160,9 @@ def cmd_rules_generate(args: argparse.Namespace) -> int:
 
 
 def cmd_policies(args: argparse.Namespace) -> int:
-    from .policies import POLICIES, POLICY_HELP, POLICY_SOURCES
+    from ..policies import POLICIES, POLICY_HELP, POLICY_SOURCES
 
-    _plugins(args)
+    load_plugins(args)
     width = max(len(n) for n in POLICIES)
     for name in POLICIES:
         source = POLICY_SOURCES.get(name, "python")
@@ -188,7 +171,7 @@ def cmd_policies(args: argparse.Namespace) -> int:
 
 
 def cmd_schema(args: argparse.Namespace) -> int:
-    from .schema import SCHEMAS
+    from ..schema import SCHEMAS
 
     print(json.dumps(SCHEMAS[args.format](), indent=2))
     return 0
@@ -227,75 +210,9 @@ def _table(doc: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-FAULTS_HELP = (
-    "inject faults, comma-separated: dropout:LOST/EVERY (s), flicker:P, occlusion:R (m), "
-    "noise:SIGMA (m), latency:S, crash:perception@T|crash:policy@T, arm@T "
-    "(e.g. dropout:1/2.5,noise:0.01; see docs/faults.md)"
-)
-
-
-def _policy_help() -> str:
-    """The --policy help, from the registry (plugins add theirs with --plugin)."""
-    from .policies import POLICIES
-
-    return f"{', '.join(POLICIES.names())} (default rules), or a plugin's (cellbrain policies --plugin P)"
-
-
-def _operator_help() -> str:
-    """The --operator help, from the packaged profiles."""
-    from . import _yaml
-    from .assets import asset
-
-    root = _yaml.load(asset("sim", "operators.yaml"))
-    names = sorted(root.value["profiles"].value) if root is not None else []
-    return f"operator profile: {', '.join(names)} (default default; sim/operators.yaml)"
-
-
-def sim_config(args: argparse.Namespace, plugins: list[Any]) -> Any:
-    """The ``SimConfig`` of ``simulate``'s and ``run``'s cell options (bad input: exit 2)."""
-    from .assets import default_flags_path
-    from .faults import parse_faults
-    from .flags import load_flags
-    from .policies import POLICIES
-    from .sim import SimConfig, load_layout, profile
-    from .sim.episode import simulation_rules
-    from .sim.render import check_realism
-
-    check_realism(args.realism, [args.perception])
-    flags = load_flags(args.flags or default_flags_path())
-    rules = simulation_rules(flags, flags_file=args.flags, rules_file=args.rules, policy=args.policy)
-    if args.flags and not args.rules and args.policy == "rules":
-        print(f"cellbrain: no --rules given: using rules generated from {args.flags}", file=sys.stderr)
-    if args.target is not None:
-        flags.flag(args.target)  # unknown flag: one-line error with a suggestion
-    if (args.store or args.operator_id) and args.policy not in ("learned", "expected"):
-        raise CellbrainError("--store and --operator-id apply to --policy learned or expected")
-    operator_flags = load_flags(args.operator_flags) if args.operator_flags else None
-    POLICIES.get(args.policy)
-    return SimConfig(
-        flags=flags,
-        rules=rules,
-        policy=args.policy,
-        perception=args.perception,
-        layout=load_layout(args.layout),
-        operator=profile(args.operator),
-        noise=args.noise,
-        gui=args.gui,
-        max_time=getattr(args, "max_time", 240.0),
-        realism=args.realism,
-        plugins=plugins,
-        store=args.store,
-        operator_id=args.operator_id or "default",
-        prior_strength=args.prior_strength,
-        operator_flags=operator_flags,
-        physics=args.physics,
-        faults=parse_faults(args.faults) if args.faults else None,
-    )
-
-
 def cmd_simulate(args: argparse.Namespace) -> int:
     args.perception = args.perception or "oracle"
-    plugins = _plugins(args)
+    plugins = load_plugins(args)
     if args.record and args.trace:
         raise CellbrainError("give --record DIR (with video) or --trace DIR (without), not both")
     if (args.rerun or args.timeline != "jsonl") and not (args.record or args.trace):
@@ -309,8 +226,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         raise CellbrainError(
             "--faults hang:perception@T needs cellbrain run (its watchdog); simulate would wait for ever"
         )
-    from .progress import Progress
-    from .sim import Simulation, summarize
+    from ..progress import Progress
+    from ..sim import Simulation, summarize
 
     results = []
     interrupted: CellbrainError | None = None
@@ -320,7 +237,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     try:
         sim.setup()
         if args.record:
-            from .sim.record import Recorder
+            from ..sim.record import Recorder
 
             recorder = Recorder(
                 sim, Path(args.record), rerun=args.rerun, timeline=args.timeline, video=args.video
@@ -366,10 +283,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    from .assets import asset, default_flags_path
-    from .flags import load_flags
-    from .layout import load_layout
-    from .sim.calibrate import calibrate_layout, render_section, write_ranges
+    from ..assets import asset, default_flags_path
+    from ..flags import load_flags
+    from ..layout import load_layout
+    from ..sim.calibrate import calibrate_layout, render_section, write_ranges
 
     if not (args.layout or args.out or args.dry_run):
         raise CellbrainError(
@@ -395,13 +312,13 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
 
 def _grasp_data(spec: str, seed: int, layout: str = "auto", classes: tuple[str, ...] | None = None) -> Any:
-    from .grasp import OBJECTS, load_dataset
+    from ..grasp import OBJECTS, load_dataset
 
     if spec == "synthetic":
         import tempfile
 
-        from .grasp import write_dataset
-        from .grasp.synth import generate
+        from ..grasp import write_dataset
+        from ..grasp.synth import generate
 
         with tempfile.TemporaryDirectory() as tmp:
             write_dataset(tmp, generate(seed=seed))
@@ -424,8 +341,8 @@ SYNTH_MANIFEST = "synth.json"  # how `grasp synth` made a folder; copied into mo
 
 
 def cmd_grasp_synth(args: argparse.Namespace) -> int:
-    from .grasp import write_dataset
-    from .grasp.synth import generate
+    from ..grasp import write_dataset
+    from ..grasp.synth import generate
 
     settings = {"users": args.users, "sessions": args.sessions, "frames": args.frames, "seed": args.seed}
     check_output_dir(args.out, "--out")
@@ -438,8 +355,8 @@ def cmd_grasp_synth(args: argparse.Namespace) -> int:
 
 def cmd_grasp_evaluate(args: argparse.Namespace) -> int:
     _need_torch()
-    from .grasp.evaluate import evaluate, plot, splits, table
-    from .progress import Progress
+    from ..grasp.evaluate import evaluate, plot, splits, table
+    from ..progress import Progress
 
     ds = _grasp_data(args.data, args.seed, args.layout)
     curves: dict[str, list[tuple[float, float]]] = {}
@@ -471,14 +388,14 @@ def cmd_grasp_evaluate(args: argparse.Namespace) -> int:
 
 def cmd_grasp_train(args: argparse.Namespace) -> int:
     _need_torch()
-    from .grasp.models import THESIS_PARAMETERS, parameters
-    from .grasp.store import save_model
-    from .grasp.train import SETTINGS, predict, scores, stratified_split, train
+    from ..grasp.models import THESIS_PARAMETERS, parameters
+    from ..grasp.store import save_model
+    from ..grasp.train import SETTINGS, predict, scores, stratified_split, train
 
     check_output_file(args.out, "--out")
     ds = _grasp_data(args.data, args.seed, args.layout)
     evals = [_grasp_data(d, args.seed, args.layout, ds.classes) for d in args.eval or ()]
-    from .progress import Progress
+    from ..progress import Progress
 
     tr, va, te = stratified_split(ds.labels, args.seed)
     epochs = args.max_epochs or int(SETTINGS[args.arch]["epochs"])
@@ -547,8 +464,8 @@ def _judge(model: Any, classes: tuple[str, ...], ds: Any, stream: bool) -> dict[
     """The ``grasp predict --json`` document of a model on a labelled dataset."""
     import numpy as np
 
-    from .grasp.stream import replay, stream_accuracy
-    from .grasp.train import predict, scores
+    from ..grasp.stream import replay, stream_accuracy
+    from ..grasp.train import predict, scores
 
     probs = predict(model, ds.x)
     pred = probs.argmax(axis=1)
@@ -580,8 +497,8 @@ def _judge(model: Any, classes: tuple[str, ...], ds: Any, stream: bool) -> dict[
 
 def cmd_grasp_predict(args: argparse.Namespace) -> int:
     _need_torch()
-    from .grasp.store import load_model
-    from .grasp.train import predict
+    from ..grasp.store import load_model
+    from ..grasp.train import predict
 
     model, classes, _ = load_model(args.model)
     ds = _grasp_data(args.data, 0, args.layout, classes)
@@ -603,9 +520,9 @@ def cmd_grasp_predict(args: argparse.Namespace) -> int:
 
 def cmd_grasp_enroll(args: argparse.Namespace) -> int:
     _need_torch()
-    from .grasp.enroll import METHOD, choose, enroll
-    from .grasp.store import load_model, save_model
-    from .grasp.train import predict, scores
+    from ..grasp.enroll import METHOD, choose, enroll
+    from ..grasp.store import load_model, save_model
+    from ..grasp.train import predict, scores
 
     check_output_file(args.out, "--out")
     model, classes, base_card = load_model(args.model)
@@ -659,63 +576,6 @@ def cmd_grasp_enroll(args: argparse.Namespace) -> int:
 Command = Callable[[argparse.Namespace], int]
 
 
-def add_cell_options(p: argparse.ArgumentParser) -> None:
-    """The options that say what cell to build (``simulate`` and ``run``)."""
-    p.add_argument("--flags", metavar="F", help="flag file (default: the packaged flags/default.yaml)")
-    p.add_argument(
-        "--rules",
-        metavar="R",
-        help="rule file (default: the packaged rules/default.yaml; with --flags F, rules generated from F)",
-    )
-    p.add_argument("--policy", default="rules", help=_policy_help())
-    p.add_argument(
-        "--target", metavar="FLAG", help="every episode builds this flag (default: drawn by weight)"
-    )
-    p.add_argument("--seed", type=SEED, default=0, metavar="S")
-    p.add_argument(
-        "--perception",
-        metavar="NAME",
-        help="oracle (default), camera, or a plugin's; run --arm ur: none (default) or a plugin's",
-    )
-    p.add_argument(
-        "--plugin",
-        action="append",
-        metavar="PATH.py|MODULE",
-        help="load a plugin (rules, machine, policies, conditions, perception); repeatable",
-    )
-    p.add_argument("--operator", default="default", metavar="PROFILE", help=_operator_help())
-    p.add_argument("--noise", action="store_true", help="add MediaPipe-like hand detection dropouts")
-    p.add_argument("--faults", metavar="SPEC", help=FAULTS_HELP)
-    p.add_argument("--layout", metavar="FILE", help="cell layout file (default: the packaged sim/cell.yaml)")
-    p.add_argument("--realism", metavar="OPTS", help="camera perception: lighting,noise,occlusion")
-    p.add_argument("--gui", action="store_true", help="show the pybullet window")
-    p.add_argument(
-        "--physics",
-        choices=("physics", "kinematic"),
-        default="physics",
-        help="kinematic: the arm follows its trajectories exactly, no dynamics (much faster)",
-    )
-    p.add_argument(
-        "--store",
-        metavar="URL",
-        help="learned policy: SQLAlchemy URL of the flag counts "
-        "(default sqlite:///$XDG_DATA_HOME/cellbrain/flag_counts.db)",
-    )
-    p.add_argument("--operator-id", metavar="NAME", help="learned policy: whose counts (default: default)")
-    p.add_argument(
-        "--prior-strength",
-        type=_positive_float,
-        default=10.0,
-        metavar="N",
-        help="learned policy: the flag file's weights count as N built flags (default 10)",
-    )
-    p.add_argument(
-        "--operator-flags",
-        metavar="FILE",
-        help="the simulated operator draws its flags from this file's weights",
-    )
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="cellbrain", description="Run a human-robot collaborative cell from a rule engine.")
     parser.add_argument("--version", action="version", version=f"cellbrain {__version__}")
@@ -763,11 +623,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=cmd_simulate)
 
-    from .run_command import add_parser as add_run_parser
+    from .run import add_parser as add_run_parser
 
     add_run_parser(sub, add_cell_options)
 
-    from .sweep.command import add_parsers as add_sweep_parsers
+    from ..sweep.command import add_parsers as add_sweep_parsers
 
     add_sweep_parsers(sub, whole_number)
 
@@ -838,7 +698,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--session", type=whole_number(0), metavar="N", help="session to enrol from (default: the first)"
     )
     g.add_argument(
-        "--seconds", type=_positive_float, default=10.0, metavar="S", help="seconds per object (default 10)"
+        "--seconds", type=positive_float, default=10.0, metavar="S", help="seconds per object (default 10)"
     )
     g.add_argument("--seed", type=SEED, default=0)
     g.add_argument("--json", action="store_true")
