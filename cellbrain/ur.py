@@ -35,6 +35,15 @@ from .logs import get_logger
 
 log = get_logger("cellbrain.ur")
 RTDE_PORT = 30004
+RECEIVE_VARIABLES = (  # what URArm reads from the controller (the receive interface asks for these only)
+    "timestamp",
+    "actual_TCP_pose",
+    "actual_TCP_speed",
+    "robot_mode",
+    "safety_mode",
+    "safety_status_bits",
+    "runtime_state",
+)
 CONNECT_TIMEOUT = 3.0  # s: an unreachable controller is reported well within 10 s
 
 
@@ -170,7 +179,7 @@ def connect_rtde(host: str, frequency: float = -1.0) -> tuple[Any, Any, Any]:
     except ImportError:
         raise CellbrainError("--arm ur needs the ur_rtde client: pip install 'cellbrain[ur]'") from None
     try:
-        receive = rtde_receive.RTDEReceiveInterface(host, frequency)
+        receive = rtde_receive.RTDEReceiveInterface(host, frequency, list(RECEIVE_VARIABLES))
         control = rtde_control.RTDEControlInterface(host, frequency)
         io = rtde_io.RTDEIOInterface(host)
     except RuntimeError as exc:
@@ -330,6 +339,7 @@ class URArm:
 
 
 __all__ = [
+    "RECEIVE_VARIABLES",
     "RTDE_PORT",
     "Gripper",
     "GripperStatus",

@@ -198,6 +198,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         driver = _live(args, config, budget)
         driver.setup()
     reload = None
+    result = None
     try:
         if args.watch:
             reload = _hot_reload(args, driver, config)
@@ -208,13 +209,14 @@ def cmd_run(args: argparse.Namespace) -> int:
             line = f"cellbrain: running {until} at {args.rate:g} Hz (--arm {args.arm})"
             print(line, file=sys.stderr, flush=True)
             result = run_cell(driver, rate=args.rate, duration=args.duration, signals=signals, reload=reload)
+            # the summary goes out before the arm is closed: closing a lost connection may not return
+            print(json.dumps(result.doc, indent=2) if args.json else _table(result.doc), flush=True)
+            if result.doc.get("fault"):
+                print(f"cellbrain: {result.doc['fault']}", file=sys.stderr, flush=True)
     finally:
         if reload is not None and reload.watcher is not None:
             reload.watcher.close()
         driver.close()
-    print(json.dumps(result.doc, indent=2) if args.json else _table(result.doc))
-    if result.doc.get("fault"):
-        print(f"cellbrain: {result.doc['fault']}", file=sys.stderr)
     return result.exit_code
 
 

@@ -1,21 +1,24 @@
-"""A loopback RTDE server: what a UR controller's port 30004 sends to ``RTDEReceiveInterface``.
+"""A loopback RTDE server: a UR controller's port 30004 for ur_rtde's receive and I/O clients.
 
 It speaks RTDE protocol version 2 as UR documents it (a 3-byte header: big-endian uint16
 size and a uint8 type; requests ``V`` protocol version, ``v`` controller version, ``O``
-output setup, ``S`` start and ``P`` pause; then ``U`` data packages at the requested
-frequency), so the real ur_rtde receive client connects to it, negotiates, and parses the
-simulated robot's state exactly as it would a controller's. It serves the variables in
-``TYPES`` (those ``cellbrain.ur.RECEIVE_VARIABLES`` asks for); input recipes and the
-controller's script are not emulated (see ``cellbrain.sim.ur_standin``).
+output setup, ``I`` input setup, ``S`` start and ``P`` pause; ``U`` data packages both
+ways), so the real ``RTDEReceiveInterface`` connects, negotiates and parses the simulated
+robot's state exactly as it would a controller's, and the real ``RTDEIOInterface``'s speed
+slider and digital outputs arrive here as they would there. It serves the outputs in
+``TYPES`` (those ``cellbrain.ur.RECEIVE_VARIABLES`` asks for). The control interface (its
+dashboard and script connections, and the URScript program that answers its commands) is
+not emulated: see ``cellbrain.sim.ur_standin``.
 
 The served state is a snapshot the owner sets with ``publish()``; the server runs in its own
-process and never touches pybullet. ``drop()`` closes every connection (a pulled
-cable); ``freeze()`` keeps them open and stops sending (a hung controller).
+process and never touches pybullet. ``drop()`` closes the streaming connections (what a
+receive client reads ends); ``freeze()`` keeps them open and stops sending (a hung
+controller).
 """
 
 from __future__ import annotations
 
-import contextlib
+import os
 import socket
 import struct
 import threading
@@ -35,6 +38,13 @@ TYPES = {
     "safety_status_bits": ("UINT32", ">I"),
     "runtime_state": ("UINT32", ">I"),
 }
+INPUT_TYPES = {  # what an input recipe may name (RTDEIOInterface's recipes), and its encoding
+    "speed_slider_mask": ("UINT32", ">I"),
+    "speed_slider_fraction": ("DOUBLE", ">d"),
+    "standard_analog_output_0": ("DOUBLE", ">d"),
+    "standard_analog_output_1": ("DOUBLE", ">d"),
+}
+INPUTS = ("speed_slider_fraction", "tool_digital_output", "standard_digital_output")
 CONTROLLER_VERSION = (5, 11, 0, 0)  # an e-Series controller (the client then asks for 500 Hz)
 
 
@@ -49,6 +59,16 @@ class RobotState:
     safety_mode: int = 1  # NORMAL
     safety_status_bits: int = 1  # bit 0: normal mode
     runtime_state: int = 2  # PLAYING
+
+
+def _input_type(name: str) -> tuple[str, str]:
+    if name in INPUT_TYPES:
+        return INPUT_TYPES[name]
+    if name.startswith("input_int_register_"):
+        return ("INT32", ">i")
+    if name.startswith("input_double_register_"):
+        return ("DOUBLE", ">d")
+    return ("UINT8", ">B")  # the digital output masks and levels, the analog output mask and type
 
 
 def _packet(kind: bytes, payload: bytes = b"") -> bytes:
@@ -109,6 +129,7 @@ class RTDEServer:
         self._shared: Any = None
         self._events: dict[str, Any] = {}
         self._connections: Any = None
+        self._inputs: Any = None
 
     def start(self) -> None:
         """Spawn the server and wait until it listens."""
@@ -118,9 +139,10 @@ class RTDEServer:
         self._shared = ctx.Array("d", _encode(RobotState()))
         self._events = {name: ctx.Event() for name in ("ready", "failed", "stop", "freeze", "drop")}
         self._connections = ctx.Value("i", 0)
+        self._inputs = ctx.Array("d", [1.0, 0.0, 0.0])  # INPUTS, as the clients last set them
         self._process = ctx.Process(
             target=_serve_forever,
-            args=(self.host, self.port, self._shared, self._events, self._connections),
+            args=(self.host, self.port, self._shared, self._events, self._connections, self._inputs),
             name="rtde-server",
             daemon=True,
         )
@@ -137,6 +159,11 @@ class RTDEServer:
         with self._shared.get_lock():
             self._shared[:] = _encode(state)
 
+    def inputs(self) -> dict[str, float]:
+        """What the clients set last: the speed slider fraction and the digital output bits."""
+        with self._inputs.get_lock():
+            return dict(zip(INPUTS, self._inputs[:], strict=True))
+
     @property
     def connections(self) -> int:
         """Clients that completed the handshake and are being served."""
@@ -147,7 +174,9 @@ class RTDEServer:
         self._events["freeze"].set()
 
     def drop(self) -> None:
-        """Close every client connection."""
+        """Close the streaming connections (the receive interfaces'); a client that only sends
+        (the I/O interface) keeps its socket: ur_rtde 1.6.5 aborts the process when an
+        ``RTDEIOInterface`` whose connection was closed under it is destroyed."""
         self._events["drop"].set()
 
     def close(self) -> None:
@@ -169,8 +198,12 @@ class RTDEServer:
         self.close()
 
 
-def _serve_forever(host: str, port: int, shared: Any, events: dict[str, Any], connections: Any) -> None:
-    """The child process: accept clients and serve each in a thread until ``stop``."""
+def _serve_forever(
+    host: str, port: int, shared: Any, events: dict[str, Any], connections: Any, inputs: Any
+) -> None:
+    """The child process: accept clients and serve each in a thread until ``stop`` (or until
+    its parent is gone: a killed test run leaves no server behind)."""
+    parent = os.getppid()
     listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
     listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     try:
@@ -181,34 +214,27 @@ def _serve_forever(host: str, port: int, shared: Any, events: dict[str, Any], co
     listener.listen()
     listener.settimeout(0.05)
     events["ready"].set()
-    conns: list[socket.socket] = []
 
     def state() -> RobotState:
         with shared.get_lock():
             return _decode(list(shared[:]))
 
-    while not events["stop"].is_set():
-        if events["drop"].is_set():
-            for conn in conns:
-                with contextlib.suppress(OSError):
-                    conn.shutdown(socket.SHUT_RDWR)
-                conn.close()
-            conns.clear()
+    while not events["stop"].is_set() and os.getppid() == parent:
         try:
             conn, _ = listener.accept()
         except TimeoutError:
             continue
         conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        conns.append(conn)
         threading.Thread(
-            target=_serve, args=(conn, state, events, connections), name="rtde-client", daemon=True
+            target=_serve, args=(conn, state, events, connections, inputs), name="rtde-client", daemon=True
         ).start()
     listener.close()
 
 
-def _serve(conn: socket.socket, state: Any, events: dict[str, Any], connections: Any) -> None:
+def _serve(conn: socket.socket, state: Any, events: dict[str, Any], connections: Any, inputs: Any) -> None:
     """One client: the handshake, then data packages until it goes or the server stops."""
     names: list[str] = []
+    recipes: dict[int, list[str]] = {}  # input recipes by id
     period = 1 / 125
     try:
         while not events["stop"].is_set():
@@ -225,7 +251,12 @@ def _serve(conn: socket.socket, state: Any, events: dict[str, Any], connections:
                 types = ",".join(TYPES[n][0] if n in TYPES else "NOT_FOUND" for n in names)
                 conn.sendall(_packet(b"O", b"\x01" + types.encode()))
             elif kind == ord("I"):
-                conn.sendall(_packet(b"I", b"\x01NOT_FOUND"))
+                recipe = len(recipes) + 1
+                recipes[recipe] = [n for n in body.decode().split(",") if n]
+                types = ",".join(_input_type(n)[0] for n in recipes[recipe])
+                conn.sendall(_packet(b"I", bytes([recipe]) + types.encode()))
+            elif kind == ord("U"):
+                _take_inputs(body, recipes, inputs)
             elif kind == ord("S"):
                 ok = all(n in TYPES for n in names)
                 conn.sendall(_packet(b"S", b"\x01" if ok else b"\x00"))
@@ -240,6 +271,30 @@ def _serve(conn: socket.socket, state: Any, events: dict[str, Any], connections:
         pass
     finally:
         conn.close()
+
+
+def _take_inputs(body: bytes, recipes: dict[int, list[str]], inputs: Any) -> None:
+    """Decode a client's data package by its recipe and keep the inputs the stand-in reads."""
+    names = recipes.get(body[0], [])
+    offset, values = 1, {}
+    for name in names:
+        fmt = _input_type(name)[1]
+        (values[name],) = struct.unpack_from(fmt, body, offset)
+        offset += struct.calcsize(fmt)
+    with inputs.get_lock():
+        if values.get("speed_slider_mask"):
+            inputs[0] = float(values["speed_slider_fraction"])
+        for i, (mask, level) in enumerate(
+            (
+                ("tool_digital_output_mask", "tool_digital_output"),
+                ("standard_digital_output_mask", "standard_digital_output"),
+            ),
+            start=1,
+        ):
+            if mask in values:
+                bits = int(inputs[i])
+                bits = (bits & ~values[mask]) | (values[level] & values[mask])
+                inputs[i] = float(bits)
 
 
 def _stream(conn: socket.socket, names: list[str], period: float, state: Any, events: dict[str, Any]) -> None:

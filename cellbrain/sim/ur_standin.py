@@ -1,15 +1,21 @@
-"""A stand-in for a UR controller: ur_rtde's interfaces, method for method, on the pybullet UR10e.
+"""A stand-in for a UR controller behind ur_rtde's interfaces, on the pybullet UR10e.
 
 ``cellbrain.ur.URArm`` talks to three objects: ``RTDEControlInterface``,
-``RTDEReceiveInterface`` and ``RTDEIOInterface``. ``StandInController`` provides the methods
-of those that ``URArm`` calls, with **the same names, parameters and defaults as the
-installed ur_rtde** (``tests/test_ur.py`` compares them with the package's own signatures,
-so an API change of ur_rtde fails a test), backed by the simulator's arm. It is what the
-UR backend's tests and ``check_arm`` run against; it does not speak RTDE on the wire, so
-ur_rtde's own networking, the controller's script and real joint dynamics stay unverified
-without a robot (or URSim).
+``RTDEReceiveInterface`` and ``RTDEIOInterface``. With an ``RTDEServer``
+(``cellbrain.sim.rtde_server``), ``StandInController.connect`` returns **ur_rtde's own
+receive and I/O clients**, connected over loopback to a server that serves this simulated
+robot: the real client code reads the tool pose, speed, timestamp and safety bits, and sets
+the speed slider and the gripper's tool output, on the wire. The control interface is the
+one part stood in for: ``StandInControl`` has the methods ``URArm`` calls with **the same
+names, parameters and defaults as the installed ur_rtde** (``tests/sim/test_ur.py`` compares
+them with the package's own signatures, so an API change fails a test). Without a server,
+all three are stand-ins (fast unit tests).
 
-Faults a real connection has: ``drop()`` (the connection goes), ``freeze()`` (data stop
+What stays unverified without a robot (or URSim): ur_rtde's control connection (dashboard,
+script upload, the URScript program and its command registers), real joint dynamics and
+stopping distances, the controller's own protective stop, and the frames of a real mounting.
+
+Faults a real connection has: ``drop()`` (the data stream ends), ``freeze()`` (data stop
 arriving), and the controller's watchdog: after ``setWatchdog(f)``, a client that does not
 call ``kickWatchdog()`` within 1/f s of simulated time has its robot stopped.
 """
@@ -22,6 +28,7 @@ from typing import Any
 from ..arm import Pose
 from ..ur import from_controller, to_controller
 from .arm import PybulletArm
+from .rtde_server import RobotState, RTDEServer
 from .world import PHYSICS_HZ, SimWorld
 
 
@@ -30,9 +37,16 @@ class StandInController:
     its (control, receive, io) interfaces."""
 
     def __init__(
-        self, world: SimWorld, arm: PybulletArm, *, nominal_tool_speed: float = 1.0, base_yaw: float = math.pi
+        self,
+        world: SimWorld,
+        arm: PybulletArm,
+        *,
+        nominal_tool_speed: float = 1.0,
+        base_yaw: float = math.pi,
+        server: RTDEServer | None = None,
     ) -> None:
         self.world = world
+        self.server = server  # serve the receive and I/O interfaces over RTDE (see the module doc)
         self.arm = arm
         self.nominal_tool_speed = nominal_tool_speed
         self.base_yaw = base_yaw
@@ -47,18 +61,57 @@ class StandInController:
         self._stamp = 0.0
 
     def connect(self, host: str) -> tuple[Any, Any, Any]:
-        """The three interfaces, as ``cellbrain.ur.connect_rtde`` would return them."""
+        """The three interfaces, as ``cellbrain.ur.connect_rtde`` would return them: with a
+        ``server``, the receive and I/O interfaces are ur_rtde's own, connected to it."""
         self.connected = True
         self.last_kick = self.world.t
-        return StandInControl(self), StandInReceive(self), StandInIO(self)
+        if self.server is None:
+            return StandInControl(self), StandInReceive(self), StandInIO(self)
+        import rtde_io
+        import rtde_receive
+
+        from ..ur import RECEIVE_VARIABLES
+
+        self.publish()
+        receive = rtde_receive.RTDEReceiveInterface(host, 125.0, list(RECEIVE_VARIABLES))
+        return StandInControl(self), receive, rtde_io.RTDEIOInterface(host)
+
+    def publish(self) -> None:
+        """Send the robot's state to the RTDE server and take the inputs its clients set."""
+        server = self.server
+        if server is None:
+            return
+        if not self.frozen:
+            server.publish(RobotState(self.world.t, tuple(self.tool_pose()), tuple(self.tool_speed())))
+        inputs = server.inputs()
+        if inputs["speed_slider_fraction"] != self.slider:
+            self.set_slider(inputs["speed_slider_fraction"])
+        closed = bool(int(inputs["tool_digital_output"]) & 1)
+        if closed != self.tool_outputs.get(0, False):
+            self.set_tool_output(0, closed)
+
+    def set_slider(self, fraction: float) -> None:
+        """The controller's speed slider: the tool is kept below ``fraction`` of nominal speed."""
+        self.slider = fraction
+        self.arm.limit_speed(None if fraction >= 1.0 else fraction * self.nominal_tool_speed)
+
+    def set_tool_output(self, output: int, level: bool) -> None:
+        """A tool digital output; output 0 is the gripper (on: closed)."""
+        self.tool_outputs[output] = level
+        if output == 0:
+            (self.arm.grasp if level else self.arm.release)()
 
     def drop(self) -> None:
         """The connection drops (a cable pulled, the controller rebooting)."""
         self.connected = False
+        if self.server is not None:
+            self.server.drop()
 
     def freeze(self) -> None:
         """The data stop arriving (the controller hangs; the socket stays open)."""
         self.frozen = True
+        if self.server is not None:
+            self.server.freeze()
 
     def advance(self, dt: float) -> None:
         """Advance the simulated robot by ``dt`` seconds (and run the controller's watchdog)."""
@@ -74,10 +127,23 @@ class StandInController:
                 self.world.step()
         if not self.frozen:
             self._stamp = self.world.t
+        self.publish()
         period = self.watchdog_period
         if period is not None and not self.watchdog_tripped and self.world.t - self.last_kick > period:
             self.watchdog_tripped = True  # the controller's script halts the robot
             self.arm.stop("controlled")
+
+    def tool_pose(self) -> list[float]:
+        """The tool pose in the controller's frame, ``[x, y, z, rx, ry, rz]``."""
+        (x, y, z), rot = self.arm.tcp_pose()
+        yaw = math.atan2(float(rot[1, 0]), float(rot[0, 0]))
+        return to_controller(Pose(float(x), float(y), float(z), yaw), self.base_yaw)
+
+    def tool_speed(self) -> list[float]:
+        """The tool speed in the controller's frame (linear only; no tool rotation here)."""
+        _, (vx, vy, vz) = self.arm.tcp_motion()
+        co, si = math.cos(self.base_yaw), math.sin(self.base_yaw)
+        return [co * vx - si * vy, si * vx + co * vy, vz, 0.0, 0.0, 0.0]
 
     def _check(self, call: str) -> None:
         self.calls.append(call)
@@ -164,18 +230,12 @@ class StandInReceive:
         return False
 
     def getActualTCPPose(self) -> list[float]:
-        c = self._c
-        c._check("getActualTCPPose")
-        (x, y, z), rot = c.arm.tcp_pose()
-        yaw = math.atan2(float(rot[1, 0]), float(rot[0, 0]))
-        return to_controller(Pose(float(x), float(y), float(z), yaw), c.base_yaw)
+        self._c._check("getActualTCPPose")
+        return self._c.tool_pose()
 
     def getActualTCPSpeed(self) -> list[float]:
-        c = self._c
-        c._check("getActualTCPSpeed")
-        _, (vx, vy, vz) = c.arm.tcp_motion()
-        co, si = math.cos(c.base_yaw), math.sin(c.base_yaw)
-        return [co * vx - si * vy, si * vx + co * vy, vz, 0.0, 0.0, 0.0]
+        self._c._check("getActualTCPSpeed")
+        return self._c.tool_speed()
 
 
 class StandInIO:
@@ -188,18 +248,13 @@ class StandInIO:
         self._c.connected = False
 
     def setSpeedSlider(self, arg0: float) -> bool:
-        c = self._c
-        c._check("setSpeedSlider")
-        c.slider = arg0
-        c.arm.limit_speed(None if arg0 >= 1.0 else arg0 * c.nominal_tool_speed)
+        self._c._check("setSpeedSlider")
+        self._c.set_slider(arg0)
         return True
 
     def setToolDigitalOut(self, arg0: int, arg1: bool) -> bool:
-        c = self._c
-        c._check("setToolDigitalOut")
-        c.tool_outputs[arg0] = arg1
-        if arg0 == 0:
-            (c.arm.grasp if arg1 else c.arm.release)()
+        self._c._check("setToolDigitalOut")
+        self._c.set_tool_output(arg0, arg1)
         return True
 
 

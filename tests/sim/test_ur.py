@@ -192,3 +192,99 @@ def test_run_against_an_unreachable_robot_is_one_line_and_exit_2_in_under_10_s()
         "cellbrain: error: cannot reach the UR controller at 127.0.0.1:30004 (Connection refused); "
         "check that the robot is on, in remote control, and that --host is its address"
     ]
+
+
+# -- ur_rtde's own receive and I/O clients, on the wire, against the RTDE stand-in ------------
+
+WIRE_HOST = "127.0.0.7"  # a loopback address of its own: 127.0.0.1:30004 stays closed
+
+
+def wait_until(condition, what: str, limit: float = 10.0) -> None:
+    """Wait for the RTDE stream to carry a change (a condition, not a duration)."""
+    deadline = time.monotonic() + limit
+    while not condition():
+        if time.monotonic() > deadline:
+            pytest.fail(f"the RTDE stand-in did not deliver {what} within {limit:g} s")
+        time.sleep(0.002)
+
+
+@pytest.fixture
+def wired(world, arm):
+    from cellbrain.sim.rtde_server import RTDEServer
+
+    server = RTDEServer(WIRE_HOST)
+    server.start()
+    controller = StandInController(world, arm, server=server)
+    ur = URArm(WIRE_HOST, connect=controller.connect, clock=lambda: world.t, check_host=False)
+    ur.setup()
+
+    def step(dt: float) -> None:
+        controller.advance(dt)
+        if not controller.frozen and controller.connected:
+            wait_until(lambda: ur.receive.getTimestamp() == world.t, "the new state")
+
+    yield controller, ur, step, server
+    ur.close()
+    server.close()
+
+
+def test_the_real_receive_client_reads_the_simulated_robot(wired, world):
+    controller, ur, step, server = wired
+    assert type(ur.receive).__module__ == "rtde_receive" and type(ur.io).__module__ == "rtde_io"
+    step(0.1)
+    tool = ur.status().tool
+    (x, y, z), _ = controller.arm.tcp_pose()
+    assert tool == pytest.approx((x, y, z), abs=1e-9)
+    assert server.connections == 1
+
+
+def test_check_arm_passes_over_the_wire(wired):
+    _, ur, step, _ = wired
+    check_arm(ur, step)
+
+
+def test_the_speed_slider_and_gripper_reach_the_controller_through_rtde_io(wired):
+    controller, ur, step, server = wired
+    ur.limit_speed(0.25)
+    wait_until(lambda: server.inputs()["speed_slider_fraction"] == 0.25, "the speed slider")
+    ur.grasp()
+    wait_until(lambda: server.inputs()["tool_digital_output"] == 1.0, "the tool output")
+    step(0.1)
+    assert controller.slider == 0.25 and controller.tool_outputs[0] is True
+
+
+def test_a_dropped_stream_is_seen_by_the_real_client_and_faults_the_cell(wired, world, flags):
+    controller, ur, step, _ = wired
+
+    class Clock:
+        def now(self) -> float:
+            return world.t
+
+    cell = Cell(
+        engine=Engine(make_policy("reactive", flags=flags)),
+        machine=StateMachine(ur, world.workspace),
+        perception=type("Sees", (), {"observe": lambda self, t: Observation(t=t, hand=(0.9, 1.6, 0.1))})(),
+        clock=Clock(),
+        monitor=SeparationMonitor(),
+    )
+    cell.setup()
+    cell.tick()
+    controller.drop()
+    wait_until(lambda: not ur.receive.isConnected(), "the end of the stream")
+    step(0.1)
+    cell.tick()
+    assert cell.fault is not None
+    assert (
+        "RobotConnectionError: the connection to the UR controller at 127.0.0.7 dropped" in cell.fault.message
+    )
+
+
+def test_a_frozen_stream_is_a_controller_that_stopped_answering(wired):
+    controller, ur, step, _ = wired
+    step(0.1)
+    ur.status()
+    controller.freeze()
+    with pytest.raises(RobotConnectionError, match="stopped answering: no new data for"):
+        for _ in range(20):
+            step(0.1)
+            ur.status()
