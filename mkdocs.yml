@@ -15,6 +15,7 @@ nav:
       - Comparing policies at scale: tutorials/sweeps.md
   - Safety and the decision loop: loop.md
   - Fault injection: faults.md
+  - From simulation to your robot: real_cell.md
   - How the package is layered: layers.md
   - API reference: reference.md
 plugins:

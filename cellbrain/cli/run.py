@@ -198,7 +198,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         driver = _live(args, config, budget)
         driver.setup()
     reload = None
-    result = None
     try:
         if args.watch:
             reload = _hot_reload(args, driver, config)
