@@ -261,7 +261,8 @@ class URArm:
         for part in (self.receive, self.io):
             with contextlib.suppress(RuntimeError):
                 part.disconnect()
-        self.control = None
+        # let the clients go now, while the controller may still answer their destructors
+        self.control = self.receive = self.io = None
 
     def _need(self) -> Any:
         if self.control is None:

@@ -69,3 +69,46 @@ def down_rotation(yaw: float) -> Matrix:
 
 def within_limits(q: NDArray[np.float64]) -> bool:
     return bool(np.all(q >= LOWER - 1e-9) and np.all(q <= UPPER + 1e-9))
+
+
+def solve(
+    position: NDArray[np.float64],
+    rotation: Matrix,
+    seed: NDArray[np.float64],
+    *,
+    iterations: int = 60,
+    tolerance: tuple[float, float] = (1e-3, math.radians(0.5)),
+) -> NDArray[np.float64] | None:
+    """Joint angles reaching a TCP pose (base_link), by damped least squares from ``seed``.
+
+    Pure numpy on the DH model (no pybullet): what a controller stand-in in another process
+    can answer "has this pose a solution?" with. ``None`` when it does not converge within
+    ``tolerance`` (m, rad) or leaves the joint limits.
+    """
+    q = np.array(seed, dtype=float)
+    for _ in range(iterations):
+        t = forward(q)
+        dp = position - t[:3, 3]
+        r = rotation @ t[:3, :3].T
+        angle = math.acos(max(-1.0, min(1.0, (np.trace(r) - 1) / 2)))
+        if angle < 1e-9:
+            dw = np.zeros(3)
+        else:
+            axis = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]]) / (2 * math.sin(angle))
+            dw = axis * angle
+        if np.linalg.norm(dp) < tolerance[0] * 0.1 and angle < tolerance[1] * 0.1:
+            break
+        jac = np.zeros((6, 6))
+        for i in range(6):
+            dq = q.copy()
+            dq[i] += 1e-6
+            ti = forward(dq)
+            jac[:3, i] = (ti[:3, 3] - t[:3, 3]) / 1e-6
+            ri = ti[:3, :3] @ t[:3, :3].T
+            jac[3:, i] = np.array([ri[2, 1] - ri[1, 2], ri[0, 2] - ri[2, 0], ri[1, 0] - ri[0, 1]]) / 2e-6
+        err = np.concatenate([dp, dw])
+        q = q + jac.T @ np.linalg.solve(jac @ jac.T + 1e-4 * np.eye(6), err)
+    dp_final, angle_final = pose_error(forward(q), position, rotation)
+    if dp_final > tolerance[0] or angle_final > tolerance[1] or not within_limits(q):
+        return None
+    return q

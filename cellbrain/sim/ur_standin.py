@@ -28,7 +28,7 @@ from typing import Any
 from ..arm import Pose
 from ..ur import from_controller, to_controller
 from .arm import PybulletArm
-from .rtde_server import RobotState, RTDEServer
+from .ur_server import RobotState, URServer
 from .world import PHYSICS_HZ, SimWorld
 
 
@@ -43,10 +43,12 @@ class StandInController:
         *,
         nominal_tool_speed: float = 1.0,
         base_yaw: float = math.pi,
-        server: RTDEServer | None = None,
+        server: URServer | None = None,
     ) -> None:
         self.world = world
-        self.server = server  # serve the receive and I/O interfaces over RTDE (see the module doc)
+        self.server = server  # ur_rtde's own clients, over loopback (see the module doc)
+        self._op = -1  # the asynchronous operation under way (server mode)
+        self._finished = -1
         self.arm = arm
         self.nominal_tool_speed = nominal_tool_speed
         self.base_yaw = base_yaw
@@ -62,33 +64,49 @@ class StandInController:
 
     def connect(self, host: str) -> tuple[Any, Any, Any]:
         """The three interfaces, as ``cellbrain.ur.connect_rtde`` would return them: with a
-        ``server``, the receive and I/O interfaces are ur_rtde's own, connected to it."""
+        ``server``, ur_rtde's own clients, connected to it."""
         self.connected = True
         self.last_kick = self.world.t
         if self.server is None:
             return StandInControl(self), StandInReceive(self), StandInIO(self)
-        import rtde_io
-        import rtde_receive
-
-        from ..ur import RECEIVE_VARIABLES
+        from ..ur import connect_rtde
 
         self.publish()
-        receive = rtde_receive.RTDEReceiveInterface(host, 125.0, list(RECEIVE_VARIABLES))
-        return StandInControl(self), receive, rtde_io.RTDEIOInterface(host)
+        return connect_rtde(host)
 
     def publish(self) -> None:
-        """Send the robot's state to the RTDE server and take the inputs its clients set."""
+        """Serve the robot's state, and do what the clients asked for (server mode)."""
         server = self.server
         if server is None:
             return
-        if not self.frozen:
-            server.publish(RobotState(self.world.t, tuple(self.tool_pose()), tuple(self.tool_speed())))
+        for command in server.commands():
+            if command[0] == "move":
+                _, pose, _, _, op = command
+                self.arm.move(from_controller(list(pose), self.base_yaw))
+                self._op = op
+                if self.arm.error is not None:
+                    self._finished = op
+            else:
+                _, deceleration, op = command
+                self.arm.stop("controlled" if deceleration >= 4.0 else "smooth")
+                self._op = op if op >= 0 else self._op
+        if self.arm.plan is None:
+            self._finished = self._op
+        self.watchdog_tripped = self.watchdog_tripped or server.tripped()
         inputs = server.inputs()
         if inputs["speed_slider_fraction"] != self.slider:
             self.set_slider(inputs["speed_slider_fraction"])
         closed = bool(int(inputs["tool_digital_output"]) & 1)
         if closed != self.tool_outputs.get(0, False):
             self.set_tool_output(0, closed)
+        state = RobotState(
+            timestamp=self.world.t,
+            actual_TCP_pose=tuple(self.tool_pose()),
+            actual_TCP_speed=tuple(self.tool_speed()),
+            actual_q=tuple(float(v) for v in self.arm.q),
+            finished_op=self._finished,
+        )
+        server.publish(state)
 
     def set_slider(self, fraction: float) -> None:
         """The controller's speed slider: the tool is kept below ``fraction`` of nominal speed."""
@@ -127,7 +145,7 @@ class StandInController:
                 self.world.step()
         if not self.frozen:
             self._stamp = self.world.t
-        self.publish()
+            self.publish()
         period = self.watchdog_period
         if period is not None and not self.watchdog_tripped and self.world.t - self.last_kick > period:
             self.watchdog_tripped = True  # the controller's script halts the robot

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import inspect
 import math
 import re
@@ -194,7 +195,7 @@ def test_run_against_an_unreachable_robot_is_one_line_and_exit_2_in_under_10_s()
     ]
 
 
-# -- ur_rtde's own receive and I/O clients, on the wire, against the RTDE stand-in ------------
+# -- ur_rtde's own clients (control, receive, I/O), on the wire, against the controller stand-in --
 
 WIRE_HOST = "127.0.0.7"  # a loopback address of its own: 127.0.0.1:30004 stays closed
 
@@ -210,12 +211,12 @@ def wait_until(condition, what: str, limit: float = 10.0) -> None:
 
 @pytest.fixture
 def wired(world, arm):
-    from cellbrain.sim.rtde_server import RTDEServer
+    from cellbrain.sim.ur_server import URServer
 
-    server = RTDEServer(WIRE_HOST)
+    server = URServer(WIRE_HOST)
     server.start()
     controller = StandInController(world, arm, server=server)
-    ur = URArm(WIRE_HOST, connect=controller.connect, clock=lambda: world.t, check_host=False)
+    ur = URArm(WIRE_HOST, connect=controller.connect, clock=lambda: world.t)
     ur.setup()
 
     def step(dt: float) -> None:
@@ -224,18 +225,33 @@ def wired(world, arm):
             wait_until(lambda: ur.receive.getTimestamp() == world.t, "the new state")
 
     yield controller, ur, step, server
-    ur.close()
+    ur.close()  # the clients go before the server does: ur_rtde's threads outlive a lost server badly
+    gc.collect()
     server.close()
 
 
-def test_the_real_receive_client_reads_the_simulated_robot(wired, world):
+def test_the_real_clients_drive_and_read_the_simulated_robot(wired, world):
     controller, ur, step, server = wired
-    assert type(ur.receive).__module__ == "rtde_receive" and type(ur.io).__module__ == "rtde_io"
+    modules = {type(part).__module__ for part in (ur.control, ur.receive, ur.io)}
+    assert modules == {"rtde_control", "rtde_receive", "rtde_io"}
     step(0.1)
     tool = ur.status().tool
     (x, y, z), _ = controller.arm.tcp_pose()
     assert tool == pytest.approx((x, y, z), abs=1e-9)
-    assert server.connections == 1
+    target = Pose(x, y, z + 0.1)
+    ur.move(target)
+    assert ur.status().busy  # the asynchronous move is under way as soon as moveJ_IK returns
+    for _ in range(100):
+        step(0.1)
+        if not ur.status().busy:
+            break
+    assert Pose(*ur.status().tool).distance(target) < 0.002
+
+
+def test_an_unreachable_pose_is_refused_by_the_controllers_ik(wired):
+    _, ur, _, _ = wired
+    ur.move(Pose(3.0, 0.0, 0.2))
+    assert ur.status().error == "no inverse kinematics solution for Pose(x=3.0, y=0.0, z=0.2, yaw=0.0)"
 
 
 def test_check_arm_passes_over_the_wire(wired):
@@ -279,6 +295,18 @@ def test_a_dropped_stream_is_seen_by_the_real_client_and_faults_the_cell(wired, 
     )
 
 
+def test_the_controllers_watchdog_halts_a_cell_that_went_silent(wired, world):
+    controller, ur, step, server = wired
+    ur.move(Pose(0.1, 0.4, 0.6))
+    ur.status()  # the last kick
+    wait_until(lambda: controller.advance(0.1) or server.tripped(), "the watchdog's trip")
+    controller.advance(0.1)
+    assert controller.watchdog_tripped
+    for _ in range(30):
+        controller.advance(0.1)
+    assert controller.arm.plan is None  # the controller stopped it
+
+
 def test_a_frozen_stream_is_a_controller_that_stopped_answering(wired):
     controller, ur, step, _ = wired
     step(0.1)
@@ -288,3 +316,49 @@ def test_a_frozen_stream_is_a_controller_that_stopped_answering(wired):
         for _ in range(20):
             step(0.1)
             ur.status()
+
+
+def test_run_arm_ur_through_the_real_clients_ends_its_duration_and_stops_the_arm(flags):
+    """`cellbrain run --arm ur` end to end: a robot at rest behind the controller stand-in."""
+    import json
+    import threading
+
+    from cellbrain.sim.ur_server import RobotState, URServer
+
+    tool = to_controller(Pose(0.05, 0.35, 0.45), math.pi)
+    with URServer(WIRE_HOST) as server:
+        done = threading.Event()
+        commands: list[tuple] = []
+
+        def robot_at_rest() -> None:  # data keep coming, as a robot's do; a stop ends at once
+            start, finished = time.monotonic(), -1
+            while not done.wait(0.008):
+                for command in server.commands():
+                    commands.append(command)
+                    finished = command[-1]
+                state = RobotState(time.monotonic() - start, tuple(tool), finished_op=finished)
+                server.publish(state)
+
+        threading.Thread(target=robot_at_rest, daemon=True).start()
+        proc = subprocess.run(
+            [
+                *(sys.executable, "-m", "cellbrain"),
+                "run",
+                "--arm",
+                "ur",
+                "--host",
+                WIRE_HOST,
+                "--duration",
+                "2",
+            ]
+            + ["--json"],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        done.set()
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads(proc.stdout)
+    assert (doc["ticks"], doc["faults"], doc["exit_reason"]) == (20, 0, "duration")
+    assert doc["arm_at_rest"] is True
+    assert ("stop", 8.0, 1) in commands  # the final controlled stop went through stopJ
