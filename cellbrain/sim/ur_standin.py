@@ -1,23 +1,22 @@
-"""A stand-in for a UR controller behind ur_rtde's interfaces, on the pybullet UR10e.
+"""The simulated UR10e behind ur_rtde's interfaces.
 
 ``cellbrain.ur.URArm`` talks to three objects: ``RTDEControlInterface``,
-``RTDEReceiveInterface`` and ``RTDEIOInterface``. With an ``RTDEServer``
-(``cellbrain.sim.rtde_server``), ``StandInController.connect`` returns **ur_rtde's own
-receive and I/O clients**, connected over loopback to a server that serves this simulated
-robot: the real client code reads the tool pose, speed, timestamp and safety bits, and sets
-the speed slider and the gripper's tool output, on the wire. The control interface is the
-one part stood in for: ``StandInControl`` has the methods ``URArm`` calls with **the same
-names, parameters and defaults as the installed ur_rtde** (``tests/sim/test_ur.py`` compares
-them with the package's own signatures, so an API change fails a test). Without a server,
-all three are stand-ins (fast unit tests).
+``RTDEReceiveInterface`` and ``RTDEIOInterface``. With a ``URServer``
+(``cellbrain.sim.ur_server``: a UR controller stand-in on loopback), ``StandInController.connect``
+returns **ur_rtde's own three clients**, connected to it; ``advance()`` then carries out the
+moves and stops they asked for on the pybullet arm and serves its state back. Without a
+server, ``StandInControl``, ``StandInReceive`` and ``StandInIO`` stand in for the clients in
+process (fast unit tests), with **the same names, parameters and defaults as the installed
+ur_rtde** (``tests/sim/test_ur.py`` compares them with the package's own signatures).
 
-What stays unverified without a robot (or URSim): ur_rtde's control connection (dashboard,
-script upload, the URScript program and its command registers), real joint dynamics and
-stopping distances, the controller's own protective stop, and the frames of a real mounting.
+What stays unverified without a robot (or URSim): the URScript interpreter running ur_rtde's
+control script (the server answers that script's registers, it does not run it), real joint
+dynamics and stopping distances, the controller's own protective stop, and the frames of a
+real mounting.
 
-Faults a real connection has: ``drop()`` (the data stream ends), ``freeze()`` (data stop
+Faults a real connection has: ``drop()`` (the receive stream ends), ``freeze()`` (data stop
 arriving), and the controller's watchdog: after ``setWatchdog(f)``, a client that does not
-call ``kickWatchdog()`` within 1/f s of simulated time has its robot stopped.
+kick it within 1/f s of simulated time has its robot stopped.
 """
 
 from __future__ import annotations
