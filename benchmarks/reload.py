@@ -54,7 +54,9 @@ def main() -> None:
     arm = FakeArm(ws)
     operator = ScriptedOperator(arm, ws, flags.flag("Peru"))
     policy = cellbrain.make_policy("rules", flags=flags, rules=rules)
-    cell = Cell.build(flags=flags, policy=policy, arm=arm, perception=operator, clock=ManualClock(), workspace=ws)
+    cell = Cell.build(
+        flags=flags, policy=policy, arm=arm, perception=operator, clock=ManualClock(), workspace=ws
+    )
     operator.machine = cell.machine
     cell.setup()
     cell.run(30, 0.1, step=[arm])

@@ -280,9 +280,9 @@ class _Controller:
         parent = os.getppid()
         listeners = []
         try:
-            for port, serve in ((RTDE_PORT, self.rtde), (DASHBOARD_PORT, self.dashboard)) + tuple(
-                (p, self.upload) for p in SCRIPT_PORTS
-            ):
+            ports = [(RTDE_PORT, self.rtde), (DASHBOARD_PORT, self.dashboard)]
+            ports += [(p, self.upload) for p in SCRIPT_PORTS]
+            for port, serve in ports:
                 s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
                 s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
                 s.bind((self.host, port))

@@ -231,7 +231,7 @@ def wired(world, arm):
 
 
 def test_the_real_clients_drive_and_read_the_simulated_robot(wired, world):
-    controller, ur, step, server = wired
+    controller, ur, step, _ = wired
     modules = {type(part).__module__ for part in (ur.control, ur.receive, ur.io)}
     assert modules == {"rtde_control", "rtde_receive", "rtde_io"}
     step(0.1)
@@ -296,7 +296,7 @@ def test_a_dropped_stream_is_seen_by_the_real_client_and_faults_the_cell(wired, 
 
 
 def test_the_controllers_watchdog_halts_a_cell_that_went_silent(wired, world):
-    controller, ur, step, server = wired
+    controller, ur, _, server = wired
     ur.move(Pose(0.1, 0.4, 0.6))
     ur.status()  # the last kick
     wait_until(lambda: controller.advance(0.1) or server.tripped(), "the watchdog's trip")
@@ -340,18 +340,9 @@ def test_run_arm_ur_through_the_real_clients_ends_its_duration_and_stops_the_arm
                 server.publish(state)
 
         threading.Thread(target=robot_at_rest, daemon=True).start()
+        argv = ["run", "--arm", "ur", "--host", WIRE_HOST, "--duration", "2", "--json"]
         proc = subprocess.run(
-            [
-                *(sys.executable, "-m", "cellbrain"),
-                "run",
-                "--arm",
-                "ur",
-                "--host",
-                WIRE_HOST,
-                "--duration",
-                "2",
-            ]
-            + ["--json"],
+            [sys.executable, "-m", "cellbrain", *argv],
             capture_output=True,
             text=True,
             timeout=120,
