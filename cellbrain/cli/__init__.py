@@ -234,8 +234,26 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     progress = Progress(args.episodes, "episode", enabled=not args.json)
     sim = Simulation(config)
     recorder = None
+    reload = None
+    if args.watch:
+        from .run import hot_reload, watched_files
+
+        for path in watched_files(args):
+            if not Path(path).is_file():
+                raise CellbrainError(f"--watch: {path}: no such file")
     try:
         sim.setup()
+        if args.watch:
+            reload = hot_reload(args, sim, config)
+            reload.watcher.start()
+            reload.watcher.ready.wait(2.0)
+
+            def apply_pending(ep: Any, record: Any) -> None:
+                changed = reload.pending()
+                if changed:
+                    reload.apply(changed)
+
+            sim.on_tick.append(apply_pending)
         if args.record:
             from ..sim.record import Recorder
 
@@ -252,11 +270,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                 break
             progress.update()
     finally:
+        if reload is not None:
+            reload.watcher.close()
         if recorder is not None:
             recorder.close()
         sim.close()
         progress.close()
     doc: dict[str, Any] = {"episodes": results, "summary": summarize(results)}
+    if reload is not None:
+        doc["summary"]["reloads"] = reload.stats.report()
     if sim.learned_from is not None:
         doc["summary"]["learned_from"] = sim.learned_from
     if args.json:

@@ -83,6 +83,11 @@ def add_cell_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--realism", metavar="OPTS", help="camera perception: lighting,noise,occlusion")
     p.add_argument("--gui", action="store_true", help="show the pybullet window")
     p.add_argument(
+        "--watch",
+        action="store_true",
+        help="reload the flag, rule and plugin files when they change (the cell keeps its state)",
+    )
+    p.add_argument(
         "--physics",
         choices=("physics", "kinematic"),
         default="physics",

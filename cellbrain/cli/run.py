@@ -52,9 +52,6 @@ def add_parser(sub: Any, add_cell_options: Callable[[argparse.ArgumentParser], N
     p.add_argument("--rate", type=RATE, default=10.0, metavar="HZ", help="ticks per second (default 10)")
     p.add_argument("--duration", type=DURATION, metavar="S", help="stop after S seconds (default: at Ctrl-C)")
     p.add_argument(
-        "--watch", action="store_true", help="reload the flag, rule and plugin files when they change"
-    )
-    p.add_argument(
         "--perception-timeout",
         type=TIMEOUT,
         default=0.5,
@@ -65,7 +62,7 @@ def add_parser(sub: Any, add_cell_options: Callable[[argparse.ArgumentParser], N
     p.set_defaults(func=cmd_run)
 
 
-def _watched(args: argparse.Namespace) -> list[str]:
+def watched_files(args: argparse.Namespace) -> list[str]:
     from ..assets import default_flags_path, default_rules_path
 
     files = [str(args.flags or default_flags_path())]
@@ -75,12 +72,13 @@ def _watched(args: argparse.Namespace) -> list[str]:
     return files
 
 
-def _hot_reload(args: argparse.Namespace, driver: Any, config: Any) -> Any:
+def hot_reload(args: argparse.Namespace, driver: Any, config: Any) -> Any:
+    """The ``--watch`` reloader of the files ``args`` name, into ``driver`` (a ``ReloadTarget``)."""
     from ..flags import load_flags
     from ..reload import Definition, FileWatcher, HotReload
     from ..sim.episode import simulation_rules
 
-    files = _watched(args)
+    files = watched_files(args)
     flags_file = files[0]
 
     def load(plugins: Any) -> Definition:
@@ -181,7 +179,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             f"--perception {args.perception} sees the simulated cell; with --arm ur give "
             "--perception none or a plugin's perception"
         )
-    for path in _watched(args) if args.watch else ():
+    for path in watched_files(args) if args.watch else ():
         if not Path(path).is_file():
             raise CellbrainError(f"--watch: {path}: no such file")
     plugins = load_plugins(args)
@@ -200,7 +198,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     reload = None
     try:
         if args.watch:
-            reload = _hot_reload(args, driver, config)
+            reload = hot_reload(args, driver, config)
             reload.watcher.start()
             reload.watcher.ready.wait(2.0)
         with ShutdownSignals() as signals:

@@ -375,9 +375,11 @@ class Simulation:
         cell.keep_records = False
         cell.setup()
         cells.append(cell)
-        return Episode(
+        episode = Episode(
             index, seed, flag, cell, operator, source, last_hand=operator.hand, renderer=renderer, score=score
         )
+        self.last_episode = episode
+        return episode
 
     def make_policy(self, flag: Flag, config: SimConfig | None = None) -> Any:
         """The policy of an episode building ``flag`` (with ``config``'s flags and rules;
@@ -396,6 +398,34 @@ class Simulation:
         if cfg.faults is not None and cfg.faults.crashes("policy"):
             policy = FaultyPolicy(policy, cfg.faults, self.world)
         return policy
+
+    def swap(self, new: Any, episode: Episode | None = None) -> None:
+        """Take new flags, rules and plugins (a ``cellbrain.reload.Definition``) into
+        ``episode`` (default: the last one started) and every episode after it, keeping the
+        cell's memory and state; ``CellRuntimeError`` (and nothing changed) if they cannot be."""
+        from ..errors import CellbrainError, CellRuntimeError
+        from ..reload import swap_into
+
+        old = self.config
+        if dict(new.flags.inventory) != dict(old.flags.inventory):
+            raise CellRuntimeError(
+                f"{new.flags.source}: the inventory changed ({_inventory(old.flags)} -> "
+                f"{_inventory(new.flags)}); the blocks on the table cannot change while the cell "
+                "runs: restart it"
+            )
+        config = dataclasses.replace(old, flags=new.flags, rules=new.rules, plugins=new.plugins)
+        ep = episode or self.last_episode
+        if ep is not None:
+            try:
+                policy = self.make_policy(ep.flag, config)
+            except CellbrainError:
+                raise
+            except (TypeError, ValueError) as exc:
+                raise CellRuntimeError(f"policy {config.policy!r} cannot be built: {exc}") from None
+            swap_into(ep.cell, policy=policy, extra_rules=new.extra_rules, machine=new.machine)
+        elif self._engine is not None:
+            self._engine.extra_rules = dict(new.extra_rules)
+        self.config = config
 
     def _hand_over_first_block(self, flag: Flag, side: str, machine: StateMachine) -> None:
         """The operator starts the flag with a block of its first stripe, left on their table."""
@@ -615,6 +645,10 @@ class Simulation:
             "decisions": ep.decisions,
             **({"perception": self._perception_report(ep)} if hasattr(ep.perception, "report") else {}),
         }
+
+
+def _inventory(flags: FlagSet) -> str:
+    return ", ".join(f"{c} {n}" for c, n in flags.inventory.items())
 
 
 def summarize(episodes: list[dict[str, Any]]) -> dict[str, Any]:

@@ -12,13 +12,11 @@ touches pybullet at the same time as the loop does.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import threading
 from typing import Any
 
-from ..errors import CellbrainError, CellRuntimeError
-from ..reload import Definition, swap_into
+from ..reload import Definition
 from ..watchdog import PerceptionWatchdog
 from .episode import MOVING_SPEED, Episode, SimConfig, Simulation
 from .world import PHYSICS_HZ
@@ -132,28 +130,7 @@ class Rehearsal:
 
     def swap(self, new: Definition) -> None:
         """Take new flags, rules and plugins (``cellbrain.reload.ReloadTarget``)."""
-        old = self.sim.config
-        if dict(new.flags.inventory) != dict(old.flags.inventory):
-            raise CellRuntimeError(
-                f"{new.flags.source}: the inventory changed ({_inventory(old.flags)} -> "
-                f"{_inventory(new.flags)}); the blocks on the table cannot change while the cell "
-                "runs: restart it"
-            )
-        config = dataclasses.replace(old, flags=new.flags, rules=new.rules, plugins=new.plugins)
-        ep = self.episode
-        assert ep is not None
-        try:
-            policy = self.sim.make_policy(ep.flag, config)
-        except CellbrainError:
-            raise
-        except (TypeError, ValueError) as exc:
-            raise CellRuntimeError(f"policy {config.policy!r} cannot be built: {exc}") from None
-        swap_into(ep.cell, policy=policy, extra_rules=new.extra_rules, machine=new.machine)
-        self.sim.config = config
-
-
-def _inventory(flags: Any) -> str:
-    return ", ".join(f"{c} {n}" for c, n in flags.inventory.items())
+        self.sim.swap(new, self.episode)
 
 
 __all__ = ["Rehearsal"]

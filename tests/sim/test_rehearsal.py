@@ -116,3 +116,27 @@ def test_swap_builds_the_policy_before_changing_anything(rehearsal, flags):
     ):
         r.swap(Definition(flags, None))
     assert r.cell.engine.policy is policy
+
+
+def test_a_simulation_takes_new_rules_into_the_episode_under_way_and_the_next(flags, rules):
+    from cellbrain.sim import Simulation
+
+    new = parse_rules(
+        "rules:\n- name: after red, green\n  when: {delivered: [red]}\n  then: {fetch: green}\n",
+        "new.yaml",
+        flags=flags,
+    )
+    with Simulation(SimConfig(flags=flags, rules=rules, physics="kinematic")) as sim:
+        ep = sim.start(0, 3, "Peru")
+        sim.swap(Definition(flags, new))
+        assert sim.config.rules is new
+        guesses = []
+        while ep.finished_at is None and sim.world.t < 120:
+            before = len(ep.cell.machine.transitions)
+            sim.step(ep)
+            for tr in ep.cell.machine.transitions[before:]:
+                if tr.target == "picking_up" and ep.cell.machine.fetching is not None:
+                    guesses.append(ep.cell.machine.fetching.color)
+        assert guesses[:2] == ["red", "green"]
+        nxt = sim.start(1, 3, "Peru")
+        assert nxt.cell.engine.policy.rules is new  # the next episode builds its policy from them
