@@ -62,6 +62,19 @@ def add_parser(sub: Any, add_cell_options: Callable[[argparse.ArgumentParser], N
     p.set_defaults(func=cmd_run)
 
 
+def safety_for_rate(safety: Any, rate: float) -> Any:
+    """The layout's safety terms for ticks every ``1/rate`` s: the monitor samples once a tick,
+    so neither its lookahead nor the reaction time may be shorter than the period."""
+    import dataclasses
+
+    period = 1.0 / rate
+    if safety.lookahead >= period and safety.reaction_time >= period:
+        return safety
+    return dataclasses.replace(
+        safety, lookahead=max(safety.lookahead, period), reaction_time=max(safety.reaction_time, period)
+    )
+
+
 def watched_files(args: argparse.Namespace) -> list[str]:
     from ..assets import default_flags_path, default_rules_path
 
@@ -184,6 +197,10 @@ def cmd_run(args: argparse.Namespace) -> int:
             raise CellbrainError(f"--watch: {path}: no such file")
     plugins = load_plugins(args)
     config = sim_config(args, plugins)
+    import dataclasses
+
+    safety = safety_for_rate(config.layout.safety, args.rate)
+    config.layout = dataclasses.replace(config.layout, safety=safety)
     budget = min(0.5 / args.rate, args.perception_timeout)
     if args.arm == "sim":
         from ..sim.rehearsal import Rehearsal

@@ -145,3 +145,14 @@ def test_editing_the_rules_during_run_watch(tmp_path: Path):
     assert code == 130
     assert (doc["reloads"]["applied"], doc["reloads"]["rejected"]) == (1, 1)
     assert doc["overruns"] == 0
+
+
+def test_slow_ticks_lengthen_the_monitors_lookahead_and_reaction_time():
+    from cellbrain.cli.run import safety_for_rate
+    from cellbrain.safety import SafetyParams
+
+    default = SafetyParams()
+    assert safety_for_rate(default, 10) is default  # 0.1 s ticks: as configured
+    slow = safety_for_rate(default, 2)
+    assert (slow.lookahead, slow.reaction_time) == (0.5, 0.5)
+    assert slow.stopping_time == default.stopping_time
