@@ -122,9 +122,9 @@ class Rehearsal:
         return ep.fault if ep is not None and ep.fault is not None else self._failure
 
     def report(self) -> dict[str, Any]:
-        """The perception watchdog's counts and the simulated time."""
+        """The perception watchdog's counts and how long the flag under way has run."""
         stale = self._past_stale + (self.watchdog.stale_ticks if self.watchdog else 0)
-        return {"perception_stale_ticks": stale, "sim_time_s": round(self.sim.world.t, 3)}
+        return {"perception_stale_ticks": stale, "flag_under_way_s": round(self.sim.world.t, 3)}
 
     # -- hot reload ---------------------------------------------------------------------
 

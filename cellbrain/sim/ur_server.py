@@ -202,6 +202,10 @@ class URServer:
         """Stop sending data (the connections stay open)."""
         self._events["freeze"].set()
 
+    def resume(self) -> None:
+        """Send data again after ``freeze()``."""
+        self._events["freeze"].clear()
+
     def drop(self) -> None:
         """Close the receive streams open now: what ``RTDEReceiveInterface`` reads ends, and
         a client that connects again afterwards is served. The control client's connection is

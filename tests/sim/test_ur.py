@@ -225,7 +225,11 @@ def wired(world, arm):
             wait_until(lambda: ur.receive.getTimestamp() == world.t, "the new state")
 
     yield controller, ur, step, server
-    ur.close()  # the clients go before the server does: ur_rtde's threads outlive a lost server badly
+    # The clients go before the server does, and while it answers: ur_rtde 1.6.5's threads
+    # outlive a lost or silent server badly (they crashed a later test with SIGFPE here).
+    server.resume()
+    controller.advance(0.1)
+    ur.close()
     gc.collect()
     server.close()
 
