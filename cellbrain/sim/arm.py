@@ -394,3 +394,16 @@ def _quaternion(r: NDArray[np.float64]) -> list[float]:
     q[k] = (r[k, i] + r[i, k]) / s
     q[3] = (r[k, j] - r[j, k]) / s
     return q
+
+
+def step_world(arm: PybulletArm, steps: int) -> None:
+    """``steps`` physics steps with the arm's controller before each (kinematic mode: the clock
+    moves ``steps`` steps and the arm is set on its trajectory once)."""
+    world = arm.world
+    if world.kinematic:
+        world.advance(steps)
+        arm.control()
+    else:
+        for _ in range(steps):
+            arm.control()
+            world.step()

@@ -29,7 +29,7 @@ from ..rules import RuleSet
 from ..safety import SafetyParams, SeparationMonitor, approach_speed, protective_separation
 from ..statemachine import StateMachine
 from ..watchdog import LockedPerception
-from .arm import PybulletArm
+from .arm import PybulletArm, step_world
 from .kinematic_arm import KinematicArm
 from .metrics import fluency, intervals_from_samples
 from .operator import Operator, Profile, profile
@@ -596,13 +596,7 @@ class Simulation:
     def advance_world(self, steps: int = STEPS) -> None:
         """One control tick of the world: the arm's controller and ``steps`` physics steps (or,
         in kinematic mode, the clock and the arm set on its trajectory)."""
-        if self.world.kinematic:
-            self.world.advance(steps)
-            self.arm.control()
-        else:
-            for _ in range(steps):
-                self.arm.control()
-                self.world.step()
+        step_world(self.arm, steps)
 
     def metrics(self, ep: Episode) -> dict[str, Any]:
         """The episode's metrics (the JSON of ``cellbrain simulate``)."""

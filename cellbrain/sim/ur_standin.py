@@ -26,7 +26,7 @@ from typing import Any
 
 from ..arm import Pose
 from ..ur import from_controller, to_controller
-from .arm import PybulletArm
+from .arm import PybulletArm, step_world
 from .ur_server import RobotState, URServer
 from .world import PHYSICS_HZ, SimWorld
 
@@ -135,13 +135,7 @@ class StandInController:
         steps = max(1, round(dt * PHYSICS_HZ))
         if self.slider < 1.0:  # the slider holds for every control tick, as on the controller
             self.arm.limit_speed(self.slider * self.nominal_tool_speed)
-        if self.world.kinematic:
-            self.world.advance(steps)
-            self.arm.control()
-        else:
-            for _ in range(steps):
-                self.arm.control()
-                self.world.step()
+        step_world(self.arm, steps)
         if not self.frozen:
             self._stamp = self.world.t
             self.publish()
@@ -168,8 +162,8 @@ class StandInController:
             raise RuntimeError(f"{call}: the RTDE connection is not established")
 
 
-class StandInControl:
-    """``rtde_control.RTDEControlInterface``'s methods that ``URArm`` uses."""
+class _Interface:
+    """What the three stand-in interfaces share: the controller and the connection."""
 
     def __init__(self, c: StandInController) -> None:
         self._c = c
@@ -179,6 +173,10 @@ class StandInControl:
 
     def disconnect(self) -> None:
         self._c.connected = False
+
+
+class StandInControl(_Interface):
+    """``rtde_control.RTDEControlInterface``'s methods that ``URArm`` uses."""
 
     def setWatchdog(self, min_frequency: float = 10.0) -> bool:
         self._c._check("setWatchdog")
@@ -222,17 +220,8 @@ class StandInControl:
         return 0 if self._c.arm.plan is not None else -1
 
 
-class StandInReceive:
+class StandInReceive(_Interface):
     """``rtde_receive.RTDEReceiveInterface``'s methods that ``URArm`` uses."""
-
-    def __init__(self, c: StandInController) -> None:
-        self._c = c
-
-    def isConnected(self) -> bool:
-        return self._c.connected
-
-    def disconnect(self) -> None:
-        self._c.connected = False
 
     def getTimestamp(self) -> float:
         self._c._check("getTimestamp")
@@ -255,14 +244,8 @@ class StandInReceive:
         return self._c.tool_speed()
 
 
-class StandInIO:
+class StandInIO(_Interface):
     """``rtde_io.RTDEIOInterface``'s methods that ``URArm`` uses."""
-
-    def __init__(self, c: StandInController) -> None:
-        self._c = c
-
-    def disconnect(self) -> None:
-        self._c.connected = False
 
     def setSpeedSlider(self, arg0: float) -> bool:
         self._c._check("setSpeedSlider")

@@ -66,7 +66,7 @@ STANDINS = [
 
 @pytest.mark.parametrize(("standin", "real"), STANDINS, ids=lambda c: c.__name__)
 def test_every_standin_method_has_the_installed_ur_rtde_signature(standin, real):
-    names = [n for n in vars(standin) if not n.startswith("_")]
+    names = [n for n in dir(standin) if not n.startswith("_")]
     assert names, standin
     for name in names:
         overloads = rtde_signatures(real, name)
@@ -80,7 +80,7 @@ def test_urarm_calls_only_what_the_standin_provides(world, arm):
     ur = URArm("standin", connect=controller.connect, clock=lambda: world.t, check_host=False)
     ur.setup()
     check_arm(ur, controller.advance)
-    provided = {n for cls, _ in STANDINS for n in vars(cls) if not n.startswith("_")}
+    provided = {n for cls, _ in STANDINS for n in dir(cls) if not n.startswith("_")}
     assert set(controller.calls) <= provided
     assert {"moveJ_IK", "stopJ", "setSpeedSlider", "kickWatchdog", "getActualTCPPose"} <= set(
         controller.calls
