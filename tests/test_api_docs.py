@@ -32,7 +32,9 @@ MODULES = (
     "cellbrain.statemachine",
     "cellbrain.testing",
     "cellbrain.workspace",
+    "cellbrain.sim.config",
     "cellbrain.sim.episode",
+    "cellbrain.sim.summary",
 )
 
 

@@ -121,7 +121,7 @@ def sim_config(args: argparse.Namespace, plugins: list[Any]) -> Any:
     from ..flags import load_flags
     from ..policies import POLICIES
     from ..sim import SimConfig, load_layout, profile
-    from ..sim.episode import simulation_rules
+    from ..sim.config import simulation_rules
     from ..sim.render import check_realism
 
     check_realism(args.realism, [args.perception])

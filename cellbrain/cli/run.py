@@ -89,7 +89,7 @@ def hot_reload(args: argparse.Namespace, driver: Any, config: Any) -> Any:
     """The ``--watch`` reloader of the files ``args`` name, into ``driver`` (a ``ReloadTarget``)."""
     from ..flags import load_flags
     from ..reload import Definition, FileWatcher, HotReload
-    from ..sim.episode import simulation_rules
+    from ..sim.config import simulation_rules
 
     files = watched_files(args)
     flags_file = files[0]

@@ -6,8 +6,10 @@ Importing this package is cheap; pybullet and ruckig load when a simulation is s
 from __future__ import annotations
 
 from ..layout import Layout, load_layout
-from .episode import SimConfig, Simulation, run, summarize
+from .config import SimConfig
+from .episode import Simulation
 from .operator import Profile, load_profiles, profile
+from .summary import run, summarize
 
 __all__ = [
     "Layout",

@@ -7,7 +7,9 @@ from typing import Any
 
 from ..flags import FlagSet
 from ..rules import RuleSet
-from .episode import SimConfig, Simulation, summarize
+from .config import SimConfig
+from .episode import Simulation
+from .summary import summarize
 
 POLICIES = ("reactive", "probability", "rules", "oracle")
 

@@ -1,4 +1,7 @@
-"""Flag-assembly episodes in the pybullet cell, measured with collaboration metrics."""
+"""Flag-assembly episodes in the pybullet cell, measured with collaboration metrics.
+
+What to simulate is ``cellbrain.sim.config.SimConfig``; ``cellbrain.sim.summary`` runs
+episodes and summarizes them."""
 
 from __future__ import annotations
 
@@ -6,131 +9,44 @@ import contextlib
 import dataclasses
 import math
 import threading
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .. import _yaml, make_policy
+from .. import make_policy
 from .._validate import Problems
 from ..arm import Pose
 from ..cell import Cell
 from ..counts import FlagCounts, flag_set_id
 from ..engine import Engine
-from ..errors import ConfigError, UnknownNameError
-from ..faults import FaultSpec, FaultyArm, FaultyPerception, FaultyPolicy
+from ..errors import UnknownNameError
+from ..faults import FaultyArm, FaultyPerception, FaultyPolicy
 from ..flags import Flag, FlagSet
-from ..layout import Layout, load_layout
+from ..layout import load_layout
 from ..logs import get_logger
-from ..plugins import Plugin, activate, deactivate
-from ..rules import RuleSet
+from ..plugins import activate, deactivate
 from ..safety import SafetyParams, SeparationMonitor, approach_speed, protective_separation
 from ..statemachine import StateMachine
 from ..watchdog import LockedPerception
 from .arm import PybulletArm, step_world
+from .config import LEARNING_POLICIES, PERCEPTIONS, SimConfig, colour_hint, section_node
 from .kinematic_arm import KinematicArm
 from .metrics import fluency, intervals_from_samples
-from .operator import Operator, Profile, profile
+from .operator import Operator, profile
 from .perception import HandNoise, OraclePerception
 from .world import PHYSICS_HZ, PHYSICS_MODES, SimWorld
 
 log = get_logger("cellbrain.sim")
-PERCEPTIONS = ("oracle", "camera")
-LEARNING_POLICIES = ("learned", "expected")  # policies that read and write the flag-count store
 TICK = 0.1
 STEPS = int(PHYSICS_HZ * TICK)
 MOVING_SPEED = 0.05  # m/s: a tool slower than this is at rest (separation metrics)
 JUDGE = SafetyParams()  # the standard's terms: the judge of separation never reads the layout
 
 
-def _section_node(source: str, key: str) -> _yaml.Node | None:
-    """The ``key`` mapping of a flag file, for positions in messages (None if unreadable)."""
-    if not Path(source).is_file():
-        return None
-    try:
-        root = _yaml.load(source)
-    except ConfigError:
-        return None
-    node = root.value.get(key) if root is not None and isinstance(root.value, dict) else None
-    return node if node is not None and isinstance(node.value, dict) else None
-
-
-def colour_hint(color: str, known: Sequence[str], layout: str) -> str:
-    """The message for an inventory colour the simulator cannot draw, and how to give it one."""
-    from ..assets import asset
-
-    message = str(UnknownNameError("colour", color, known))
-    if Path(layout).resolve() == asset("sim", "cell.yaml").resolve():
-        return (
-            f"{message}; or copy the packaged layout ({layout}), give {color!r} an RGB in its "
-            "palette and pass --layout COPY"
-        )
-    return f"{message}; or give it an RGB in the palette of {layout}"
-
-
 def _xyz(pose: Pose) -> str:
     return f"({pose.x:.3f}, {pose.y:.3f}, {pose.z:.3f})"
-
-
-def simulation_rules(
-    flags: FlagSet, *, flags_file: str | None, rules_file: str | None, policy: str
-) -> RuleSet | None:
-    """The rules a simulation runs: ``rules_file``; else with the packaged flags the packaged
-    rules; else, for the ``rules`` policy, rules generated from the flags; else none."""
-    from ..assets import default_rules_path
-    from ..generate import rules_from_flags
-    from ..rules import load_rules
-
-    if rules_file:
-        return load_rules(rules_file, flags=flags)
-    if not flags_file:
-        return load_rules(default_rules_path(), flags=flags)
-    return rules_from_flags(flags) if policy == "rules" else None
-
-
-@dataclass
-class SimConfig:
-    """What to simulate; building it does no I/O."""
-
-    flags: FlagSet
-    rules: RuleSet | None = None
-    policy: str = "rules"
-    perception: str = "oracle"
-    layout: Layout | None = None
-    operator: Profile | None = None
-    noise: bool = False
-    gui: bool = False
-    max_time: float = 240.0
-    speed_scale: float = 0.6
-    realism: str | None = None  # camera perception: "lighting,noise,occlusion"
-    plugins: Sequence[Plugin] = ()  # see cellbrain.plugins: rules, machine, policies, ...
-    store: str | None = None  # learned policy: SQLAlchemy URL of the flag counts (None: default file)
-    operator_id: str = "default"  # learned policy: whose counts
-    prior_strength: float = 10.0  # learned policy: the flag file's weights count as this many flags
-    operator_flags: FlagSet | None = None  # the simulated operator draws its flags from these weights
-    physics: str = "physics"  # or "kinematic": the arm follows its trajectories exactly, no dynamics
-    faults: FaultSpec | None = None  # injected faults (``cellbrain.faults``)
-
-    @property
-    def machine(self) -> type[StateMachine]:
-        """The state machine class: the last plugin's ``machine``, else the default."""
-        return next((p.machine for p in reversed(self.plugins) if p.machine is not None), StateMachine)
-
-    def extra_rules(self) -> dict[str, Any]:
-        """The plugins' rules, in plugin order (a later plugin's rule of the same name wins)."""
-        out: dict[str, Any] = {}
-        for p in self.plugins:
-            out.update(p.rules)
-        return out
-
-    def perception_factories(self) -> dict[str, Callable[..., Any]]:
-        """Perception sources the plugins add, by name."""
-        out: dict[str, Callable[..., Any]] = {}
-        for p in self.plugins:
-            out.update(p.perception)
-        return out
 
 
 @dataclass
@@ -214,7 +130,7 @@ class Simulation:
         if own is None:
             return
         problems = Problems(own.source)
-        node = _section_node(own.source, "flags")
+        node = section_node(own.source, "flags")
         for name, flag in own.flags.items():
             mine = self.config.flags.flags.get(name)
             if mine is None or tuple(mine.stripes) != tuple(flag.stripes):
@@ -234,7 +150,7 @@ class Simulation:
         if not unknown:
             return
         problems = Problems(flags.source)
-        inventory = _section_node(flags.source, "inventory")
+        inventory = section_node(flags.source, "inventory")
         for color in unknown:
             where = inventory.key_pos.get(color, (1, 1)) if inventory is not None else (1, 1)
             problems.add(where, colour_hint(color, known, self.layout.source))
@@ -255,7 +171,7 @@ class Simulation:
             (i, slot, pose) for i, slot in enumerate(ws.slots) if (pose := out_of_reach(slot.pose))
         ]
         inventory = (
-            _section_node(flags.source, "inventory") if unreachable else None
+            section_node(flags.source, "inventory") if unreachable else None
         )  # positions for the messages
         reach = len(ws.slots) - len(unreachable)
         for i, slot, pose in unreachable:
@@ -645,64 +561,4 @@ def _inventory(flags: FlagSet) -> str:
     return ", ".join(f"{c} {n}" for c, n in flags.inventory.items())
 
 
-def summarize(episodes: list[dict[str, Any]]) -> dict[str, Any]:
-    """Means over episodes (completed fraction, makespan, requests, fluency)."""
-    if not episodes:
-        return {"episodes": 0}
-    keys = (
-        "makespan_s",
-        "explicit_requests",
-        "wrong_fetches",
-        "aborts",
-        "side_switches",
-        "safety_stops",
-        "human_idle",
-        "robot_idle",
-        "concurrent_activity",
-        "functional_delay",
-    )
-    out: dict[str, Any] = {
-        "episodes": len(episodes),
-        "completed": round(sum(e["completed"] for e in episodes) / len(episodes), 4),
-    }
-    for k in keys:
-        out[f"mean_{k}"] = round(float(np.mean([e[k] for e in episodes])), 4)
-    stripes = sum(len(e["built"]) for e in episodes) or 1
-    out["explicit_requests_per_stripe"] = round(sum(e["explicit_requests"] for e in episodes) / stripes, 4)
-    out["requests_unanswered"] = sum(e["requests_unanswered"] for e in episodes)
-    out["max_request_wait_s"] = max(e["max_request_wait_s"] for e in episodes)
-    out["separation_violations"] = sum(e["separation_violations"] for e in episodes)
-    margins = [e["min_separation_margin_m"] for e in episodes if e["min_separation_margin_m"] is not None]
-    out["min_separation_margin_m"] = min(margins) if margins else None
-    out["stop_latency_s"] = max(e["stop_latency_s"] for e in episodes)
-    failures: dict[str, int] = {}
-    for e in episodes:
-        if e["failure"]:
-            failures[e["failure"]] = failures.get(e["failure"], 0) + 1
-    out["failures"] = dict(sorted(failures.items()))
-    reports = [e["perception"] for e in episodes if "perception" in e]
-    if reports:
-        out["perception"] = {k: round(float(np.mean([r[k] for r in reports])), 4) for k in reports[0]}
-    return out
-
-
-def run(
-    config: SimConfig,
-    episodes: int,
-    seed: int,
-    target: str | None = None,
-    progress: Callable[[dict[str, Any]], None] | None = None,
-) -> dict[str, Any]:
-    """Run ``episodes`` episodes; the JSON document of ``cellbrain simulate --json``."""
-    results = []
-    with Simulation(config) as sim:
-        for i in range(episodes):
-            m = sim.run_episode(i, seed, target)
-            results.append(m)
-            log.info("episode", **{k: v for k, v in m.items() if k not in ("built", "decisions")})
-            if progress is not None:
-                progress(m)
-    return {"episodes": results, "summary": summarize(results)}
-
-
-__all__ = ["SimConfig", "Simulation", "run", "summarize"]
+__all__ = ["JUDGE", "MOVING_SPEED", "STEPS", "TICK", "Episode", "Simulation"]

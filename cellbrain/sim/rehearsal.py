@@ -18,7 +18,8 @@ from typing import Any
 
 from ..reload import Definition
 from ..watchdog import PerceptionWatchdog
-from .episode import MOVING_SPEED, Episode, SimConfig, Simulation
+from .config import SimConfig
+from .episode import MOVING_SPEED, Episode, Simulation
 from .world import PHYSICS_HZ
 
 MAX_STEP = 1.0  # s: the most world time one tick may advance (a stalled loop does not leap)

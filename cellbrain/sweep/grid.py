@@ -113,7 +113,7 @@ class Grid:
         from ..policies import POLICIES
         from ..rules import load_rules
         from ..sim import profile
-        from ..sim.episode import PERCEPTIONS
+        from ..sim.config import PERCEPTIONS
         from ..sim.world import PHYSICS_MODES
 
         plugins = activate([load_plugin(p) for p in self.plugins])
@@ -156,7 +156,7 @@ def sim_config(run: Run) -> Any:
     from ..flags import load_flags
     from ..plugins import activate, load_plugin
     from ..sim import SimConfig, profile
-    from ..sim.episode import simulation_rules
+    from ..sim.config import simulation_rules
 
     plugins = activate([load_plugin(p) for p in run.plugins])
     flags = load_flags(run.flags or default_flags_path())

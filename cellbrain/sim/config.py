@@ -1,0 +1,108 @@
+"""What a simulation runs: its configuration, and the rules it runs by default."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .. import _yaml
+from ..errors import ConfigError, UnknownNameError
+from ..faults import FaultSpec
+from ..flags import FlagSet
+from ..layout import Layout
+from ..plugins import Plugin
+from ..rules import RuleSet
+from ..statemachine import StateMachine
+from .operator import Profile
+
+PERCEPTIONS = ("oracle", "camera")
+LEARNING_POLICIES = ("learned", "expected")  # policies that read and write the flag-count store
+
+
+def section_node(source: str, key: str) -> _yaml.Node | None:
+    """The ``key`` mapping of a flag file, for positions in messages (None if unreadable)."""
+    if not Path(source).is_file():
+        return None
+    try:
+        root = _yaml.load(source)
+    except ConfigError:
+        return None
+    node = root.value.get(key) if root is not None and isinstance(root.value, dict) else None
+    return node if node is not None and isinstance(node.value, dict) else None
+
+
+def colour_hint(color: str, known: Sequence[str], layout: str) -> str:
+    """The message for an inventory colour the simulator cannot draw, and how to give it one."""
+    from ..assets import asset
+
+    message = str(UnknownNameError("colour", color, known))
+    if Path(layout).resolve() == asset("sim", "cell.yaml").resolve():
+        return (
+            f"{message}; or copy the packaged layout ({layout}), give {color!r} an RGB in its "
+            "palette and pass --layout COPY"
+        )
+    return f"{message}; or give it an RGB in the palette of {layout}"
+
+
+def simulation_rules(
+    flags: FlagSet, *, flags_file: str | None, rules_file: str | None, policy: str
+) -> RuleSet | None:
+    """The rules a simulation runs: ``rules_file``; else with the packaged flags the packaged
+    rules; else, for the ``rules`` policy, rules generated from the flags; else none."""
+    from ..assets import default_rules_path
+    from ..generate import rules_from_flags
+    from ..rules import load_rules
+
+    if rules_file:
+        return load_rules(rules_file, flags=flags)
+    if not flags_file:
+        return load_rules(default_rules_path(), flags=flags)
+    return rules_from_flags(flags) if policy == "rules" else None
+
+
+@dataclass
+class SimConfig:
+    """What to simulate; building it does no I/O."""
+
+    flags: FlagSet
+    rules: RuleSet | None = None
+    policy: str = "rules"
+    perception: str = "oracle"
+    layout: Layout | None = None
+    operator: Profile | None = None
+    noise: bool = False
+    gui: bool = False
+    max_time: float = 240.0
+    speed_scale: float = 0.6
+    realism: str | None = None  # camera perception: "lighting,noise,occlusion"
+    plugins: Sequence[Plugin] = ()  # see cellbrain.plugins: rules, machine, policies, ...
+    store: str | None = None  # learned policy: SQLAlchemy URL of the flag counts (None: default file)
+    operator_id: str = "default"  # learned policy: whose counts
+    prior_strength: float = 10.0  # learned policy: the flag file's weights count as this many flags
+    operator_flags: FlagSet | None = None  # the simulated operator draws its flags from these weights
+    physics: str = "physics"  # or "kinematic": the arm follows its trajectories exactly, no dynamics
+    faults: FaultSpec | None = None  # injected faults (``cellbrain.faults``)
+
+    @property
+    def machine(self) -> type[StateMachine]:
+        """The state machine class: the last plugin's ``machine``, else the default."""
+        return next((p.machine for p in reversed(self.plugins) if p.machine is not None), StateMachine)
+
+    def extra_rules(self) -> dict[str, Any]:
+        """The plugins' rules, in plugin order (a later plugin's rule of the same name wins)."""
+        out: dict[str, Any] = {}
+        for p in self.plugins:
+            out.update(p.rules)
+        return out
+
+    def perception_factories(self) -> dict[str, Callable[..., Any]]:
+        """Perception sources the plugins add, by name."""
+        out: dict[str, Callable[..., Any]] = {}
+        for p in self.plugins:
+            out.update(p.perception)
+        return out
+
+
+__all__ = ["LEARNING_POLICIES", "PERCEPTIONS", "SimConfig", "colour_hint", "section_node", "simulation_rules"]
