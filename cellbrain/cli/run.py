@@ -177,6 +177,7 @@ def _table(doc: dict[str, Any]) -> str:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """``cellbrain run`` (see ``add_parser``)."""
+    from ..progress import Progress
     from ..realtime import ShutdownSignals
     from ..runner import run_cell
     from .cell_options import load_plugins, sim_config
@@ -222,7 +223,21 @@ def cmd_run(args: argparse.Namespace) -> int:
             until = f"for {args.duration:g} s" if args.duration else "until Ctrl-C"
             line = f"cellbrain: running {until} at {args.rate:g} Hz (--arm {args.arm})"
             print(line, file=sys.stderr, flush=True)
-            result = run_cell(driver, rate=args.rate, duration=args.duration, signals=signals, reload=reload)
+            total = round(args.duration * args.rate) if args.duration else None
+            with Progress(total, "tick", enabled=not args.json, desc="cellbrain run") as progress:
+
+                def show(tick: int) -> None:
+                    if tick % 10 == 0:  # a bar on a terminal: flags and stops so far
+                        progress.update(10, flags=driver.flags_completed, stops=driver.stops())
+
+                result = run_cell(
+                    driver,
+                    rate=args.rate,
+                    duration=args.duration,
+                    signals=signals,
+                    reload=reload,
+                    on_tick=show,
+                )
             # the summary goes out before the arm is closed: closing a lost connection may not return
             print(json.dumps(result.doc, indent=2) if args.json else _table(result.doc), flush=True)
             if result.doc.get("fault"):
