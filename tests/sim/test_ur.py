@@ -357,3 +357,13 @@ def test_run_arm_ur_through_the_real_clients_ends_its_duration_and_stops_the_arm
     assert (doc["ticks"], doc["faults"], doc["exit_reason"]) == (20, 0, "duration")
     assert doc["arm_at_rest"] is True
     assert ("stop", 8.0, 1) in commands  # the final controlled stop went through stopJ
+
+
+def test_without_ur_rtde_the_ur_arm_says_how_to_install_it(monkeypatch):
+    from cellbrain.errors import CellbrainError
+
+    for name in ("rtde_control", "rtde_receive", "rtde_io"):
+        monkeypatch.setitem(sys.modules, name, None)  # import fails as if not installed
+    with pytest.raises(CellbrainError) as err:
+        URArm("192.168.1.10", check_host=False).setup()
+    assert str(err.value) == "--arm ur needs the ur_rtde client: pip install 'cellbrain[ur]'"
