@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 from ._experta import Fact, Rule
 from .arm import Arm
@@ -72,6 +72,25 @@ class TickRecord:
     transitions: tuple[Transition, ...]
     state: str
     safety: SafetyStatus
+
+
+def new_decisions(record: TickRecord, seen: frozenset[Any]) -> tuple[list[dict[str, Any]], frozenset[Any]]:
+    """The decisions of ``record`` that were not among ``seen`` (the previous tick's), each as
+    ``{"t", "kind", "color", "why"}``, and this tick's set to pass next time."""
+    now = set()
+    entries = []
+    for d in record.decisions:
+        fields = {k: v for k, v in dict(d).items() if isinstance(k, str)}
+        key = (type(d).__name__, tuple(sorted((k, str(v)) for k, v in fields.items())))
+        now.add(key)
+        if key in seen:
+            continue
+        color = fields.get("color", fields.get("side", ""))
+        why = fields.get("why", fields.get("reason", "requested" if type(d).__name__ == "Ask" else ""))
+        entries.append(
+            {"t": round(record.t, 3), "kind": type(d).__name__.lower(), "color": color, "why": why}
+        )
+    return entries, frozenset(now)
 
 
 class Cell:

@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from collections.abc import Callable
 from typing import Any
 
-from .cell import Cell
+from .cell import Cell, new_decisions
 from .errors import CellbrainError, CellRuntimeError
 from .flags import FlagSet
 from .logs import get_logger
@@ -24,6 +25,7 @@ from .watchdog import PerceptionWatchdog
 
 log = get_logger("cellbrain.live")
 AT_REST = 0.05  # m/s
+DECISIONS_KEPT = 500  # the summary's decisions: the last ones only
 
 
 class WallClock:
@@ -81,6 +83,8 @@ class LiveCell:
         self.policy_options = dict(policy_options or {})
         self.watchdog = PerceptionWatchdog(cell.perception, budget=budget, timeout=timeout)
         self.flags_completed = 0
+        self.decisions: deque[dict[str, Any]] = deque(maxlen=DECISIONS_KEPT)
+        self._seen: frozenset[Any] = frozenset()
 
     def setup(self) -> None:
         """Build the engine; perception from now on runs under the watchdog."""
@@ -94,7 +98,9 @@ class LiveCell:
 
     def tick(self, elapsed: float) -> None:
         """One cell tick; a completed flag starts the next."""
-        self.cell.tick()
+        record = self.cell.tick()
+        entries, self._seen = new_decisions(record, self._seen)
+        self.decisions.extend(entries)
         memory = self.cell.memory
         name = completed_flag(memory.delivered, self.flags)
         if name is not None:
@@ -128,8 +134,8 @@ class LiveCell:
         return self.cell.fault.message if self.cell.fault is not None else None
 
     def report(self) -> dict[str, Any]:
-        """The perception watchdog's counts."""
-        return {"perception_stale_ticks": self.watchdog.stale_ticks}
+        """The perception watchdog's counts and the last ``DECISIONS_KEPT`` decisions."""
+        return {"perception_stale_ticks": self.watchdog.stale_ticks, "decisions": list(self.decisions)}
 
     def swap(self, new: Definition) -> None:
         """Take new flags, rules and plugins (``cellbrain.reload.ReloadTarget``)."""

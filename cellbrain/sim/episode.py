@@ -18,7 +18,7 @@ import numpy as np
 from .. import make_policy
 from .._validate import Problems
 from ..arm import Pose
-from ..cell import Cell
+from ..cell import Cell, new_decisions
 from ..counts import FlagCounts, flag_set_id
 from ..engine import Engine
 from ..errors import UnknownNameError
@@ -394,19 +394,8 @@ class Simulation:
     @staticmethod
     def _note_decisions(ep: Episode, record: Any) -> None:
         """Keep each decision the engine made that it had not made the tick before."""
-        now = set()
-        for d in record.decisions:
-            fields = {k: v for k, v in dict(d).items() if isinstance(k, str)}
-            key = (type(d).__name__, tuple(sorted((k, str(v)) for k, v in fields.items())))
-            now.add(key)
-            if key in ep.last_decisions:
-                continue
-            color = fields.get("color", fields.get("side", ""))
-            why = fields.get("why", fields.get("reason", "requested" if type(d).__name__ == "Ask" else ""))
-            ep.decisions.append(
-                {"t": round(record.t, 3), "kind": type(d).__name__.lower(), "color": color, "why": why}
-            )
-        ep.last_decisions = frozenset(now)
+        entries, ep.last_decisions = new_decisions(record, ep.last_decisions)
+        ep.decisions.extend(entries)
 
     @staticmethod
     def _perception_report(ep: Episode) -> dict[str, float]:

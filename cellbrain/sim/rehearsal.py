@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import threading
+from collections import deque
 from typing import Any
 
 from ..reload import Definition
@@ -23,6 +24,7 @@ from .episode import MOVING_SPEED, Episode, Simulation
 from .world import PHYSICS_HZ
 
 MAX_STEP = 1.0  # s: the most world time one tick may advance (a stalled loop does not leap)
+DECISIONS_KEPT = 500  # the summary's decisions: the last ones only, so a shift stays small
 
 
 class Rehearsal:
@@ -51,6 +53,7 @@ class Rehearsal:
         self._past_stops = 0
         self._past_stale = 0
         self._failure: str | None = None
+        self._decisions: deque[dict[str, Any]] = deque(maxlen=DECISIONS_KEPT)  # of finished flags
 
     # -- lifecycle ----------------------------------------------------------------------
 
@@ -92,6 +95,7 @@ class Rehearsal:
             self.flags_completed += 1
             self._past_stops += self._stops(ep)
             self._past_stale += self.watchdog.stale_ticks if self.watchdog else 0
+            self._decisions.extend({**d, "flag": ep.flag.name} for d in ep.decisions)
             self._index += 1
             self._start()
         elif ep.failure is not None and ep.fault is None and self._failure is None:
@@ -123,9 +127,18 @@ class Rehearsal:
         return ep.fault if ep is not None and ep.fault is not None else self._failure
 
     def report(self) -> dict[str, Any]:
-        """The perception watchdog's counts and how long the flag under way has run."""
+        """The perception watchdog's counts, how long the flag under way has run, and the last
+        ``DECISIONS_KEPT`` decisions (each with its flag; times are from that flag's start)."""
+        ep = self.episode
         stale = self._past_stale + (self.watchdog.stale_ticks if self.watchdog else 0)
-        return {"perception_stale_ticks": stale, "flag_under_way_s": round(self.sim.world.t, 3)}
+        decisions = deque(self._decisions, maxlen=DECISIONS_KEPT)
+        if ep is not None:
+            decisions.extend({**d, "flag": ep.flag.name} for d in ep.decisions)
+        return {
+            "perception_stale_ticks": stale,
+            "flag_under_way_s": round(self.sim.world.t, 3),
+            "decisions": list(decisions),
+        }
 
     # -- hot reload ---------------------------------------------------------------------
 

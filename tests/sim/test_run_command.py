@@ -123,28 +123,33 @@ def test_a_rate_of_zero_is_refused_by_the_parser(capsys):
 
 @pytest.mark.slow
 def test_editing_the_rules_during_run_watch(tmp_path: Path):
-    """An invalid edit is rejected (the cell goes on), a valid one is applied; both counted."""
+    """An invalid edit is rejected (the cell goes on), a valid one is applied and changes what
+    the cell fetches next; both counted, no tick missed."""
     from cellbrain.assets import default_rules_path
 
     rules = tmp_path / "rules.yaml"
     rules.write_text(Path(default_rules_path()).read_text(encoding="utf-8"), encoding="utf-8")
-    p = Process("run", "--arm", "sim", "--physics", "kinematic", "--rules", str(rules), "--watch", "--json")
+    argv = ["run", "--arm", "sim", "--physics", "kinematic", "--rules", str(rules), "--watch", "--json"]
+    p = Process("--log-level", "info", *argv)  # seed 0: the first flag is Mali (green, yellow, red)
     p.wait_for("cellbrain: running until Ctrl-C")
     rules.write_text(
         "rules:\n- name: x\n  when: {delivered: []}\n  then: {fetch: purple}\n", encoding="utf-8"
     )
     line = p.wait_for("cellbrain: reload")
     assert line.startswith(f"cellbrain: reload rejected: {rules}:4:17: unknown colour 'purple'")
-    rules.write_text(
-        "rules:\n- name: y\n  when: {delivered: [red]}\n  then: {fetch: green}\n", encoding="utf-8"
-    )
+    after_green = "rules:\n- name: after green, white\n  when: {delivered: [green]}\n  then: {fetch: white}\n"
+    rules.write_text(after_green, encoding="utf-8")
     assert p.wait_for("cellbrain: reload").startswith("cellbrain: reload applied: rules.yaml in ")
+    p.wait_for("cellbrain.cell: delivered")  # the requested green
+    started = p.wait_for("cellbrain.cell: started")  # the next fetch: the new rules' guess
+    assert "color='white'" in started and "after green, white" in started
     p.proc.send_signal(signal.SIGINT)
     code, out = p.finish()
     doc = json.loads(out)
     assert code == 130
     assert (doc["reloads"]["applied"], doc["reloads"]["rejected"]) == (1, 1)
     assert doc["overruns"] == 0
+    assert [d["color"] for d in doc["decisions"] if d["kind"] == "fetch"] == ["green", "white"]
 
 
 def test_slow_ticks_lengthen_the_monitors_lookahead_and_reaction_time():
