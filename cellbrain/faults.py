@@ -210,6 +210,37 @@ class FaultyPolicy:
         return self.policy.candidates(**context)
 
 
+class FaultyRulePolicy(FaultyPolicy):
+    """A rule-compiled policy (the ``rules`` policy) with ``crash:policy@T``: its rules run
+    inside the cell's engine, not through ``candidates``, so the crash is one more rule of the
+    policy's, firing on every tick from T on."""
+
+    def __init__(self, policy: Any, spec: FaultSpec, clock: Any) -> None:
+        super().__init__(policy, spec, clock)
+        from ._experta import P, Rule
+        from .facts import Tick
+
+        at = spec.crash[1] - 1e-9 if spec.crash is not None else math.inf
+
+        @Rule(Tick(t=P(lambda t: t >= at)), salience=1000)  # type: ignore[untyped-decorator]
+        def injected_policy_crash(engine: Any) -> None:
+            raise InjectedFault("policy crashed (injected)")
+
+        self._crash_rule = injected_policy_crash
+
+    def engine_rules(self) -> dict[str, Any]:
+        """The wrapped policy's rules and the crash."""
+        return {**self.policy.engine_rules(), "injected_policy_crash": self._crash_rule}
+
+
+def faulty_policy(policy: Any, spec: FaultSpec, clock: Any) -> FaultyPolicy:
+    """``policy`` with the spec's policy crash, however the policy decides."""
+    from .policies.base import RuleCompiledPolicy
+
+    kind = FaultyRulePolicy if isinstance(policy, RuleCompiledPolicy) else FaultyPolicy
+    return kind(policy, spec, clock)
+
+
 class FaultyArm:
     """An arm whose commands raise from ``arm@T`` on; ``stop()`` still reaches the arm.
 

@@ -342,3 +342,31 @@ def test_enter_hooks_do_not_run_again_when_a_stop_resumes(flags):
     while m.state == "moving_closer":
         tick()
     assert (m.entered, m.left) == (1, 1)
+
+
+@pytest.mark.parametrize("policy", ["rules", "probability"])
+def test_crash_policy_faults_a_rule_compiled_policy_too(flags, rules, policy):
+    """Regression: the rules policy runs inside the engine, never through candidates(), so
+    ``crash:policy@T`` did nothing to it (and the default policy is rules)."""
+    from cellbrain.faults import faulty_policy, parse_faults
+
+    ws = Workspace.grid(flags)
+    arm = FakeArm(ws)
+    op = Operator(flags)
+    clock = ManualClock()
+    inner = cellbrain.make_policy(policy, flags=flags, rules=rules)
+    cell = Cell.build(
+        flags=flags,
+        policy=faulty_policy(inner, parse_faults("crash:policy@1.0"), clock),
+        arm=arm,
+        perception=op,
+        clock=clock,
+        workspace=ws,
+    )
+    cell.setup()
+    op.hovers = ["red"]  # a request, then a delivery: the probability policy is asked on the way
+    _run(cell, arm, n=200, until=lambda: cell.fault is not None)
+    assert cell.fault is not None
+    assert cell.fault.stage == "engine" and cell.fault.error == "InjectedFault"
+    if policy == "rules":
+        assert cell.fault.t == pytest.approx(1.0)  # its crash rule fires on the first tick from T

@@ -22,7 +22,7 @@ from ..cell import Cell, new_decisions
 from ..counts import FlagCounts, flag_set_id
 from ..engine import Engine
 from ..errors import UnknownNameError
-from ..faults import FaultyArm, FaultyPerception, FaultyPolicy
+from ..faults import FaultyArm, FaultyPerception, faulty_policy
 from ..flags import Flag, FlagSet
 from ..layout import load_layout
 from ..logs import get_logger
@@ -312,7 +312,7 @@ class Simulation:
             timing=self._timing(),
         )
         if cfg.faults is not None and cfg.faults.crashes("policy"):
-            policy = FaultyPolicy(policy, cfg.faults, self.world)
+            policy = faulty_policy(policy, cfg.faults, self.world)
         return policy
 
     def swap(self, new: Any, episode: Episode | None = None) -> None:
