@@ -289,6 +289,8 @@ def test_a_dropped_stream_is_seen_by_the_real_client_and_faults_the_cell(wired, 
     )
     cell.setup()
     cell.tick()
+    ur.move(Pose(0.1, 0.4, 0.6))
+    controller.advance(0.1)
     controller.drop()
     wait_until(lambda: not ur.receive.isConnected(), "the end of the stream")
     step(0.1)
@@ -297,6 +299,8 @@ def test_a_dropped_stream_is_seen_by_the_real_client_and_faults_the_cell(wired, 
     assert (
         "RobotConnectionError: the connection to the UR controller at 127.0.0.7 dropped" in cell.fault.message
     )
+    controller.advance(0.1)
+    assert controller.arm.stopped  # the stop still went out on the control connection
 
 
 def test_the_controllers_watchdog_halts_a_cell_that_went_silent(wired, world):
