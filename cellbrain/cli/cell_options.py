@@ -30,7 +30,8 @@ def load_plugins(args: argparse.Namespace) -> list[Any]:
 
 FAULTS_HELP = (
     "inject faults, comma-separated: dropout:LOST/EVERY (s), flicker:P, occlusion:R (m), "
-    "noise:SIGMA (m), latency:S, crash:perception@T|crash:policy@T, arm@T "
+    "noise:SIGMA (m), latency:S, crash:perception@T|crash:policy@T, arm@T, "
+    "hang:perception@T (run only) "
     "(e.g. dropout:1/2.5,noise:0.01; see docs/faults.md)"
 )
 
