@@ -17,7 +17,6 @@ library (``LockedPerception``), so that a source that hangs outside them never b
 from __future__ import annotations
 
 import threading
-import time
 from collections.abc import Callable
 from typing import Any
 
@@ -50,8 +49,7 @@ class PerceptionWatchdog:
     """A perception source that never makes a tick wait longer than ``budget`` seconds.
 
     ``timeout``: an observation whose hand was captured more than ``timeout`` s before the
-    tick (``hand_t``), or no fresh observation for that long, counts as stale. ``clock`` is
-    the cell's clock (for ``hand_t``); ``wall`` the monotonic clock the budget is kept on.
+    tick (``hand_t``) counts as stale; so does every tick while a call has not returned.
     """
 
     def __init__(
@@ -61,7 +59,6 @@ class PerceptionWatchdog:
         budget: float,
         timeout: float,
         lock: threading.Lock | None = None,
-        wall: Callable[[], float] = time.monotonic,
     ) -> None:
         if not (budget > 0 and timeout > 0):
             raise ValueError(f"budget and timeout must be > 0 s, not {budget!r} and {timeout!r}")
@@ -69,12 +66,10 @@ class PerceptionWatchdog:
         self.budget = budget
         self.timeout = timeout
         self.lock = lock
-        self.wall = wall
         self.stale_ticks = 0  # ticks that ran with the hand unknown because of the watchdog
         self.late_calls = 0  # observe calls that did not return within the budget
         self._call: _Call | None = None
         self._last: Observation | None = None
-        self._last_fresh: float | None = None  # wall time of the last fresh observation
         self._stale_logged = False
 
     def __getattr__(self, name: str) -> Any:  # report(), detections, ... of the source
@@ -109,7 +104,6 @@ class PerceptionWatchdog:
         hand_t = obs.hand_t if obs.hand_t is not None else obs.t
         if obs.hand is not None and t - hand_t > self.timeout:
             return self._stale(t)
-        self._last_fresh = self.wall()
         return obs
 
     def _stale(self, t: float) -> Observation:
@@ -119,11 +113,6 @@ class PerceptionWatchdog:
         return last.model_copy(
             update={"t": t, "hand": None, "hand_t": None, "uncertain": tuple(sorted(last.stock))}
         )
-
-    @property
-    def silent_for(self) -> float:
-        """Wall seconds since the last fresh observation (inf if there was none)."""
-        return float("inf") if self._last_fresh is None else self.wall() - self._last_fresh
 
 
 class LockedPerception:
