@@ -12,6 +12,8 @@ twice: the next ticks wait on the same call.
 loop (the simulator's pybullet client): the loop holds it while it ticks, the watchdog
 releases it only while it waits, and the source takes it around its own calls into that
 library (``LockedPerception``), so that a source that hangs outside them never blocks the loop.
+A source that hangs *inside* them keeps the lock: after ``budget + timeout`` s the tick raises
+``PerceptionStuckError`` (the cell faults and the run ends) instead of waiting for ever.
 """
 
 from __future__ import annotations
@@ -20,10 +22,15 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
+from .errors import CellRuntimeError
 from .logs import get_logger
 from .observations import Observation, PerceptionSource
 
 log = get_logger("cellbrain.watchdog")
+
+
+class PerceptionStuckError(CellRuntimeError):
+    """A perception source holds the shared library's lock and does not return."""
 
 
 class _Call:
@@ -85,8 +92,11 @@ class PerceptionWatchdog:
         try:
             arrived = call.done.wait(self.budget)
         finally:
-            if self.lock is not None:
-                self.lock.acquire()
+            if self.lock is not None and not self.lock.acquire(timeout=self.budget + self.timeout):
+                raise PerceptionStuckError(
+                    f"perception has kept the simulator for over {self.budget + self.timeout:g} s "
+                    "without returning; the cell cannot go on safely"
+                )
         if not arrived:
             if not self._stale_logged:
                 self.late_calls += 1
@@ -131,4 +141,4 @@ class LockedPerception:
             return self.source.observe(t)
 
 
-__all__ = ["LockedPerception", "PerceptionWatchdog"]
+__all__ = ["LockedPerception", "PerceptionStuckError", "PerceptionWatchdog"]

@@ -140,3 +140,27 @@ def test_a_simulation_takes_new_rules_into_the_episode_under_way_and_the_next(fl
         assert guesses[:2] == ["red", "green"]
         nxt = sim.start(1, 3, "Peru")
         assert nxt.cell.engine.policy.rules is new  # the next episode builds its policy from them
+
+
+def test_a_perception_that_hangs_holding_the_simulator_faults_the_cell(rehearsal):
+    import threading
+
+    from cellbrain.watchdog import LockedPerception
+
+    r = rehearsal()
+    r.watchdog.budget, r.watchdog.timeout = 0.01, 0.05
+    released = threading.Event()
+
+    class Stuck:
+        def observe(self, t):
+            released.wait()  # a camera driver that never answers, inside the simulator's lock
+
+    r.tick(0.1)
+    r.watchdog.source = LockedPerception(Stuck(), r.lock)
+    r.tick(0.1)
+    assert r.fault() is not None
+    assert r.fault().startswith(
+        "fault at t=0.1 s: perception: PerceptionStuckError: perception has kept the simulator for "
+        "over 0.06 s without returning; the cell cannot go on safely"
+    )
+    released.set()
