@@ -144,8 +144,10 @@ class ShutdownSignals:
     """Within ``with``, SIGINT and SIGTERM request a stop instead of raising.
 
     ``requested`` is the first signal's name (``"SIGINT"``/``"SIGTERM"``), ``count`` how many
-    arrived; ``wait(seconds)`` sleeps until the time passes or a signal arrives. The previous
-    handlers are restored on exit. Outside the main thread it installs nothing (signals only
+    arrived. A second signal while the loop is still in the tick under way at the first
+    (``in_tick``, not yet ``acknowledge``d: the tick is stuck) raises ``KeyboardInterrupt`` in
+    it, which the cell answers by stopping the arm; ``wait(seconds)`` sleeps until the time
+    passes or a signal arrives. The previous handlers are restored on exit. Outside the main thread it installs nothing (signals only
     reach the main thread) and ``request()`` is the way to stop.
     """
 
@@ -154,6 +156,8 @@ class ShutdownSignals:
         self.count = 0
         self._event = threading.Event()
         self._previous: dict[int, Any] = {}
+        self._acknowledged = False
+        self.in_tick = False  # set by the loop around each tick (see the class doc)
 
     def request(self, name: str) -> None:
         """Ask the loop to stop, as a signal would."""
@@ -166,6 +170,8 @@ class ShutdownSignals:
         self.request(signal.Signals(signum).name)
         if self.count > 1:
             log.warning("second stop request: stopping the arm now", signal=signal.Signals(signum).name)
+            if self.in_tick and not self._acknowledged:  # the first went unseen: the tick is stuck
+                raise KeyboardInterrupt
 
     def wait(self, seconds: float) -> None:
         """Sleep ``seconds`` or until a stop is requested (and not yet ``acknowledge``d)."""
@@ -173,6 +179,7 @@ class ShutdownSignals:
 
     def acknowledge(self) -> None:
         """The loop has acted on the requests so far: ``wait`` sleeps again until the next."""
+        self._acknowledged = True
         self._event.clear()
 
     def __enter__(self) -> ShutdownSignals:

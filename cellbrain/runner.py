@@ -87,7 +87,14 @@ def run_cell(
         if total is not None and pacer.stats.ticks >= total:
             break
         now = pacer.tick_started()
-        driver.tick(now - last)
+        signals.in_tick = True
+        try:
+            driver.tick(now - last)
+        except KeyboardInterrupt:  # a second signal while a tick was stuck (the cell stopped the arm)
+            reason = signals.requested or "SIGINT"
+            break
+        finally:
+            signals.in_tick = False
         last = now
         pacer.tick_done()
         if on_tick is not None:

@@ -76,11 +76,22 @@ def test_sigint_and_sigterm_become_a_stop_request_and_the_handlers_come_back():
     before = signal.getsignal(signal.SIGINT)
     with ShutdownSignals() as signals:
         os.kill(os.getpid(), signal.SIGINT)  # no KeyboardInterrupt inside the block
-        os.kill(os.getpid(), signal.SIGTERM)
         assert signals.requested == "SIGINT"
+        signals.acknowledge()  # the loop is stopping the arm
+        os.kill(os.getpid(), signal.SIGTERM)
         assert signals.count == 2
-        assert signals.exit_code == 130
+        assert signals.exit_code == 130  # the first signal names the exit
     assert signal.getsignal(signal.SIGINT) is before
+
+
+def test_a_second_signal_interrupts_only_a_tick_that_did_not_see_the_first():
+    with ShutdownSignals() as signals:
+        os.kill(os.getpid(), signal.SIGINT)
+        os.kill(os.getpid(), signal.SIGINT)  # between ticks: the loop will see the request
+        signals.in_tick = True
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGINT)
+        assert signals.count == 3
 
 
 def test_sigterm_alone_exits_143_and_wakes_a_wait():

@@ -156,3 +156,23 @@ def test_a_reload_runs_between_ticks_and_a_slow_one_counts_as_an_overrun(flags):
     assert len(target.swapped) == 1
     assert result.doc["reloads"]["applied"] == 1 and result.doc["overruns"] == 1
     assert result.doc["ticks"] == 10
+
+
+def test_a_second_ctrl_c_breaks_a_stuck_tick_and_the_run_still_ends_with_its_summary():
+    import os
+    import signal
+
+    clock = FakeTime()
+    driver = Driver(clock)
+
+    def stuck() -> None:  # a tick that does not come back by itself (a rule in a loop)
+        os.kill(os.getpid(), signal.SIGINT)  # the first: a request the loop cannot read yet
+        os.kill(os.getpid(), signal.SIGINT)  # the second: KeyboardInterrupt inside the tick
+        raise AssertionError("the second Ctrl-C did not interrupt the tick")
+
+    driver.on[3] = stuck
+    with ShutdownSignals() as signals:
+        result = run(driver, clock, signals, rate=10, duration=None)
+    assert result.exit_code == 130 and result.doc["exit_reason"] == "SIGINT"
+    assert result.doc["ticks"] == 2  # the stuck tick did not finish
+    assert driver.stop_calls == 1 and result.doc["arm_at_rest"] is True
