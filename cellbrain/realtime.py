@@ -147,8 +147,9 @@ class ShutdownSignals:
     arrived. A second signal while the loop is still in the tick under way at the first
     (``in_tick``, not yet ``acknowledge``d: the tick is stuck) raises ``KeyboardInterrupt`` in
     it, which the cell answers by stopping the arm; ``wait(seconds)`` sleeps until the time
-    passes or a signal arrives. The previous handlers are restored on exit. Outside the main thread it installs nothing (signals only
-    reach the main thread) and ``request()`` is the way to stop.
+    passes or a signal arrives. The previous handlers are restored on exit. Outside the main
+    thread it installs nothing (signals only reach the main thread) and ``request()`` is the
+    way to stop.
     """
 
     def __init__(self) -> None:
