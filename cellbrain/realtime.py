@@ -152,7 +152,8 @@ class ShutdownSignals:
     way to stop.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, announce: Callable[[str], object] | None = None) -> None:
+        self.announce = announce  # called with the signal's name when one arrives (in the handler)
         self.requested: str | None = None
         self.count = 0
         self._event = threading.Event()
@@ -169,6 +170,8 @@ class ShutdownSignals:
 
     def _handle(self, signum: int, frame: FrameType | None) -> None:
         self.request(signal.Signals(signum).name)
+        if self.announce is not None:
+            self.announce(signal.Signals(signum).name)
         if self.count > 1:
             log.warning("second stop request: stopping the arm now", signal=signal.Signals(signum).name)
             if self.in_tick and not self._acknowledged:  # the first went unseen: the tick is stuck

@@ -175,6 +175,14 @@ def _table(doc: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _announce(name: str) -> None:
+    """Say on stderr that a signal arrived (from the handler: one unbuffered write)."""
+    import os
+
+    text = f"cellbrain: {name}: stopping the arm (again: interrupt a stuck tick)\n"
+    os.write(sys.stderr.fileno(), text.encode())
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     """``cellbrain run`` (see ``add_parser``)."""
     from ..progress import Progress
@@ -219,7 +227,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             reload = hot_reload(args, driver, config)
             reload.watcher.start()
             reload.watcher.ready.wait(2.0)
-        with ShutdownSignals() as signals:
+        with ShutdownSignals(announce=_announce) as signals:
             until = f"for {args.duration:g} s" if args.duration else "until Ctrl-C"
             line = f"cellbrain: running {until} at {args.rate:g} Hz (--arm {args.arm})"
             print(line, file=sys.stderr, flush=True)

@@ -161,3 +161,36 @@ def test_slow_ticks_lengthen_the_monitors_lookahead_and_reaction_time():
     slow = safety_for_rate(default, 2)
     assert (slow.lookahead, slow.reaction_time) == (0.5, 0.5)
     assert slow.stopping_time == default.stopping_time
+
+
+STUCK_RULE = """
+import sys
+import time
+
+from cellbrain.experta import P, Rule
+from cellbrain.facts import Tick
+
+
+@Rule(Tick(t=P(lambda t: t > 1.0)))
+def stuck(engine):
+    print("stuck rule entered", file=sys.stderr, flush=True)
+    while True:  # a rule that never returns
+        time.sleep(0.01)
+
+
+rules = {"stuck": stuck}
+"""
+
+
+def test_a_second_ctrl_c_interrupts_a_stuck_tick_and_the_summary_still_comes(tmp_path: Path):
+    plugin = tmp_path / "stuck.py"
+    plugin.write_text(STUCK_RULE, encoding="utf-8")
+    p = Process("run", "--arm", "sim", "--physics", "kinematic", "--plugin", str(plugin), "--json")
+    p.wait_for("stuck rule entered")
+    p.proc.send_signal(signal.SIGINT)  # the loop is inside the tick: it cannot see this one
+    p.wait_for("cellbrain: SIGINT: stopping the arm")  # taken (two at once would be one signal)
+    p.proc.send_signal(signal.SIGINT)
+    code, out = p.finish()
+    doc = json.loads(out)
+    assert code == 130 and doc["exit_reason"] == "SIGINT"
+    assert doc["fault"].endswith("engine: interrupted") and doc["arm_at_rest"] is True
