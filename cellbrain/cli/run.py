@@ -13,6 +13,7 @@ from typing import Any
 from ..errors import CellbrainError
 
 EXIT_BAD_INPUT = 2
+PHYSICS_RATE = 240  # Hz, the simulator's (cellbrain.sim.world.PHYSICS_HZ; checked by a test)
 
 
 def _number(what: str, low: float, high: float) -> Callable[[str], float]:
@@ -194,6 +195,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise CellbrainError("--arm ur needs --host H, the address of the robot's controller")
     if args.arm == "sim" and args.host:
         raise CellbrainError("--host applies to --arm ur")
+    if args.arm == "sim" and args.rate > PHYSICS_RATE:
+        raise CellbrainError(
+            f"--rate {args.rate:g}: the rehearsal's physics runs at {PHYSICS_RATE} Hz; "
+            f"give --rate {PHYSICS_RATE} or less"
+        )
     if args.perception is None:
         args.perception = "oracle" if args.arm == "sim" else "none"
     elif args.arm == "ur" and args.perception in ("oracle", "camera"):

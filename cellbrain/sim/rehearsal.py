@@ -53,6 +53,7 @@ class Rehearsal:
         self._past_stops = 0
         self._past_stale = 0
         self._failure: str | None = None
+        self._carry = 0.0  # physics steps owed to the wall clock (see _steps)
         self._decisions: deque[dict[str, Any]] = deque(maxlen=DECISIONS_KEPT)  # of finished flags
 
     # -- lifecycle ----------------------------------------------------------------------
@@ -89,8 +90,7 @@ class Rehearsal:
         """Tick the cell, then advance the world by ``elapsed`` wall seconds."""
         ep = self.episode
         assert ep is not None, "setup() first"
-        steps = max(1, min(round(elapsed * PHYSICS_HZ), int(MAX_STEP * PHYSICS_HZ)))
-        self.sim.step(ep, steps)
+        self.sim.step(ep, self._steps(elapsed))
         if ep.finished_at is not None and ep.failure is None:
             self.flags_completed += 1
             self._past_stops += self._stops(ep)
@@ -108,10 +108,18 @@ class Rehearsal:
 
     def settle(self, elapsed: float) -> bool:
         """Advance the world (not the cell); True once the arm is at rest."""
-        steps = max(1, min(round(elapsed * PHYSICS_HZ), int(MAX_STEP * PHYSICS_HZ)))
-        self.sim.advance_world(steps)
+        self.sim.advance_world(self._steps(elapsed))
         _, velocity = self.sim.arm.tcp_motion()
         return not self.sim.arm.status().busy and math.hypot(*velocity) < MOVING_SPEED
+
+    def _steps(self, elapsed: float) -> int:
+        """Physics steps for ``elapsed`` wall seconds (at least one, at most ``MAX_STEP``); the
+        fraction left over is carried to the next tick, so the world keeps the wall's pace at
+        rates that do not divide the physics rate (100 Hz: 2, 3, 2, 2, 3 ... steps)."""
+        self._carry = min(self._carry + elapsed * PHYSICS_HZ, MAX_STEP * PHYSICS_HZ)
+        steps = max(1, int(self._carry))
+        self._carry -= steps
+        return steps
 
     @staticmethod
     def _stops(ep: Episode) -> int:

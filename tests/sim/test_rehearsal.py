@@ -164,3 +164,11 @@ def test_a_perception_that_hangs_holding_the_simulator_faults_the_cell(rehearsal
         "over 0.06 s without returning; the cell cannot go on safely"
     )
     released.set()
+
+
+def test_the_world_keeps_the_walls_pace_at_a_rate_that_does_not_divide_the_physics_rate(rehearsal):
+    r = rehearsal()
+    t0 = r.sim.world.t
+    for _ in range(50):
+        r.tick(0.01)  # 100 Hz: 2.4 physics steps a tick
+    assert r.sim.world.t - t0 == pytest.approx(0.5, abs=1 / 240)

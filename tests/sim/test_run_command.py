@@ -194,3 +194,14 @@ def test_a_second_ctrl_c_interrupts_a_stuck_tick_and_the_summary_still_comes(tmp
     doc = json.loads(out)
     assert code == 130 and doc["exit_reason"] == "SIGINT"
     assert doc["fault"].endswith("engine: interrupted") and doc["arm_at_rest"] is True
+
+
+def test_the_rehearsal_cannot_tick_faster_than_its_physics(capsys):
+    from cellbrain.cli.run import PHYSICS_RATE
+    from cellbrain.sim.world import PHYSICS_HZ
+
+    assert PHYSICS_RATE == PHYSICS_HZ
+    assert main(["run", "--rate", "500"]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        "cellbrain: error: --rate 500: the rehearsal's physics runs at 240 Hz; give --rate 240 or less"
+    ]
