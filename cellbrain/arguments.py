@@ -26,8 +26,8 @@ def whole_number(least: int, expected: str | None = None, most: int = 2**32 - 1)
     return parse
 
 
-def bounded_float(least: float, most: float) -> Callable[[str], float]:
-    """An argparse type: a finite number above ``least`` and at most ``most``."""
+def bounded_float(least: float, most: float, what: str = "a number") -> Callable[[str], float]:
+    """An argparse type: a finite number above ``least`` and at most ``most`` (``what`` words it)."""
 
     def parse(text: str) -> float:
         try:
@@ -36,7 +36,7 @@ def bounded_float(least: float, most: float) -> Callable[[str], float]:
             raise argparse.ArgumentTypeError(f"expected a number, found {text[:30]!r}") from None
         if not (math.isfinite(value) and least < value <= most):
             raise argparse.ArgumentTypeError(
-                f"expected a number above {least:g} and at most {most:g}, found {text}"
+                f"expected {what} above {least:g} and at most {most:g}, found {text}"
             )
         return value
 

@@ -238,9 +238,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.watch:
         from .run import hot_reload, watched_files
 
-        for path in watched_files(args):
-            if not Path(path).is_file():
-                raise CellbrainError(f"--watch: {path}: no such file")
+        watched_files(args)  # a missing file is bad input before anything starts
     try:
         sim.setup()
         if args.watch:

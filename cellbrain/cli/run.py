@@ -4,35 +4,20 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from ..arguments import bounded_float
 from ..errors import CellbrainError
 
-EXIT_BAD_INPUT = 2
 PHYSICS_RATE = 240  # Hz, the simulator's (cellbrain.sim.world.PHYSICS_HZ; checked by a test)
 
 
-def _number(what: str, low: float, high: float) -> Callable[[str], float]:
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            value = math.nan
-        if not (math.isfinite(value) and low < value <= high):
-            raise argparse.ArgumentTypeError(f"expected {what} in ({low:g}, {high:g}], found {text!r}")
-        return value
-
-    parse.__name__ = what
-    return parse
-
-
-RATE = _number("a rate in Hz", 0.0, 1000.0)
-DURATION = _number("seconds", 0.0, 7 * 24 * 3600.0)
-TIMEOUT = _number("seconds", 0.0, 60.0)
+RATE = bounded_float(0.0, 1000.0, "a rate in Hz")
+DURATION = bounded_float(0.0, 7 * 24 * 3600.0, "seconds")
+TIMEOUT = bounded_float(0.0, 60.0, "seconds")
 
 
 def add_parser(sub: Any, add_cell_options: Callable[[argparse.ArgumentParser], None]) -> None:
@@ -76,13 +61,22 @@ def safety_for_rate(safety: Any, rate: float) -> Any:
     )
 
 
+def plugin_files(args: argparse.Namespace) -> list[str]:
+    """The ``--plugin`` files (module names are not watched: their source is not ours to edit)."""
+    return [p for p in args.plugin or () if p.endswith(".py")]
+
+
 def watched_files(args: argparse.Namespace) -> list[str]:
+    """The flag, rule and plugin files ``--watch`` watches (``CellbrainError`` if one is missing)."""
     from ..assets import default_flags_path, default_rules_path
 
     files = [str(args.flags or default_flags_path())]
     if args.rules or not args.flags:
         files.append(str(args.rules or default_rules_path()))
-    files += [p for p in args.plugin or () if p.endswith(".py")]
+    files += plugin_files(args)
+    for path in files:
+        if not Path(path).is_file():
+            raise CellbrainError(f"--watch: {path}: no such file")
     return files
 
 
@@ -111,7 +105,7 @@ def hot_reload(args: argparse.Namespace, driver: Any, config: Any) -> Any:
         driver,
         current=Definition(config.flags, config.rules, tuple(config.plugins)),
         load=load,
-        plugin_files=[p for p in args.plugin or () if p.endswith(".py")] or (),
+        plugin_files=plugin_files(args),
         watcher=FileWatcher(files),
         on_result=report,
     )
@@ -207,9 +201,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             f"--perception {args.perception} sees the simulated cell; with --arm ur give "
             "--perception none or a plugin's perception"
         )
-    for path in watched_files(args) if args.watch else ():
-        if not Path(path).is_file():
-            raise CellbrainError(f"--watch: {path}: no such file")
+    if args.watch:
+        watched_files(args)  # a missing file is bad input before anything starts
     plugins = load_plugins(args)
     config = sim_config(args, plugins)
     import dataclasses

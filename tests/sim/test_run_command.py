@@ -118,7 +118,9 @@ def test_a_rate_of_zero_is_refused_by_the_parser(capsys):
     with pytest.raises(SystemExit) as exit_:
         main(["run", "--rate", "0"])
     assert exit_.value.code == 2
-    assert "argument --rate: expected a rate in Hz in (0, 1000], found '0'" in capsys.readouterr().err
+    assert (
+        "argument --rate: expected a rate in Hz above 0 and at most 1000, found 0" in capsys.readouterr().err
+    )
 
 
 @pytest.mark.slow
