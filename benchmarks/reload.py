@@ -35,8 +35,10 @@ class Target:
         self.cell = cell
 
     def swap(self, new: Definition) -> None:
-        policy = cellbrain.make_policy("rules", flags=new.flags, rules=new.rules)
-        swap_into(self.cell, policy=policy, extra_rules=new.extra_rules, machine=new.machine)
+        def build() -> object:
+            return cellbrain.make_policy("rules", flags=new.flags, rules=new.rules)
+
+        swap_into(self.cell, new, old_flags=new.flags, policy_name="rules", build_policy=build)
 
 
 def percentile(values: list[float], q: float) -> float:

@@ -15,7 +15,6 @@ from collections.abc import Callable
 from typing import Any
 
 from .cell import Cell, new_decisions
-from .errors import CellbrainError, CellRuntimeError
 from .flags import FlagSet
 from .logs import get_logger
 from .observations import Observation
@@ -139,13 +138,11 @@ class LiveCell:
 
     def swap(self, new: Definition) -> None:
         """Take new flags, rules and plugins (``cellbrain.reload.ReloadTarget``)."""
-        try:
-            policy = make_policy(self.policy, flags=new.flags, rules=new.rules, **self.policy_options)
-        except CellbrainError:
-            raise
-        except (TypeError, ValueError) as exc:
-            raise CellRuntimeError(f"policy {self.policy!r} cannot be built: {exc}") from None
-        swap_into(self.cell, policy=policy, extra_rules=new.extra_rules, machine=new.machine)
+
+        def build() -> Any:
+            return make_policy(self.policy, flags=new.flags, rules=new.rules, **self.policy_options)
+
+        swap_into(self.cell, new, old_flags=self.flags, policy_name=self.policy, build_policy=build)
         self.flags = new.flags
 
 

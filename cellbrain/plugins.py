@@ -29,7 +29,7 @@ import importlib.util
 import sys
 import traceback
 from collections import Counter
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -56,6 +56,19 @@ class Plugin:
     conditions: list[Condition] = field(default_factory=list)
     perception: dict[str, Callable[..., Any]] = field(default_factory=dict)
     palette: dict[str, tuple[float, float, float]] = field(default_factory=dict)  # name -> RGB 0..1
+
+
+def plugin_rules(plugins: Iterable[Plugin]) -> dict[str, Rule]:
+    """The plugins' rules, in plugin order (a later plugin's rule of the same name wins)."""
+    out: dict[str, Rule] = {}
+    for p in plugins:
+        out.update(p.rules)
+    return out
+
+
+def plugin_machine(plugins: Sequence[Plugin]) -> type | None:
+    """The last plugin's state machine class, if any plugin has one."""
+    return next((p.machine for p in reversed(plugins) if p.machine is not None), None)
 
 
 def _import_file(path: Path) -> ModuleType:

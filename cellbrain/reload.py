@@ -16,7 +16,7 @@ from __future__ import annotations
 import queue
 import threading
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -25,7 +25,7 @@ from ._experta import Rule
 from .errors import CellbrainError, ConfigError
 from .flags import FlagSet
 from .logs import get_logger
-from .plugins import Plugin, activate, deactivate, load_plugin
+from .plugins import Plugin, activate, deactivate, load_plugin, plugin_machine, plugin_rules
 from .rules import RuleSet
 
 log = get_logger("cellbrain.reload")
@@ -41,16 +41,13 @@ class Definition:
 
     @property
     def extra_rules(self) -> dict[str, Rule]:
-        """The plugins' rules, in plugin order (a later plugin's rule of the same name wins)."""
-        out: dict[str, Rule] = {}
-        for p in self.plugins:
-            out.update(p.rules)
-        return out
+        """The plugins' rules (``cellbrain.plugins.plugin_rules``)."""
+        return plugin_rules(self.plugins)
 
     @property
     def machine(self) -> type | None:
-        """The last plugin's machine class, if a plugin has one."""
-        return next((p.machine for p in reversed(self.plugins) if p.machine is not None), None)
+        """The plugins' machine class, if one has one (``cellbrain.plugins.plugin_machine``)."""
+        return plugin_machine(self.plugins)
 
 
 class ReloadTarget(Protocol):
@@ -218,14 +215,42 @@ class HotReload:
         return swapped
 
 
-def swap_into(cell: Any, *, policy: Any, extra_rules: Mapping[str, Rule], machine: type | None) -> None:
-    """Swap a new policy, plugin rules and machine class into a running ``Cell``, keeping its
-    working memory, task memory and machine state; on any failure the cell is left as it was
-    (``CellbrainError``)."""
+def check_inventory(old: FlagSet, new: FlagSet) -> None:
+    """Refuse new flags with another inventory: the blocks on the table, the stock slots and the
+    machine's ledger are the running cell's (``CellRuntimeError``)."""
+    from .errors import CellRuntimeError
+
+    if dict(new.inventory) != dict(old.inventory):
+        raise CellRuntimeError(
+            f"{new.source}: the inventory changed ({_inventory(old)} -> {_inventory(new)}); the "
+            "blocks on the table cannot change while the cell runs: restart it"
+        )
+
+
+def _inventory(flags: FlagSet) -> str:
+    return ", ".join(f"{c} {n}" for c, n in flags.inventory.items())
+
+
+def swap_into(
+    cell: Any, new: Definition, *, old_flags: FlagSet, policy_name: str, build_policy: Callable[[], Any]
+) -> None:
+    """Swap ``new`` into a running ``Cell``: the policy ``build_policy()`` makes (policy
+    ``policy_name``) and the plugins' rules and machine class, keeping its working memory, task
+    memory and machine state. On any failure (another inventory than ``old_flags``', a policy
+    that cannot be built, a machine without the current state, rules that do not build) the
+    cell is left as it was (``CellbrainError``)."""
     from .errors import CellRuntimeError
     from .statemachine import StateMachine
 
-    machine_class: type[StateMachine] = machine or StateMachine
+    check_inventory(old_flags, new.flags)
+    try:
+        policy = build_policy()
+    except CellbrainError:
+        raise
+    except (TypeError, ValueError) as exc:  # a policy factory's complaint about its arguments
+        raise CellRuntimeError(f"policy {policy_name!r} cannot be built: {exc}") from None
+    extra_rules = new.extra_rules
+    machine_class: type[StateMachine] = new.machine or StateMachine
     new_machine = None
     if type(cell.machine) is not machine_class:
         new_machine = machine_class.adopt(cell.machine)  # refuses a state the class lacks
@@ -242,4 +267,13 @@ def swap_into(cell: Any, *, policy: Any, extra_rules: Mapping[str, Rule], machin
         cell.machine = new_machine
 
 
-__all__ = ["Definition", "FileWatcher", "HotReload", "ReloadStats", "ReloadTarget", "one_line", "swap_into"]
+__all__ = [
+    "Definition",
+    "FileWatcher",
+    "HotReload",
+    "ReloadStats",
+    "ReloadTarget",
+    "check_inventory",
+    "one_line",
+    "swap_into",
+]

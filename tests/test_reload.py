@@ -40,8 +40,10 @@ class CellTarget:
         self.cell = cell
 
     def swap(self, new: Definition) -> None:
-        policy = cellbrain.make_policy("rules", flags=new.flags, rules=new.rules)
-        swap_into(self.cell, policy=policy, extra_rules=new.extra_rules, machine=new.machine)
+        def build() -> object:
+            return cellbrain.make_policy("rules", flags=new.flags, rules=new.rules)
+
+        swap_into(self.cell, new, old_flags=new.flags, policy_name="rules", build_policy=build)
 
 
 def reloader(cell: Cell, flags: Any, rules_path: Path, plugins: tuple[str, ...] = ()) -> HotReload:
@@ -185,3 +187,18 @@ def test_the_file_watcher_reports_a_changed_file_once(tmp_path):
     watcher.notify(path)
     assert watcher.changed() == [str(path.resolve())]
     assert watcher.changed() == []
+
+
+def test_a_live_cell_refuses_another_inventory_as_the_rehearsal_does(flags, write):
+    from cellbrain.flags import load_flags
+    from cellbrain.live import LiveCell
+
+    path = write("rules.yaml", AFTER_RED_GREEN)
+    cell, _, _ = rules_cell(flags, path)
+    live = LiveCell(cell, flags=flags, policy="rules")
+    policy = cell.engine.policy
+    text = Path(flags.source).read_text(encoding="utf-8").replace("red: 2", "red: 3", 1)
+    changed = load_flags(write("flags.yaml", text))
+    with pytest.raises(CellRuntimeError, match=r"flags.yaml: the inventory changed \(.*red 2.*-> .*red 3"):
+        live.swap(Definition(changed, load_rules(path, flags=changed)))
+    assert cell.engine.policy is policy and live.flags is flags

@@ -12,7 +12,7 @@ from ..errors import ConfigError, UnknownNameError
 from ..faults import FaultSpec
 from ..flags import FlagSet
 from ..layout import Layout
-from ..plugins import Plugin
+from ..plugins import Plugin, plugin_machine, plugin_rules
 from ..rules import RuleSet
 from ..statemachine import StateMachine
 from .operator import Profile
@@ -88,14 +88,11 @@ class SimConfig:
     @property
     def machine(self) -> type[StateMachine]:
         """The state machine class: the last plugin's ``machine``, else the default."""
-        return next((p.machine for p in reversed(self.plugins) if p.machine is not None), StateMachine)
+        return plugin_machine(self.plugins) or StateMachine
 
     def extra_rules(self) -> dict[str, Any]:
         """The plugins' rules, in plugin order (a later plugin's rule of the same name wins)."""
-        out: dict[str, Any] = {}
-        for p in self.plugins:
-            out.update(p.rules)
-        return out
+        return plugin_rules(self.plugins)
 
     def perception_factories(self) -> dict[str, Callable[..., Any]]:
         """Perception sources the plugins add, by name."""

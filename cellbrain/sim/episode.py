@@ -23,7 +23,7 @@ from ..counts import FlagCounts, flag_set_id
 from ..engine import Engine
 from ..errors import UnknownNameError
 from ..faults import FaultyArm, FaultyPerception, faulty_policy
-from ..flags import Flag, FlagSet
+from ..flags import Flag
 from ..layout import load_layout
 from ..logs import get_logger
 from ..plugins import activate, deactivate
@@ -319,28 +319,22 @@ class Simulation:
         """Take new flags, rules and plugins (a ``cellbrain.reload.Definition``) into
         ``episode`` (default: the last one started) and every episode after it, keeping the
         cell's memory and state; ``CellRuntimeError`` (and nothing changed) if they cannot be."""
-        from ..errors import CellbrainError, CellRuntimeError
-        from ..reload import swap_into
+        from ..reload import check_inventory, swap_into
 
         old = self.config
-        if dict(new.flags.inventory) != dict(old.flags.inventory):
-            raise CellRuntimeError(
-                f"{new.flags.source}: the inventory changed ({_inventory(old.flags)} -> "
-                f"{_inventory(new.flags)}); the blocks on the table cannot change while the cell "
-                "runs: restart it"
-            )
         config = dataclasses.replace(old, flags=new.flags, rules=new.rules, plugins=new.plugins)
         ep = episode or self.last_episode
         if ep is not None:
-            try:
-                policy = self.make_policy(ep.flag, config)
-            except CellbrainError:
-                raise
-            except (TypeError, ValueError) as exc:
-                raise CellRuntimeError(f"policy {config.policy!r} cannot be built: {exc}") from None
-            swap_into(ep.cell, policy=policy, extra_rules=new.extra_rules, machine=new.machine)
-        elif self._engine is not None:
-            self._engine.extra_rules = dict(new.extra_rules)
+            flag = ep.flag
+
+            def build() -> Any:
+                return self.make_policy(flag, config)
+
+            swap_into(ep.cell, new, old_flags=old.flags, policy_name=config.policy, build_policy=build)
+        else:
+            check_inventory(old.flags, new.flags)
+            if self._engine is not None:
+                self._engine.extra_rules = dict(new.extra_rules)
         self.config = config
 
     def _hand_over_first_block(self, flag: Flag, side: str, machine: StateMachine) -> None:
@@ -544,10 +538,6 @@ class Simulation:
             "decisions": ep.decisions,
             **({"perception": self._perception_report(ep)} if hasattr(ep.perception, "report") else {}),
         }
-
-
-def _inventory(flags: FlagSet) -> str:
-    return ", ".join(f"{c} {n}" for c, n in flags.inventory.items())
 
 
 __all__ = ["JUDGE", "MOVING_SPEED", "STEPS", "TICK", "Episode", "Simulation"]
