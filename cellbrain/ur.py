@@ -76,20 +76,21 @@ def yaw_of(rotvec: tuple[float, float, float] | list[float]) -> float:
     return math.atan2(float(rot[1, 0]), float(rot[0, 0]))
 
 
-def _turn(v: Vec3, angle: float) -> Vec3:
+def turn_about_z(v: Vec3, angle: float) -> Vec3:
+    """``v`` turned ``angle`` rad about z (between cellbrain's and the controller's base frames)."""
     c, s = math.cos(angle), math.sin(angle)
     return (c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])
 
 
 def to_controller(pose: Pose, base_yaw: float) -> list[float]:
     """A cellbrain pose as the controller's ``[x, y, z, rx, ry, rz]``."""
-    x, y, z = _turn((pose.x, pose.y, pose.z), base_yaw)
+    x, y, z = turn_about_z((pose.x, pose.y, pose.z), base_yaw)
     return [x, y, z, *rotvec_down(pose.yaw + base_yaw)]
 
 
 def from_controller(vector: list[float], base_yaw: float) -> Pose:
     """The controller's ``[x, y, z, rx, ry, rz]`` as a cellbrain pose."""
-    x, y, z = _turn((vector[0], vector[1], vector[2]), -base_yaw)
+    x, y, z = turn_about_z((vector[0], vector[1], vector[2]), -base_yaw)
     yaw = math.remainder(yaw_of(vector[3:6]) - base_yaw, math.tau)
     return Pose(x, y, z, yaw)
 
@@ -253,11 +254,15 @@ class URArm:
         """Stop the arm and disconnect."""
         if self.control is None:
             return
-        for part, call in ((self.control, "stopJ"), (self.control, "disconnect")):
+        calls = (
+            ("stopJ", lambda: self.control.stopJ(self.controlled_deceleration, False)),
+            ("disconnect", self.control.disconnect),
+        )
+        for name, call in calls:
             try:
-                getattr(part, call)(*((self.controlled_deceleration, False) if call == "stopJ" else ()))
+                call()
             except RuntimeError as exc:
-                log.warning("ur_rtde call failed while closing", call=call, error=str(exc))
+                log.warning("ur_rtde call failed while closing", call=name, error=str(exc))
         for part in (self.receive, self.io):
             with contextlib.suppress(RuntimeError):
                 part.disconnect()
@@ -328,7 +333,7 @@ class URArm:
         gripper = self.gripper.status() if self.gripper is not None else GripperStatus(False, False)
         tool = from_controller(list(receive.getActualTCPPose()), self.base_yaw)
         speed = list(receive.getActualTCPSpeed())
-        velocity = _turn((speed[0], speed[1], speed[2]), -self.base_yaw)
+        velocity = turn_about_z((speed[0], speed[1], speed[2]), -self.base_yaw)
         return ArmStatus(
             busy=moving or gripper.busy,
             holding=gripper.holding,
@@ -352,4 +357,5 @@ __all__ = [
     "connect_rtde",
     "from_controller",
     "to_controller",
+    "turn_about_z",
 ]

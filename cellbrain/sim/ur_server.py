@@ -125,15 +125,24 @@ def _output_type(name: str) -> tuple[str, str]:
     return ("NOT_FOUND", "")
 
 
+INPUT_TYPES = {
+    "speed_slider_mask": ("UINT32", ">I"),
+    "speed_slider_fraction": ("DOUBLE", ">d"),
+    "standard_analog_output_0": ("DOUBLE", ">d"),
+    "standard_analog_output_1": ("DOUBLE", ">d"),
+    "external_force_torque": ("VECTOR6D", ">6d"),
+}
+
+
 def _input_type(name: str) -> tuple[str, str]:
-    if name == "speed_slider_mask":
-        return ("UINT32", ">I")
+    """An input's RTDE type; the digital output masks and levels and the analog output mask and
+    type are bytes."""
+    if name in INPUT_TYPES:
+        return INPUT_TYPES[name]
     if name.startswith("input_int_register_"):
         return ("INT32", ">i")
-    if name.startswith(("input_double_register_", "speed_slider_fraction", "standard_analog_output_")):
-        return ("DOUBLE", ">d") if not name.endswith(("_mask", "_type")) else ("UINT8", ">B")
-    if name == "external_force_torque":
-        return ("VECTOR6D", ">6d")
+    if name.startswith("input_double_register_"):
+        return ("DOUBLE", ">d")
     return ("UINT8", ">B")
 
 

@@ -25,7 +25,7 @@ import math
 from typing import Any
 
 from ..arm import Pose
-from ..ur import from_controller, to_controller
+from ..ur import from_controller, to_controller, turn_about_z
 from .arm import PybulletArm, step_world
 from .ur_server import RobotState, URServer
 from .world import PHYSICS_HZ, SimWorld
@@ -152,9 +152,8 @@ class StandInController:
 
     def tool_speed(self) -> list[float]:
         """The tool speed in the controller's frame (linear only; no tool rotation here)."""
-        _, (vx, vy, vz) = self.arm.tcp_motion()
-        co, si = math.cos(self.base_yaw), math.sin(self.base_yaw)
-        return [co * vx - si * vy, si * vx + co * vy, vz, 0.0, 0.0, 0.0]
+        _, velocity = self.arm.tcp_motion()
+        return [*turn_about_z(velocity, self.base_yaw), 0.0, 0.0, 0.0]
 
     def _check(self, call: str) -> None:
         self.calls.append(call)
