@@ -1,5 +1,6 @@
-"""Tick latency of the knowledge engine: default rules vs 10x and 100x larger rule sets,
-against the probability policy's pure-Python lookup, over the same recorded tick stream.
+"""Tick latency of the knowledge engine, on each backend (clips, experta): default rules vs 10x
+and 100x larger rule sets, against the probability policy's pure-Python lookup, over the same
+recorded tick stream.
 
 The stream is recorded from scripted flag-assembly episodes (fake arm, scripted operator),
 so ticks where nothing changed (the common case while the arm moves) are included; the
@@ -87,8 +88,10 @@ def percentiles(samples: list[float]) -> dict[str, float]:
     }
 
 
-def time_engine(policy: cellbrain.Policy, stream: list[Any], skip: bool = True) -> dict[str, Any]:
-    engine = Engine(policy, skip_unchanged=skip)
+def time_engine(
+    policy: cellbrain.Policy, stream: list[Any], skip: bool = True, backend: str = "clips"
+) -> dict[str, Any]:
+    engine = Engine(policy, skip_unchanged=skip, backend=backend)
     engine.setup()
     all_t, changed_t = [], []
     for obs, memory, robot in stream:
@@ -121,26 +124,44 @@ def main() -> dict[str, Any]:
     stream = record_stream(flags, rules)
     lookup = time_lookup(cellbrain.make_policy("probability", flags=flags), stream)
     result: dict[str, Any] = {"ticks": len(stream), "probability_lookup": lookup, "engine": {}}
-    for factor in (1, 10, 100):
-        rs = padded(rules, flags, factor)
-        t = time_engine(cellbrain.make_policy("rules", flags=flags, rules=rs), stream)
-        t["rules"] = len(rs)
-        t["ratio_vs_lookup_median"] = round(t["all_ticks"]["median_ms"] / lookup["median_ms"], 1)
-        t["ratio_vs_lookup_changed_median"] = round(t["changed_ticks"]["median_ms"] / lookup["median_ms"], 1)
-        result["engine"][f"rules_x{factor}"] = t
-    prob = time_engine(cellbrain.make_policy("probability", flags=flags), stream)
-    result["engine"]["probability_policy"] = prob
+    for backend in ("clips", "experta"):
+        runs: dict[str, Any] = {}
+        for factor in (1, 10, 100):
+            rs = padded(rules, flags, factor)
+            policy = cellbrain.make_policy("rules", flags=flags, rules=rs)
+            t = time_engine(policy, stream, backend=backend)
+            t["rules"] = len(rs)
+            t["ratio_vs_lookup_median"] = round(t["all_ticks"]["median_ms"] / lookup["median_ms"], 1)
+            t["ratio_vs_lookup_changed_median"] = round(
+                t["changed_ticks"]["median_ms"] / lookup["median_ms"], 1
+            )
+            t["changed_p99_over_median"] = round(
+                t["changed_ticks"]["p99_ms"] / t["changed_ticks"]["median_ms"], 1
+            )
+            runs[f"rules_x{factor}"] = t
+        runs["probability_policy"] = time_engine(
+            cellbrain.make_policy("probability", flags=flags), stream, backend=backend
+        )
+        result["engine"][backend] = runs
+    clips, experta = result["engine"]["clips"], result["engine"]["experta"]
+    result["clips_speedup_changed_median"] = {
+        k: round(experta[k]["changed_ticks"]["median_ms"] / clips[k]["changed_ticks"]["median_ms"], 1)
+        for k in clips
+    }
     # The skip of unchanged ticks (valid because no default rule reads Tick values):
     no_skip = time_engine(cellbrain.make_policy("rules", flags=flags, rules=rules), stream, skip=False)
-    with_skip = result["engine"]["rules_x1"]
+    with_skip = clips["rules_x1"]
     result["skip_unchanged"] = {
         "mean_ms_with_skip": with_skip["all_ticks"]["mean_ms"],
         "mean_ms_without_skip": no_skip["all_ticks"]["mean_ms"],
         "speedup": round(no_skip["all_ticks"]["mean_ms"] / with_skip["all_ticks"]["mean_ms"], 2),
         "skipped_fraction": round(1 - with_skip["changed_fraction"], 3),
     }
-    result["target_default_median_ms"] = 1.0
-    result["meets_target"] = result["engine"]["rules_x1"]["changed_ticks"]["median_ms"] <= 1.0
+    result["targets"] = {"changed_median_vs_lookup_max": 35, "p99_over_median_3000_rules_max": 10}
+    result["meets_targets"] = (
+        clips["rules_x1"]["ratio_vs_lookup_changed_median"] <= 35
+        and clips["rules_x100"]["changed_p99_over_median"] <= 10
+    )
     print(json.dumps(result, indent=2))
     return result
 

@@ -5,14 +5,15 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-from ._experta import Fact, KnowledgeEngine, Rule, build_engine, freeze
+from ._experta import Fact, Rule, build_engine, freeze
 from .conditions import CONDITIONS, Condition
 from .events import RobotSnapshot
 from .facts import (
     Accepted,
     Anticipate,
+    Ask,
     Candidate,
-    Decision,
+    Decline,
     Grasped,
     Hover,
     InHand,
@@ -21,7 +22,6 @@ from .facts import (
     Request,
     Robot,
     Safety,
-    Situation,
     Stock,
     Task,
     Tick,
@@ -32,6 +32,7 @@ from .facts import (
 )
 from .logs import get_logger
 from .memory import TaskMemory
+from .networks import BackendError, ExpertaNetwork, Network, check_backend, clips_network
 from .observations import Observation
 from .orchestration import BUILTIN_RULES
 from .policies.base import Policy, RuleCompiledPolicy, eligible
@@ -40,10 +41,20 @@ from .safety import CLEAR, SafetyStatus
 log = get_logger("cellbrain.engine")
 FactKey = tuple[str, frozenset[tuple[Any, Any]]]
 FactSpec = tuple[type[Fact], tuple[tuple[str, Any], ...]]  # a fact's class and field items
-QUIET_MODULES = frozenset({"cellbrain.facts", "experta.fact"})  # derived vocabulary facts, InitialFact
 SITUATION_FACTS = frozenset(
     {"Task", "Accepted", "Rejected", "Stock", "Grasped", "UserSide", "InHand", "Anticipate", "Value"}
 )
+
+
+UNORDERED = (Ask, Decline)  # several of one tick come from one rule's activations: by content
+
+
+def canonical_order(decision: Fact) -> tuple[int, tuple[str, ...]]:
+    """Sort key of a tick's decisions: a built-in decision's place (``decision_order``); asks
+    and declines among themselves by content, so that no backend's agenda order shows."""
+    if isinstance(decision, UNORDERED):
+        return decision_order(decision), tuple(sorted(f"{k}={v}" for k, v in decision.items()))
+    return decision_order(decision), ()
 
 
 def value_names(pattern: object) -> set[str] | None:
@@ -92,8 +103,10 @@ class Engine:
         builtin_rules: bool = True,
         skip_unchanged: bool = True,
         conditions: Iterable[Condition] | None = None,
+        backend: str = "auto",
     ) -> None:
         self.policy = policy
+        self.backend = check_backend(backend)
         if isinstance(extra_rules, Mapping):
             self.extra_rules = dict(extra_rules)
         else:
@@ -106,11 +119,12 @@ class Engine:
         self._policy_best: list[FactSpec] = []
         self.time_rules: list[str] = []  # rules reading Tick values: no tick is skipped
         self.value_names: set[str] | None = None  # conditions the rules read (None: any)
-        self._engine: KnowledgeEngine | None = None
-        self._built: dict[str, Rule] = {}  # the rules self._engine's network was built from
-        self._synced: dict[FactKey, Fact] = {}
+        self._engine: Network | None = None
+        self._built: tuple[str, dict[str, Rule]] = ("", {})  # what self._engine was built from
+        self._synced: dict[FactKey, tuple[object, FactSpec]] = {}  # key -> (handle, spec)
         self._ticks = 0
         self._last: list[Fact] | None = None
+        self._last_inputs: tuple[object, ...] | None = None  # what the last snapshot was built from
         self._situation: frozenset[FactKey] | None = None
         self._situation_n = 0
         self._warned: set[str] = set()
@@ -139,23 +153,45 @@ class Engine:
             found = value_names(rule)
             read = None if found is None or read is None else read | found
         self.value_names = read  # None: every condition may be read
-        built = self._built
+        backend, built = self._built
         if (
             self._engine is None
+            or backend != self.backend
             or rules.keys() != built.keys()
             or any(rules[k] is not built[k] for k in rules)
         ):
-            self._engine = build_engine(rules)
-            self._built = rules
+            self._engine = self._network(rules)
+            self._built = (self.backend, rules)
         self._engine.reset()
         snapshot = list(self._synced.items())
         self._synced = {}
-        self._last = None
+        self._last = self._last_inputs = None
         self._situation = None
-        for key, fact in snapshot:
-            declared = self._engine.declare(fact.copy())
+        for key, (_, spec) in snapshot:
+            declared = self._engine.declare(*spec)
             if declared is not None:
-                self._synced[key] = declared
+                self._synced[key] = (declared, spec)
+
+    def _network(self, rules: dict[str, Rule]) -> Network:
+        """The match network for these rules, of the backend asked for (see ``networks``)."""
+        if self.backend != "experta":
+            extra = [name for name in self.extra_rules if name in rules]
+            network, why = clips_network(rules, self.policy, extra)
+            if network is not None:
+                return network
+            if self.backend == "clips":
+                raise BackendError(
+                    f"the clips backend cannot run this cell: {why}; use backend 'experta' or 'auto'"
+                )
+        return ExpertaNetwork(rules)
+
+    @property
+    def network(self) -> str:
+        """The backend the rules run on (``clips`` or ``experta``; set up on first use)."""
+        if self._engine is None:
+            self.setup()
+        assert self._engine is not None
+        return self._engine.backend
 
     def restart(self, policy: Policy | None = None) -> None:
         """Start over with an empty working memory (a new episode), optionally with a new policy."""
@@ -171,6 +207,7 @@ class Engine:
             self.policy = policy
         # the policy's last answer and the last decisions were the old policy's and rules'
         self._policy_key, self._policy_best, self._last, self._situation = None, [], None, None
+        self._last_inputs = None
         self.setup()
         log.info("engine reloaded", rules=len(self.rules()), facts=len(self._synced))
 
@@ -199,8 +236,51 @@ class Engine:
         """True if some rule may read the condition ``name``."""
         return self.value_names is None or name in self.value_names
 
+    def _values(self, obs: Observation, memory: TaskMemory) -> dict[str, object]:
+        """The registered conditions' values now (those rules or policies may read)."""
+        values: dict[str, object] = {}
+        for cond in self.conditions if self.conditions is not None else CONDITIONS.extras():
+            if CONDITIONS.sources.get(cond.name) == "cellbrain" and not self._reads(cond.name):
+                continue  # cellbrain's own extra keys (``waited``) cost a tick only for rules reading them
+            value = cond.value(obs, memory)
+            if value is not None:
+                values[cond.name] = value
+        return values
+
+    @staticmethod
+    def _inputs(
+        obs: Observation,
+        memory: TaskMemory,
+        robot: RobotSnapshot,
+        safety: SafetyStatus,
+        values: dict[str, object],
+    ) -> tuple[object, ...]:
+        """Everything ``_snapshot`` reads, cheap to compare: equal inputs, equal snapshot."""
+        return (
+            tuple(obs.stock.items()),
+            obs.uncertain,
+            obs.intent,
+            obs.hovers,
+            obs.user_side,
+            obs.grasped,
+            obs.in_hand,
+            tuple(memory.delivered),
+            tuple(memory.rejected),
+            tuple(memory.requests),
+            tuple(memory.unavailable.items()),
+            robot,
+            safety.clear,
+            "" if safety.clear else safety.reason,
+            tuple(values.items()),
+        )
+
     def _snapshot(
-        self, obs: Observation, memory: TaskMemory, robot: RobotSnapshot, safety: SafetyStatus
+        self,
+        obs: Observation,
+        memory: TaskMemory,
+        robot: RobotSnapshot,
+        safety: SafetyStatus,
+        values: dict[str, object] | None = None,
     ) -> list[FactSpec]:
         """What ``snapshot_facts`` returns, as (fact class, field items): cheap to compare."""
         stock = memory.stock(obs.stock)
@@ -219,14 +299,9 @@ class Engine:
         specs.append(
             (Safety, (("clear", safety.clear), ("reason", safety.reason if not safety.clear else "")))
         )
-        values: dict[str, object] = {}
-        for cond in self.conditions if self.conditions is not None else CONDITIONS.extras():
-            if CONDITIONS.sources.get(cond.name) == "cellbrain" and not self._reads(cond.name):
-                continue  # cellbrain's own extra keys (``waited``) cost a tick only for rules reading them
-            value = cond.value(obs, memory)
-            if value is not None:
-                values[cond.name] = value
-                specs.append((Value, (("name", cond.name), ("value", freeze(value)))))
+        if values is None:
+            values = self._values(obs, memory)
+        specs += [(Value, (("name", name), ("value", freeze(value)))) for name, value in values.items()]
         delivered = tuple(memory.delivered)
         specs.append((Task, (("delivered", delivered), ("rejected", tuple(sorted(set(memory.rejected)))))))
         specs += [(Accepted, (("color", c), ("position", i))) for i, c in enumerate(delivered)]
@@ -271,19 +346,18 @@ class Engine:
         A fact is built only when it is not already in working memory (most ticks build none);
         when the keys differ, something is retracted or declared.
         """
-        assert self._engine is not None
+        network = self._engine
+        assert network is not None
         wanted = {(cls.__name__, frozenset(items)): (cls, items) for cls, items in specs}
         if wanted.keys() == self._synced.keys():
             return False
-        # FactList-level changes are matched in one Rete pass when ``run()`` starts.
-        factlist = self._engine.facts
         for key in [k for k in self._synced if k not in wanted]:
-            factlist.retract(self._synced.pop(key))
-        for key, (cls, items) in wanted.items():
+            network.retract(self._synced.pop(key)[0])
+        for key, spec in wanted.items():
             if key not in self._synced:
-                declared = factlist.declare(cls(**dict(items)))
+                declared = network.declare(*spec)
                 if declared is not None:
-                    self._synced[key] = declared
+                    self._synced[key] = (declared, spec)
         return True
 
     def tick(
@@ -299,45 +373,42 @@ class Engine:
         engine = self._engine
         assert engine is not None
         self._ticks += 1
-        changed = self._sync(self._snapshot(obs, memory, robot or RobotSnapshot(), safety))
+        robot = robot or RobotSnapshot()
+        values = self._values(obs, memory)
+        inputs = self._inputs(obs, memory, robot, safety, values)
+        if inputs == self._last_inputs and self._last is not None and self.skips:
+            self.skipped += 1  # the same snapshot as last tick, not even built again
+            return [d.copy() for d in self._last]
+        self._last_inputs = None  # until this tick has decided
+        changed = self._sync(self._snapshot(obs, memory, robot, safety, values))
         if not changed and self._last is not None and self.skips:
             # Same working memory as last tick: the rules would decide the same again.
             self.skipped += 1
+            self._last_inputs = inputs
             return [d.copy() for d in self._last]
         situation = frozenset(k for k in self._synced if k[0] in SITUATION_FACTS)
+        synced = [handle for handle, _ in self._synced.values()]
         if situation != self._situation:
             # Anticipation rules re-derive their candidates from the new situation.
             self._situation = situation
             self._situation_n += 1
-            synced = {id(f) for f in self._synced.values()}
-            for fact in [f for f in engine.facts.values() if isinstance(f, (Situation, Candidate))]:
-                if id(fact) not in synced:
-                    engine.facts.retract(fact)
-            engine.facts.declare(Situation(n=self._situation_n))
-        engine.facts.declare(Tick(n=self._ticks, t=float(obs.t)))
-        engine.run()
-        keep = {id(f) for f in self._synced.values()}
-        decisions: list[Fact] = []
-        for fact in list(engine.facts.values()):
-            if id(fact) in keep or isinstance(fact, (Situation, Candidate)):
-                continue
-            if isinstance(fact, Decision):
-                decisions.append(fact.copy())
-            elif type(fact).__module__ not in QUIET_MODULES and type(fact).__name__ not in self._warned:
-                self._warned.add(type(fact).__name__)
+            engine.new_situation(self._situation_n, synced)
+        decisions, others = engine.fire(Tick(n=self._ticks, t=float(obs.t)), synced)
+        for name in others:
+            if name not in self._warned:
+                self._warned.add(name)
                 log.warning(
                     "derived fact retracted after the tick",
-                    fact=type(fact).__name__,
+                    fact=name,
                     hint="subclass cellbrain.facts.Decision to hand it to the state machine",
                 )
-            engine.facts.retract(fact)
-        decisions.sort(key=decision_order)
-        self._last = decisions
+        decisions.sort(key=canonical_order)
+        self._last, self._last_inputs = decisions, inputs
         return [d.copy() for d in decisions]
 
     def working_memory(self) -> list[Fact]:
         """Copies of the perception and task-memory facts in working memory."""
-        return [f.copy() for f in self._synced.values()]
+        return [cls(**dict(items)) for _, (cls, items) in self._synced.values()]
 
 
 __all__ = ["Engine", "RobotSnapshot", "build_engine", "reads_tick"]

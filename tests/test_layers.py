@@ -6,7 +6,7 @@ import ast
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent.parent / "cellbrain"
-APPLICATIONS = ("cellbrain.cli", "cellbrain.sim", "cellbrain.sweep")  # may run the simulator
+APPLICATIONS = ("cellbrain.cli", "cellbrain.gym", "cellbrain.sim", "cellbrain.sweep")  # may run the simulator
 
 
 def _modules() -> dict[str, Path]:

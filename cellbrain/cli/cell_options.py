@@ -40,7 +40,10 @@ def policy_help() -> str:
     """The --policy help, from the registry (plugins add theirs with --plugin)."""
     from ..policies import POLICIES
 
-    return f"{', '.join(POLICIES.names())} (default rules), or a plugin's (cellbrain policies --plugin P)"
+    return (
+        f"{', '.join(POLICIES.names())} (default rules), a plugin's (cellbrain policies --plugin P), "
+        "or gym:FILE, an agent trained on cellbrain/FlagAssembly-v0"
+    )
 
 
 def operator_help() -> str:
@@ -95,6 +98,13 @@ def add_cell_options(p: argparse.ArgumentParser) -> None:
         help="kinematic: the arm follows its trajectories exactly, no dynamics (much faster)",
     )
     p.add_argument(
+        "--engine",
+        choices=("auto", "clips", "experta"),
+        default="auto",
+        help="the rules' backend: clips (CLIPS 6.4, fast; built-in and YAML rules only), experta "
+        "(every rule, plugins' Python rules too) or auto: clips where it can run the rules (default)",
+    )
+    p.add_argument(
         "--store",
         metavar="URL",
         help="learned policy: SQLAlchemy URL of the flag counts "
@@ -120,7 +130,7 @@ def sim_config(args: argparse.Namespace, plugins: list[Any]) -> Any:
     from ..assets import default_flags_path
     from ..faults import parse_faults
     from ..flags import load_flags
-    from ..policies import POLICIES
+    from ..policies import GYM_PREFIX, POLICIES, make_policy
     from ..sim import SimConfig, load_layout, profile
     from ..sim.config import simulation_rules
     from ..sim.render import check_realism
@@ -135,7 +145,10 @@ def sim_config(args: argparse.Namespace, plugins: list[Any]) -> Any:
     if (args.store or args.operator_id) and args.policy not in ("learned", "expected"):
         raise CellbrainError("--store and --operator-id apply to --policy learned or expected")
     operator_flags = load_flags(args.operator_flags) if args.operator_flags else None
-    POLICIES.get(args.policy)
+    if args.policy.startswith(GYM_PREFIX):
+        make_policy(args.policy, flags=flags)  # a bad agent file: file:line:col, exit 2
+    else:
+        POLICIES.get(args.policy)
     return SimConfig(
         flags=flags,
         rules=rules,
@@ -154,6 +167,7 @@ def sim_config(args: argparse.Namespace, plugins: list[Any]) -> Any:
         operator_flags=operator_flags,
         physics=args.physics,
         faults=parse_faults(args.faults) if args.faults else None,
+        engine=args.engine,
     )
 
 

@@ -139,7 +139,7 @@ def _live(args: argparse.Namespace, config: Any, budget: float) -> Any:
     arm.setup()
     policy = make_policy(config.policy, flags=config.flags, rules=config.rules)
     cell = Cell(
-        engine=Engine(policy, extra_rules=config.extra_rules()),
+        engine=Engine(policy, extra_rules=config.extra_rules(), backend=config.engine),
         machine=config.machine(arm, config.layout.workspace(config.flags)),
         perception=perception,
         clock=WallClock(),

@@ -82,13 +82,26 @@ def _oracle(flags: FlagSet | None = None, **options: Any) -> OraclePolicy:
     return OraclePolicy(flags, target=options.get("target"))
 
 
+GYM_PREFIX = "gym:"  # ``gym:FILE``: an agent trained on cellbrain/FlagAssembly-v0 (cellbrain.gym)
+
+
 def make_policy(name: str, **kwargs: Any) -> Policy:
-    """Build the policy registered as ``name`` (``reactive``, ``probability``, ``rules``, ``oracle``)."""
+    """Build the policy registered as ``name`` (``reactive``, ``probability``, ``rules``,
+    ``oracle``, ...), or the trained agent of ``gym:FILE`` (``cellbrain.gym``)."""
+    if name.startswith(GYM_PREFIX):
+        from ..gym.agent import load_agent_policy
+
+        flags = kwargs.get("flags")
+        if flags is None:
+            raise TypeError("a gym: policy needs flags=")
+        agent: Policy = load_agent_policy(name[len(GYM_PREFIX) :], flags)
+        return agent
     policy: Policy = POLICIES.get(name)(**kwargs)
     return policy
 
 
 __all__ = [
+    "GYM_PREFIX",
     "POLICIES",
     "Candidate",
     "OraclePolicy",

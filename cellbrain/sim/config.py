@@ -84,6 +84,7 @@ class SimConfig:
     operator_flags: FlagSet | None = None  # the simulated operator draws its flags from these weights
     physics: str = "physics"  # or "kinematic": the arm follows its trajectories exactly, no dynamics
     faults: FaultSpec | None = None  # injected faults (``cellbrain.faults``)
+    engine: str = "auto"  # the rules' backend: "clips", "experta" or "auto" (``cellbrain.networks``)
 
     @property
     def machine(self) -> type[StateMachine]:

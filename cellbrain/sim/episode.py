@@ -77,6 +77,7 @@ class Episode:
     unanswered: int | None = None  # requests pending when the flag was finished
     decisions: list[dict[str, Any]] = field(default_factory=list)  # each new decision, with its why
     last_decisions: frozenset[Any] = frozenset()
+    conserved: tuple[Any, ...] | None = None  # kinematic: the blocks' state last found all in place
 
     @property
     def fault(self) -> str | None:
@@ -278,7 +279,7 @@ class Simulation:
 
             source = FaultyPerception(source, faults, np.random.default_rng([seed, index, 11]), tool=tool)
         if self._engine is None:
-            self._engine = Engine(policy, extra_rules=cfg.extra_rules())
+            self._engine = Engine(policy, extra_rules=cfg.extra_rules(), backend=cfg.engine)
         else:  # the same rules every episode: keep the Rete network, forget the facts
             self._engine.restart(policy)
         cell = Cell(
@@ -438,8 +439,17 @@ class Simulation:
             ep.cell.memory.finish_flag()
 
     def misplaced_block(self, ep: Episode) -> str | None:
-        """The block-conservation invariant: every block is in exactly one known place."""
-        return next(iter(self.misplaced_blocks(ep)), None)
+        """The block-conservation invariant: every block is in exactly one known place.
+
+        In kinematic mode blocks move only when put somewhere: while none was, and the arm
+        and the operator hold and have placed the same blocks, the last answer stands."""
+        w, op = self.world, ep.operator
+        key = (w.placements, self.arm.holding, op.carrying, tuple(op.on_flag)) if w.kinematic else None
+        if key is not None and key == ep.conserved:
+            return None
+        found = next(iter(self.misplaced_blocks(ep)), None)
+        ep.conserved = key if found is None else None
+        return found
 
     def misplaced_blocks(self, ep: Episode) -> Iterator[str]:
         """A description of each block that is not in a known place."""

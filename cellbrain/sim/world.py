@@ -91,6 +91,7 @@ class SimWorld:
         self.gui = gui
         self.kinematic = physics == "kinematic"
         self._positions: dict[int, tuple[float, float, float]] = {}  # kinematic: where each block is
+        self.placements = 0
         self.workspace: Workspace = layout.workspace(flags)
         self.blocks: dict[str, Block] = {
             s.block: Block(s.block, s.color, s.pose) for s in self.workspace.slots
@@ -156,6 +157,7 @@ class SimWorld:
             )
             p.changeDynamics(block.body, -1, lateralFriction=0.8, physicsClientId=c)
         self._positions = {b.body: (b.slot.x, b.slot.y, b.slot.z) for b in self.blocks.values()}
+        self.placements = 0  # kinematic: bumped whenever a block is put somewhere
         ss = lay.signal_size / 2
         self.signals = {}
         for i, color in enumerate(lay.signal_colors(self.flags)):
@@ -246,6 +248,7 @@ class SimWorld:
         self.p.resetBasePositionAndOrientation(body, pos, orientation, physicsClientId=c)
         if body in self._positions:
             self._positions[body] = (float(pos[0]), float(pos[1]), float(pos[2]))
+            self.placements += 1
         if not self.kinematic:
             self.p.resetBaseVelocity(body, (0, 0, 0), (0, 0, 0), physicsClientId=c)
 

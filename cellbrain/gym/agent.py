@@ -1,0 +1,225 @@
+"""Trained agents: a tabular agent learned on ``FlagAssembly-v0``, its file, and the cellbrain
+policy that runs it in any cell (``--policy gym:FILE``).
+
+The agent file is JSON (``format: cellbrain-gym-agent``, ``version: 1``): the colours of the
+flag set it learned on (in action order), and per state (``state_key``: accepted stripes and
+refused colours) the estimated remaining seconds of each action and how often it was tried.
+A state it never saw falls back to the flag set's prior (fetch the likeliest colour).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Collection, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import _yaml
+from .._validate import Problems
+from ..flags import FlagSet
+from ..policies.base import Candidate
+from .observation import Encoding, state_key
+
+FORMAT = "cellbrain-gym-agent"
+VERSION = 1
+
+
+def legal_actions(observation: Mapping[str, Any]) -> list[int]:
+    """Wait, and fetching each colour that is in stock and not refused."""
+    stock, refused = observation["stock"], observation["refused"]
+    return [0] + [k + 1 for k in range(len(stock)) if int(stock[k]) > 0 and not int(refused[k])]
+
+
+def prior_action(observation: Mapping[str, Any]) -> int:
+    """The probability policy's choice: the likeliest legal colour, or wait if none is likely."""
+    prior = observation["prior"]
+    best = max(legal_actions(observation)[1:], key=lambda a: (float(prior[a - 1]), -a), default=0)
+    return best if best and float(prior[best - 1]) > 0 else 0
+
+
+@dataclass
+class TabularAgent:
+    """Remaining-time estimates per (state, action); acts greedily on them (fewest seconds)."""
+
+    colors: tuple[str, ...]
+    cost: dict[str, list[float]] = field(default_factory=dict)  # state -> mean seconds to the end
+    visits: dict[str, list[int]] = field(default_factory=dict)
+
+    def act(self, observation: Mapping[str, Any]) -> int:
+        """The legal action of fewest estimated seconds (the prior's choice in a new state)."""
+        legal = legal_actions(observation)
+        key = state_key(observation)
+        tried = self.visits.get(key)
+        if tried is None or not any(tried[a] for a in legal):
+            return prior_action(observation)
+        cost = self.cost[key]
+        return min((a for a in legal if tried[a]), key=lambda a: (cost[a], a))
+
+    def update(self, key: str, action: int, seconds: float) -> None:
+        """Add one observed remaining time of ``action`` in state ``key`` (a running mean)."""
+        n = len(self.colors) + 1
+        cost = self.cost.setdefault(key, [0.0] * n)
+        visits = self.visits.setdefault(key, [0] * n)
+        visits[action] += 1
+        cost[action] += (seconds - cost[action]) / visits[action]
+
+    # -- the file --------------------------------------------------------------------------
+
+    def to_json(self) -> str:
+        """The agent file's text."""
+        doc = {
+            "format": FORMAT,
+            "version": VERSION,
+            "colors": list(self.colors),
+            "states": {
+                k: {"seconds": [round(c, 4) for c in self.cost[k]], "visits": self.visits[k]}
+                for k in sorted(self.cost)
+            },
+        }
+        return json.dumps(doc, indent=1)
+
+    def save(self, path: str | Path) -> None:
+        """Write the agent file (whole, or not at all: a temporary file is renamed)."""
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(self.to_json())
+        tmp.replace(path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> TabularAgent:
+        """Read an agent file; every problem is reported at once, with ``file:line:col``."""
+        problems = Problems(path)
+        root = _yaml.load(path)  # JSON is YAML: positions for every value
+        if root is None or not isinstance(root.value, dict):
+            problems.fail(root or (1, 1), "expected a JSON object with 'format', 'colors' and 'states'")
+        problems.check_keys(
+            root, ("format", "version", "colors", "states"), "the agent file", ("format", "colors", "states")
+        )
+        problems.raise_if_any()
+        v = root.value
+        if v["format"].value != FORMAT:
+            problems.add(v["format"], f"expected format {FORMAT!r}, found {v['format'].value!r}")
+        if "version" in v and v["version"].value != VERSION:
+            problems.add(v["version"], f"expected version {VERSION}, found {v['version'].value!r}")
+        colors_node = v["colors"]
+        colors = [c.value for c in colors_node.value] if isinstance(colors_node.value, list) else None
+        if not colors or not all(isinstance(c, str) for c in colors):
+            problems.fail(colors_node, "expected 'colors' as a non-empty list of colour names")
+        n = len(colors) + 1
+        agent = cls(tuple(colors))
+        states = v["states"]
+        if not isinstance(states.value, dict):
+            problems.fail(states, "expected 'states' as an object state -> {seconds, visits}")
+        for key, node in states.value.items():
+            entry = node.value if isinstance(node.value, dict) else {}
+            seconds, visits = entry.get("seconds"), entry.get("visits")
+            s = (
+                [x.value for x in seconds.value]
+                if seconds is not None and isinstance(seconds.value, list)
+                else []
+            )
+            c = (
+                [x.value for x in visits.value]
+                if visits is not None and isinstance(visits.value, list)
+                else []
+            )
+            if not (
+                len(s) == n
+                and len(c) == n
+                and all(
+                    isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in s
+                )
+                and all(isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in c)
+            ):
+                problems.add(
+                    node,
+                    f"state {key!r}: expected {{seconds: {n} finite numbers, "
+                    f"visits: {n} counts of at least 0}}",
+                )
+                continue
+            agent.cost[key] = [float(x) for x in s]
+            agent.visits[key] = [int(x) for x in c]
+        problems.raise_if_any()
+        return agent
+
+
+class AgentPolicy:
+    """A trained agent as a cellbrain policy: it sees what it saw in ``FlagAssembly-v0``."""
+
+    anticipates_first = True
+
+    def __init__(self, agent: TabularAgent, flags: FlagSet, name: str = "gym") -> None:
+        self.agent = agent
+        self.encoding = Encoding.of(flags)
+        self.name = name
+        if tuple(agent.colors) != self.encoding.colors:
+            raise ValueError(
+                f"the agent learned on colours {', '.join(agent.colors)}; this flag set has "
+                f"{', '.join(self.encoding.colors)}: train it on this flag set"
+            )
+
+    def candidates(
+        self,
+        *,
+        delivered: Sequence[str] = (),
+        rejected: Collection[str] = (),
+        stock: Mapping[str, int] | None = None,
+        **context: Any,
+    ) -> list[Candidate]:
+        """The agent's action in this situation: one candidate, or none to wait."""
+        obs = self.encoding.encode(
+            delivered, rejected, stock, context.get("user_side"), context.get("holding")
+        )
+        color = self.encoding.color_of(self.agent.act(obs))
+        return [Candidate(color, 1.0, self.name)] if color else []
+
+
+def load_agent_policy(path: str | Path, flags: FlagSet) -> AgentPolicy:
+    """The policy of ``--policy gym:FILE``: the agent file, checked against ``flags``."""
+    from ..errors import ConfigError, Problem
+
+    agent = TabularAgent.load(path)
+    try:
+        return AgentPolicy(agent, flags, name=f"gym:{Path(path).name}")
+    except ValueError as exc:
+        raise ConfigError([Problem(str(path), 1, 1, str(exc))]) from None
+
+
+def train_tabular(
+    env: Any, episodes: int, *, seed: int, epsilon: float = 0.2, agent: TabularAgent | None = None
+) -> TabularAgent:
+    """Every-visit Monte Carlo control on ``env`` (a ``FlagAssemblyEnv``): ε-greedy episodes,
+    each (state, action) credited with the seconds that remained after it. Seeded: the same
+    ``seed`` gives the same agent."""
+    agent = agent or TabularAgent(env.encoding.colors)
+    rng = np.random.default_rng(seed)
+    for _ in range(episodes):
+        obs, _ = env.reset(seed=int(rng.integers(2**31 - 1)))
+        trail: list[tuple[str, int, float]] = []
+        done = False
+        while not done:
+            legal = legal_actions(obs)
+            action = int(rng.choice(legal)) if rng.random() < epsilon else agent.act(obs)
+            key = state_key(obs)
+            obs, reward, terminated, truncated, _ = env.step(action)
+            trail.append((key, action, -reward))
+            done = terminated or truncated
+        remaining = 0.0
+        for key, action, seconds in reversed(trail):
+            remaining += seconds
+            agent.update(key, action, remaining)
+    return agent
+
+
+__all__ = [
+    "AgentPolicy",
+    "TabularAgent",
+    "legal_actions",
+    "load_agent_policy",
+    "prior_action",
+    "train_tabular",
+]

@@ -1,0 +1,228 @@
+"""``cellbrain/FlagAssembly-v0``: the kinematic flag cell as a Gymnasium environment.
+
+One step is one decision point: the moment the cell's engine asks its policy what to fetch
+(the situation changed: a stripe accepted, a colour refused, the stock, the operator's side
+or hand). The agent answers with an action (wait, or fetch colour k); the cell then runs —
+the real engine, state machine, kinematic UR10e and simulated operator, at 10 Hz of simulated
+time — until it asks again or the flag is done. The reward is minus the simulated time that
+passed, so an episode's return is minus its makespan, and a wrong fetch costs what it costs in
+the cell (the abort, the way back and the request).
+
+The cell runs in a worker thread that hands control back and forth with the caller (one side
+waits while the other runs), so episodes are as deterministic as ``cellbrain simulate``: the
+same ``reset(seed=)`` and actions give the same observations and rewards.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import gymnasium
+import numpy as np
+
+from ..flags import FlagSet, load_flags
+from ..policies.base import Candidate
+from .observation import Encoding
+
+_STOP = object()  # to the worker: end the episode now
+
+
+class _Seat:
+    """The cell policy the agent sits in: each question goes to the caller of ``step``."""
+
+    name = "gym"
+    anticipates_first = True  # the first decision point is the flag's first tick
+
+    def __init__(self, env: FlagAssemblyEnv) -> None:
+        self.env = env
+        self.stopped = False
+
+    def candidates(
+        self,
+        *,
+        delivered: Sequence[str] = (),
+        rejected: Sequence[str] = (),
+        stock: Any = None,
+        **context: Any,
+    ) -> list[Candidate]:
+        if self.stopped:
+            return []
+        env = self.env
+        obs = env.encoding.encode(
+            delivered, rejected, stock, context.get("user_side"), context.get("holding")
+        )
+        env._to_caller.put(("decide", obs, env._sim.world.t))
+        action = env._to_worker.get()
+        if action is _STOP:
+            self.stopped = True
+            return []
+        color = env.encoding.color_of(action)
+        return [Candidate(color, 1.0, f"gym action {action}")] if color else []
+
+
+class FlagAssemblyEnv(gymnasium.Env[dict[str, Any], np.int64]):
+    """The flag cell, one decision point per step (see the module's doc).
+
+    ``flags``: a flag file or ``FlagSet`` (default: the packaged flags); ``operators``:
+    operator profile names, one drawn per episode; ``max_time``: simulated seconds before
+    the episode is truncated; ``engine``: the rules' backend. Every episode's flag, operator
+    and randomness come from ``reset(seed=)``.
+    """
+
+    metadata = {"render_modes": []}  # noqa: RUF012 - gymnasium's own attribute
+
+    def __init__(
+        self,
+        flags: str | Path | FlagSet | None = None,
+        operators: Sequence[str] = ("default",),
+        max_time: float = 240.0,
+        engine: str = "auto",
+    ) -> None:
+        from ..assets import default_flags_path
+        from ..sim import profile
+
+        self.flags = flags if isinstance(flags, FlagSet) else load_flags(flags or default_flags_path())
+        self.profiles = [profile(name) for name in operators]
+        if not self.profiles:
+            raise ValueError("expected at least one operator profile")
+        self.max_time = float(max_time)
+        self.engine = engine
+        self.encoding = Encoding.of(self.flags)
+        self.action_space = self.encoding.action_space
+        self.observation_space = self.encoding.observation_space
+        self._sim: Any = None
+        self._worker: threading.Thread | None = None
+        self._seat: _Seat | None = None
+        self._to_caller: queue.Queue[tuple[Any, ...]] = queue.Queue()
+        self._to_worker: queue.Queue[Any] = queue.Queue()
+        self._t = 0.0
+        self._episodes = 0
+        self.last_metrics: dict[str, Any] | None = None  # the cell's metrics of the last episode
+
+    # -- the cell --------------------------------------------------------------------------
+
+    def _simulation(self) -> Any:
+        if self._sim is None:
+            from ..sim import SimConfig, Simulation
+
+            seat = self
+
+            class _AgentSimulation(Simulation):
+                def make_policy(self, flag: Any, config: Any = None) -> Any:
+                    assert seat._seat is not None
+                    return seat._seat
+
+            config = SimConfig(
+                flags=self.flags,
+                policy="reactive",
+                physics="kinematic",
+                engine=self.engine,
+                max_time=self.max_time,
+            )
+            self._sim = _AgentSimulation(config)
+            self._sim.setup()
+        return self._sim
+
+    def _run(self, seed: int) -> None:
+        sim = self._sim
+        try:
+            ep = sim.start(0, seed)
+            while ep.failure is None and ep.finished_at is None and sim.world.t < self.max_time:
+                sim.step(ep)
+                if self._seat is not None and self._seat.stopped:
+                    self._to_caller.put(("stopped",))
+                    return
+            self._to_caller.put(("done", sim.metrics(ep), sim.world.t))
+        except BaseException as exc:  # handed to the caller, raised there
+            self._to_caller.put(("error", exc))
+
+    def _stop(self) -> None:
+        worker = self._worker
+        if worker is None:
+            return
+        if worker.is_alive():
+            self._to_worker.put(_STOP)
+            while worker.is_alive():
+                try:
+                    message = self._to_caller.get(timeout=1.0)
+                except queue.Empty:
+                    continue
+                if message[0] == "decide":  # a question asked before the stop arrived
+                    self._to_worker.put(_STOP)
+                elif message[0] in ("done", "stopped", "error"):
+                    break
+            worker.join()
+        self._worker = None
+        self._to_caller = queue.Queue()
+        self._to_worker = queue.Queue()
+
+    def _next(self) -> tuple[dict[str, Any], float, bool, bool]:
+        """Wait for the cell: (observation, reward, terminated, truncated)."""
+        message = self._to_caller.get()
+        kind = message[0]
+        if kind == "error":
+            self._worker = None
+            raise message[1]
+        if kind == "decide":
+            _, obs, t = message
+            reward, self._t = self._t - t, t
+            return obs, reward, False, False
+        _, metrics, t = message
+        self.last_metrics = metrics
+        end = metrics["makespan_s"] if metrics["completed"] else t
+        reward, self._t = self._t - end, end
+        assert self._worker is not None
+        self._worker.join()
+        self._worker = None
+        truncated = not metrics["completed"] and t >= self.max_time
+        final = self.encoding.encode(metrics.get("built", ()), (), dict(self.flags.inventory))
+        return final, reward, not truncated, truncated
+
+    # -- the Gymnasium API ---------------------------------------------------------------
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, Any], dict[str, Any]]:
+        super().reset(seed=seed)
+        self._stop()
+        sim = self._simulation()
+        sim.profile = self.profiles[int(self.np_random.integers(len(self.profiles)))]
+        episode_seed = int(self.np_random.integers(2**31 - 1))
+        self._seat = _Seat(self)
+        self._t = 0.0
+        self.last_metrics = None
+        self._worker = threading.Thread(
+            target=self._run, args=(episode_seed,), daemon=True, name="cellbrain-gym"
+        )
+        self._worker.start()
+        obs, _, done, truncated = self._next()
+        if done or truncated:  # the flag was over before a first decision (it never is: see _Seat)
+            raise RuntimeError("the episode ended before its first decision point")
+        self._episodes += 1
+        return obs, {"t": self._t, "seed": episode_seed, "operator": sim.profile.name}
+
+    def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
+        if self._worker is None:
+            raise RuntimeError("call reset() before step(), and again after an episode ends")
+        if not self.action_space.contains(np.int64(action)):
+            raise ValueError(f"expected an action in 0..{len(self.encoding.colors)}, found {action!r}")
+        self._to_worker.put(int(action))
+        obs, reward, terminated, truncated = self._next()
+        info: dict[str, Any] = {"t": self._t}
+        if self.last_metrics is not None:
+            info["metrics"] = self.last_metrics
+        return obs, float(reward), terminated, truncated, info
+
+    def close(self) -> None:
+        self._stop()
+        if self._sim is not None:
+            self._sim.close()
+            self._sim = None
+        super().close()
+
+
+__all__ = ["FlagAssemblyEnv"]

@@ -1,0 +1,103 @@
+"""What an agent sees at a decision point, as Gymnasium spaces: the one encoding shared by
+``FlagAssembly-v0`` and a trained agent running as a cellbrain policy (``--policy gym:FILE``),
+so that the agent sees in the cell exactly what it saw while it learned."""
+
+from __future__ import annotations
+
+from collections.abc import Collection, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from ..flags import FlagSet
+from ..policies.probability import ProbabilityTable
+
+SIDES = ("left", "right")  # user_side: 0 unknown, 1 left, 2 right
+
+
+@dataclass(frozen=True)
+class Encoding:
+    """The observation and action spaces of a flag set.
+
+    Actions: ``0`` waits to be asked; ``k`` (1..C) fetches colour ``colors[k - 1]``.
+    Observation (a ``Dict``): ``delivered`` (the accepted stripes, ``k`` = colour ``k - 1``,
+    0 = none yet), ``refused`` (colours refused since the last stripe), ``stock`` (usable
+    blocks per colour, capped at ``max_stock``), ``user_side``, ``hand`` (the colour in the
+    operator's hand + 1, 0 = none) and ``prior`` (P(next colour | accepted stripes) from the
+    flag set's weights, refused colours left out).
+    """
+
+    colors: tuple[str, ...]
+    max_stripes: int
+    max_stock: int
+    table: ProbabilityTable
+
+    @classmethod
+    def of(cls, flags: FlagSet) -> Encoding:
+        """The encoding of a flag set (colours sorted by name)."""
+        colors = tuple(sorted(flags.colors))
+        longest = max((len(f.stripes) for f in flags.flags.values()), default=1)
+        return cls(colors, longest, max(flags.inventory.values(), default=1), ProbabilityTable(flags))
+
+    @property
+    def action_space(self) -> spaces.Discrete:
+        """Wait, or fetch one of the colours."""
+        return spaces.Discrete(1 + len(self.colors))
+
+    @property
+    def observation_space(self) -> spaces.Dict:
+        """The ``Dict`` space of ``encode``'s observations."""
+        c = len(self.colors)
+        return spaces.Dict(
+            {
+                "delivered": spaces.MultiDiscrete([c + 1] * self.max_stripes),
+                "refused": spaces.MultiBinary(c),
+                "stock": spaces.MultiDiscrete([self.max_stock + 1] * c),
+                "user_side": spaces.Discrete(1 + len(SIDES)),
+                "hand": spaces.Discrete(c + 1),
+                "prior": spaces.Box(0.0, 1.0, shape=(c,), dtype=np.float32),
+            }
+        )
+
+    def color_of(self, action: int) -> str | None:
+        """The colour an action fetches (``None``: wait)."""
+        action = int(action)
+        if not 0 <= action <= len(self.colors):
+            raise ValueError(f"expected an action in 0..{len(self.colors)}, found {action}")
+        return self.colors[action - 1] if action else None
+
+    def encode(
+        self,
+        delivered: Sequence[str],
+        rejected: Collection[str],
+        stock: Mapping[str, int] | None,
+        user_side: str | None = None,
+        holding: str | None = None,
+    ) -> dict[str, Any]:
+        """The observation of a decision point (what ``Policy.candidates`` is given)."""
+        index = {c: i for i, c in enumerate(self.colors)}
+        shown = [index[c] + 1 for c in delivered if c in index][: self.max_stripes]
+        prior = self.table.distribution(delivered, exclude=rejected)
+        return {
+            "delivered": np.array(shown + [0] * (self.max_stripes - len(shown)), dtype=np.int64),
+            "refused": np.array([int(c in rejected) for c in self.colors], dtype=np.int8),
+            "stock": np.array(
+                [min(max(int((stock or {}).get(c, 0)), 0), self.max_stock) for c in self.colors],
+                dtype=np.int64,
+            ),
+            "user_side": SIDES.index(user_side) + 1 if user_side in SIDES else 0,
+            "hand": index[holding] + 1 if holding in index else 0,
+            "prior": np.array([prior.get(c, 0.0) for c in self.colors], dtype=np.float32),
+        }
+
+
+def state_key(observation: Mapping[str, Any]) -> str:
+    """A tabular agent's state: the accepted stripes and the refused colours (``"1.3|0010"``)."""
+    stripes = ".".join(str(int(k)) for k in observation["delivered"] if int(k))
+    refused = "".join(str(int(b)) for b in observation["refused"])
+    return f"{stripes}|{refused}"
+
+
+__all__ = ["SIDES", "Encoding", "state_key"]

@@ -1,0 +1,177 @@
+"""cellbrain/FlagAssembly-v0: a valid Gymnasium environment on the real kinematic cell."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import cellbrain
+import cellbrain.gym
+from cellbrain.assets import default_flags_path
+from cellbrain.errors import ConfigError
+from cellbrain.gym import (
+    ENV_ID,
+    AgentPolicy,
+    Encoding,
+    FlagAssemblyEnv,
+    TabularAgent,
+    state_key,
+    train_tabular,
+)
+from cellbrain.gym.agent import legal_actions, prior_action
+
+FLAGS = cellbrain.load_flags(default_flags_path())
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = FlagAssemblyEnv()
+    yield e
+    e.close()
+
+
+def play(env, seed: int, choose) -> tuple[list, float, dict]:
+    obs, info = env.reset(seed=seed)
+    trail, total, done = [], 0.0, False
+    while not done:
+        action = choose(obs)
+        trail.append((state_key(obs), action))
+        obs, reward, terminated, truncated, info = env.step(action)
+        total += reward
+        done = terminated or truncated
+    return trail, total, info
+
+
+def test_the_environment_passes_gymnasiums_checker(env) -> None:
+    check_env(env, skip_render_check=True)
+
+
+def test_it_is_registered_by_its_entry_point() -> None:
+    assert gymnasium.spec(ENV_ID).entry_point == "cellbrain.gym.env:FlagAssemblyEnv"
+    made = gymnasium.make(ENV_ID, operators=("hasty",))
+    try:
+        assert isinstance(made.unwrapped, FlagAssemblyEnv)
+        assert made.unwrapped.profiles[0].name == "hasty"
+    finally:
+        made.close()
+
+
+def test_the_return_is_minus_the_makespan_of_the_cells_own_episode(env) -> None:
+    _, total, info = play(env, 3, prior_action)
+    metrics = info["metrics"]
+    assert metrics["completed"]
+    assert total == pytest.approx(-metrics["makespan_s"], abs=1e-9)
+
+
+def test_the_same_seed_and_actions_give_the_same_episode(env) -> None:
+    def first_legal(obs):
+        return legal_actions(obs)[-1]
+
+    a = play(env, 11, first_legal)
+    b = play(env, 11, first_legal)
+    c = play(env, 12, first_legal)
+    assert a[0] == b[0] and a[1] == b[1]
+    assert (a[0], a[1]) != (c[0], c[1])
+
+
+def test_wrong_fetches_cost_time_in_the_cell(env) -> None:
+    """Fetching a colour the flag never uses, first, is slower than waiting to be asked."""
+    env.reset(seed=5)
+    flag = env._sim.last_episode.flag
+    wrong = next(i + 1 for i, c in enumerate(env.encoding.colors) if c not in flag.stripes)
+    env.reset(seed=5)
+    _, waited, _ = play(env, 5, lambda obs: 0)
+    _, guessed_wrong, info = play(env, 5, lambda obs, w=wrong: w if not obs["delivered"].any() else 0)
+    assert info["metrics"]["wrong_fetches"] >= 1
+    assert guessed_wrong < waited  # rewards are minus time: more negative is slower
+
+
+def test_a_reset_in_the_middle_of_an_episode_starts_clean(env) -> None:
+    env.reset(seed=1)
+    env.step(0)
+    trail, total, _ = play(env, 2, prior_action)
+    assert (trail, total) == play(env, 2, prior_action)[:2]
+
+
+def test_a_bad_action_is_refused_with_the_valid_range(env) -> None:
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"expected an action in 0\.\.7, found 9"):
+        env.step(9)
+
+
+def test_a_random_agent_runs_whole_flags(env) -> None:
+    rng = np.random.default_rng(0)
+    for seed in range(2):
+        _, total, info = play(env, seed, lambda obs: int(rng.choice(legal_actions(obs))))
+        assert info["metrics"]["completed"]
+        assert total < 0
+
+
+# -- trained agents ------------------------------------------------------------------
+
+
+def test_training_is_seeded_and_the_agent_round_trips_through_its_file(env, tmp_path) -> None:
+    a = train_tabular(env, 3, seed=4)
+    b = train_tabular(env, 3, seed=4)
+    assert a.cost == b.cost and a.visits == b.visits and a.cost
+    path = tmp_path / "agent.json"
+    a.save(path)
+    loaded = TabularAgent.load(path)
+    assert loaded.visits == a.visits
+    assert loaded.cost == {k: [round(x, 4) for x in v] for k, v in a.cost.items()}
+
+
+def test_an_agent_acts_in_the_cell_as_it_did_in_the_environment(env) -> None:
+    agent = train_tabular(env, 4, seed=9)
+    policy = AgentPolicy(agent, FLAGS)
+    enc = Encoding.of(FLAGS)
+    stock = dict(FLAGS.inventory)
+    for delivered in ((), ("red",), ("red", "white")):
+        obs = enc.encode(delivered, (), stock)
+        color = enc.color_of(agent.act(obs))
+        got = policy.candidates(delivered=delivered, rejected=(), stock=stock)
+        assert [c.color for c in got] == ([color] if color else [])
+
+
+def test_simulate_runs_a_trained_agent_as_a_policy(env, tmp_path) -> None:
+    path = tmp_path / "agent.json"
+    train_tabular(env, 3, seed=2).save(path)
+    done = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "simulate", "--physics", "kinematic", "--episodes", "1",
+         "--policy", f"gym:{path}", "--json"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    episode = json.loads(done.stdout)["episodes"][0]
+    assert episode["completed"] and episode["policy"] == f"gym:{path}"
+
+
+def test_a_broken_agent_file_is_one_line_with_its_position(tmp_path) -> None:
+    path = tmp_path / "agent.json"
+    path.write_text(
+        '{"format": "cellbrain-gym-agent", "colors": ["red"],\n "states": {"|0": {"seconds": [1], "visits": [1, 2]}}}'
+    )
+    with pytest.raises(ConfigError) as err:
+        TabularAgent.load(path)
+    assert str(err.value) == (
+        f"{path}:2:19: state '|0': expected {{seconds: 2 finite numbers, visits: 2 counts of at least 0}}"
+    )
+    done = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "simulate", "--physics", "kinematic", "--policy", f"gym:{path}"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 2
+    assert done.stderr.strip() == str(err.value)
+
+
+def test_an_agent_of_another_flag_set_is_refused(tmp_path) -> None:
+    path = tmp_path / "agent.json"
+    TabularAgent(("red", "blue")).save(path)
+    with pytest.raises(ConfigError, match="the agent learned on colours red, blue; this flag set has"):
+        cellbrain.gym.load_agent_policy(path, FLAGS)
