@@ -16,6 +16,7 @@ nav:
   - Safety and the decision loop: loop.md
   - Fault injection: faults.md
   - From simulation to your robot: real_cell.md
+  - Speed and learning: speed_and_learning.md
   - How the package is layered: layers.md
   - API reference: reference.md
 plugins:

@@ -164,15 +164,17 @@ class HandTracker:
 def _fit(readings: list[tuple[float, Vec3]]) -> tuple[list[tuple[float, float]], float]:
     """Per axis (value at the mean time, slope) of a least-squares line, and the scatter (m)
     of the readings about it (0 with two readings)."""
+    n = len(readings)
     ts = [t for t, _ in readings]
-    mean_t = sum(ts) / len(ts)
-    den = sum((t - mean_t) ** 2 for t in ts) or 1e-12
+    mean_t = sum(ts) / n
+    dts = [t - mean_t for t in ts]  # the same terms, in the same order, as summed before
+    den = sum([d**2 for d in dts]) or 1e-12
     line, squares = [], 0.0
     for axis in range(3):
         xs = [p[axis] for _, p in readings]
-        mean_x = sum(xs) / len(xs)
-        k = sum((t - mean_t) * (x - mean_x) for t, x in zip(ts, xs, strict=True)) / den
+        mean_x = sum(xs) / n
+        k = sum([d * (x - mean_x) for d, x in zip(dts, xs, strict=True)]) / den
         line.append((mean_x, k))
-        squares += sum((x - mean_x - k * (t - mean_t)) ** 2 for t, x in zip(ts, xs, strict=True))
-    dof = 3 * (len(readings) - 2)
+        squares += sum([(x - mean_x - k * d) ** 2 for d, x in zip(dts, xs, strict=True)])
+    dof = 3 * (n - 2)
     return line, math.sqrt(squares / dof) * math.sqrt(3) if dof > 0 else 0.0

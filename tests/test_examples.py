@@ -19,6 +19,7 @@ def test_every_example_is_tested():
         "custom_cell",
         "decision_walkthrough",
         "flag_assembly",
+        "learn_anticipation",
         "policy_sweep",
         "tool_handover",
     }
@@ -80,3 +81,11 @@ def test_policy_sweep(tmp_path, capsys, monkeypatch):
     assert "12 runs ran, 0 were already stored" in capsys.readouterr().out
     load("policy_sweep").main(["--seeds", "1", "--out", str(tmp_path)])
     assert "0 runs ran, 12 were already stored" in capsys.readouterr().out
+
+
+def test_learn_anticipation(capsys):
+    out = load("learn_anticipation").main(episodes=6, seeds=range(1000, 1002))
+    assert out["states_learned"] > 0
+    assert out["agent"]["completed"] == out["probability"]["completed"] == 2
+    assert out["agent"]["mean_makespan_s"] > 0
+    assert "agent" in capsys.readouterr().out

@@ -119,3 +119,48 @@ def test_arbitrary_text_only_raises_config_error(text):
         _yaml.parse(text, "f.yaml")
     except ConfigError as exc:
         assert exc.line >= 1 and exc.column >= 1
+
+
+def _pure(text: str) -> object:
+    """What PyYAML's own parser gives (the reference libyaml's parse must equal)."""
+    import yaml
+
+    try:
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
+        return None if root is None else _yaml._Builder("f.yaml").build(root)
+    except (yaml.YAMLError, ConfigError):
+        return "refused"
+
+
+_plain = st.one_of(
+    st.none(), st.booleans(), st.integers(-(10**6), 10**6), st.floats(allow_nan=False, allow_infinity=False),
+    st.text(max_size=8),
+)  # fmt: skip
+_docs = st.recursive(
+    _plain,
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=5), inner, max_size=3),
+    max_leaves=12,
+)
+
+
+@given(data=_docs, flow=st.booleans())
+def test_libyaml_and_pyyaml_give_the_same_tree(data, flow):
+    import yaml
+
+    text = yaml.safe_dump(data, default_flow_style=flow, allow_unicode=True)
+    got = _yaml.parse(text, "f.yaml")
+    assert got == _pure(text)
+
+
+@given(
+    st.one_of(
+        st.text(max_size=40),
+        st.sampled_from(["a: 1\na: 2\n", "!!python/name:os.system x", "[1, 2", "a: b: c"]),
+    )
+)
+def test_any_text_parses_alike_or_is_refused_with_pyyamls_message(text):
+    try:
+        got: object = _yaml.parse(text, "f.yaml")
+    except ConfigError as exc:
+        got = "refused" if str(exc).startswith("f.yaml:") else str(exc)
+    assert got == _pure(text)

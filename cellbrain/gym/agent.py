@@ -3,8 +3,9 @@ policy that runs it in any cell (``--policy gym:FILE``).
 
 The agent file is JSON (``format: cellbrain-gym-agent``, ``version: 1``): the colours of the
 flag set it learned on (in action order), and per state (``state_key``: accepted stripes and
-refused colours) the estimated remaining seconds of each action and how often it was tried.
-A state it never saw falls back to the flag set's prior (fetch the likeliest colour).
+refused colours) the estimated remaining seconds of each action and how often it was tried;
+``min_visits``: how often an action must have been tried before the agent relies on it. Until
+then it does what the flag set's prior says (fetch the likeliest colour).
 """
 
 from __future__ import annotations
@@ -48,16 +49,20 @@ class TabularAgent:
     colors: tuple[str, ...]
     cost: dict[str, list[float]] = field(default_factory=dict)  # state -> mean seconds to the end
     visits: dict[str, list[int]] = field(default_factory=dict)
+    min_visits: int = 3
 
     def act(self, observation: Mapping[str, Any]) -> int:
-        """The legal action of fewest estimated seconds (the prior's choice in a new state)."""
-        legal = legal_actions(observation)
+        """The legal action of fewest estimated seconds among those tried ``min_visits`` times;
+        the prior's choice until that choice itself has been tried as often (the agent departs
+        from the prior only on evidence about both)."""
+        default = prior_action(observation)
         key = state_key(observation)
         tried = self.visits.get(key)
-        if tried is None or not any(tried[a] for a in legal):
-            return prior_action(observation)
+        if tried is None or tried[default] < self.min_visits:
+            return default
         cost = self.cost[key]
-        return min((a for a in legal if tried[a]), key=lambda a: (cost[a], a))
+        known = [a for a in legal_actions(observation) if tried[a] >= self.min_visits]
+        return min(known, key=lambda a: (cost[a], a))
 
     def update(self, key: str, action: int, seconds: float) -> None:
         """Add one observed remaining time of ``action`` in state ``key`` (a running mean)."""
@@ -75,6 +80,7 @@ class TabularAgent:
             "format": FORMAT,
             "version": VERSION,
             "colors": list(self.colors),
+            "min_visits": self.min_visits,
             "states": {
                 k: {"seconds": [round(c, 4) for c in self.cost[k]], "visits": self.visits[k]}
                 for k in sorted(self.cost)
@@ -97,7 +103,10 @@ class TabularAgent:
         if root is None or not isinstance(root.value, dict):
             problems.fail(root or (1, 1), "expected a JSON object with 'format', 'colors' and 'states'")
         problems.check_keys(
-            root, ("format", "version", "colors", "states"), "the agent file", ("format", "colors", "states")
+            root,
+            ("format", "version", "colors", "min_visits", "states"),
+            "the agent file",
+            ("format", "colors", "states"),
         )
         problems.raise_if_any()
         v = root.value
@@ -111,6 +120,14 @@ class TabularAgent:
             problems.fail(colors_node, "expected 'colors' as a non-empty list of colour names")
         n = len(colors) + 1
         agent = cls(tuple(colors))
+        if "min_visits" in v:
+            m = v["min_visits"].value
+            if isinstance(m, bool) or not isinstance(m, int) or m < 1:
+                problems.add(
+                    v["min_visits"], f"expected 'min_visits' as a whole number of at least 1, found {m!r}"
+                )
+            else:
+                agent.min_visits = m
         states = v["states"]
         if not isinstance(states.value, dict):
             problems.fail(states, "expected 'states' as an object state -> {seconds, visits}")

@@ -43,6 +43,7 @@ class OraclePerception:
     _seen_gestures: int = 0
     _gap: int = 0
     _last_hand: tuple[float, float, float] | None = None
+    _counted: tuple[int, dict[str, int]] | None = None  # (world.placements, stock) last counted
     intent: IntentEstimator = field(init=False)
 
     def __post_init__(self) -> None:
@@ -51,11 +52,23 @@ class OraclePerception:
     _pending: list[str] = field(default_factory=list)
 
     def observe(self, t: float) -> Observation:
+        return self._observe(t, dict(self._stock()))
+
+    def _stock(self) -> dict[str, int]:
+        """Blocks per colour in their stock slots (kinematic: counted again only after a block
+        was put somewhere)."""
         w = self.world
+        if w.kinematic and self._counted is not None and self._counted[0] == w.placements:
+            return self._counted[1]
         stock: dict[str, int] = dict.fromkeys(w.flags.inventory, 0)
         for name, block in w.blocks.items():
             if w.in_stock(name):
                 stock[block.color] += 1
+        self._counted = (w.placements, stock)
+        return stock
+
+    def _observe(self, t: float, stock: dict[str, int]) -> Observation:
+        w = self.world
         new = self.operator.gestures[self._seen_gestures :]
         self._seen_gestures = len(self.operator.gestures)
         self._pending += [g.color for g in new]

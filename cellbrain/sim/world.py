@@ -157,7 +157,7 @@ class SimWorld:
             )
             p.changeDynamics(block.body, -1, lateralFriction=0.8, physicsClientId=c)
         self._positions = {b.body: (b.slot.x, b.slot.y, b.slot.z) for b in self.blocks.values()}
-        self.placements = 0  # kinematic: bumped whenever a block is put somewhere
+        self.placements += 1  # kinematic: bumped whenever blocks are put somewhere (never reset)
         ss = lay.signal_size / 2
         self.signals = {}
         for i, color in enumerate(lay.signal_colors(self.flags)):
