@@ -4,8 +4,8 @@ on each rule backend, in one run.
 
 Usage: ``python benchmarks/kinematic_process.py [--episodes N] [--repeats R]``. Prints one JSON
 document: per backend the best wall time of R runs, the simulated seconds (the episodes'
-makespans) per wall second, and the time spent before the first episode (``--episodes 0`` is
-not a thing, so it is measured as ``cellbrain simulate --help``'s import of the simulator);
+makespans) per wall second, and the process's fixed cost (a 0.1 s episode: start, imports, files,
+the scene);
 whether both backends' episode JSON is identical; and the clips/experta speed-up.
 """
 
@@ -19,9 +19,9 @@ import time
 from typing import Any
 
 
-def run(args: list[str]) -> tuple[float, str]:
+def run(args: list[str], check: bool = True) -> tuple[float, str]:
     t0 = time.perf_counter()
-    done = subprocess.run([sys.executable, "-m", "cellbrain", *args], capture_output=True, text=True, check=True)
+    done = subprocess.run([sys.executable, "-m", "cellbrain", *args], capture_output=True, text=True, check=check)
     return time.perf_counter() - t0, done.stdout
 
 
@@ -31,7 +31,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--repeats", type=int, default=3)
     a = parser.parse_args(argv)
     startup = min(
-        run(["simulate", "--physics", "kinematic", "--episodes", "1", "--max-time", "0.1", "--json"])[0]
+        run(["simulate", "--physics", "kinematic", "--episodes", "1", "--max-time", "0.1", "--json"], False)[0]
         for _ in range(a.repeats)
     )
     doc: dict[str, Any] = {"episodes": a.episodes, "startup_s": round(startup, 3), "backends": {}}

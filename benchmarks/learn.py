@@ -76,7 +76,7 @@ def evaluate(policy: str, seeds: range, flags: Any, rules: Any, store: str) -> l
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=int, default=400, help="training episodes (default 400)")
+    parser.add_argument("--episodes", type=int, default=600, help="training episodes (default 600)")
     parser.add_argument(
         "--eval-seeds", type=int, default=30, help="held-out episodes per policy (default 30)"
     )

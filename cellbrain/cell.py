@@ -21,6 +21,7 @@ from .statemachine import Event, StateMachine, TickInput, Transition
 from .workspace import Workspace
 
 log = get_logger("cellbrain.cell")
+FAULT_SAFETY = SafetyStatus(clear=False, reason="fault")  # a tick that failed before the monitor judged
 
 
 class Clock(Protocol):
@@ -203,10 +204,10 @@ class Cell:
         if self.fault is not None:
             return self._faulted_tick(t)
         stage = "perception"
-        obs = Observation(t=t)
+        obs: Observation | None = None
         decisions: list[Fact] = []
         events: list[Event] = []
-        safety = SafetyStatus(clear=False, reason="fault")
+        safety = FAULT_SAFETY
         before = len(self.machine.transitions)
         try:
             obs = self.perception.observe(t)
@@ -243,7 +244,7 @@ class Cell:
             raise
         record = TickRecord(
             t,
-            obs,
+            obs if isinstance(obs, Observation) else Observation(t=t),
             tuple(decisions),
             tuple(events),
             tuple(self.machine.transitions[before:]),

@@ -3,7 +3,8 @@ policy that runs it in any cell (``--policy gym:FILE``).
 
 The agent file is JSON (``format: cellbrain-gym-agent``, ``version: 1``): the colours of the
 flag set it learned on (in action order), and per state (``state_key``: accepted stripes and
-refused colours) the estimated remaining seconds of each action and how often it was tried;
+refused colours) the estimated remaining seconds of each action, their spread (the sum of
+squared deviations) and how often it was tried;
 ``min_visits``: how often an action must have been tried before the agent relies on it. Until
 then it does what the flag set's prior says (fetch the likeliest colour).
 """
@@ -44,17 +45,26 @@ def prior_action(observation: Mapping[str, Any]) -> int:
 
 @dataclass
 class TabularAgent:
-    """Remaining-time estimates per (state, action); acts greedily on them (fewest seconds)."""
+    """Remaining-time estimates per (state, action): the mean seconds to the end of the flag,
+    their spread and how often each action was tried.
+
+    It acts as the flag set's prior says (``prior_action``) unless another action, tried at
+    least ``min_visits`` times, as has the prior's, is faster beyond both estimates' standard
+    errors: a few lucky episodes do not make it depart from the prior."""
 
     colors: tuple[str, ...]
     cost: dict[str, list[float]] = field(default_factory=dict)  # state -> mean seconds to the end
     visits: dict[str, list[int]] = field(default_factory=dict)
+    spread: dict[str, list[float]] = field(default_factory=dict)  # sum of squared deviations
     min_visits: int = 3
 
+    def error(self, key: str, action: int) -> float:
+        """The standard error (s) of the estimate of ``action`` in state ``key``."""
+        n = self.visits[key][action]
+        return math.sqrt(self.spread[key][action] / (n - 1) / n) if n > 1 else math.inf
+
     def act(self, observation: Mapping[str, Any]) -> int:
-        """The legal action of fewest estimated seconds among those tried ``min_visits`` times;
-        the prior's choice until that choice itself has been tried as often (the agent departs
-        from the prior only on evidence about both)."""
+        """The prior's action, or one shown faster than it (see the class doc)."""
         default = prior_action(observation)
         key = state_key(observation)
         tried = self.visits.get(key)
@@ -62,15 +72,22 @@ class TabularAgent:
             return default
         cost = self.cost[key]
         known = [a for a in legal_actions(observation) if tried[a] >= self.min_visits]
-        return min(known, key=lambda a: (cost[a], a))
+        best = min(known, key=lambda a: (cost[a], a))
+        if best != default and cost[best] + self.error(key, best) + self.error(key, default) < cost[default]:
+            return best
+        return default
 
     def update(self, key: str, action: int, seconds: float) -> None:
-        """Add one observed remaining time of ``action`` in state ``key`` (a running mean)."""
+        """Add one observed remaining time of ``action`` in state ``key`` (Welford's running
+        mean and spread)."""
         n = len(self.colors) + 1
         cost = self.cost.setdefault(key, [0.0] * n)
         visits = self.visits.setdefault(key, [0] * n)
+        spread = self.spread.setdefault(key, [0.0] * n)
         visits[action] += 1
-        cost[action] += (seconds - cost[action]) / visits[action]
+        delta = seconds - cost[action]
+        cost[action] += delta / visits[action]
+        spread[action] += delta * (seconds - cost[action])
 
     # -- the file --------------------------------------------------------------------------
 
@@ -82,7 +99,11 @@ class TabularAgent:
             "colors": list(self.colors),
             "min_visits": self.min_visits,
             "states": {
-                k: {"seconds": [round(c, 4) for c in self.cost[k]], "visits": self.visits[k]}
+                k: {
+                    "seconds": [round(c, 4) for c in self.cost[k]],
+                    "spread": [round(c, 4) for c in self.spread.get(k, [0.0] * len(self.cost[k]))],
+                    "visits": self.visits[k],
+                }
                 for k in sorted(self.cost)
             },
         }
@@ -158,8 +179,21 @@ class TabularAgent:
                     f"visits: {n} counts of at least 0}}",
                 )
                 continue
+            spread = entry.get("spread")
+            d = (
+                [x.value for x in spread.value]
+                if spread is not None and isinstance(spread.value, list)
+                else [0.0] * n
+            )
+            if len(d) != n or not all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x >= 0
+                for x in d
+            ):
+                problems.add(spread or node, f"state {key!r}: expected 'spread' as {n} numbers of at least 0")
+                continue
             agent.cost[key] = [float(x) for x in s]
             agent.visits[key] = [int(x) for x in c]
+            agent.spread[key] = [float(x) for x in d]
         problems.raise_if_any()
         return agent
 
