@@ -21,7 +21,9 @@ from typing import Any
 
 def run(args: list[str], check: bool = True) -> tuple[float, str]:
     t0 = time.perf_counter()
-    done = subprocess.run([sys.executable, "-m", "cellbrain", *args], capture_output=True, text=True, check=check)
+    done = subprocess.run(
+        [sys.executable, "-m", "cellbrain", *args], capture_output=True, text=True, check=check
+    )
     return time.perf_counter() - t0, done.stdout
 
 
@@ -30,14 +32,21 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--repeats", type=int, default=3)
     a = parser.parse_args(argv)
-    startup = min(
-        run(["simulate", "--physics", "kinematic", "--episodes", "1", "--max-time", "0.1", "--json"], False)[0]
-        for _ in range(a.repeats)
-    )
+    short = ["simulate", "--physics", "kinematic", "--episodes", "1", "--max-time", "0.1", "--json"]
+    startup = min(run(short, check=False)[0] for _ in range(a.repeats))
     doc: dict[str, Any] = {"episodes": a.episodes, "startup_s": round(startup, 3), "backends": {}}
     outputs = {}
     for backend in ("experta", "clips"):
-        cmd = ["simulate", "--physics", "kinematic", "--episodes", str(a.episodes), "--json", "--engine", backend]
+        cmd = [
+            "simulate",
+            "--physics",
+            "kinematic",
+            "--episodes",
+            str(a.episodes),
+            "--json",
+            "--engine",
+            backend,
+        ]
         runs = [run(cmd) for _ in range(a.repeats)]
         wall = min(w for w, _ in runs)
         episodes = json.loads(runs[0][1])["episodes"]
