@@ -362,19 +362,24 @@ class ClipsNetwork:
         self._env.run()
         before = top = self._top
         decisions: list[Decision] = []
-        for fact in list(self._env.facts()):
-            index = fact.index
-            if index <= before:  # synced, or a situation's, declared before this tick
-                continue
-            top = max(top, index)
-            name = fact.template.name
-            if name in KEPT:
-                self._derived.append(fact)
-                continue
-            cls = DECISIONS.get(name)
-            if cls is not None:
-                decisions.append(cls(**{k: _python_value(v) for k, v in dict(fact).items()}))
-            fact.retract()
+        facts = list(self._env.facts())
+        try:
+            for fact in facts:
+                index = fact.index
+                if index <= before:  # synced, or a situation's, declared before this tick
+                    continue
+                top = max(top, index)
+                name = fact.template.name
+                if name in KEPT:
+                    self._derived.append(fact)
+                    continue
+                cls = DECISIONS.get(name)
+                if cls is not None:
+                    decisions.append(cls(**{k: _python_value(v) for k, v in dict(fact).items()}))
+                fact.retract()
+        finally:  # no fact object may outlive its environment (a traceback keeps frames)
+            del facts
+            fact = None
         self._top = top
         return decisions, []
 

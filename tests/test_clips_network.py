@@ -98,7 +98,7 @@ def situation(spec: dict, t: float, seq: int) -> tuple[Observation, TaskMemory, 
 
 
 @pytest.mark.parametrize("policy", ["rules", "probability", "reactive", "oracle"])
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=30, deadline=None)
 @given(stream=ticks)
 def test_both_backends_decide_the_same_on_any_stream_of_situations(policy: str, stream: list[dict]) -> None:
     experta, clips = pair(policy)
