@@ -647,6 +647,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_run_parser(sub, add_cell_options)
 
+    from .learn import add_parser as add_learn_parser
+
+    add_learn_parser(sub)
+
     from ..sweep.command import add_parsers as add_sweep_parsers
 
     add_sweep_parsers(sub, whole_number)

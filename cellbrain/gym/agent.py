@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Collection, Mapping, Sequence
+from collections.abc import Callable, Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -241,14 +241,20 @@ def load_agent_policy(path: str | Path, flags: FlagSet) -> AgentPolicy:
 
 
 def train_tabular(
-    env: Any, episodes: int, *, seed: int, epsilon: float = 0.2, agent: TabularAgent | None = None
+    env: Any,
+    episodes: int,
+    *,
+    seed: int,
+    epsilon: float = 0.2,
+    agent: TabularAgent | None = None,
+    on_episode: Callable[[int], object] | None = None,
 ) -> TabularAgent:
     """Every-visit Monte Carlo control on ``env`` (a ``FlagAssemblyEnv``): ε-greedy episodes,
-    each (state, action) credited with the seconds that remained after it. Seeded: the same
-    ``seed`` gives the same agent."""
+    each (state, action) credited with the seconds that remained after it (``on_episode(i)``
+    after each). Seeded: the same ``seed`` gives the same agent."""
     agent = agent or TabularAgent(env.encoding.colors)
     rng = np.random.default_rng(seed)
-    for _ in range(episodes):
+    for i in range(episodes):
         obs, _ = env.reset(seed=int(rng.integers(2**31 - 1)))
         trail: list[tuple[str, int, float]] = []
         done = False
@@ -263,6 +269,8 @@ def train_tabular(
         for key, action, seconds in reversed(trail):
             remaining += seconds
             agent.update(key, action, remaining)
+        if on_episode is not None:
+            on_episode(i)
     return agent
 
 

@@ -139,9 +139,16 @@ def test_an_agent_acts_in_the_cell_as_it_did_in_the_environment(env) -> None:
         assert [c.color for c in got] == ([color] if color else [])
 
 
-def test_simulate_runs_a_trained_agent_as_a_policy(env, tmp_path) -> None:
+def test_learn_writes_an_agent_that_simulate_runs_as_a_policy(tmp_path) -> None:
     path = tmp_path / "agent.json"
-    train_tabular(env, 3, seed=2).save(path)
+    learned = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "learn", "--out", str(path), "--episodes", "2", "--seed", "3",
+         "--operator", "hasty", "--json"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert learned.returncode == 0, learned.stderr
+    summary = json.loads(learned.stdout)
+    assert summary["episodes"] == 2 and summary["states"] == len(TabularAgent.load(path).cost) > 0
     done = subprocess.run(
         [sys.executable, "-m", "cellbrain", "simulate", "--physics", "kinematic", "--episodes", "1",
          "--policy", f"gym:{path}", "--json"],
@@ -150,6 +157,18 @@ def test_simulate_runs_a_trained_agent_as_a_policy(env, tmp_path) -> None:
     assert done.returncode == 0, done.stderr
     episode = json.loads(done.stdout)["episodes"][0]
     assert episode["completed"] and episode["policy"] == f"gym:{path}"
+
+
+def test_learn_refuses_a_folder_that_is_not_there_before_training(tmp_path) -> None:
+    out = tmp_path / "missing" / "agent.json"
+    done = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "learn", "--out", str(out), "--episodes", "500"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 2
+    assert done.stderr.strip() == (
+        f"cellbrain: error: cannot write {out}: the folder {out.parent} does not exist; create it first"
+    )
 
 
 def test_a_broken_agent_file_is_one_line_with_its_position(tmp_path) -> None:
