@@ -119,6 +119,20 @@ FUNCTIONS = """
   (> ?a4 ?b4))
 """
 W = quote(WRONG_BLOCK)
+# the rest of fetch_asked / fetch_request after their first pattern (?e, the hover or request),
+# and the rule choosing among their options
+FETCH_OPTION = """ ?r <- (Robot (takes_requests TRUE))
+  ?s <- (Stock (color ?color) (count ?n&:(> ?n 0)))
+  (not (Fetch)) (not (Decline (color ?color))) ?k <- (Tick)
+  => (bind ?key (sort < (fact-index ?e) (fact-index ?r) (fact-index ?s) (fact-index ?k)))
+     (assert (FetchOption (level {level}) (color ?color)
+       (k1 (nth$ 1 ?key)) (k2 (nth$ 2 ?key)) (k3 (nth$ 3 ?key)) (k4 (nth$ 4 ?key)))))
+(defrule {chooser} (declare (salience {salience}))
+  (FetchOption (level {level}) (color ?color) (k1 ?a1) (k2 ?a2) (k3 ?a3) (k4 ?a4))
+  (not (FetchOption (level {level}) (k1 ?b1) (k2 ?b2) (k3 ?b3)
+         (k4 ?b4&:(key-greater ?b1 ?b2 ?b3 ?b4 ?a1 ?a2 ?a3 ?a4))))
+  (not (Fetch))
+  => (assert (Fetch (color ?color) (why "requested"))))"""
 BUILTIN_RULES: dict[str, str] = {
     "wrong_guess": f"""
 (defrule wrong_guess (declare (salience 900))
@@ -137,36 +151,16 @@ BUILTIN_RULES: dict[str, str] = {
     # greatest is fetched (see the module's doc)
     "fetch_asked": f"""
 (defrule fetch_asked (declare (salience 610))
-  ?h <- (Hover (color ?color&~{W})) ?r <- (Robot (takes_requests TRUE))
-  ?s <- (Stock (color ?color) (count ?n&:(> ?n 0)))
-  (not (Fetch)) (not (Decline (color ?color))) ?k <- (Tick)
-  => (bind ?key (sort < (fact-index ?h) (fact-index ?r) (fact-index ?s) (fact-index ?k)))
-     (assert (FetchOption (level 61) (color ?color)
-       (k1 (nth$ 1 ?key)) (k2 (nth$ 2 ?key)) (k3 (nth$ 3 ?key)) (k4 (nth$ 4 ?key)))))
-(defrule fetch_asked_choose (declare (salience 605))
-  (FetchOption (level 61) (color ?color) (k1 ?a1) (k2 ?a2) (k3 ?a3) (k4 ?a4))
-  (not (FetchOption (level 61) (k1 ?b1) (k2 ?b2) (k3 ?b3)
-         (k4 ?b4&:(key-greater ?b1 ?b2 ?b3 ?b4 ?a1 ?a2 ?a3 ?a4))))
-  (not (Fetch))
-  => (assert (Fetch (color ?color) (why "requested"))))""",
+  ?e <- (Hover (color ?color&~{W}))"""
+    + FETCH_OPTION.format(level=61, chooser="fetch_asked_choose", salience=605),
     "adopt_held_block": """
 (defrule adopt_held_block (declare (salience 700))
   (InHand (color ?color)) (Task (delivered "[]")) (Robot (takes_requests TRUE)) (Tick)
   => (assert (Accept (color ?color) (why "operator picked it up"))))""",
     "fetch_request": """
 (defrule fetch_request (declare (salience 600))
-  ?q <- (Request (color ?color)) ?r <- (Robot (takes_requests TRUE))
-  ?s <- (Stock (color ?color) (count ?n&:(> ?n 0)))
-  (not (Fetch)) (not (Decline (color ?color))) ?k <- (Tick)
-  => (bind ?key (sort < (fact-index ?q) (fact-index ?r) (fact-index ?s) (fact-index ?k)))
-     (assert (FetchOption (level 60) (color ?color)
-       (k1 (nth$ 1 ?key)) (k2 (nth$ 2 ?key)) (k3 (nth$ 3 ?key)) (k4 (nth$ 4 ?key)))))
-(defrule fetch_request_choose (declare (salience 595))
-  (FetchOption (level 60) (color ?color) (k1 ?a1) (k2 ?a2) (k3 ?a3) (k4 ?a4))
-  (not (FetchOption (level 60) (k1 ?b1) (k2 ?b2) (k3 ?b3)
-         (k4 ?b4&:(key-greater ?b1 ?b2 ?b3 ?b4 ?a1 ?a2 ?a3 ?a4))))
-  (not (Fetch))
-  => (assert (Fetch (color ?color) (why "requested"))))""",
+  ?e <- (Request (color ?color))"""
+    + FETCH_OPTION.format(level=60, chooser="fetch_request_choose", salience=595),
     "request_out_of_stock": """
 (defrule request_out_of_stock (declare (salience 590))
   (Request (color ?color))
@@ -384,13 +378,4 @@ class ClipsNetwork:
         return decisions, []
 
 
-def translatable(builtin: Mapping[str, object]) -> bool:
-    """True if ``builtin`` (name -> rule) are exactly cellbrain's built-in rules."""
-    from .orchestration import BUILTIN_RULES as EXPERTA_BUILTINS
-
-    return builtin.keys() == EXPERTA_BUILTINS.keys() and all(
-        builtin[k] is EXPERTA_BUILTINS[k] for k in builtin
-    )
-
-
-__all__ = ["BUILTIN_RULES", "ClipsNetwork", "program", "translatable", "yaml_rule"]
+__all__ = ["BUILTIN_RULES", "ClipsNetwork", "program", "yaml_rule"]
