@@ -205,13 +205,13 @@ class AgentPolicy:
 
     def __init__(self, agent: TabularAgent, flags: FlagSet, name: str = "gym") -> None:
         self.agent = agent
-        self.encoding = Encoding.of(flags)
         self.name = name
-        if tuple(agent.colors) != self.encoding.colors:
+        try:
+            self.encoding = Encoding.of(flags, colors=agent.colors)
+        except ValueError as exc:
             raise ValueError(
-                f"the agent learned on colours {', '.join(agent.colors)}; this flag set has "
-                f"{', '.join(self.encoding.colors)}: train it on this flag set"
-            )
+                f"the agent learned on other colours: {exc}; train it on this flag set"
+            ) from None
 
     def candidates(
         self,

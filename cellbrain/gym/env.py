@@ -67,8 +67,9 @@ class _Seat:
 class FlagAssemblyEnv(gymnasium.Env[dict[str, Any], np.int64]):
     """The flag cell, one decision point per step (see the module's doc).
 
-    ``flags``: a flag file or ``FlagSet`` (default: the packaged flags); ``operators``:
-    operator profile names, one drawn per episode; ``max_time``: simulated seconds before
+    ``flags``: a flag file or ``FlagSet``, or several (one drawn per episode; the colours of
+    all of them make the action space), default the packaged flags; ``operators``: operator
+    profile names, one drawn per episode; ``max_time``: simulated seconds before
     the episode is truncated; ``engine``: the rules' backend. Every episode's flag, operator
     and randomness come from ``reset(seed=)``.
     """
@@ -77,7 +78,7 @@ class FlagAssemblyEnv(gymnasium.Env[dict[str, Any], np.int64]):
 
     def __init__(
         self,
-        flags: str | Path | FlagSet | None = None,
+        flags: str | Path | FlagSet | Sequence[str | Path | FlagSet] | None = None,
         operators: Sequence[str] = ("default",),
         max_time: float = 240.0,
         engine: str = "auto",
@@ -85,16 +86,24 @@ class FlagAssemblyEnv(gymnasium.Env[dict[str, Any], np.int64]):
         from ..assets import default_flags_path
         from ..sim import profile
 
-        self.flags = flags if isinstance(flags, FlagSet) else load_flags(flags or default_flags_path())
+        given: list[Any] = (
+            list(flags) if isinstance(flags, (list, tuple)) else [flags or default_flags_path()]
+        )
+        if not given:
+            raise ValueError("expected at least one flag set")
+        self.flag_sets: list[FlagSet] = [f if isinstance(f, FlagSet) else load_flags(f) for f in given]
+        self.flags = self.flag_sets[0]  # the current episode's flag set
         self.profiles = [profile(name) for name in operators]
         if not self.profiles:
             raise ValueError("expected at least one operator profile")
         self.max_time = float(max_time)
         self.engine = engine
-        self.encoding = Encoding.of(self.flags)
+        self.encodings = [Encoding.of(f, like=self.flag_sets) for f in self.flag_sets]
+        self.encoding = self.encodings[0]  # all share one observation space
         self.action_space = self.encoding.action_space
         self.observation_space = self.encoding.observation_space
-        self._sim: Any = None
+        self._sim: Any = None  # the current flag set's simulation
+        self._sims: dict[int, Any] = {}
         self._worker: threading.Thread | None = None
         self._seat: _Seat | None = None
         self._to_caller: queue.Queue[tuple[Any, ...]] = queue.Queue()
@@ -105,8 +114,8 @@ class FlagAssemblyEnv(gymnasium.Env[dict[str, Any], np.int64]):
 
     # -- the cell --------------------------------------------------------------------------
 
-    def _simulation(self) -> Any:
-        if self._sim is None:
+    def _simulation(self, index: int) -> Any:
+        if index not in self._sims:
             from ..sim import SimConfig, Simulation
 
             seat = self
@@ -117,15 +126,16 @@ class FlagAssemblyEnv(gymnasium.Env[dict[str, Any], np.int64]):
                     return seat._seat
 
             config = SimConfig(
-                flags=self.flags,
+                flags=self.flag_sets[index],
                 policy="reactive",
                 physics="kinematic",
                 engine=self.engine,
                 max_time=self.max_time,
             )
-            self._sim = _AgentSimulation(config)
-            self._sim.setup()
-        return self._sim
+            sim = _AgentSimulation(config)
+            sim.setup()
+            self._sims[index] = sim
+        return self._sims[index]
 
     def _run(self, seed: int) -> None:
         sim = self._sim
@@ -189,7 +199,9 @@ class FlagAssemblyEnv(gymnasium.Env[dict[str, Any], np.int64]):
     ) -> tuple[dict[str, Any], dict[str, Any]]:
         super().reset(seed=seed)
         self._stop()
-        sim = self._simulation()
+        index = int(self.np_random.integers(len(self.flag_sets))) if len(self.flag_sets) > 1 else 0
+        self.flags, self.encoding = self.flag_sets[index], self.encodings[index]
+        sim = self._sim = self._simulation(index)
         sim.profile = self.profiles[int(self.np_random.integers(len(self.profiles)))]
         episode_seed = int(self.np_random.integers(2**31 - 1))
         self._seat = _Seat(self)
@@ -203,7 +215,8 @@ class FlagAssemblyEnv(gymnasium.Env[dict[str, Any], np.int64]):
         if done or truncated:  # the flag was over before a first decision (it never is: see _Seat)
             raise RuntimeError("the episode ended before its first decision point")
         self._episodes += 1
-        return obs, {"t": self._t, "seed": episode_seed, "operator": sim.profile.name}
+        info = {"t": self._t, "seed": episode_seed, "operator": sim.profile.name, "flags": self.flags.source}
+        return obs, info
 
     def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
         if self._worker is None:
@@ -219,9 +232,9 @@ class FlagAssemblyEnv(gymnasium.Env[dict[str, Any], np.int64]):
 
     def close(self) -> None:
         self._stop()
-        if self._sim is not None:
-            self._sim.close()
-            self._sim = None
+        for sim in self._sims.values():
+            sim.close()
+        self._sims, self._sim = {}, None
         super().close()
 
 

@@ -35,11 +35,21 @@ class Encoding:
     table: ProbabilityTable
 
     @classmethod
-    def of(cls, flags: FlagSet) -> Encoding:
-        """The encoding of a flag set (colours sorted by name)."""
-        colors = tuple(sorted(flags.colors))
-        longest = max((len(f.stripes) for f in flags.flags.values()), default=1)
-        return cls(colors, longest, max(flags.inventory.values(), default=1), ProbabilityTable(flags))
+    def of(
+        cls, flags: FlagSet, colors: Sequence[str] | None = None, like: Sequence[FlagSet] = ()
+    ) -> Encoding:
+        """The encoding of a flag set: its colours sorted by name, or ``colors`` (which must
+        hold them all); with ``like``, array sizes that fit every one of those flag sets too
+        (several flag sets, one observation space)."""
+        every = [flags, *like]
+        if colors is None:
+            colors = sorted({c for f in every for c in f.colors})
+        missing = sorted(set(flags.colors) - set(colors))
+        if missing:
+            raise ValueError(f"colours {', '.join(missing)} are not among {', '.join(colors)}")
+        longest = max((len(fl.stripes) for f in every for fl in f.flags.values()), default=1)
+        most = max((n for f in every for n in f.inventory.values()), default=1)
+        return cls(tuple(colors), longest, most, ProbabilityTable(flags))
 
     @property
     def action_space(self) -> spaces.Discrete:

@@ -192,5 +192,30 @@ def test_a_broken_agent_file_is_one_line_with_its_position(tmp_path) -> None:
 def test_an_agent_of_another_flag_set_is_refused(tmp_path) -> None:
     path = tmp_path / "agent.json"
     TabularAgent(("red", "blue")).save(path)
-    with pytest.raises(ConfigError, match="the agent learned on colours red, blue; this flag set has"):
+    with pytest.raises(ConfigError) as err:
         cellbrain.gym.load_agent_policy(path, FLAGS)
+    assert str(err.value) == (
+        f"{path}:1:1: the agent learned on other colours: colours dark_blue, green, light_blue, orange, "
+        "white, yellow are not among red, blue; train it on this flag set"
+    )
+
+
+def test_several_flag_sets_share_one_space_and_each_is_drawn(tmp_path) -> None:
+    other = tmp_path / "two.yaml"
+    other.write_text(
+        "inventory: {red: 2, white: 1, black: 1}\nflags:\n  A: [red, white, red]\n  B: [black, red]\n"
+    )
+    env = FlagAssemblyEnv([default_flags_path(), other])
+    try:
+        assert env.encoding.colors == tuple(sorted({*FLAGS.colors, "black"}))
+        check_env(env, skip_render_check=True)
+        drawn = set()
+        for seed in range(6):
+            obs, info = env.reset(seed=seed)
+            assert env.observation_space.contains(obs)
+            drawn.add(info["flags"])
+            _, total, end = play(env, seed, prior_action)
+            assert end["metrics"]["completed"]
+        assert drawn == {str(default_flags_path()), str(other)}
+    finally:
+        env.close()
