@@ -214,7 +214,7 @@ def test_several_flag_sets_share_one_space_and_each_is_drawn(tmp_path) -> None:
             obs, info = env.reset(seed=seed)
             assert env.observation_space.contains(obs)
             drawn.add(info["flags"])
-            _, total, end = play(env, seed, prior_action)
+            *_, end = play(env, seed, prior_action)
             assert end["metrics"]["completed"]
         assert drawn == {str(default_flags_path()), str(other)}
     finally:
