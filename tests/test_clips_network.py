@@ -280,3 +280,19 @@ def test_engines_leave_no_clips_output_behind() -> None:
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout == ""
+
+
+def test_simulate_with_clips_and_a_plugins_python_rules_is_bad_input() -> None:
+    from pathlib import Path
+
+    plugin = Path(__file__).resolve().parents[1] / "examples" / "custom_cell.py"
+    done = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "simulate", "--physics", "kinematic", "--plugin", str(plugin),
+         "--policy", "fits", "--engine", "clips"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 2
+    assert done.stderr.strip() == (
+        "cellbrain: error: the clips backend cannot run this cell: Python rules (hurry_when_close) "
+        "run on experta only; use backend 'experta' or 'auto'"
+    )
