@@ -81,29 +81,12 @@ def read_text(path: str | Path) -> str:
         raise ConfigError(f"not UTF-8 text (byte {exc.start})", path=p) from None
 
 
-FAST_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml: ~10x PyYAML's own
-
-
 def parse(text: str, path: str | Path) -> Node | None:
-    """Parse one YAML document into a ``Node`` tree; ``None`` if the document is empty.
-
-    libyaml parses when PyYAML has it; a document it refuses is parsed again by PyYAML's own
-    parser, whose messages (and positions) are the ones reported."""
+    """Parse one YAML document into a ``Node`` tree; ``None`` if the document is empty."""
+    name = str(path)
     try:
-        _check_depth(text, str(path), FAST_LOADER)
-        root = yaml.compose(text, Loader=FAST_LOADER)
-    except yaml.YAMLError:
-        root = _compose(text, str(path))
-    if root is None:
-        return None
-    return _Builder(str(path)).build(root)
-
-
-def _compose(text: str, name: str) -> yaml.Node | None:
-    """PyYAML's own parse, with its errors as ``ConfigError``."""
-    try:
-        _check_depth(text, name, yaml.SafeLoader)  # before composing: the composer recurses per level
-        return yaml.compose(text, Loader=yaml.SafeLoader)
+        _check_depth(text, name)  # before composing: PyYAML's composer recurses per level
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line, col = (mark.line + 1, mark.column + 1) if mark else (1, 1)
@@ -111,12 +94,15 @@ def _compose(text: str, name: str) -> yaml.Node | None:
         raise ConfigError([Problem(name, line, col, f"invalid YAML: {what}")]) from None
     except yaml.YAMLError as exc:
         raise ConfigError([Problem(name, 1, 1, f"invalid YAML: {exc}")]) from None
+    if root is None:
+        return None
+    return _Builder(name).build(root)
 
 
-def _check_depth(text: str, name: str, loader: Any = yaml.SafeLoader) -> None:
+def _check_depth(text: str, name: str) -> None:
     """Fail on nesting deeper than ``MAX_DEPTH`` from the parser's events (no recursion)."""
     depth = 0
-    for event in yaml.parse(text, Loader=loader):
+    for event in yaml.parse(text, Loader=yaml.SafeLoader):
         if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
             depth += 1
             if depth > MAX_DEPTH + 1:
@@ -175,7 +161,7 @@ class _Builder:
 
 def _scalar(node: yaml.ScalarNode) -> Any:
     text = node.value
-    if node.style:  # quoted or block scalar: always a string (plain: None, or "" from libyaml)
+    if node.style is not None:  # quoted or block scalar: always a string
         return text
     if text in ("", "~", "null", "Null", "NULL"):
         return None

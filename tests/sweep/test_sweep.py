@@ -369,36 +369,44 @@ def test_a_dry_run_counts_and_writes_nothing(tmp_path):
     assert db.read_bytes() == before
 
 
-def test_an_interrupted_sweep_keeps_what_finished_and_resumes(tmp_path):
-    import signal
-    import time
+INTERRUPTING_PLUGIN = '''
+import os
+import signal
+from pathlib import Path
 
+from cellbrain.policies import make_policy
+
+BUILT = Path(__file__).with_suffix(".built")
+
+
+def interrupting(flags=None, **options):
+    """The reactive policy; building it for the fourth run interrupts the sweep (once)."""
+    built = int(BUILT.read_text()) if BUILT.exists() else 0
+    BUILT.write_text(str(built + 1))
+    if built == 3:
+        os.kill(os.getpid(), signal.SIGINT)  # as Ctrl-C would, at a known point: no timing
+    return make_policy("reactive", flags=flags)
+
+
+policies = {"interrupting": interrupting}
+'''
+
+
+def test_an_interrupted_sweep_keeps_what_finished_and_resumes(tmp_path):
     db = tmp_path / "s.db"
+    plugin = tmp_path / "interrupting.py"
+    plugin.write_text(INTERRUPTING_PLUGIN)
     args = [
-        "sweep",
-        "--seeds",
-        "30",
-        "--physics",
-        "kinematic",
-        "--workers",
-        "0",
-        "--out",
-        str(db),
-        "--json",
+        *("sweep", "--seeds", "30", "--physics", "kinematic", "--workers", "0"),
+        *("--plugin", str(plugin), "--policies", "interrupting", "--out", str(db), "--json"),
     ]
-    proc = subprocess.Popen([sys.executable, "-m", "cellbrain", *args], stdout=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and (not db.exists() or _ok_rows(db) < 3):
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGINT)
-    out, _ = proc.communicate(timeout=60)
-    assert proc.returncode == 130 and out == ""
-    kept = _ok_rows(db)
-    assert 3 <= kept < 30
+    proc = _cellbrain(*args)
+    assert proc.returncode == 130 and proc.stdout == "", proc.stderr
+    assert _ok_rows(db) == 3  # the three runs that finished before the interrupt
     with sqlite3.connect(db) as conn:
         assert all(json.loads(m)["completed"] for (m,) in conn.execute("select metrics from sweep_results"))
     again = _cellbrain(*args)
-    assert json.loads(again.stdout) == {"ran": 30 - kept, "skipped": kept, "failed": 0, "rows": 30}
+    assert json.loads(again.stdout) == {"ran": 27, "skipped": 3, "failed": 0, "rows": 30}
 
 
 def _ok_rows(db):
