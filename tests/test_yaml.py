@@ -119,4 +119,3 @@ def test_arbitrary_text_only_raises_config_error(text):
         _yaml.parse(text, "f.yaml")
     except ConfigError as exc:
         assert exc.line >= 1 and exc.column >= 1
-
