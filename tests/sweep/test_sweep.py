@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import signal
 import sqlite3
 import subprocess
 import sys
@@ -400,7 +401,15 @@ def test_an_interrupted_sweep_keeps_what_finished_and_resumes(tmp_path):
         *("sweep", "--seeds", "30", "--physics", "kinematic", "--workers", "0"),
         *("--plugin", str(plugin), "--policies", "interrupting", "--out", str(db), "--json"),
     ]
-    proc = _cellbrain(*args)
+    # Ctrl-C's default action in the child whatever this process inherited (a job started in
+    # the background by a shell ignores SIGINT, and Python then never raises KeyboardInterrupt)
+    proc = subprocess.run(
+        [sys.executable, "-m", "cellbrain", *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     assert proc.returncode == 130 and proc.stdout == "", proc.stderr
     assert _ok_rows(db) == 3  # the three runs that finished before the interrupt
     with sqlite3.connect(db) as conn:
