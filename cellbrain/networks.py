@@ -6,13 +6,13 @@ matches the rules against it. Two backends give the same decisions:
 - ``experta``: experta's Rete network in Python. It runs every rule, the Python rules of
   plugins (the ``cellbrain.experta`` DSL) included.
 - ``clips``: the CLIPS 6.4 engine through ``clipspy``, for the rules cellbrain can write as
-  CLIPS itself: the built-in orchestration rules and YAML rule files (``cellbrain.clips``).
+  CLIPS itself: the built-in orchestration rules and YAML rule files (``cellbrain.clips_network``).
   About 20x faster per changed tick (``benchmarks/decision_latency.py``).
 
 ``auto`` (the default) takes ``clips`` when every rule of the cell can run there (no Python
 rules of a plugin, no plugin policy embedding its own rules, clipspy installed), else
-``experta``. ``Engine(backend=...)``, ``simulate --engine`` and the layout-free ``SimConfig``
-field choose one explicitly.
+``experta``. ``Engine(backend=...)``, ``simulate --engine`` and ``SimConfig.engine`` choose one
+explicitly.
 """
 
 from __future__ import annotations

@@ -222,9 +222,7 @@ class AgentPolicy:
         **context: Any,
     ) -> list[Candidate]:
         """The agent's action in this situation: one candidate, or none to wait."""
-        obs = self.encoding.encode(
-            delivered, rejected, stock, context.get("user_side"), context.get("holding")
-        )
+        obs = self.encoding.encode(delivered, rejected, stock, **context)
         color = self.encoding.color_of(self.agent.act(obs))
         return [Candidate(color, 1.0, self.name)] if color else []
 

@@ -52,9 +52,7 @@ class _Seat:
         if self.stopped:
             return []
         env = self.env
-        obs = env.encoding.encode(
-            delivered, rejected, stock, context.get("user_side"), context.get("holding")
-        )
+        obs = env.encoding.encode(delivered, rejected, stock, **context)
         env._to_caller.put(("decide", obs, env._sim.world.t))
         action = env._to_worker.get()
         if action is _STOP:

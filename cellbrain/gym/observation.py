@@ -85,8 +85,10 @@ class Encoding:
         stock: Mapping[str, int] | None,
         user_side: str | None = None,
         holding: str | None = None,
+        **context: Any,
     ) -> dict[str, Any]:
-        """The observation of a decision point (what ``Policy.candidates`` is given)."""
+        """The observation of a decision point, from what ``Policy.candidates`` is given (its
+        other context keys are not observed)."""
         index = {c: i for i, c in enumerate(self.colors)}
         shown = [index[c] + 1 for c in delivered if c in index][: self.max_stripes]
         prior = self.table.distribution(delivered, exclude=rejected)
