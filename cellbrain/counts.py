@@ -4,7 +4,9 @@ The thesis kept built flags in a database and re-read them; ``FlagCounts`` does 
 the ``learned`` policy. A count changes by one atomic statement when a flag is completed, so
 concurrent writers lose nothing and an interrupted run leaves no half-written record.
 
-The default store is a SQLite file, ``$XDG_DATA_HOME/cellbrain/flag_counts.db`` (else
+A simulation without a store counts in memory (``MEMORY_STORE``): it learns across its own
+episodes and forgets at exit, so the same command gives the same result twice. The default
+store of ``FlagCounts()`` is a SQLite file, ``$XDG_DATA_HOME/cellbrain/flag_counts.db`` (else
 ``~/.local/share/cellbrain/flag_counts.db``); ``postgresql://user@host/db`` works with the
 ``[postgres]`` extra (psycopg).
 """
@@ -19,6 +21,8 @@ from typing import Any
 
 from .database import Database
 from .flags import FlagSet
+
+MEMORY_STORE = "sqlite://"  # an in-memory SQLite database, gone with the process
 
 
 def default_store_url() -> str:

@@ -247,3 +247,25 @@ def test_the_rules_schema_and_the_loader_agree(capsys, rule):
     except ConfigError:
         by_loader = False
     assert by_schema == by_loader
+
+
+@pytest.mark.parametrize("policy", ["learned", "expected"])
+def test_simulate_without_a_store_learns_in_memory_and_repeats_itself(capsys, tmp_path, monkeypatch, policy):
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "data"))
+    argv = [
+        "simulate",
+        "--physics",
+        "kinematic",
+        "--episodes",
+        "2",
+        "--seed",
+        "7",
+        "--policy",
+        policy,
+        "--json",
+    ]
+    first = run(capsys, *argv)
+    second = run(capsys, *argv)
+    assert first[0] == 0
+    assert first == second  # byte-identical: the first run taught the second nothing
+    assert not (tmp_path / "data").exists()  # the user's default store was not written

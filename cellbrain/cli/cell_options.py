@@ -107,8 +107,8 @@ def add_cell_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--store",
         metavar="URL",
-        help="learned policy: SQLAlchemy URL of the flag counts "
-        "(default sqlite:///$XDG_DATA_HOME/cellbrain/flag_counts.db)",
+        help="learned and expected policies: SQLAlchemy URL of the flag counts to read and add to, e.g. "
+        "sqlite:///$XDG_DATA_HOME/cellbrain/flag_counts.db (default: counted in memory, forgotten at exit)",
     )
     p.add_argument("--operator-id", metavar="NAME", help="learned policy: whose counts (default: default)")
     p.add_argument(

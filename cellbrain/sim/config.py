@@ -78,7 +78,7 @@ class SimConfig:
     speed_scale: float = 0.6
     realism: str | None = None  # camera perception: "lighting,noise,occlusion"
     plugins: Sequence[Plugin] = ()  # see cellbrain.plugins: rules, machine, policies, ...
-    store: str | None = None  # learned policy: SQLAlchemy URL of the flag counts (None: default file)
+    store: str | None = None  # learned policy: SQLAlchemy URL of the flag counts (None: in memory, this run)
     operator_id: str = "default"  # learned policy: whose counts
     prior_strength: float = 10.0  # learned policy: the flag file's weights count as this many flags
     operator_flags: FlagSet | None = None  # the simulated operator draws its flags from these weights

@@ -19,7 +19,7 @@ from .. import make_policy
 from .._validate import Problems
 from ..arm import Pose
 from ..cell import Cell, new_decisions
-from ..counts import FlagCounts, flag_set_id
+from ..counts import MEMORY_STORE, FlagCounts, flag_set_id
 from ..engine import Engine
 from ..errors import UnknownNameError
 from ..faults import FaultyArm, FaultyPerception, faulty_policy
@@ -117,7 +117,7 @@ class Simulation:
         """Check the colours, connect to pybullet, build the scene, check every pose is in reach."""
         self.check_colours()
         if self.config.policy in LEARNING_POLICIES:
-            self.counts = FlagCounts(self.config.store)
+            self.counts = FlagCounts(self.config.store or MEMORY_STORE)
             self.counts.setup()
             key = flag_set_id(self.config.flags)
             self.learned_from = sum(self.counts.counts(self.config.operator_id, key).values())

@@ -10,6 +10,7 @@ from itertools import product
 from pathlib import Path
 from typing import Any
 
+from ..counts import MEMORY_STORE
 from ..errors import CellbrainError
 
 
@@ -172,6 +173,6 @@ def sim_config(run: Run) -> Any:
         realism=run.realism or None,
         plugins=plugins,
         physics=run.physics,
-        store="sqlite://",
+        store=MEMORY_STORE,
         faults=parse_faults(run.faults) if run.faults else None,
     )
