@@ -112,6 +112,7 @@ def test_policies_lists_the_registry(capsys):
     code, out, _ = run(capsys, "policies")
     assert code == 0
     assert [line.split()[0] for line in out.splitlines()] == [
+        "bayes",
         "expected",
         "learned",
         "oracle",

@@ -651,6 +651,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_learn_parser(sub)
 
+    from .costs import add_parser as add_costs_parser
+
+    add_costs_parser(sub)
+
     from ..sweep.command import add_parsers as add_sweep_parsers
 
     add_sweep_parsers(sub, whole_number)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from dataclasses import replace
 from typing import Any
 
 from ..arguments import SEED
@@ -112,6 +113,12 @@ def add_cell_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--operator-id", metavar="NAME", help="learned policy: whose counts (default: default)")
     p.add_argument(
+        "--costs",
+        metavar="FILE",
+        help="bayes policy: the costs file of `cellbrain costs` (default: measured before the first "
+        "episode, 70 kinematic episodes)",
+    )
+    p.add_argument(
         "--prior-strength",
         type=positive_float,
         default=10.0,
@@ -131,8 +138,9 @@ def sim_config(args: argparse.Namespace, plugins: list[Any]) -> Any:
     from ..faults import parse_faults
     from ..flags import load_flags
     from ..policies import GYM_PREFIX, POLICIES, make_policy
+    from ..policies.costs import Costs
     from ..sim import SimConfig, load_layout, profile
-    from ..sim.config import simulation_rules
+    from ..sim.config import LEARNING_POLICIES, simulation_rules
     from ..sim.render import check_realism
 
     check_realism(args.realism, [args.perception])
@@ -142,14 +150,17 @@ def sim_config(args: argparse.Namespace, plugins: list[Any]) -> Any:
         print(f"cellbrain: no --rules given: using rules generated from {args.flags}", file=sys.stderr)
     if args.target is not None:
         flags.flag(args.target)  # unknown flag: one-line error with a suggestion
-    if (args.store or args.operator_id) and args.policy not in ("learned", "expected"):
-        raise CellbrainError("--store and --operator-id apply to --policy learned or expected")
+    if (args.store or args.operator_id) and args.policy not in LEARNING_POLICIES:
+        raise CellbrainError("--store and --operator-id apply to --policy learned, expected or bayes")
+    if args.costs and args.policy != "bayes":
+        raise CellbrainError("--costs applies to --policy bayes")
+    costs = Costs.load(args.costs) if args.costs else None
     operator_flags = load_flags(args.operator_flags) if args.operator_flags else None
     if args.policy.startswith(GYM_PREFIX):
         make_policy(args.policy, flags=flags)  # a bad agent file: file:line:col, exit 2
     else:
         POLICIES.get(args.policy)
-    return SimConfig(
+    config = SimConfig(
         flags=flags,
         rules=rules,
         policy=args.policy,
@@ -168,7 +179,13 @@ def sim_config(args: argparse.Namespace, plugins: list[Any]) -> Any:
         physics=args.physics,
         faults=parse_faults(args.faults) if args.faults else None,
         engine=args.engine,
+        costs=costs,
     )
+    if config.policy == "bayes" and config.costs is None:
+        from ..sim.cost_calibration import measured_costs
+
+        config = replace(config, costs=measured_costs(config))
+    return config
 
 
 __all__ = ["FAULTS_HELP", "add_cell_options", "load_plugins", "positive_float", "sim_config"]

@@ -137,7 +137,8 @@ def _live(args: argparse.Namespace, config: Any, budget: float) -> Any:
         raise UnknownNameError("perception for --arm ur", config.perception, ("none", *factories))
     arm = URArm(args.host)
     arm.setup()
-    policy = make_policy(config.policy, flags=config.flags, rules=config.rules)
+    options = {"costs": config.costs} if config.costs is not None else {}
+    policy = make_policy(config.policy, flags=config.flags, rules=config.rules, **options)
     cell = Cell(
         engine=Engine(policy, extra_rules=config.extra_rules(), backend=config.engine),
         machine=config.machine(arm, config.layout.workspace(config.flags)),
@@ -149,6 +150,7 @@ def _live(args: argparse.Namespace, config: Any, budget: float) -> Any:
         cell,
         flags=config.flags,
         policy=config.policy,
+        policy_options=options,
         budget=budget,
         timeout=args.perception_timeout,
         on_close=arm.close,

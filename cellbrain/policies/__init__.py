@@ -77,6 +77,17 @@ def _expected(flags: FlagSet | None = None, **options: Any) -> Policy:
     return make_expected(flags, **options)
 
 
+@register_policy(
+    "bayes",
+    source="built-in",
+    help="the Bayes action over the flag posterior, weighing costs measured in the simulator (--costs)",
+)
+def _bayes(flags: FlagSet | None = None, **options: Any) -> Policy:
+    from .bayes import make_bayes
+
+    return make_bayes(flags, **options)
+
+
 @register_policy("oracle", "knows the target flag (upper bound for comparisons)", "built-in")
 def _oracle(flags: FlagSet | None = None, **options: Any) -> OraclePolicy:
     return OraclePolicy(flags, target=options.get("target"))

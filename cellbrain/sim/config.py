@@ -13,12 +13,13 @@ from ..faults import FaultSpec
 from ..flags import FlagSet
 from ..layout import Layout
 from ..plugins import Plugin, plugin_machine, plugin_rules
+from ..policies.costs import Costs
 from ..rules import RuleSet
 from ..statemachine import StateMachine
 from .operator import Profile
 
 PERCEPTIONS = ("oracle", "camera")
-LEARNING_POLICIES = ("learned", "expected")  # policies that read and write the flag-count store
+LEARNING_POLICIES = ("learned", "expected", "bayes")  # policies that read and write the flag-count store
 
 
 def section_node(source: str, key: str) -> _yaml.Node | None:
@@ -84,6 +85,7 @@ class SimConfig:
     operator_flags: FlagSet | None = None  # the simulated operator draws its flags from these weights
     physics: str = "physics"  # or "kinematic": the arm follows its trajectories exactly, no dynamics
     faults: FaultSpec | None = None  # injected faults (``cellbrain.faults``)
+    costs: Costs | None = None  # the bayes policy's (``cellbrain.sim.cost_calibration``)
     engine: str = "auto"  # the rules' backend: "clips", "experta" or "auto" (``cellbrain.networks``)
 
     @property

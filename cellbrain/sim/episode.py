@@ -311,6 +311,7 @@ class Simulation:
             operator_id=cfg.operator_id,
             prior_strength=cfg.prior_strength,
             timing=self._timing(),
+            costs=cfg.costs,
         )
         if cfg.faults is not None and cfg.faults.crashes("policy"):
             policy = faulty_policy(policy, cfg.faults, self.world)

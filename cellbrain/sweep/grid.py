@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 from collections.abc import Iterator, Sequence
@@ -162,7 +163,7 @@ def sim_config(run: Run) -> Any:
     plugins = activate([load_plugin(p) for p in run.plugins])
     flags = load_flags(run.flags or default_flags_path())
     rules = simulation_rules(flags, flags_file=run.flags, rules_file=run.rules, policy=run.policy)
-    return SimConfig(
+    config = SimConfig(
         flags=flags,
         rules=rules,
         policy=run.policy,
@@ -176,3 +177,8 @@ def sim_config(run: Run) -> Any:
         store=MEMORY_STORE,
         faults=parse_faults(run.faults) if run.faults else None,
     )
+    if run.policy == "bayes":  # measured once per cell in a worker process
+        from ..sim.cost_calibration import measured_costs
+
+        config = dataclasses.replace(config, costs=measured_costs(config))
+    return config

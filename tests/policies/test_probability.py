@@ -85,7 +85,7 @@ def test_registry_suggests_closest(flags):
     with pytest.raises(cellbrain.UnknownNameError) as info:
         cellbrain.make_policy("probabilty", flags=flags)
     assert str(info.value) == (
-        "unknown policy 'probabilty'; did you mean 'probability'? (valid: expected, learned, oracle, probability, reactive, rules)"
+        "unknown policy 'probabilty'; did you mean 'probability'? (valid: bayes, expected, learned, oracle, probability, reactive, rules)"
     )
 
 

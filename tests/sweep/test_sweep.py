@@ -161,7 +161,7 @@ HINT = "expected a URL such as sqlite:///cell.db or postgresql://user@host/dbnam
         (
             ["--policies", "rules,rulez"],
             "cellbrain: error: unknown policy 'rulez'; did you mean 'rules'? "
-            "(valid: expected, learned, oracle, probability, reactive, rules)",
+            "(valid: bayes, expected, learned, oracle, probability, reactive, rules)",
         ),
         (
             ["--operators", "hastey"],

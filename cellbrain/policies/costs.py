@@ -1,0 +1,103 @@
+"""What the outcomes of an anticipation decision cost, in seconds, and the file that keeps them.
+
+The ``bayes`` policy weighs three outcomes of a stripe against the oracle (which fetches the
+right block at once):
+
+- ``request``: the robot waits to be asked; the stripe is delivered this much later;
+- ``wrong``: the robot fetches a wrong block, is refused, and fetches the right one at once;
+- ``request_after_wrong``: after a refused fetch, waiting to be asked costs this much more
+  than fetching the right block at once.
+
+Each is a pair (first stripe, later stripes): the first stripe is asked for from a standing
+start, later ones while the operator places the previous block. The numbers are not typed in:
+``cellbrain costs`` measures them in the simulator for a layout and an operator profile
+(``cellbrain.sim.cost_calibration``) and writes a costs file (JSON), which
+``--costs FILE`` gives to the policy.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .. import _yaml
+from .._validate import Problems
+
+FORMAT = "cellbrain-costs"
+VERSION = 1
+OUTCOMES = ("request", "wrong", "request_after_wrong")
+Pair = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Costs:
+    """Seconds each outcome adds to a stripe, as (first stripe, later stripes)."""
+
+    request: Pair
+    wrong: Pair
+    request_after_wrong: Pair
+    measured: dict[str, Any] = field(default_factory=dict, compare=False)  # how: layout, operator, runs
+
+    def of(self, outcome: str, stripe: int) -> float:
+        """The cost of ``outcome`` at stripe index ``stripe`` (0 is the first)."""
+        pair: Pair = getattr(self, outcome)
+        return pair[0] if stripe == 0 else pair[1]
+
+    def to_json(self) -> str:
+        doc = {"format": FORMAT, "version": VERSION, **asdict(self)}
+        for key in OUTCOMES:
+            doc[key] = {"first": round(doc[key][0], 4), "next": round(doc[key][1], 4)}
+        return json.dumps(doc, indent=1)
+
+    def save(self, path: str | Path) -> None:
+        """Write the costs file whole, or not at all (a temporary file is renamed)."""
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(self.to_json() + "\n")
+        tmp.replace(path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> Costs:
+        """Read a costs file; every problem at once, each with ``file:line:col``."""
+        problems = Problems(path)
+        root = _yaml.load(path)  # JSON is YAML: a position for every value
+        what = f"a JSON object with 'format': {FORMAT!r} and {', '.join(map(repr, OUTCOMES))}"
+        if root is None or not isinstance(root.value, dict):
+            problems.fail(root or (1, 1), f"expected {what}")
+        problems.check_keys(
+            root, ("format", "version", *OUTCOMES, "measured"), "the costs file", ("format", *OUTCOMES)
+        )
+        v = root.value
+        if "format" in v and v["format"].value != FORMAT:
+            problems.add(v["format"], f"expected format {FORMAT!r}, found {v['format'].value!r}")
+        if "version" in v and v["version"].value != VERSION:
+            problems.add(v["version"], f"expected version {VERSION}, found {v['version'].value!r}")
+        pairs: dict[str, Pair] = {}
+        for key in (k for k in OUTCOMES if k in v):
+            node = v[key]
+            entry = node.value if isinstance(node.value, dict) else None
+            values = [entry.get(k) for k in ("first", "next")] if entry is not None else []
+            nums = [x.value for x in values if x is not None]
+            ok = (
+                entry is not None
+                and set(entry) == {"first", "next"}
+                and all(
+                    isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x >= 0
+                    for x in nums
+                )
+            )
+            if not ok:
+                problems.add(node, f"expected {key!r} as {{first: seconds, next: seconds}}, both 0 or more")
+            else:
+                pairs[key] = (float(nums[0]), float(nums[1]))
+        measured = v["measured"].plain() if "measured" in v else {}
+        if not isinstance(measured, dict):
+            problems.add(v["measured"], "expected 'measured' as an object")
+        problems.raise_if_any()
+        return cls(**pairs, measured=measured)
+
+
+__all__ = ["FORMAT", "OUTCOMES", "Costs"]
