@@ -316,6 +316,7 @@ class Engine:
                     "confidence": obs.grasped.confidence if obs.grasped else 0.0,
                     "user_side": obs.user_side,
                     "holding": obs.in_hand,
+                    "intent": obs.intent,
                     **values,
                 }
                 rejected = tuple(memory.rejected)

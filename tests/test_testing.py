@@ -7,6 +7,7 @@ import pytest
 import cellbrain
 from cellbrain.observations import HoverEvent, Observation
 from cellbrain.policies import POLICIES
+from cellbrain.policies.costs import Costs
 from cellbrain.statemachine import StateMachine, TickInput
 from cellbrain.states import state
 from cellbrain.testing import (
@@ -26,8 +27,9 @@ def test_the_shipped_parts_conform(flags, rules):
     arm = FakeArm(ws)
     check_arm(arm, arm.advance)
     check_perception(ScriptedOperator(FakeArm(ws), ws, flags.flag("Peru")))
+    costs = Costs((3.7, 4.9), (4.2, 8.0), (3.3, 2.5))  # the bayes policy's (measured: cellbrain costs)
     for name in POLICIES:
-        check_policy(cellbrain.make_policy(name, flags=flags, rules=rules, target="Peru"), flags)
+        check_policy(cellbrain.make_policy(name, flags=flags, rules=rules, target="Peru", costs=costs), flags)
     check_machine(StateMachine, flags)
 
 

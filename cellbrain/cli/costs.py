@@ -64,24 +64,36 @@ def cmd_costs(args: argparse.Namespace) -> int:
     costs = calibrate_costs(config, episodes=args.episodes, seed=args.seed)
     weights = {n: f.weight for n, f in (operator_flags or flags).flags.items()}
     bound = prior_bound(flags, costs, weights)
+    with_intent = prior_bound(flags, costs, weights, intent=True)
     if out is not None:
         costs.save(out)
     doc = json.loads(costs.to_json())
     if args.json:
-        print(json.dumps({"costs": doc, "prior_bound": bound, "out": str(out) if out else None}))
+        print(
+            json.dumps(
+                {
+                    "costs": doc,
+                    "prior_bound": bound,
+                    "intent_bound": with_intent,
+                    "out": str(out) if out else None,
+                }
+            )
+        )
         return 0
     if out is None:
         print(costs.to_json())
         return 0
     rows = [
         f"  {k:<20} first {doc[k]['first']:>6.2f} s   later {doc[k]['next']:>6.2f} s"
-        for k in ("request", "wrong", "request_after_wrong")
+        for k in ("request", "wrong", "request_after_wrong", "request_with_intent")
     ]
     print(f"wrote {out} (operator {args.operator!r}, {args.episodes} episodes per run):")
     print("\n".join(rows))
     print(
         f"a policy that sees only the flag prior closes at most {bound['gap_closed']:.0%} of the "
-        f"reactive -> oracle gap ({bound['extra_s']:.1f} of {bound['reactive_extra_s']:.1f} s per flag left)"
+        f"reactive -> oracle gap ({bound['extra_s']:.1f} of {bound['reactive_extra_s']:.1f} s per flag "
+        "left); "
+        f"one that also reads each request as the hand sets off, at most {with_intent['gap_closed']:.0%}"
     )
     return 0
 

@@ -123,9 +123,16 @@ class BayesPolicy:
         return [Candidate(best.color, round(best.wait - best.expected, 4), why)]
 
 
-def prior_bound(flags: FlagSet, costs: Costs, weights: Mapping[str, float] | None = None) -> dict[str, float]:
+def prior_bound(
+    flags: FlagSet, costs: Costs, weights: Mapping[str, float] | None = None, *, intent: bool = False
+) -> dict[str, float]:
     """The least expected extra seconds per flag of any prior-only policy under ``costs``
-    (full stock), the reactive baseline's, and the share of the gap the bound closes."""
+    (full stock), the reactive baseline's, and the share of the gap the bound closes.
+
+    ``intent``: the bound of a policy that also knows each request the moment the operator's
+    hand sets off to make it (waiting costs ``request_with_intent``): what no reading of the
+    moving hand can beat."""
+    choice_costs = costs.with_intent() if intent else costs
     w = {n: (f.weight if weights is None else weights.get(n, 0.0)) for n, f in flags.flags.items()}
     total = sum(w.values())
     if total <= 0:
@@ -142,7 +149,7 @@ def prior_bound(flags: FlagSet, costs: Costs, weights: Mapping[str, float] | Non
     best = 0.0
     for prefix, mass in reach.items():
         dist = {c: q / mass for c, q in nxt[prefix].items()}
-        best += mass * choose(dist, len(prefix), costs).expected
+        best += mass * choose(dist, len(prefix), choice_costs).expected
     return {
         "extra_s": round(best, 4),
         "reactive_extra_s": round(reactive, 4),

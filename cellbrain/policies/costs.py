@@ -6,7 +6,10 @@ right block at once):
 - ``request``: the robot waits to be asked; the stripe is delivered this much later;
 - ``wrong``: the robot fetches a wrong block, is refused, and fetches the right one at once;
 - ``request_after_wrong``: after a refused fetch, waiting to be asked costs this much more
-  than fetching the right block at once.
+  than fetching the right block at once;
+- ``request_with_intent``: the robot fetches the right block the moment the operator's hand
+  sets off to ask (a perfect reading of the moving hand): what is left of ``request`` when
+  the intent is known at the reach's start (optional; 0 when not measured).
 
 Each is a pair (first stripe, later stripes): the first stripe is asked for from a standing
 start, later ones while the operator places the previous block. The numbers are not typed in:
@@ -19,7 +22,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +31,8 @@ from .._validate import Problems
 
 FORMAT = "cellbrain-costs"
 VERSION = 1
-OUTCOMES = ("request", "wrong", "request_after_wrong")
+OUTCOMES = ("request", "wrong", "request_after_wrong", "request_with_intent")
+REQUIRED = OUTCOMES[:3]
 Pair = tuple[float, float]
 
 
@@ -39,7 +43,12 @@ class Costs:
     request: Pair
     wrong: Pair
     request_after_wrong: Pair
+    request_with_intent: Pair = (0.0, 0.0)
     measured: dict[str, Any] = field(default_factory=dict, compare=False)  # how: layout, operator, runs
+
+    def with_intent(self) -> Costs:
+        """These costs for a cell that knows the operator's request when the reach starts."""
+        return replace(self, request=self.request_with_intent)
 
     def of(self, outcome: str, stripe: int) -> float:
         """The cost of ``outcome`` at stripe index ``stripe`` (0 is the first)."""
@@ -64,11 +73,11 @@ class Costs:
         """Read a costs file; every problem at once, each with ``file:line:col``."""
         problems = Problems(path)
         root = _yaml.load(path)  # JSON is YAML: a position for every value
-        what = f"a JSON object with 'format': {FORMAT!r} and {', '.join(map(repr, OUTCOMES))}"
+        what = f"a JSON object with 'format': {FORMAT!r} and {', '.join(map(repr, REQUIRED))}"
         if root is None or not isinstance(root.value, dict):
             problems.fail(root or (1, 1), f"expected {what}")
         problems.check_keys(
-            root, ("format", "version", *OUTCOMES, "measured"), "the costs file", ("format", *OUTCOMES)
+            root, ("format", "version", *OUTCOMES, "measured"), "the costs file", ("format", *REQUIRED)
         )
         v = root.value
         if "format" in v and v["format"].value != FORMAT:

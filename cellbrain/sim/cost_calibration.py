@@ -4,12 +4,15 @@ Counterfactual runs over the same seeds (so the same flags, operator draws where
 agree, and layout): a *probe* policy knows the target flag (like the oracle) and, per stripe,
 does one scripted thing: fetch the right block (``right``), wait to be asked (``wait``), fetch
 a wrong block and then the right one (``wrong-right``), or a wrong block and then wait
-(``wrong-wait``). The wrong block is the most likely wrong colour under the flag prior (the
+(``wrong-wait``), or wait until the operator's hand sets off to ask and fetch the right block
+that instant (``intent``: what a perfect reader of the moving hand could do). The wrong block
+is the most likely wrong colour under the flag prior (the
 mistake a prior-driven policy makes). Seven runs, as (first stripe, later stripes):
 
     A  = (right, right)              B1 = (wait, right)        Ba = (wait, wait)
     C1 = (wrong-right, right)        Ca = (wrong-right, wrong-right)
     D1 = (wrong-wait, right)         Da = (wrong-wait, wrong-wait)
+    E1 = (intent, right)             Ea = (intent, intent)
 
 give, per episode of n stripes, ``request`` = (B1 - A, (Ba - B1) / (n - 1)), ``wrong`` =
 (C1 - A, (Ca - C1) / (n - 1)) and ``request_after_wrong`` = (D1 - C1, ((Da - D1) - (Ca -
@@ -30,13 +33,15 @@ import numpy as np
 from ..counts import flag_set_id
 from ..errors import CellbrainError
 from ..flags import Flag, FlagSet
+from ..observations import Observation
 from ..policies.base import Candidate, eligible
-from ..policies.costs import Costs
+from ..policies.costs import OUTCOMES, Costs
 from ..policies.probability import ProbabilityTable
 from .config import SimConfig
-from .episode import Simulation
+from .episode import Episode, Simulation
+from .operator import Operator
 
-ACTIONS = ("right", "wait", "wrong-right", "wrong-wait")
+ACTIONS = ("right", "wait", "wrong-right", "wrong-wait", "intent")
 RUNS: dict[str, tuple[str, str]] = {
     "A": ("right", "right"),
     "B1": ("wait", "right"),
@@ -45,6 +50,8 @@ RUNS: dict[str, tuple[str, str]] = {
     "Ca": ("wrong-right", "wrong-right"),
     "D1": ("wrong-wait", "right"),
     "Da": ("wrong-wait", "wrong-wait"),
+    "E1": ("intent", "right"),
+    "Ea": ("intent", "intent"),
 }
 
 
@@ -74,6 +81,8 @@ class ProbePolicy:
         right = eligible([Candidate(need, 1.0, self.name)], rejected, stock)
         if action == "wait" or (action == "wrong-wait" and rejected):
             return []
+        if action == "intent":  # the context's intent is the true one here (TrueIntent)
+            return right if context.get("intent") == need else []
         if action == "right" or rejected:
             return right
         return self.wrong(delivered, need, stock) or right
@@ -93,6 +102,27 @@ class _ProbeSimulation(Simulation):
 
     def make_policy(self, flag: Flag, config: SimConfig | None = None) -> Any:
         return ProbePolicy((config or self.config).flags, flag, self.actions)
+
+    def start(self, index: int, seed: int, target: str | None = None) -> Episode:
+        ep = super().start(index, seed, target)
+        ep.cell.perception = TrueIntent(ep.cell.perception, ep.operator)
+        return ep
+
+
+class TrueIntent:
+    """Perception whose ``intent`` is the colour the operator's hand has set off to ask for,
+    from the first instant of the reach (the simulator's truth: a perfect reader of motion)."""
+
+    def __init__(self, inner: Any, operator: Operator) -> None:
+        self.inner, self.operator = inner, operator
+
+    def observe(self, t: float) -> Observation:
+        obs: Observation = self.inner.observe(t)
+        task = self.operator.doing
+        return obs.model_copy(update={"intent": task.split(" ", 1)[1] if task.startswith("hover ") else None})
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
 
 
 def _ci(values: Sequence[float]) -> list[float]:
@@ -130,13 +160,14 @@ def calibrate_costs(
         lengths = [len(r["built"]) for r in rows]
         if on_run is not None:
             on_run(run)
-    first: dict[str, list[float]] = {"request": [], "wrong": [], "request_after_wrong": []}
+    first: dict[str, list[float]] = {k: [] for k in OUTCOMES}
     later: dict[str, list[float]] = {k: [] for k in first}
     s = spans
     for i, n in enumerate(lengths):
         first["request"].append(s["B1"][i] - s["A"][i])
         first["wrong"].append(s["C1"][i] - s["A"][i])
         first["request_after_wrong"].append(s["D1"][i] - s["C1"][i])
+        first["request_with_intent"].append(s["E1"][i] - s["A"][i])
         if n > 1:
             later["request"].append((s["Ba"][i] - s["B1"][i]) / (n - 1))
             later["wrong"].append((s["Ca"][i] - s["C1"][i]) / (n - 1))
@@ -156,7 +187,7 @@ def calibrate_costs(
         "mean_and_95ci": intervals,
         "makespan_s": {run: _ci(v) for run, v in spans.items()},
     }
-    return Costs(pairs["request"], pairs["wrong"], pairs["request_after_wrong"], measured=measured)
+    return Costs(**pairs, measured=measured)
 
 
 _MEASURED: dict[tuple[Any, ...], Costs] = {}

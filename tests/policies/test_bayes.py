@@ -99,6 +99,13 @@ def test_the_prior_bound_sums_the_best_choice_over_the_prefixes():
     assert prior_bound(flags, costs()) == {"extra_s": 2.0, "reactive_extra_s": 14.0, "gap_closed": 0.8571}
     # weights the operator really uses: B three times as often as A -> white 0.75 after red
     assert prior_bound(flags, costs(), {"A": 1, "B": 3})["extra_s"] == 2.0
+    # knowing requests as the hand sets off: after red, waiting costs 1 s < the 2 s gamble
+    knowing = Costs((4.0, 5.0), (8.0, 8.0), (2.0, 2.0), request_with_intent=(1.0, 1.0))
+    assert prior_bound(flags, knowing, intent=True) == {
+        "extra_s": 1.0,
+        "reactive_extra_s": 14.0,
+        "gap_closed": 0.9286,
+    }
 
 
 def test_the_policy_proposes_the_bayes_action_with_its_reason():
@@ -121,7 +128,9 @@ def test_the_registry_needs_measured_costs(flags):
 
 
 def test_a_costs_file_round_trips(tmp_path):
-    c = Costs((3.7, 4.9), (4.2, 8.0), (3.3, 2.5), measured={"operator": "default", "episodes": 10})
+    c = Costs(
+        (3.7, 4.9), (4.2, 8.0), (3.3, 2.5), (2.4, 2.4), measured={"operator": "default", "episodes": 10}
+    )
     c.save(tmp_path / "c.json")
     back = Costs.load(tmp_path / "c.json")
     assert back == c and back.measured == {"operator": "default", "episodes": 10}

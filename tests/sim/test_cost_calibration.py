@@ -34,6 +34,9 @@ def test_the_probe_does_its_scripted_thing_per_stripe():
     assert colors(wrong_then_right.candidates(delivered=("white",), rejected=("blue",))) == ["red"]
     assert colors(wrong_then_right.candidates(delivered=("white",), stock={"blue": 0, "red": 1})) == ["red"]
     assert ProbePolicy(flags, target, ("wait", "wait")).candidates(delivered=("white",)) == []
+    on_intent = ProbePolicy(flags, target, ("intent", "intent"))
+    assert on_intent.candidates(intent=None) == on_intent.candidates(intent="red") == []
+    assert colors(on_intent.candidates(intent="white")) == ["white"]  # the hand set off to ask for it
 
 
 @pytest.fixture(scope="module")
@@ -48,6 +51,8 @@ def test_calibration_measures_positive_costs(measured):
     runs = measured.measured["makespan_s"]
     assert runs["A"][0] < runs["B1"][0] < runs["Ba"][0]  # waiting for more stripes costs more
     assert runs["C1"][0] < runs["Ca"][0] < runs["Da"][0]
+    # knowing the request as the hand sets off saves part of asking, never all of it
+    assert 0 < measured.request_with_intent[1] < measured.request[1]
 
 
 def test_costs_command_writes_a_file_that_bayes_runs_on(capsys, tmp_path, measured):
