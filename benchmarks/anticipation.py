@@ -19,7 +19,9 @@ from typing import Any
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-POLICIES = ("reactive", "probability", "rules", "learned", "expected", "oracle")
+POLICIES = ("reactive", "probability", "rules", "learned", "expected", "bayes", "oracle")
+FIRST_SEED = 1000  # the benchmark's own seeds; the issue's protocol starts at 101 (default cell)
+ISSUE_SEED = 101
 PROFILES = ("default", "hasty", "careful")
 METRICS = (
     "explicit_requests",
@@ -37,22 +39,36 @@ def flag_sets() -> dict[str, Path]:
     return {"default": default_flags_path(), "long": HERE / "long_flags.yaml"}
 
 
-def run_cell(job: tuple[str, str, str, int]) -> dict[str, Any]:
-    """Every seed of one (policy, profile, flag set): per-episode figures."""
+def run_cell(job: tuple[str, str, str, int, int]) -> dict[str, Any]:
+    """Every seed of one (policy, profile, flag set): per-episode figures; for ``bayes`` also
+    its measured costs (seeds 0-9, none of the benchmark's) and the bounds they imply."""
+    import dataclasses
+
     import cellbrain
     from cellbrain.generate import rules_from_flags
+    from cellbrain.policies.bayes import prior_bound
     from cellbrain.sim import SimConfig, Simulation, profile
+    from cellbrain.sim.cost_calibration import measured_costs
 
-    policy, prof, fset, seeds = job
+    policy, prof, fset, seeds, first = job
     flags = cellbrain.load_flags(flag_sets()[fset])
     rules = rules_from_flags(flags)
+    out: dict[str, Any] = {"policy": policy, "profile": prof, "flags": fset, "first_seed": first}
     with tempfile.TemporaryDirectory() as tmp:
         config = SimConfig(
             flags=flags, rules=rules, policy=policy, operator=profile(prof), store=f"sqlite:///{tmp}/c.db"
         )
+        if policy == "bayes":
+            costs = measured_costs(config)
+            config = dataclasses.replace(config, costs=costs)
+            out["costs"] = json.loads(costs.to_json())
+            out["bound"] = {
+                "prior_only": prior_bound(flags, costs),
+                "prior_and_perfect_intent": prior_bound(flags, costs, intent=True),
+            }
         with Simulation(config) as sim:
-            rows = [sim.run_episode(i, 1000 + i) for i in range(seeds)]
-    return {"policy": policy, "profile": prof, "flags": fset, "episodes": rows}
+            out["episodes"] = [sim.run_episode(i, first + i) for i in range(seeds)]
+    return out
 
 
 def ci(values: list[float]) -> list[float]:
@@ -169,62 +185,94 @@ def main() -> dict[str, Any]:
     parser = argparse.ArgumentParser()
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--curve", type=int, default=50, help="episodes of the learning curve")
+    parser.add_argument("--curve", type=int, default=50, help="episodes of the learning curve (0: none)")
+    parser.add_argument("--profiles", default=",".join(PROFILES), help="operator profiles, comma-separated")
     parser.add_argument("--out", type=Path, default=HERE / "results")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    jobs = [(p, prof, f, args.seeds) for f in flag_sets() for prof in PROFILES for p in POLICIES]
+    profiles = [p for p in args.profiles.split(",") if p]
+    jobs = [(p, prof, f, args.seeds, FIRST_SEED) for f in flag_sets() for prof in profiles for p in POLICIES]
+    jobs += [(p, "default", "default", args.seeds, ISSUE_SEED) for p in POLICIES]
     with ProcessPoolExecutor(args.workers) as pool:
         cells = list(pool.map(run_cell, jobs))
     rng = np.random.default_rng(0)
     table: dict[str, Any] = {}
-    for f in flag_sets():
-        for prof in PROFILES:
-            by = {c["policy"]: c["episodes"] for c in cells if c["flags"] == f and c["profile"] == prof}
-            per = {p: [e["makespan_s"] for e in rows] for p, rows in by.items()}
-            entry = {}
-            for p, rows in by.items():
-                entry[p] = {
-                    "completed": round(float(np.mean([e["completed"] for e in rows])), 4),
-                    "makespan_s": ci(per[p]),
-                    "gap_closed": gap_closed(per[p], per["reactive"], per["oracle"], rng),
-                    **{m: ci([e[m] for e in rows]) for m in METRICS},
-                }
-            table[f"{f}/{prof}"] = entry
-            print(
-                f"{f}/{prof}: " + ", ".join(f"{p} {v['gap_closed'][0]:.2f}" for p, v in entry.items()),
-                file=sys.stderr,
-            )
-    curve = learning_curve(args.curve, args.out)
-    best = max(
-        (p for p in POLICIES if p != "oracle"), key=lambda p: table["default/default"][p]["gap_closed"][0]
-    )
-    d = table["default/default"][best]
-    w = curve["wrong_fetches_31_50"]
+    cases = [(f, prof, FIRST_SEED) for f in flag_sets() for prof in profiles] + [
+        ("default", "default", ISSUE_SEED)
+    ]
+    for f, prof, first in cases:
+        mine = [c for c in cells if c["flags"] == f and c["profile"] == prof and c["first_seed"] == first]
+        by = {c["policy"]: c["episodes"] for c in mine}
+        per = {p: [e["makespan_s"] for e in rows] for p, rows in by.items()}
+        entry = {}
+        for p, rows in by.items():
+            entry[p] = {
+                "completed": round(float(np.mean([e["completed"] for e in rows])), 4),
+                "makespan_s": ci(per[p]),
+                "gap_closed": gap_closed(per[p], per["reactive"], per["oracle"], rng),
+                **{m: ci([e[m] for e in rows]) for m in METRICS},
+            }
+        bayes = next(c for c in mine if c["policy"] == "bayes")
+        entry["bound"] = bayes["bound"]
+        entry["costs"] = {k: v for k, v in bayes["costs"].items() if k not in ("format", "version")}
+        name = f"{f}/{prof}" if first == FIRST_SEED else f"{f}/{prof}/seeds-from-{first}"
+        table[name] = entry
+        print(
+            f"{name}: "
+            + ", ".join(f"{p} {entry[p]['gap_closed'][0]:.2f}" for p in POLICIES)
+            + f"; bounds {entry['bound']['prior_only']['gap_closed']:.2f} (prior), "
+            f"{entry['bound']['prior_and_perfect_intent']['gap_closed']:.2f} (prior + perfect intent)",
+            file=sys.stderr,
+        )
+    curve = learning_curve(args.curve, args.out) if args.curve > 0 else None
+    w = curve["wrong_fetches_31_50"] if curve else None
+
+    def best_of(cell: str, target: float) -> dict[str, Any]:
+        """The best non-oracle policy of a cell against the target and the cell's bounds."""
+        e = table[cell]
+        best = max((p for p in POLICIES if p != "oracle"), key=lambda p: e[p]["gap_closed"][0])
+        return {
+            "policy": best,
+            "gap_closed": e[best]["gap_closed"],
+            "requests_per_flag": e[best]["explicit_requests"][0],
+            "wrong_fetches_per_flag": e[best]["wrong_fetches"][0],
+            "target": target,
+            "met": e[best]["gap_closed"][0] >= target
+            and e[best]["explicit_requests"][0] <= 1.2
+            and e[best]["wrong_fetches"][0] <= 0.3,
+            "bound_prior_only": e["bound"]["prior_only"]["gap_closed"],
+            "bound_prior_and_perfect_intent": e["bound"]["prior_and_perfect_intent"]["gap_closed"],
+        }
+
     doc: dict[str, Any] = {
         "seeds": args.seeds,
         "results": table,
         "learning_curve": curve,
         "targets": {
-            "best_gap_closed_default": {
-                "policy": best,
-                "value": d["gap_closed"][0],
-                "target": 0.8,
-                "met": d["gap_closed"][0] >= 0.8,
+            "default/default": best_of("default/default", 0.8),
+            f"default/default/seeds-from-{ISSUE_SEED}": best_of(
+                f"default/default/seeds-from-{ISSUE_SEED}", 0.8
+            ),
+            "long/default": best_of("long/default", 0.7),
+            "bayes_never_slower": {
+                cell: all(
+                    e["bayes"]["makespan_s"][0] - e["bayes"]["makespan_s"][1]
+                    <= e[p]["makespan_s"][0] + e[p]["makespan_s"][1]
+                    for p in ("probability", "expected")
+                )
+                for cell, e in table.items()
             },
-            "best_requests_per_flag": {
-                "value": d["explicit_requests"][0],
-                "target": 1.2,
-                "met": d["explicit_requests"][0] <= 1.2,
-            },
-            "learned_half_the_static_wrong_fetches_31_50": {
+            "learned_half_the_static_wrong_fetches_31_50": None
+            if w is None
+            else {
                 "value": w["learned"],
                 "static": w["probability"],
                 "met": w["learned"] <= 0.5 * w["probability"],
             },
         },
     }
-    doc["chart"] = str(plot(doc, args.out))
+    if set(PROFILES) <= set(profiles):
+        doc["chart"] = str(plot(doc, args.out))
     return doc
 
 

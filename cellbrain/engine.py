@@ -260,6 +260,8 @@ class Engine:
             tuple(obs.stock.items()),
             obs.uncertain,
             obs.intent,
+            tuple(obs.intent_evidence.items()),
+            obs.intent_progress,
             obs.hovers,
             obs.user_side,
             obs.grasped,
@@ -317,6 +319,8 @@ class Engine:
                     "user_side": obs.user_side,
                     "holding": obs.in_hand,
                     "intent": obs.intent,
+                    "intent_evidence": obs.intent_evidence,
+                    "intent_progress": obs.intent_progress,
                     **values,
                 }
                 rejected = tuple(memory.rejected)

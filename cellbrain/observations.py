@@ -41,6 +41,8 @@ class Observation(BaseModel):
     stock: dict[str, int] = Field(default_factory=dict)
     uncertain: tuple[str, ...] = ()
     intent: str | None = None  # the signal block the hand is heading to (``cellbrain.intent``)
+    intent_evidence: dict[str, float] = Field(default_factory=dict)  # P(goal | the reach so far)
+    intent_progress: float | None = None  # fraction of the reach done toward the likeliest goal
     hovers: tuple[HoverEvent, ...] = ()
     user_side: Side | None = None
     grasped: GraspedObject | None = None

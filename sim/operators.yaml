@@ -30,6 +30,17 @@ profiles:
     walk_speed: 0.7
     walk_probability: 0.05
     clearance: 0.55                        # the arm at home is 0.59 m from the left handover table
+  human:                                   # the default operator's timings, with human-like reaches
+    reaction_time: {mean: 0.8, sd: 0.2}
+    patience: {mean: 2.0, sd: 0.5}
+    hover_time: {mean: 0.8, sd: 0.2}
+    grip_time: {mean: 0.4, sd: 0.1}
+    hand_speed: 0.8                        # mean speed; minimum-jerk reaches peak at 1.875x
+    walk_speed: 0.9
+    walk_probability: 0.15
+    clearance: 0.45
+    reach_curvature: 0.07                  # sideways bow: sd 7 % of the reach's length (reaches are near straight, slightly curved: Morasso 1981)
+    reach_variability: 0.2                 # duration: sd 20 % (log-normal)
   starts_flags:                            # picks up the flag's first block itself (thesis: rules + MediaPipe)
     reaction_time: {mean: 0.8, sd: 0.2}
     patience: {mean: 2.0, sd: 0.5}

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cellbrain.intent import IntentEstimator
+from cellbrain.intent import ELSEWHERE, IntentEstimator
 
 SIGNALS = {c: (0.88, -0.30 + 0.085 * i) for i, c in enumerate(["red", "white", "green", "violet"])}
 
@@ -35,14 +36,47 @@ def test_a_still_or_unseen_hand_has_no_intent():
     assert away == [None] * 5
 
 
-@settings(max_examples=50, deadline=None)
-@given(st.floats(1.0, 1.4), st.floats(-0.5, 0.5), st.sampled_from(sorted(SIGNALS)))
-def test_from_anywhere_in_front_the_last_half_of_a_reach_is_named(x0, y0, color):
-    goal = SIGNALS[color]
-    got = reach(IntentEstimator(SIGNALS), (x0, y0), goal, steps=30, speed=0.6)
-    n = int(np.ceil(np.hypot(goal[0] - x0, goal[1] - y0) / 0.06))  # ticks until arrival
-    late = got[n // 2 + 1 : n]
-    assert all(g == color for g in late), (got, n)
+def human_reach(est: IntentEstimator, start, goal, bow: float, dt: float = 0.05, until: float = 1.0):
+    """A minimum-jerk reach bowed sideways by ``bow`` x its length: (phase, intent) per sample."""
+    start, goal = np.array(start), np.array(goal)
+    d = goal - start
+    length = float(np.linalg.norm(d))
+    side = np.array([-d[1], d[0]]) / length
+    duration = length / 0.8
+    out = []
+    for k in range(int(duration / dt) + 2):
+        tau = min(1.0, k * dt / duration)
+        if tau > until:
+            break
+        s = tau**3 * (10 - 15 * tau + 6 * tau**2)
+        p = start + d * s + side * bow * length * 4 * s * (1 - s)
+        out.append((tau, est.update(k * dt, (float(p[0]), float(p[1]), 0.2))))
+    return out
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(1.1, 1.4), st.floats(-0.4, 0.4), st.sampled_from(sorted(SIGNALS)), st.floats(-0.05, 0.05))
+def test_a_human_like_reach_is_named_once_it_slows_down(x0, y0, color, bow):
+    got = human_reach(IntentEstimator(SIGNALS), (x0, y0), SIGNALS[color], bow)
+    late = [intent for tau, intent in got if 0.8 <= tau < 1.0 and intent is not None]
+    assert late and all(intent == color for intent in late), got  # (a hand at rest names nothing)
+
+
+def test_the_evidence_is_a_posterior_over_every_goal_and_elsewhere():
+    est = IntentEstimator(SIGNALS, others={"flag": (1.02, 0.0)})
+    human_reach(est, (1.3, 0.2), SIGNALS["white"], 0.0, until=0.7)
+    assert set(est.evidence) == {*SIGNALS, "flag", ELSEWHERE}
+    assert sum(est.evidence.values()) == pytest.approx(1.0)
+    assert max(est.evidence, key=est.evidence.get) == "white"
+    assert 0.5 < est.progress < 1.0
+
+
+def test_a_hand_still_fast_over_a_block_is_heading_beyond_it():
+    # from the right end of the row toward violet, the hand passes over green at full speed
+    start, goal = (0.95, -0.45), SIGNALS["violet"]
+    got = human_reach(IntentEstimator(SIGNALS), start, goal, 0.0, dt=0.02)
+    late = [intent for tau, intent in got if 0.85 <= tau < 1.0 and intent is not None]
+    assert late and all(intent == "violet" for intent in late)
 
 
 def test_the_intent_is_a_fact_rules_can_read(flags):

@@ -8,7 +8,10 @@ the measured costs (``cellbrain.policies.costs``) the expected extra time of the
     V(refused) = min( request,  min_c (1 - P(c)) * (wrong + V(refused + c)) )
 
 where ``request`` is ``request_after_wrong`` once a fetch was refused: a wrong guess costs its
-abort and return and leaves the same choice one colour narrower. The policy takes the minimum;
+abort and return and leaves the same choice one colour narrower. While the operator's hand is
+on its way to a signal block, the motion's evidence (``cellbrain.intent``) is fused with the
+prior and the robot starts on the asked colour as soon as that beats waiting for the ask
+(``read_intent``). The policy takes the minimum;
 ``expected`` is the one-step version of it (it never looks past one refusal) with typed-in
 costs. The action for the stripe does not change later stripes' costs (the posterior after a
 delivery is the same whatever the robot did), so the per-stripe minimum is the whole-flag one.
@@ -116,11 +119,48 @@ class BayesPolicy:
         """The Bayes action as one candidate, or none (wait to be asked)."""
         dist = self.model.table.distribution(delivered)
         fetchable = None if stock is None else {c for c, n in stock.items() if n > 0}
+        early = self.read_intent(dist, len(delivered), rejected, fetchable, context)
+        if early is not None:
+            return [early]
         best = choose(dist, len(delivered), self.costs, rejected, fetchable)
         if best.color is None:
             return []
         why = f"bayes: expected extra {best.expected:.2f} s < waiting {best.wait:.2f} s"
         return [Candidate(best.color, round(best.wait - best.expected, 4), why)]
+
+    def read_intent(
+        self,
+        dist: Mapping[str, float],
+        stripe: int,
+        rejected: Collection[str],
+        fetchable: Collection[str] | None,
+        context: Mapping[str, Any],
+    ) -> Candidate | None:
+        """Fetch what a reaching hand is about to ask for, when that beats waiting for the ask.
+
+        The motion's evidence (``intent_evidence``: P(goal | the reach so far), uniform prior)
+        is fused with the prior over the next colour: P(c) = P(the reach is an ask) x prior(c)
+        x evidence(c) / sum over colours. Waiting costs what is left of asking once the hand
+        has set off (``request - request_with_intent``, times the share of the reach to come);
+        fetching c risks (1 - P(c)) x ``wrong``."""
+        evidence = context.get("intent_evidence") or {}
+        asks = {c: q for c, q in evidence.items() if c in dist and c not in rejected}
+        saving = self.costs.of("request", stripe) - self.costs.of("request_with_intent", stripe)
+        if not asks or saving <= 0:
+            return None
+        fused = {c: dist[c] * q for c, q in asks.items() if fetchable is None or c in fetchable}
+        total = sum(dist[c] * q for c, q in asks.items())
+        if not fused or total <= 0:
+            return None
+        color = max(sorted(fused), key=lambda c: fused[c])
+        p = min(1.0, sum(asks.values())) * fused[color] / total
+        progress = context.get("intent_progress")
+        left = saving * (1 - min(max(float(progress or 0.0), 0.0), 1.0))
+        risk = (1 - p) * self.costs.of("wrong", stripe)
+        if risk >= left:
+            return None
+        why = f"bayes: the reach asks for {color} (p={p:.2f}): risks {risk:.2f} s < saves {left:.2f} s"
+        return Candidate(color, round(left - risk, 4), why)
 
 
 def prior_bound(

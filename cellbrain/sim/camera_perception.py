@@ -138,7 +138,7 @@ class CameraPerception:
         self.signal_cam = self._crop(
             [(x, y, layout.signal_size) for x, y in self.signal_at.values()], MARGIN_PX
         )
-        self.intent = IntentEstimator(self.signal_at)
+        self.intent = IntentEstimator.for_layout(layout, flags)
         self.windows = {
             c: self._window(self.signal_cam, x, y, layout.signal_size) for c, (x, y) in self.signal_at.items()
         }
@@ -256,6 +256,8 @@ class CameraPerception:
             in_hand=in_hand,
             hand=self.hand_position,
             intent=intent,
+            intent_evidence=self.intent.evidence,
+            intent_progress=self.intent.progress,
         )
 
     def _blobs(self, cam: Camera, rgb: NDArray[Any], heights: NDArray[np.float64]) -> list[Blob]:

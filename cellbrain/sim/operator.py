@@ -25,6 +25,8 @@ OPTIONAL = {
     "random_hover_rate": 0.0,
     "change_mind_probability": 0.0,
     "intrude_probability": 0.0,
+    "reach_curvature": 0.0,
+    "reach_variability": 0.0,
 }
 PROBABILITIES = (
     "walk_probability",
@@ -53,6 +55,14 @@ class Profile:
     random_hover_rate: float = 0.0  # per second: hovers over a random signal block (erratic)
     change_mind_probability: float = 0.0  # after a random hover, asks for what it needs at once
     intrude_probability: float = 0.0  # per fetch: reaches into the arm's path (intruder)
+    reach_curvature: float = 0.0  # sd of a reach's sideways bow, as a fraction of its length
+    reach_variability: float = 0.0  # sd of a reach's duration, as a fraction of its mean
+
+    @property
+    def human_reaches(self) -> bool:
+        """Reaches with a bell-shaped speed profile (minimum jerk), bowed and varying in
+        duration, instead of straight lines at constant speed."""
+        return self.reach_curvature > 0 or self.reach_variability > 0
 
 
 def load_profiles(path: str | Path | None = None) -> dict[str, Profile]:
@@ -108,6 +118,50 @@ def profile(name: str, path: str | Path | None = None) -> Profile:
     if name not in profiles:
         raise UnknownNameError("operator profile", name, profiles)
     return profiles[name]
+
+
+@dataclass
+class Reach:
+    """A human-like reach: minimum-jerk timing (the bell-shaped speed of human point-to-point
+    movements, Flash & Hogan 1985) along a path bowed sideways, its duration drawn around
+    distance / ``hand_speed`` (so the mean speed stays the profile's)."""
+
+    start: Vec3
+    target: Vec3
+    duration: float
+    bow: tuple[float, float]  # the path's sideways offset at its middle (m, in the table plane)
+    elapsed: float = 0.0
+
+    @classmethod
+    def plan(cls, start: Vec3, target: Vec3, profile: Profile, rng: np.random.Generator) -> Reach:
+        d = math.dist(start, target)
+        mean = d / profile.hand_speed if profile.hand_speed > 0 else 0.0
+        duration = mean * math.exp(float(rng.normal(0.0, profile.reach_variability)))
+        dx, dy = target[0] - start[0], target[1] - start[1]
+        flat = math.hypot(dx, dy)
+        side = float(rng.normal(0.0, profile.reach_curvature)) * d
+        bow = (-dy / flat * side, dx / flat * side) if flat > 1e-9 else (0.0, 0.0)
+        return cls(start, target, max(duration, 1e-3), bow)
+
+    @property
+    def done(self) -> bool:
+        return self.elapsed >= self.duration
+
+    def at(self, tau: float) -> Vec3:
+        s = tau**3 * (10 - 15 * tau + 6 * tau**2)  # minimum-jerk progress, 0 -> 1
+        b = 4 * s * (1 - s)
+        a, z = self.start, self.target
+        return (
+            a[0] + (z[0] - a[0]) * s + self.bow[0] * b,
+            a[1] + (z[1] - a[1]) * s + self.bow[1] * b,
+            a[2] + (z[2] - a[2]) * s,
+        )
+
+    def advance(self, budget: float) -> tuple[Vec3, float]:
+        """Move on by up to ``budget`` seconds: the new hand position and the time left over."""
+        used = min(budget, self.duration - self.elapsed)
+        self.elapsed += used
+        return (self.target if self.done else self.at(self.elapsed / self.duration)), budget - used
 
 
 @dataclass
@@ -321,10 +375,17 @@ class Operator:
         budget = dt
         while self._task and budget > 1e-9:
             kind, arg = self._task[0]
-            if kind == "reach":
+            if kind == "reach" and self.profile.human_reaches:
+                target = arg if arg is not None else self.rest_position()
+                self._task[0] = ("path", Reach.plan(self.hand, target, self.profile, self.rng))
+            elif kind == "reach":
                 target = arg if arg is not None else self.rest_position()
                 budget = self._travel("hand", target, self.profile.hand_speed, budget)
                 if self.hand == target:
+                    self._task.pop(0)
+            elif kind == "path":
+                self.hand, budget = arg.advance(budget)
+                if arg.done:
                     self._task.pop(0)
             elif kind == "walk":
                 target = self.body_position(arg)

@@ -47,7 +47,7 @@ class OraclePerception:
     intent: IntentEstimator = field(init=False)
 
     def __post_init__(self) -> None:
-        self.intent = IntentEstimator(self.world.layout.signal_positions(self.world.flags))
+        self.intent = IntentEstimator.for_layout(self.world.layout, self.world.flags)
 
     _pending: list[str] = field(default_factory=list)
 
@@ -89,6 +89,8 @@ class OraclePerception:
             in_hand=w.blocks[carrying].color if carrying is not None else None,
             hand=self.operator.hand,
             intent=self.intent.update(t, self.operator.hand),
+            intent_evidence=self.intent.evidence,
+            intent_progress=self.intent.progress,
         )
 
     def _hand_detected(self) -> bool:

@@ -148,3 +148,25 @@ def test_a_bad_costs_file_reports_every_problem_with_its_position(tmp_path):
         f"{path}:3:13: expected 'request' as {{first: seconds, next: seconds}}, both 0 or more",
         f"{path}:6:11: expected 'wrong' as {{first: seconds, next: seconds}}, both 0 or more",
     ]
+
+
+def test_a_reaching_hand_is_read_fused_with_the_prior():
+    flags = parse_flags(FLAGS)
+    c = Costs((4.0, 5.0), (8.0, 8.0), (2.0, 2.0), request_with_intent=(1.0, 1.0))
+    policy = BayesPolicy(flags, c)
+    # after red the prior says blue 0.75; the hand heads for white: 0.25 x 0.9 against 0.75 x 0.1
+    (got,) = policy.candidates(
+        delivered=("red",), intent_evidence={"white": 0.9, "blue": 0.1}, intent_progress=0.2
+    )
+    assert (got.color, got.source) == (
+        "white",
+        "bayes: the reach asks for white (p=0.75): risks 2.00 s < saves 3.20 s",
+    )
+    # late in the reach there is little left to save: the prior's choice again
+    (late,) = policy.candidates(
+        delivered=("red",), intent_evidence={"white": 0.9, "blue": 0.1}, intent_progress=0.8
+    )
+    assert late.color == "blue" and late.source.startswith("bayes: expected extra")
+    # a hand reaching for a mat (no signal colour in the evidence) says nothing of the next stripe
+    (mat,) = policy.candidates(delivered=("red",), intent_evidence={"mat:left": 1.0}, intent_progress=0.2)
+    assert mat.color == "blue"
