@@ -14,10 +14,13 @@ from .facts import (
     Ask,
     Candidate,
     Decline,
+    Fetch,
     Grasped,
+    Halt,
     Hover,
     InHand,
     Intent,
+    Prepare,
     Rejected,
     Request,
     Robot,
@@ -117,6 +120,7 @@ class Engine:
         self._policy_key: object = None
         self._embeds: tuple[object, bool] = (object(), False)
         self._policy_best: list[FactSpec] = []
+        self._policy_standby: dict[str, float] = {}
         self.time_rules: list[str] = []  # rules reading Tick values: no tick is skipped
         self.value_names: set[str] | None = None  # conditions the rules read (None: any)
         self._engine: Network | None = None
@@ -198,7 +202,7 @@ class Engine:
         if policy is not None:
             self.policy = policy
         self._synced, self._ticks, self._situation_n, self.skipped = {}, 0, 0, 0
-        self._policy_key, self._policy_best = None, []
+        self._policy_key, self._policy_best, self._policy_standby = None, [], {}
         self.setup()
 
     def reload(self, policy: Policy | None = None) -> None:
@@ -207,6 +211,7 @@ class Engine:
             self.policy = policy
         # the policy's last answer and the last decisions were the old policy's and rules'
         self._policy_key, self._policy_best, self._last, self._situation = None, [], None, None
+        self._policy_standby = {}
         self._last_inputs = None
         self.setup()
         log.info("engine reloaded", rules=len(self.rules()), facts=len(self._synced))
@@ -329,6 +334,12 @@ class Engine:
                     ranked = self.policy.candidates(
                         delivered=delivered, rejected=rejected, stock=stock, **context
                     )
+                    standby = getattr(self.policy, "standby", None)
+                    self._policy_standby = (
+                        dict(standby(delivered=delivered, rejected=rejected, stock=stock, **context))
+                        if standby is not None and not ranked
+                        else {}
+                    )
                     self._policy_key = key
                     self._policy_best = [
                         (
@@ -343,6 +354,8 @@ class Engine:
                         for c in eligible(ranked, rejected, stock)[:1]
                     ]
                 specs += self._policy_best
+        else:
+            self._policy_standby = {}  # no anticipation now: nowhere to prepare for
         return specs
 
     def _sync(self, specs: list[FactSpec]) -> bool:
@@ -407,9 +420,30 @@ class Engine:
                     fact=name,
                     hint="subclass cellbrain.facts.Decision to hand it to the state machine",
                 )
+        decisions += self._prepare(decisions, memory, robot, safety)
         decisions.sort(key=canonical_order)
         self._last, self._last_inputs = decisions, inputs
         return [d.copy() for d in decisions]
+
+    def _prepare(
+        self, decisions: list[Fact], memory: TaskMemory, robot: RobotSnapshot, safety: SafetyStatus
+    ) -> list[Fact]:
+        """A ``Prepare`` from the policy's ``standby()`` when the machine waits with nothing
+        to do: it takes requests, fetches nothing, nothing is asked or decided to be fetched."""
+        weights = self._policy_standby
+        if (
+            not weights
+            or not robot.takes_requests
+            or robot.fetching
+            or memory.requests
+            or not safety.clear
+            or any(isinstance(d, (Fetch, Halt)) for d in decisions)
+        ):
+            return []
+        colors = tuple(sorted(weights))
+        best = max(colors, key=lambda c: (weights[c], c))
+        why = f"standby by {self.policy.name if self.policy is not None else '?'}"
+        return [Prepare(color=best, colors=colors, weights=tuple(weights[c] for c in colors), why=why)]
 
     def working_memory(self) -> list[Fact]:
         """Copies of the perception and task-memory facts in working memory."""

@@ -198,6 +198,20 @@ class Retarget(Decision):
     side = Field(str, mandatory=True)
 
 
+class Prepare(Decision):
+    """Decision: while waiting, move to where the next block is likely to be fetched from.
+
+    ``colors`` and ``weights``: the likely next colours and how likely each is (the pose that
+    minimises the expected squared travel to them is their weighted mean); ``color`` is the
+    likeliest; ``why`` who proposed it. The engine makes it from a policy's ``standby()``.
+    """
+
+    color = Field(str, mandatory=True)
+    colors = Field(tuple, mandatory=True)
+    weights = Field(tuple, mandatory=True)
+    why = Field(str, mandatory=True)
+
+
 class Accept(Decision):
     """Decision: record ``color`` as the next accepted stripe (e.g. the operator took it)."""
 
@@ -228,7 +242,17 @@ class Resume(Decision):
     """Decision: a hold asked for by ``Halt`` may end (once the separation monitor agrees)."""
 
 
-DECISION_FACTS: tuple[type[Decision], ...] = (Halt, Resume, Abort, Retarget, Accept, Ask, Decline, Fetch)
+DECISION_FACTS: tuple[type[Decision], ...] = (
+    Halt,
+    Resume,
+    Abort,
+    Retarget,
+    Accept,
+    Ask,
+    Decline,
+    Fetch,
+    Prepare,
+)
 """The built-in decisions, in the order the machine receives them (others come last)."""
 
 

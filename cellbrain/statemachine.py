@@ -22,13 +22,14 @@ from ._experta import Fact
 from .arm import Arm, ArmStatus, Pose, StopKind
 from .errors import CellRuntimeError
 from .events import Aborted, Delivered, Event, Failed, Returned, RobotSnapshot, Started
-from .facts import Abort, Fetch, Halt, Resume, Retarget
+from .facts import Abort, Fetch, Halt, Prepare, Resume, Retarget
 from .logs import get_logger
 from .observations import Observation
 from .safety import CLEAR, SafetyStatus
 from .states import StateSpec, allowed, collect, state
 from .workspace import Slot, StockLedger, Workspace
 
+STANDBY_TOLERANCE = 0.05  # m: a Prepare this close to where the arm waits moves it no further
 log = get_logger("cellbrain.statemachine")
 
 
@@ -139,6 +140,7 @@ class StateMachine:
         self._returning: Slot | None = None
         self._deferred: tuple[str, str, list[Step]] | None = None  # what a ``between`` state defers
         self._wait_until = 0.0
+        self._standby: Pose | None = None  # where the last Prepare sent the arm
         self._from_handover = False
         self._retreated = False
         self._t = 0.0
@@ -289,19 +291,65 @@ class StateMachine:
 
     # -- states -------------------------------------------------------------------------
 
-    @state(initial=True, takes_requests=True, to=("picking_up",))
+    @state(initial=True, takes_requests=True, to=("picking_up", "preparing"))
     def idle(self, inp: TickInput) -> None:
-        """Waiting: a ``Fetch`` starts a pick."""
+        """Waiting: a ``Fetch`` starts a pick; a ``Prepare`` moves to wait nearer the stock."""
+        if self.start_fetch(inp):
+            return
+        pose = self.standby_pose(inp) if allowed(self.states, self.state, "preparing") else None
+        if pose is not None:
+            self.enter("preparing", f"waiting nearer {inp.first(Prepare)['color']}", [Move(pose)])
+
+    @state(takes_requests=True, to=("picking_up", "idle"))
+    def preparing(self, inp: TickInput) -> None:
+        """Waiting above the likely next blocks (moving there, or there); a ``Fetch`` starts
+        the pick from wherever the arm is, without stopping it; a new ``Prepare`` moves on."""
+        if self.start_fetch(inp):
+            return
+        pose = self.standby_pose(inp)
+        if pose is not None:
+            self.current = None  # re-planned from the arm's motion, no stop
+            self.plan = deque([Move(pose)])
+
+    def start_fetch(self, inp: TickInput) -> bool:
+        """Start the pick a ``Fetch`` asks for (True), or report why it cannot."""
         fetch = inp.first(Fetch)
         if fetch is None:
-            return
+            return False
         slot = self.ledger.choose(fetch["color"])
         if slot is None:
             self.emit(Failed("no block of this colour in stock", fetch["color"]))
-            return
+            return True
         self.fetching = slot
+        self.current = None  # from preparing: the pick replans from the arm's motion
         self.emit(Started(slot.block, slot.color, str(fetch["why"])))
         self.enter("picking_up", f"fetch {fetch['color']} ({fetch['why']})", self.pick_plan(slot))
+        return True
+
+    def standby_pose(self, inp: TickInput) -> Pose | None:
+        """Where a ``Prepare`` says to wait: above the weighted mean of the likely colours'
+        next slots (the pose with the least expected squared travel to them), or ``None``
+        when there is no ``Prepare`` or the arm already waits (or heads) within
+        ``STANDBY_TOLERANCE`` of it."""
+        prepare = inp.first(Prepare)
+        if prepare is None:
+            return None
+        pairs = zip(prepare["colors"], prepare["weights"], strict=True)
+        slots = [(self.ledger.choose(c), float(w)) for c, w in pairs]
+        kept = [(slot, w) for slot, w in slots if slot is not None and w > 0]
+        total = sum(w for _, w in kept)
+        if not kept or total <= 0:
+            return None
+        x = sum(slot.pose.x * w for slot, w in kept) / total
+        y = sum(slot.pose.y * w for slot, w in kept) / total
+        z = max(slot.pose.z for slot, _ in kept)
+        best = max(kept, key=lambda sw: sw[1])[0]
+        pose = Pose(x, y, z, best.pose.yaw).above(self.workspace.approach)
+        standby = self._standby if self.state == "preparing" else None
+        if standby is not None and standby.distance(pose) < STANDBY_TOLERANCE:
+            return None  # there already, or on the way
+        self._standby = pose
+        return pose
 
     @state(moving=True, abortable=True, to=("moving_closer", "stop_wrong_guess", "idle"))
     def picking_up(self, inp: TickInput) -> None:
@@ -492,6 +540,14 @@ class StateMachine:
         abort = inp.first(Abort)
         if abort is not None and self.fetching is not None and abort["color"] in ("", self.fetching.color):
             color = self.fetching.color
+            if abort["reason"] == "operator_requested" and self._retargetable():
+                # another colour asked before the grasp, the arm still high above the stock: no
+                # stop; the next fetch replans from the arm's motion (ruckig, from its velocity)
+                self.emit(Aborted(color, str(abort["reason"])))
+                self.fetching, self.current = None, None
+                self.plan.clear()
+                self.enter("idle", f"re-targeting: {color} no longer wanted (operator_requested)")
+                return True
             self._from_handover = self._near_operator(self.state)
             # brake hard: a long smooth stop drifts off the planned path, down into the stock
             self.halt_arm("controlled")
@@ -499,6 +555,15 @@ class StateMachine:
             self.enter("stop_wrong_guess", abort_cause(color, str(abort["reason"])))
             return True
         return False
+
+    def _retargetable(self) -> bool:
+        """Still on the first leg of a pick (to above the slot, nothing grasped)? Then a new
+        target can be taken without stopping: the path stays above the stock."""
+        f = self.fetching
+        if self.state != "picking_up" or self.holding is not None or f is None:
+            return False
+        above = f.pose.above(self.workspace.approach)
+        return isinstance(self.current, Move) and self.current.pose == above and len(self.plan) == 3
 
     def _near_operator(self, name: str) -> bool:
         """Was the arm at or heading to the handover in state ``name``?"""

@@ -132,7 +132,9 @@ def validate(owner: str, specs: Mapping[str, StateSpec], namespace: Mapping[str,
                 reached.add(target)
                 frontier.append(target)
     reached |= {s.name for s in specs.values() if s.interrupts}
-    unreachable = sorted(set(specs) - reached)
+    # a state this class declares must be reachable; one it inherits may be left unused (a
+    # subclass that re-declares ``idle`` without ``preparing`` simply never prepares)
+    unreachable = sorted(n for n in set(specs) - reached if n in namespace)
     if unreachable:
         raise MachineDefinitionError(
             f"{owner} has states no transition reaches from {initial[0]!r}: {', '.join(unreachable)} "

@@ -310,3 +310,29 @@ def test_the_waited_key_costs_nothing_unless_a_rule_reads_it(flags):
         dict(f) for f in reading.snapshot_facts(obs, memory, RobotSnapshot()) if type(f).__name__ == "Value"
     ]
     assert values == [{"name": "waited", "value": 12.0}]
+
+
+@pytest.mark.parametrize("backend", ["clips", "experta"])
+def test_a_waiting_bayes_policy_prepares_where_the_next_block_is_likely(flags, backend):
+    from cellbrain.facts import Prepare
+    from cellbrain.policies.costs import Costs
+
+    costs = Costs((3.0, 3.7), (4.2, 8.0), (2.8, 1.7))
+    engine = Engine(cellbrain.make_policy("bayes", flags=flags, costs=costs), backend=backend)
+    # first stripe: green 5/14, dark_blue 4/14, red 3/14, ... -> waiting beats any guess
+    (prep,) = engine.tick(obs(flags), TaskMemory())
+    assert isinstance(prep, Prepare)
+    assert prep["color"] == "green" and prep["why"] == "standby by bayes"
+    assert dict(zip(prep["colors"], prep["weights"], strict=True)) == {
+        "dark_blue": 0.2857,
+        "green": 0.3571,
+        "light_blue": 0.0714,
+        "orange": 0.0714,
+        "red": 0.2143,
+    }
+    # asked for something, or fetching, or the hand unsure: nowhere to prepare for
+    assert [type(d) for d in engine.tick(obs(flags, "white"), TaskMemory())] == [Ask, Fetch]
+    assert engine.tick(obs(flags), TaskMemory(), snap("picking_up", fetching="red")) == []
+    unsure = SafetyStatus(clear=False, reason="hand unseen")
+    assert engine.tick(obs(flags), TaskMemory(), safety=unsure) == []
+    assert cellbrain.make_policy("bayes", flags=flags, costs=costs, prepare=False).standby() == {}

@@ -6,7 +6,7 @@ import pytest
 
 from cellbrain.arm import Pose
 from cellbrain.errors import CellRuntimeError, MachineDefinitionError
-from cellbrain.facts import Abort, Fetch, Halt, Resume, Retarget
+from cellbrain.facts import Abort, Fetch, Halt, Prepare, Resume, Retarget
 from cellbrain.observations import Observation
 from cellbrain.safety import CLEAR, SafetyStatus
 from cellbrain.statemachine import (
@@ -424,3 +424,78 @@ def test_an_abort_reads_the_right_way_round():
         "yellow aborted: the operator asked for another colour"
     )
     assert abort_cause("red", "wrong_guess") == "red refused by the operator"
+
+
+def test_another_request_on_the_first_leg_retargets_without_a_stop(rig):
+    rig.tick(fetch("white"))
+    assert rig.machine.state == "picking_up"
+    rig.tick()  # the arm is on its way to above the white slot
+    stops = sum(1 for cmd in rig.arm.log if cmd[0] == "stop")
+    rig.tick(Abort(reason="operator_requested", color="white"))
+    assert rig.machine.state == "idle" and rig.machine.fetching is None
+    assert sum(1 for cmd in rig.arm.log if cmd[0] == "stop") == stops  # no stop was commanded
+    assert rig.arm.status().busy  # still moving: the next fetch replans from its motion
+    rig.tick(fetch("red"))
+    assert rig.machine.state == "picking_up" and rig.machine.fetching.color == "red"
+    rig.until("idle")
+    assert [e for e in rig.events if isinstance(e, Delivered)] == [Delivered("red#1", "red", "right")]
+    assert Aborted("white", "operator_requested") in rig.events
+
+
+def test_another_request_once_descending_still_stops_first(rig):
+    rig.tick(fetch("white"))
+    above = rig.ws.slot("white#1").pose.above(rig.ws.approach)
+    while rig.machine.current is None or rig.machine.current.pose == above:
+        rig.tick()
+    rig.tick(Abort(reason="operator_requested", color="white"))
+    assert rig.machine.state == "stop_wrong_guess"
+    assert rig.arm.log[-1] == ("stop", None)
+
+
+def prepare(**weights: float) -> Prepare:
+    colors = tuple(sorted(weights))
+    best = max(colors, key=lambda c: weights[c])
+    return Prepare(color=best, colors=colors, weights=tuple(weights[c] for c in colors), why="test")
+
+
+def test_a_prepare_waits_above_the_likely_blocks_and_a_fetch_starts_from_there(rig):
+    red, white = rig.ws.slot("red#1").pose, rig.ws.slot("white#1").pose
+    rig.tick(prepare(red=0.75, white=0.25))
+    assert rig.machine.state == "preparing"
+    for _ in range(100):
+        rig.tick(prepare(red=0.75, white=0.25))  # the same standby each tick moves it no further
+    moves = [cmd for cmd in rig.arm.log if cmd[0] == "move"]
+    assert len(moves) == 1
+    _, pose = moves[0]
+    assert pose.x == pytest.approx(0.75 * red.x + 0.25 * white.x)
+    assert pose.y == pytest.approx(0.75 * red.y + 0.25 * white.y)
+    assert pose.z == pytest.approx(max(red.z, white.z) + rig.ws.approach)
+    assert rig.arm.pose == pose and not rig.arm.status().busy
+    rig.tick(fetch("white"))
+    assert rig.machine.state == "picking_up"
+    rig.until("idle")
+    assert [e for e in rig.events if isinstance(e, Delivered)] == [Delivered("white#1", "white", "right")]
+
+
+def test_a_new_standby_moves_on_without_a_stop(rig):
+    rig.tick(prepare(red=1.0))
+    rig.tick(prepare(red=1.0))
+    rig.tick(prepare(white=1.0))
+    assert rig.machine.state == "preparing"
+    assert [cmd[0] for cmd in rig.arm.log] == ["move", "move"]  # re-planned, never stopped
+    assert rig.arm.log[-1][1] == rig.ws.slot("white#1").pose.above(rig.ws.approach)
+
+
+def test_a_machine_whose_idle_predates_preparing_still_works_and_never_prepares(flags):
+    class Older(StateMachine):
+        @state(initial=True, takes_requests=True, to=("picking_up",))
+        def idle(self, inp: TickInput) -> None:
+            StateMachine.idle(self, inp)  # reusing the built-in behaviour
+
+    ws = Workspace.grid(flags)
+    arm = FakeArm(ws)
+    rig = Rig(ws, arm, Older(arm, ws))
+    rig.tick(prepare(red=1.0))
+    assert rig.machine.state == "idle" and rig.arm.log == []
+    rig.tick(fetch("red"))
+    assert rig.machine.state == "picking_up"

@@ -116,7 +116,7 @@ def add_cell_options(p: argparse.ArgumentParser) -> None:
         "--costs",
         metavar="FILE",
         help="bayes policy: the costs file of `cellbrain costs` (default: measured before the first "
-        "episode, 70 kinematic episodes)",
+        "episode, 110 kinematic episodes)",
     )
     p.add_argument(
         "--prior-strength",

@@ -63,6 +63,27 @@ class Policy(Protocol):
 
 
 @runtime_checkable
+class StandbyPolicy(Policy, Protocol):
+    """A policy that also says where the arm should wait while it proposes nothing.
+
+    ``standby`` takes what ``candidates`` takes and returns the likely next colours with
+    their weights (empty: stay where it is). The engine turns it into a ``Prepare`` decision
+    when the machine takes requests, fetches nothing and nothing was asked; the machine moves
+    above the weighted mean of those colours' slots (``preparing``).
+    """
+
+    def standby(
+        self,
+        *,
+        delivered: Sequence[str] = (),
+        rejected: Collection[str] = (),
+        stock: Mapping[str, int] | None = None,
+        **context: Any,
+    ) -> Mapping[str, float]:
+        """Colour -> weight of where the next fetch is likely to go."""
+
+
+@runtime_checkable
 class RuleCompiledPolicy(Policy, Protocol):
     """A policy whose proposals are Experta rules run inside the cell's engine."""
 

@@ -96,9 +96,12 @@ class BayesPolicy:
         store: FlagCounts | None = None,
         operator: str = "default",
         strength: float = 10.0,
+        prepare: bool = True,
     ) -> None:
+        """``prepare``: while waiting, have the arm wait above the likely next blocks."""
         self.model = LearnedPolicy(flags, store=store, operator=operator, strength=strength)
         self.costs = costs
+        self.prepares = prepare
 
     @property
     def learned_from(self) -> int:
@@ -127,6 +130,22 @@ class BayesPolicy:
             return []
         why = f"bayes: expected extra {best.expected:.2f} s < waiting {best.wait:.2f} s"
         return [Candidate(best.color, round(best.wait - best.expected, 4), why)]
+
+    def standby(
+        self,
+        *,
+        delivered: Sequence[str] = (),
+        rejected: Collection[str] = (),
+        stock: Mapping[str, int] | None = None,
+        **context: Any,
+    ) -> dict[str, float]:
+        """While it waits: P(next colour) over the colours not refused and in stock."""
+        if not self.prepares:
+            return {}
+        dist = self.model.table.distribution(delivered, exclude=rejected)
+        kept = {c: p for c, p in dist.items() if p > 0 and (stock is None or stock.get(c, 0) > 0)}
+        total = sum(kept.values())
+        return {c: round(p / total, 4) for c, p in sorted(kept.items())} if total else {}
 
     def read_intent(
         self,
@@ -167,7 +186,8 @@ def prior_bound(
     flags: FlagSet, costs: Costs, weights: Mapping[str, float] | None = None, *, intent: bool = False
 ) -> dict[str, float]:
     """The least expected extra seconds per flag of any prior-only policy under ``costs``
-    (full stock), the reactive baseline's, and the share of the gap the bound closes.
+    (full stock), the reactive baseline's (``costs.reactive``), and the share of the gap the
+    bound closes.
 
     ``intent``: the bound of a policy that also knows each request the moment the operator's
     hand sets off to make it (waiting costs ``request_with_intent``): what no reading of the
@@ -185,7 +205,7 @@ def prior_bound(
         for i, color in enumerate(f.stripes):
             reach[f.stripes[:i]] += p
             nxt[f.stripes[:i]][color] += p
-            reactive += p * costs.of("request", i)
+            reactive += p * costs.of("reactive", i)
     best = 0.0
     for prefix, mass in reach.items():
         dist = {c: q / mass for c, q in nxt[prefix].items()}
@@ -213,6 +233,7 @@ def make_bayes(flags: FlagSet | None = None, **options: Any) -> BayesPolicy:
         store=options.get("store"),
         operator=options.get("operator_id", "default"),
         strength=float(options.get("prior_strength", 10.0)),
+        prepare=bool(options.get("prepare", True)),
     )
 
 

@@ -9,7 +9,9 @@ right block at once):
   than fetching the right block at once;
 - ``request_with_intent``: the robot fetches the right block the moment the operator's hand
   sets off to ask (a perfect reading of the moving hand): what is left of ``request`` when
-  the intent is known at the reach's start (optional; 0 when not measured).
+  the intent is known at the reach's start (optional; 0 when not measured);
+- ``reactive``: what asking costs when the arm waits at home instead of above the likely
+  blocks (the reactive baseline's ``request``; optional, default ``request``).
 
 Each is a pair (first stripe, later stripes): the first stripe is asked for from a standing
 start, later ones while the operator places the previous block. The numbers are not typed in:
@@ -31,7 +33,7 @@ from .._validate import Problems
 
 FORMAT = "cellbrain-costs"
 VERSION = 1
-OUTCOMES = ("request", "wrong", "request_after_wrong", "request_with_intent")
+OUTCOMES = ("request", "wrong", "request_after_wrong", "request_with_intent", "reactive")
 REQUIRED = OUTCOMES[:3]
 Pair = tuple[float, float]
 
@@ -44,6 +46,7 @@ class Costs:
     wrong: Pair
     request_after_wrong: Pair
     request_with_intent: Pair = (0.0, 0.0)
+    reactive: Pair | None = None  # asking in a cell whose arm waits at home (default: request)
     measured: dict[str, Any] = field(default_factory=dict, compare=False)  # how: layout, operator, runs
 
     def with_intent(self) -> Costs:
@@ -52,13 +55,16 @@ class Costs:
 
     def of(self, outcome: str, stripe: int) -> float:
         """The cost of ``outcome`` at stripe index ``stripe`` (0 is the first)."""
-        pair: Pair = getattr(self, outcome)
+        pair: Pair = getattr(self, outcome) or self.request
         return pair[0] if stripe == 0 else pair[1]
 
     def to_json(self) -> str:
         doc = {"format": FORMAT, "version": VERSION, **asdict(self)}
         for key in OUTCOMES:
-            doc[key] = {"first": round(doc[key][0], 4), "next": round(doc[key][1], 4)}
+            if doc[key] is None:
+                del doc[key]
+            else:
+                doc[key] = {"first": round(doc[key][0], 4), "next": round(doc[key][1], 4)}
         return json.dumps(doc, indent=1)
 
     def save(self, path: str | Path) -> None:

@@ -13,6 +13,7 @@ mistake a prior-driven policy makes). Seven runs, as (first stripe, later stripe
     C1 = (wrong-right, right)        Ca = (wrong-right, wrong-right)
     D1 = (wrong-wait, right)         Da = (wrong-wait, wrong-wait)
     E1 = (intent, right)             Ea = (intent, intent)
+    R1 = (wait, right), Ra = (wait, wait), never preparing
 
 give, per episode of n stripes, ``request`` = (B1 - A, (Ba - B1) / (n - 1)), ``wrong`` =
 (C1 - A, (Ca - C1) / (n - 1)) and ``request_after_wrong`` = (D1 - C1, ((Da - D1) - (Ca -
@@ -52,7 +53,10 @@ RUNS: dict[str, tuple[str, str]] = {
     "Da": ("wrong-wait", "wrong-wait"),
     "E1": ("intent", "right"),
     "Ea": ("intent", "intent"),
+    "R1": ("wait", "right"),  # these two never prepare: the reactive baseline's asking
+    "Ra": ("wait", "wait"),
 }
+UNPREPARED = ("R1", "Ra")
 
 
 class ProbePolicy:
@@ -60,10 +64,12 @@ class ProbePolicy:
 
     anticipates_first = True
 
-    def __init__(self, flags: FlagSet, target: Flag, actions: tuple[str, str]) -> None:
+    def __init__(
+        self, flags: FlagSet, target: Flag, actions: tuple[str, str], *, prepare: bool = True
+    ) -> None:
         self.name = f"probe {actions[0]}/{actions[1]}"
         self.table = ProbabilityTable(flags)
-        self.target, self.actions = target, actions
+        self.target, self.actions, self.prepare = target, actions, prepare
 
     def candidates(
         self,
@@ -87,6 +93,21 @@ class ProbePolicy:
             return right
         return self.wrong(delivered, need, stock) or right
 
+    def standby(
+        self,
+        *,
+        delivered: Sequence[str] = (),
+        rejected: Collection[str] = (),
+        stock: Mapping[str, int] | None = None,
+        **context: Any,
+    ) -> dict[str, float]:
+        """Wait where the ``bayes`` policy would (above the likely next blocks), so that the
+        costs are those of the cell the policy runs."""
+        if not self.prepare:
+            return {}
+        dist = self.table.distribution(delivered, exclude=rejected)
+        return {c: p for c, p in sorted(dist.items()) if p > 0 and (stock is None or stock.get(c, 0) > 0)}
+
     def wrong(self, delivered: Sequence[str], need: str, stock: Mapping[str, int] | None) -> list[Candidate]:
         """The most likely colour that is not the one needed (then any other in stock)."""
         prior = self.table.distribution(delivered)
@@ -96,12 +117,12 @@ class ProbePolicy:
 
 
 class _ProbeSimulation(Simulation):
-    def __init__(self, config: SimConfig, actions: tuple[str, str]) -> None:
+    def __init__(self, config: SimConfig, actions: tuple[str, str], prepare: bool) -> None:
         super().__init__(config)
-        self.actions = actions
+        self.actions, self.prepare = actions, prepare
 
     def make_policy(self, flag: Flag, config: SimConfig | None = None) -> Any:
-        return ProbePolicy((config or self.config).flags, flag, self.actions)
+        return ProbePolicy((config or self.config).flags, flag, self.actions, prepare=self.prepare)
 
     def start(self, index: int, seed: int, target: str | None = None) -> Episode:
         ep = super().start(index, seed, target)
@@ -136,10 +157,12 @@ def calibrate_costs(
     *,
     episodes: int = 10,
     seed: int = 0,
+    prepare: bool = True,
     on_run: Callable[[str], None] | None = None,
 ) -> Costs:
-    """Measure the costs for ``config``'s flags, layout and operator profile (7 x ``episodes``
-    episodes on the kinematic cell, same seeds for every run)."""
+    """Measure the costs for ``config``'s flags, layout and operator profile (9 x ``episodes``
+    episodes on the kinematic cell, same seeds for every run). ``prepare``: while a probe
+    waits, the arm waits above the likely next blocks, as the ``bayes`` policy has it."""
     if episodes < 2:
         raise ValueError("calibrating costs needs at least 2 episodes")
     cfg = dataclasses.replace(config, physics="kinematic", policy="oracle", perception="oracle", gui=False)
@@ -147,7 +170,7 @@ def calibrate_costs(
     lengths: list[int] = []
     operator = ""
     for run, actions in RUNS.items():
-        with _ProbeSimulation(cfg, actions) as sim:
+        with _ProbeSimulation(cfg, actions, prepare and run not in UNPREPARED) as sim:
             rows = [sim.run_episode(i, seed + i) for i in range(episodes)]
             operator = sim.profile.name
         failed = [r["seed"] for r in rows if not r["completed"]]
@@ -168,12 +191,15 @@ def calibrate_costs(
         first["wrong"].append(s["C1"][i] - s["A"][i])
         first["request_after_wrong"].append(s["D1"][i] - s["C1"][i])
         first["request_with_intent"].append(s["E1"][i] - s["A"][i])
+        first["reactive"].append(s["R1"][i] - s["A"][i])
         if n > 1:
             later["request"].append((s["Ba"][i] - s["B1"][i]) / (n - 1))
             later["wrong"].append((s["Ca"][i] - s["C1"][i]) / (n - 1))
             later["request_after_wrong"].append(
                 ((s["Da"][i] - s["D1"][i]) - (s["Ca"][i] - s["C1"][i])) / (n - 1)
             )
+            later["request_with_intent"].append((s["Ea"][i] - s["E1"][i]) / (n - 1))
+            later["reactive"].append((s["Ra"][i] - s["R1"][i]) / (n - 1))
     for k in later:  # flags of one stripe only: the later stripes cost what the first does
         later[k] = later[k] or first[k]
     intervals = {k: {"first": _ci(first[k]), "next": _ci(later[k])} for k in first}
@@ -184,6 +210,7 @@ def calibrate_costs(
         "operator": operator,
         "episodes": episodes,
         "seed": seed,
+        "prepare": prepare,
         "mean_and_95ci": intervals,
         "makespan_s": {run: _ci(v) for run, v in spans.items()},
     }
