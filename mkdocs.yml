@@ -14,6 +14,7 @@ nav:
       - Embedding cellbrain: tutorials/embedding.md
       - Comparing policies at scale: tutorials/sweeps.md
   - Safety and the decision loop: loop.md
+  - 'Anticipation: bounds, intent, pre-positioning': anticipation.md
   - Fault injection: faults.md
   - From simulation to your robot: real_cell.md
   - Speed and learning: speed_and_learning.md

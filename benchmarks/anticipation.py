@@ -1,7 +1,10 @@
 """Anticipation policies against each other: every policy x operator profile x flag set over
-the same seeds, with 95 % confidence intervals, and a learning curve of ``learned`` against the
-static table for an operator whose habits the flag file does not know. Prints one JSON
-document and writes ``anticipation_learning.png``.
+the same seeds, with 95 % confidence intervals (gap closed, makespan / oracle makespan,
+requests, wrong fetches, Hoffman's fluency metrics), the bounds the measured costs imply (the
+prior alone; the prior and a perfect reading of the moving hand), the intent estimate's
+accuracy against the fraction of the reach (``benchmarks/intent.py``), and a learning curve of
+``learned`` against the static table for an operator whose habits the flag file does not know.
+Prints one JSON document and writes ``anticipation.png`` and ``anticipation_learning.png``.
 
     python benchmarks/anticipation.py [--seeds 20] [--workers 2] [--out DIR]
 """
@@ -187,6 +190,7 @@ def main() -> dict[str, Any]:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--curve", type=int, default=50, help="episodes of the learning curve (0: none)")
     parser.add_argument("--profiles", default=",".join(PROFILES), help="operator profiles, comma-separated")
+    parser.add_argument("--reach-episodes", type=int, default=30, help="episodes of the intent measure")
     parser.add_argument("--out", type=Path, default=HERE / "results")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
@@ -209,6 +213,9 @@ def main() -> dict[str, Any]:
             entry[p] = {
                 "completed": round(float(np.mean([e["completed"] for e in rows])), 4),
                 "makespan_s": ci(per[p]),
+                "makespan_over_oracle": ci(
+                    [a / b for a, b in zip(per[p], per["oracle"], strict=True) if b > 0]
+                ),
                 "gap_closed": gap_closed(per[p], per["reactive"], per["oracle"], rng),
                 **{m: ci([e[m] for e in rows]) for m in METRICS},
             }
@@ -244,8 +251,13 @@ def main() -> dict[str, Any]:
             "bound_prior_and_perfect_intent": e["bound"]["prior_and_perfect_intent"]["gap_closed"],
         }
 
+    sys.path.insert(0, str(HERE))
+    from intent import follow  # accuracy vs fraction of the reach, human-like reaches
+
+    reach = {name: follow(name, args.reach_episodes, 2000) for name in ("human", "default")}
     doc: dict[str, Any] = {
         "seeds": args.seeds,
+        "intent_accuracy_by_fraction_of_reach": reach,
         "results": table,
         "learning_curve": curve,
         "targets": {

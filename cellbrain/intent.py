@@ -9,8 +9,9 @@ and Pérez-D'Arpino & Shah 2015):
 - *detour*: path length so far + distance left to g - distance from the onset to g, over the
   latter: 0 for a straight reach to g, large for a goal the hand has been moving away from;
 - *path*: human reaches bow a little (Morasso 1981); the bow that would explain the hand's
-  sideways offset from the straight line to g, against how much people bow, and the heading
-  that bowed path predicts here against the hand's;
+  sideways offset from the straight line to g, against how much this operator's reaches bowed
+  so far (learnt from each reach that ended at a goal), and the heading that bowed path
+  predicts here against the hand's;
 - *extent*: human reaches have a bell-shaped speed profile (minimum jerk); once the hand
   slows, speed / peak speed gives the phase, hence how long the whole reach is: a hand still
   fast over a block is not reaching for that block but for one beyond it.
@@ -33,6 +34,8 @@ if TYPE_CHECKING:
     from .flags import FlagSet
     from .layout import Layout
 
+PRIOR_REACHES = 3  # the initial bow spread counts as this many reaches
+MIN_BOW = 0.02  # the bow spread never falls below 2 % of a reach (sensor noise, jitter)
 ELSEWHERE = "elsewhere"  # the evidence's name for "none of the goals"
 Vec3 = tuple[float, float, float]
 XY = tuple[float, float]
@@ -87,6 +90,9 @@ class IntentEstimator:
         self._length = 0.0
         self._peak = 0.0
         self._still_since: float | None = None
+        self._path: list[XY] = []  # the reach's positions since its onset
+        self.bows: list[float] = []  # each completed reach's sideways bow / length (``_learn``)
+        self.bow_prior = bow_sd
 
     @classmethod
     def for_layout(cls, layout: Layout, flags: FlagSet, **options: Any) -> IntentEstimator:
@@ -101,6 +107,7 @@ class IntentEstimator:
         self.track.clear()
         self.evidence, self.progress = {}, None
         self._onset, self._length, self._peak, self._still_since = None, 0.0, 0.0, None
+        self._path = []
 
     def update(self, t: float, hand: Vec3 | None) -> str | None:
         if hand is None:
@@ -117,16 +124,19 @@ class IntentEstimator:
         speed = math.hypot(vx, vy)
         if self._onset is not None and last is not None:  # the path so far, slow parts too
             self._length += math.hypot(hand[0] - last[0], hand[1] - last[1])
+            self._path.append((hand[0], hand[1]))
         if speed < self.min_speed:
             if self._still_since is None:
                 self._still_since = t
-            if t - self._still_since >= self.window:  # the reach is over: the next starts afresh
-                self._onset, self._length, self._peak = None, 0.0, 0.0
+            if t - self._still_since >= self.window and self._onset is not None:
+                self._learn((hand[0], hand[1]))  # the reach is over: the next starts afresh
+                self._onset, self._length, self._peak, self._path = None, 0.0, 0.0, []
             self.evidence, self.progress = {}, None
             return None
         self._still_since = None
         if self._onset is None:
             self._onset = (x0, y0)
+            self._path = [(p[0], p[1]) for _, p in self.track]
             self._length = sum(
                 math.hypot(b[0] - a[0], b[1] - a[1])
                 for (_, a), (_, b) in zip(self.track, list(self.track)[1:], strict=False)
@@ -163,6 +173,26 @@ class IntentEstimator:
         tau = (lo + hi) / 2
         done = tau**3 * (10 - 15 * tau + 6 * tau**2)
         return self._length / max(done, 0.05)
+
+    def _learn(self, end: XY) -> None:
+        """A reach ended at a goal: how much did it bow? The spread the path cue allows is the
+        root mean square of this operator's bows so far, starting from ``bow_sd`` worth
+        ``PRIOR_REACHES`` reaches (a person who reaches straight is read sooner)."""
+        if self._onset is None or len(self._path) < 3:
+            return
+        goal = min(self.goals.values(), key=lambda g: math.dist(g, end))
+        if math.dist(goal, end) > 0.04:
+            return  # it did not end at a goal: nothing to learn about reaching for one
+        ox, oy = self._onset
+        dx, dy = goal[0] - ox, goal[1] - oy
+        d = math.hypot(dx, dy)
+        if d < 0.1:
+            return
+        side = max((abs(-(x - ox) * dy + (y - oy) * dx) / d for x, y in self._path), default=0.0)
+        self.bows.append(side / d)
+        n = len(self.bows)
+        ms = (PRIOR_REACHES * self.bow_prior**2 + sum(b * b for b in self.bows)) / (PRIOR_REACHES + n)
+        self.bow_sd = max(math.sqrt(ms), MIN_BOW)
 
     def _path_fit(self, goal: XY, at: XY, velocity: XY) -> float:
         """Log-likelihood of the hand at ``at`` moving at ``velocity`` (both from the onset) on

@@ -94,3 +94,31 @@ def test_the_intent_is_a_fact_rules_can_read(flags):
     assert [f["color"] for f in facts if isinstance(f, Intent)] == ["white"]
     facts = engine.snapshot_facts(Observation(stock=dict(flags.inventory)), TaskMemory(), robot)
     assert not any(isinstance(f, Intent) for f in facts)
+
+
+def test_it_learns_how_much_this_operator_bows_and_reads_a_straight_reacher_sooner():
+    naive = IntentEstimator(SIGNALS)
+    assert naive.bow_sd == 0.1 and naive.bows == []
+    learnt = IntentEstimator(SIGNALS)
+    for i, color in enumerate(["red", "green", "white", "violet"]):
+        est_t = 10.0 * i
+        # feed the reach with this estimator's own clock
+        start, goal = np.array((1.19, -0.30)), np.array(SIGNALS[color])
+        d = goal - start
+        duration = float(np.linalg.norm(d)) / 0.8
+        for k in range(int(duration / 0.05) + 2):
+            tau = min(1.0, k * 0.05 / duration)
+            s = tau**3 * (10 - 15 * tau + 6 * tau**2)
+            p = start + d * s
+            learnt.update(est_t + k * 0.05, (float(p[0]), float(p[1]), 0.2))
+        for k in range(8):
+            learnt.update(est_t + duration + 0.1 + 0.05 * k, (float(goal[0]), float(goal[1]), 0.2))
+        learnt.update(est_t + 5.0, None)
+    assert len(learnt.bows) == 4 and max(learnt.bows) < 0.01  # straight reaches
+    assert learnt.bow_sd == pytest.approx(0.1 * (3 / 7) ** 0.5, rel=0.05)
+
+    def white_at_half(est: IntentEstimator) -> float:
+        human_reach(est, (1.19, -0.30), SIGNALS["white"], 0.0, until=0.5)
+        return est.evidence["white"]
+
+    assert white_at_half(learnt) > white_at_half(IntentEstimator(SIGNALS))
