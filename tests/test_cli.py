@@ -194,7 +194,7 @@ def test_simulate_help_lists_the_registered_policies_and_profiles(capsys):
         main(["simulate", "--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert f"{', '.join(POLICIES.names())} (default rules)" in text
-    assert "careful, default, erratic, hasty, intruder, starts_flags" in text
+    assert "careful, default, erratic, hasty, human, intruder, starts_flags" in text
 
 
 def test_validate_hints_at_a_plugin_for_an_unknown_condition(capsys, write):

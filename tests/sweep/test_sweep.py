@@ -166,7 +166,7 @@ HINT = "expected a URL such as sqlite:///cell.db or postgresql://user@host/dbnam
         (
             ["--operators", "hastey"],
             "cellbrain: error: unknown operator profile 'hastey'; did you mean 'hasty'? "
-            "(valid: careful, default, erratic, hasty, intruder, starts_flags)",
+            "(valid: careful, default, erratic, hasty, human, intruder, starts_flags)",
         ),
         (["--flags", "nowhere.yaml"], "cellbrain: error: flag file nowhere.yaml does not exist"),
         (["--out", "not a url://x"], f"cellbrain: error: malformed store URL 'not a url://x'; {HINT}"),
