@@ -217,6 +217,12 @@ class Engine:
         log.info("engine reloaded", rules=len(self.rules()), facts=len(self._synced))
 
     @property
+    def reads_intent(self) -> bool:
+        """Does the policy read the reach's evidence (``reads_intent = True``)? Only then is
+        it handed ``intent_evidence`` and ``intent_progress``, and asked again as they change."""
+        return bool(getattr(self.policy, "reads_intent", False))
+
+    @property
     def embeds_policy(self) -> bool:
         """True if the policy contributes Experta rules instead of ranked candidates."""
         policy = self.policy
@@ -265,8 +271,6 @@ class Engine:
             tuple(obs.stock.items()),
             obs.uncertain,
             obs.intent,
-            tuple(obs.intent_evidence.items()),
-            obs.intent_progress,
             obs.hovers,
             obs.user_side,
             obs.grasped,
@@ -324,10 +328,11 @@ class Engine:
                     "user_side": obs.user_side,
                     "holding": obs.in_hand,
                     "intent": obs.intent,
-                    "intent_evidence": obs.intent_evidence,
-                    "intent_progress": obs.intent_progress,
                     **values,
                 }
+                if self.reads_intent:  # the reach's evidence changes every tick the hand moves
+                    context["intent_evidence"] = obs.intent_evidence
+                    context["intent_progress"] = obs.intent_progress
                 rejected = tuple(memory.rejected)
                 key = (delivered, rejected, tuple(sorted(stock.items())), tuple(sorted(context.items())))
                 if key != self._policy_key:  # re-derive only when the situation changed
@@ -394,6 +399,8 @@ class Engine:
         robot = robot or RobotSnapshot()
         values = self._values(obs, memory)
         inputs = self._inputs(obs, memory, robot, safety, values)
+        if self.reads_intent:
+            inputs += (tuple(obs.intent_evidence.items()), obs.intent_progress)
         if inputs == self._last_inputs and self._last is not None and self.skips:
             self.skipped += 1  # the same snapshot as last tick, not even built again
             return [d.copy() for d in self._last]

@@ -37,8 +37,9 @@ class Policy(Protocol):
     ``candidates`` gets the accepted stripes (``delivered``), the colours refused since the
     last one (``rejected``), the usable stock, and keyword context: ``grasped``,
     ``confidence``, ``user_side``, ``holding``, ``intent`` (the signal colour perception
-    says the hand is heading to, or ``None``) and the value of every registered condition
-    (see ``cellbrain.conditions``); it must accept keys it does not know. It returns
+    says the hand is heading to, or ``None``), for a policy with ``reads_intent = True`` also
+    ``intent_evidence`` and ``intent_progress`` (``Observation``'s), and the value of every
+    registered condition (see ``cellbrain.conditions``); it must accept keys it does not know. It returns
     ``Candidate``s best first. The engine calls it only when the situation changed and keeps
     the best *eligible* one (not refused, in stock: ``eligible``), so a policy need not
     filter. ``anticipates_first``: may it propose a flag's first stripe?

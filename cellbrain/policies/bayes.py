@@ -87,6 +87,7 @@ class BayesPolicy:
 
     name = "bayes"
     anticipates_first = True
+    reads_intent = True  # the engine hands it the reach's evidence (intent_evidence, intent_progress)
 
     def __init__(
         self,
