@@ -132,7 +132,7 @@ def test_a_bad_store_is_exit_2_before_any_episode(tmp_path):
     )
     assert (
         wrong.returncode == 2
-        and "--store and --operator-id apply to --policy learned or expected" in wrong.stderr
+        and "--store and --operator-id apply to --policy learned, expected or bayes" in wrong.stderr
     )
 
 
