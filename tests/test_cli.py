@@ -250,9 +250,13 @@ def test_the_rules_schema_and_the_loader_agree(capsys, rule):
     assert by_schema == by_loader
 
 
-@pytest.mark.parametrize("policy", ["learned", "expected"])
+@pytest.mark.parametrize("policy", ["learned", "expected", "bayes"])
 def test_simulate_without_a_store_learns_in_memory_and_repeats_itself(capsys, tmp_path, monkeypatch, policy):
+    from cellbrain.policies.costs import Costs
+
     monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "data"))
+    Costs((3.0, 3.7), (4.2, 8.0), (2.8, 1.7), (1.8, 2.4)).save(tmp_path / "costs.json")
+    costs = ["--costs", str(tmp_path / "costs.json")] if policy == "bayes" else []
     argv = [
         "simulate",
         "--physics",
@@ -263,6 +267,7 @@ def test_simulate_without_a_store_learns_in_memory_and_repeats_itself(capsys, tm
         "7",
         "--policy",
         policy,
+        *costs,
         "--json",
     ]
     first = run(capsys, *argv)
