@@ -207,7 +207,8 @@ def _when(spec: RuleSpec) -> list[str]:
         out.append(f"(Task {' '.join(task)})")
     if when.grasped is not None:
         threshold = float(when.min_confidence or 0.0)
-        out.append(f"(Grasped (object {quote(when.grasped)}) (confidence ?c&:(>= ?c {literal(threshold)})))")
+        least, name = literal(threshold), quote(when.grasped)
+        out.append(f"(Grasped (object {name}) (confidence ?c&:(>= ?c {least})) (unsure FALSE))")
     if when.user_side is not None:
         out.append(f"(UserSide (side {quote(when.user_side)}))")
     if when.holding is not None:

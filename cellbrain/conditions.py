@@ -145,11 +145,11 @@ def register_condition(condition: Condition, source: str = "") -> Condition:
 
 
 def _grasped(obs: Observation, memory: TaskMemory) -> str | None:
-    return obs.grasped.object if obs.grasped else None
+    return obs.grasped.object if obs.grasped and not obs.grasped.unsure else None  # unsure: no object
 
 
 def _confidence(obs: Observation, memory: TaskMemory) -> float:
-    return obs.grasped.confidence if obs.grasped else 0.0
+    return obs.grasped.confidence if obs.grasped and not obs.grasped.unsure else 0.0
 
 
 for _c in (

@@ -304,7 +304,9 @@ class Engine:
             specs.append((UserSide, (("side", obs.user_side),)))
         if obs.grasped is not None:
             g = obs.grasped
-            specs.append((Grasped, (("object", g.object), ("confidence", g.confidence))))
+            specs.append(
+                (Grasped, (("object", g.object), ("confidence", g.confidence), ("unsure", g.unsure)))
+            )
         if obs.in_hand:
             specs.append((InHand, (("color", obs.in_hand),)))
         specs.append(

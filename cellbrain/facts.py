@@ -62,10 +62,12 @@ class UserSide(Fact):
 
 
 class Grasped(Fact):
-    """The object the operator holds, as recognised from hand keypoints."""
+    """The object the operator holds, as recognised from hand keypoints; ``unsure`` when the
+    recogniser sees the hand but has not committed to an object (``object`` is its best guess)."""
 
     object = Field(str, mandatory=True)
     confidence = Field(float, mandatory=True)
+    unsure = Field(bool, default=False)
 
 
 class Uncertain(Fact):

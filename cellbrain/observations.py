@@ -18,11 +18,16 @@ class HoverEvent(BaseModel):
 
 
 class GraspedObject(BaseModel):
-    """The object the operator holds and the classifier's confidence."""
+    """The object the operator holds and the classifier's confidence.
+
+    ``unsure`` marks a hand that is seen but whose object the recogniser has not committed to
+    (``object`` is then only its best guess): rules that name an object do not match it, so
+    the cell asks rather than acting on a guess."""
 
     model_config = ConfigDict(frozen=True)
     object: str
     confidence: float = Field(ge=0.0, le=1.0)
+    unsure: bool = False
 
 
 class Observation(BaseModel):

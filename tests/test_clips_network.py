@@ -53,6 +53,7 @@ ticks = st.lists(
             "user_side": st.sampled_from([None, "left", "right"]),
             "in_hand": st.sampled_from([None, *COLORS]),
             "grasped": st.sampled_from([None, "phone", "screwdriver"]),
+            "unsure": st.booleans(),
             "delivered": st.lists(colour, max_size=3),
             "rejected": st.lists(colour, max_size=2, unique=True),
             "requests": st.lists(colour, max_size=3),
@@ -77,7 +78,9 @@ def situation(spec: dict, t: float, seq: int) -> tuple[Observation, TaskMemory, 
         uncertain=tuple(spec["uncertain"]),
         user_side=spec["user_side"],
         in_hand=spec["in_hand"],
-        grasped=GraspedObject(object=spec["grasped"], confidence=0.9) if spec["grasped"] else None,
+        grasped=GraspedObject(object=spec["grasped"], confidence=0.9, unsure=spec["unsure"])
+        if spec["grasped"]
+        else None,
     )
     memory = TaskMemory(delivered=list(spec["delivered"]), rejected=list(spec["rejected"]))
     for c in spec["requests"]:
@@ -106,6 +109,24 @@ def test_both_backends_decide_the_same_on_any_stream_of_situations(policy: str, 
         obs, memory, robot, safety = situation(spec, 0.1 * i, 10 * i)
         expected = decided(experta.tick(obs, copy.deepcopy(memory), robot, safety))
         assert decided(clips.tick(obs, memory, robot, safety)) == expected, f"tick {i}: {spec}"
+
+
+def test_an_unsure_grasp_fires_no_grasped_rule_on_either_backend() -> None:
+    rules = parse_rules(
+        "rules:\n  - {name: g, when: {grasped: phone, min_confidence: 0.5}, then: {fetch: red}}\n",
+        flags=FLAGS,
+    )
+    experta, clips = pair("rules", rules)
+    memory = TaskMemory(delivered=["white"])
+    fired = []
+    for unsure in (True, False):
+        obs = Observation(
+            stock=dict(FLAGS.inventory), grasped=GraspedObject(object="phone", confidence=0.9, unsure=unsure)
+        )
+        a, b = experta.tick(obs, copy.deepcopy(memory)), clips.tick(obs, copy.deepcopy(memory))
+        assert decided(a) == decided(b)
+        fired.append([d.as_dict() for d in b])
+    assert fired == [[], [{"color": "red", "why": "anticipated by rule:g"}]]
 
 
 def test_several_fetchable_requests_are_served_in_experta_order() -> None:

@@ -190,6 +190,17 @@ def test_stale_facts_are_retracted(flags):
     assert not any(isinstance(f, Grasped) for f in engine.working_memory())
 
 
+def test_an_unsure_grasp_matches_no_rule_that_names_the_object(flags):
+    rs = parse_rules("rules:\n  - {name: s, when: {grasped: screwdriver}, then: {fetch: red}}\n")
+    engine = Engine(cellbrain.make_policy("rules", rules=rs, anticipate_first=True))
+    unsure = obs(flags, grasped=GraspedObject(object="screwdriver", confidence=0.9, unsure=True))
+    assert engine.tick(unsure, TaskMemory()) == []
+    [fact] = [f for f in engine.working_memory() if isinstance(f, Grasped)]
+    assert (fact["object"], fact["unsure"]) == ("screwdriver", True)  # the fact says so; no rule fires
+    sure = obs(flags, grasped=GraspedObject(object="screwdriver", confidence=0.9))
+    assert [d["color"] for d in engine.tick(sure, TaskMemory())] == ["red"]
+
+
 def test_identical_events_do_not_merge(engine, flags):
     engine.tick(obs(flags, "red", "red"), TaskMemory())
     hovers = [f for f in engine.working_memory() if isinstance(f, Hover)]

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from .. import __version__
-from ..arguments import MAX_TIME, SEED, whole_number
+from ..arguments import MAX_TIME, SEED, bounded_float, whole_number
 from ..errors import CellbrainError, ConfigError, Problem
 from ..files import check_output_dir, check_output_file, write_atomic
 from ..logs import LEVELS, configure
@@ -408,9 +408,13 @@ def cmd_grasp_evaluate(args: argparse.Namespace) -> int:
 
 def cmd_grasp_train(args: argparse.Namespace) -> int:
     _need_torch()
+    from ..grasp.calibration import METHOD as CALIBRATION
+    from ..grasp.calibration import session_temperature
+    from ..grasp.inference import probabilities
     from ..grasp.models import THESIS_PARAMETERS, parameters
     from ..grasp.store import save_model
-    from ..grasp.train import SETTINGS, predict, scores, stratified_split, train
+    from ..grasp.temporal import SETTINGS as TEMPORAL
+    from ..grasp.train import SETTINGS, fit, scores, stratified_split
 
     check_output_file(args.out, "--out")
     ds = _grasp_data(args.data, args.seed, args.layout)
@@ -418,22 +422,22 @@ def cmd_grasp_train(args: argparse.Namespace) -> int:
     from ..progress import Progress
 
     tr, va, te = stratified_split(ds.labels, args.seed)
-    epochs = args.max_epochs or int(SETTINGS[args.arch]["epochs"])
+    conf = TEMPORAL if args.arch == "gru" else SETTINGS[args.arch]
+    epochs = args.max_epochs or int(conf["epochs"])
     with Progress(epochs, "epoch") as bar:  # early stopping may end it before the total
-        fit = train(
+        got = fit(
             args.arch,
-            ds.x[tr],
-            ds.labels[tr],
-            ds.x[va],
-            ds.labels[va],
+            ds,
+            tr,
+            va,
             seed=args.seed,
             max_epochs=args.max_epochs,
             patience=args.patience,
-            classes=len(ds.classes),
-            on_epoch=lambda epoch, val: bar.update(val_loss=f"{val:.3f}"),
+            on_epoch=lambda epoch, val: bar.update(loss=f"{val:.3f}"),
         )
-    test = scores(ds.labels[te], predict(fit.model, ds.x[te]).argmax(axis=1), len(ds.classes))
-    conf = SETTINGS[args.arch]
+    model: Any = got.model
+    model.temperature = session_temperature(args.arch, ds, tr, seed=args.seed) if args.calibrate else 1.0
+    test = scores(ds.labels[te], probabilities(model, ds, te).argmax(axis=1), len(ds.classes))
     card: dict[str, Any] = {
         "arch": args.arch,
         "classes": list(ds.classes),
@@ -446,12 +450,16 @@ def cmd_grasp_train(args: argparse.Namespace) -> int:
         },
         "split": {"train": len(tr), "val": len(va), "test": len(te), "kind": "stratified 60/20/20"},
         "training": {
-            "epochs": fit.epochs,
-            "best_epoch": fit.best_epoch,
-            "seconds": round(fit.seconds, 1),
-            "max_epochs": args.max_epochs or int(conf["epochs"]),
-            "patience": args.patience or int(conf["patience"]),
+            "epochs": got.epochs,
+            "best_epoch": got.best_epoch,
+            "seconds": round(got.seconds, 1),
+            "max_epochs": epochs,
+            "patience": args.patience or int(conf.get("patience", epochs)),
             "restyled_copies": int(conf.get("augment", 0)),
+        },
+        "calibration": {
+            "temperature": float(model.temperature),
+            "method": CALIBRATION if args.calibrate else "none (--no-calibrate)",
         },
         "test": test,
     }
@@ -465,29 +473,32 @@ def cmd_grasp_train(args: argparse.Namespace) -> int:
     if evals:
         card["evaluations"] = []
     for path, ev in zip(args.eval or (), evals, strict=True):
-        got = scores(ev.labels, predict(fit.model, ev.x).argmax(axis=1), len(ds.classes))
+        found = scores(ev.labels, probabilities(model, ev).argmax(axis=1), len(ds.classes))
         card["evaluations"].append(
-            {"data": Path(path).name, "operators": list(ev.user_names), "frames": len(ev), **got}
+            {"data": Path(path).name, "operators": list(ev.user_names), "frames": len(ev), **found}
         )
-    save_model(fit.model, args.out, card)
+    save_model(model, args.out, card)
     thesis = f" (thesis {THESIS_PARAMETERS[args.arch]})" if args.arch in THESIS_PARAMETERS else ""
     print(
-        f"{args.arch}: {parameters(fit.model)} parameters{thesis}, "
-        f"test accuracy {test['accuracy']:.3f}, {fit.epochs} epochs in {fit.seconds:.0f} s -> {args.out}"
+        f"{args.arch}: {parameters(model)} parameters{thesis}, test accuracy {test['accuracy']:.3f}, "
+        f"temperature {model.temperature:g}, {got.epochs} epochs in {got.seconds:.0f} s -> {args.out}"
     )
     for e in card.get("evaluations", ()):
         print(f"  on {e['data']} ({', '.join(e['operators'])}): accuracy {e['accuracy']:.3f}")
     return 0
 
 
-def _judge(model: Any, classes: tuple[str, ...], ds: Any, stream: bool) -> dict[str, Any]:
+def _judge(
+    model: Any, classes: tuple[str, ...], ds: Any, stream: bool, threshold: float | None = None
+) -> dict[str, Any]:
     """The ``grasp predict --json`` document of a model on a labelled dataset."""
     import numpy as np
 
-    from ..grasp.stream import replay, stream_accuracy
-    from ..grasp.train import predict, scores
+    from ..grasp.inference import probabilities
+    from ..grasp.stream import THRESHOLD, commit_summary, replay, stream_accuracy
+    from ..grasp.train import scores
 
-    probs = predict(model, ds.x)
+    probs = probabilities(model, ds)
     pred = probs.argmax(axis=1)
     overall = scores(ds.labels, pred, len(classes))
     per_file = []
@@ -507,11 +518,14 @@ def _judge(model: Any, classes: tuple[str, ...], ds: Any, stream: bool) -> dict[
         "per_file": per_file,
     }
     if stream:
-        judged = replay(model, classes, ds, probabilities=probs)
+        threshold = THRESHOLD if threshold is None else threshold
+        judged = replay(model, classes, ds, probabilities=probs, threshold=threshold)
+        keys = ("stream_accuracy", "first_correct_s", "commit_precision", "commit_coverage", "first_commit_s")
         for entry, got in zip(per_file, judged, strict=True):
-            entry["stream_accuracy"] = got["stream_accuracy"]
-            entry["first_correct_s"] = got["first_correct_s"]
+            entry |= {k: got[k] for k in keys}
+        doc["threshold"] = threshold
         doc["stream_accuracy"] = stream_accuracy(judged)
+        doc |= commit_summary(judged)
     return doc
 
 
@@ -520,15 +534,21 @@ def cmd_grasp_predict(args: argparse.Namespace) -> int:
     from ..grasp.store import load_model
     from ..grasp.train import predict
 
-    model, classes, _ = load_model(args.model)
+    model, classes, card = load_model(args.model)
     ds = _grasp_data(args.data, 0, args.layout, classes)
     if args.json or args.stream:
-        doc = _judge(model, classes, ds, args.stream)
+        threshold = args.threshold if args.threshold is not None else card.get("commit", {}).get("threshold")
+        doc = _judge(model, classes, ds, args.stream, threshold)
         if args.json:
             print(json.dumps(doc, indent=2))
             return 0
         for f in doc["per_file"]:
-            extra = f"  stream {f['stream_accuracy']:.3f}" if args.stream else ""
+            extra = (
+                f"  stream {f['stream_accuracy']:.3f}  committed-right {f['commit_precision'] or 0:.3f}"
+                f"  coverage {f['commit_coverage']:.3f}"
+                if args.stream
+                else ""
+            )
             print(f"{f['file']:<32} {f['object']:<12} {f['frames']:>5} frames  {f['accuracy']:.3f}{extra}")
         print(f"{'all':<32} {'':<12} {doc['frames']:>5} frames  {doc['accuracy']:.3f}")
         return 0
@@ -695,9 +715,16 @@ def build_parser() -> argparse.ArgumentParser:
     g = gsub.add_parser("train", help="train a classifier and save weights with a JSON model card")
     g.add_argument(
         "--arch",
-        choices=("cnn", "mlp", "transformer"),
+        choices=("cnn", "gru", "mlp", "transformer"),
         default="mlp",
-        help="mlp (default: hand features, best for new operators) or the thesis's cnn/transformer",
+        help="mlp (default: hand features per frame), gru (hand features over the last 0.67 s) "
+        "or the thesis's cnn/transformer",
+    )
+    g.add_argument(
+        "--no-calibrate",
+        dest="calibrate",
+        action="store_false",
+        help="keep temperature 1 (default: fitted on each operator's last session by a twin model)",
     )
     g.add_argument("--data", default="synthetic", metavar="synthetic|DIR")
     g.add_argument("--layout", choices=layouts, default="auto", help=layout_help)
@@ -714,7 +741,18 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--data", required=True, metavar="DIR")
     g.add_argument("--layout", choices=layouts, default="auto", help=layout_help)
     g.add_argument("--json", action="store_true", help="accuracy and F1 overall and per file, as JSON")
-    g.add_argument("--stream", action="store_true", help="also judge the streaming decision per file")
+    g.add_argument(
+        "--stream",
+        action="store_true",
+        help="also judge the streaming decision per file: stream accuracy, commit precision and "
+        "coverage, time to the first commit",
+    )
+    g.add_argument(
+        "--threshold",
+        type=bounded_float(0.0, 1.0, "a probability"),
+        metavar="P",
+        help="the stream's commit threshold (default: the model card's, else 0.4)",
+    )
     g.set_defaults(func=cmd_grasp_predict)
     g = gsub.add_parser("enroll", help="adapt a model to one operator from a few seconds per object")
     g.add_argument("--model", required=True, metavar="BASE.pt")
@@ -732,7 +770,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--json", action="store_true")
     g.set_defaults(func=cmd_grasp_enroll)
     g = gsub.add_parser("evaluate", help="train and test with one of the thesis's protocols")
-    g.add_argument("--arch", choices=("cnn", "mlp", "transformer"), default="cnn")
+    g.add_argument("--arch", choices=("cnn", "gru", "mlp", "transformer"), default="cnn")
     g.add_argument("--protocol", choices=("full", "session", "user", "louo"), default="full")
     g.add_argument("--runs", type=_positive_int, default=1)
     g.add_argument("--data", default="synthetic", metavar="synthetic|DIR")

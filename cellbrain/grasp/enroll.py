@@ -16,8 +16,8 @@ from .dataset import GraspDataset
 # fine-tune every layer at half the training rate, on the enrolment frames and restyled copies
 EPOCHS, LR = 30, 5e-4
 METHOD = (
-    f"fine-tune all layers on the enrolment frames (and 4 restyled copies of each for the mlp), "
-    f"Adam lr {LR}, {EPOCHS} epochs, from the base model's weights"
+    f"fine-tune all layers on the enrolment frames (4 restyled copies of each for the mlp; the "
+    f"windows ending at them for the gru), Adam lr {LR}, {EPOCHS} epochs, from the base model's weights"
 )
 
 
@@ -86,8 +86,16 @@ def choose(
 
 
 def enroll(model: Any, arch: str, ds: GraspDataset, frames: NDArray[np.int64], *, seed: int = 0) -> Any:
-    """A copy of ``model`` fine-tuned on ``frames`` of ``ds`` (``METHOD``); the base is left as it was."""
+    """A copy of ``model`` fine-tuned on ``frames`` of ``ds`` (``METHOD``); the base is left as it was.
+
+    A temporal model (``gru``) is fine-tuned on the windows ending at the enrolment frames, so it
+    learns the operator's own motion and dropouts as well as their hand; its temperature is kept."""
+    from .temporal import train_temporal
     from .train import train
+
+    if arch == "gru":
+        adapted, _ = train_temporal(ds, frames, seed=seed, model=copy.deepcopy(model), epochs=EPOCHS, lr=LR)
+        return adapted
 
     fit = train(
         arch,

@@ -10,7 +10,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .dataset import GraspDataset
-from .train import predict, scores, stratified_split, train
+from .inference import probabilities
+from .train import fit, scores, stratified_split
 
 PROTOCOLS = ("full", "session", "user", "louo")
 Split = tuple[str, NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]
@@ -67,27 +68,17 @@ def evaluate(
     results: list[dict[str, Any]] = []
     for run in range(runs):
         for name, tr, va, te in splits(ds, protocol, run):
-            fit = train(
-                arch,
-                ds.x[tr],
-                ds.labels[tr],
-                ds.x[va],
-                ds.labels[va],
-                seed=run,
-                max_epochs=max_epochs,
-                patience=patience,
-                classes=len(ds.classes),
-            )
-            pred = predict(fit.model, ds.x[te]).argmax(axis=1)
+            got = fit(arch, ds, tr, va, seed=run, max_epochs=max_epochs, patience=patience)
+            pred = probabilities(got.model, ds, te).argmax(axis=1)
             if curves is not None:
-                curves[f"run {run}, {name}"] = fit.curve
+                curves[f"run {run}, {name}"] = got.curve
             results.append(
                 {
                     "run": run,
                     "split": name,
-                    "epochs": fit.epochs,
-                    "best_epoch": fit.best_epoch,
-                    "train_seconds": round(fit.seconds, 2),
+                    "epochs": got.epochs,
+                    "best_epoch": got.best_epoch,
+                    "train_seconds": round(got.seconds, 2),
                     "test_frames": len(te),
                     **scores(ds.labels[te], pred, len(ds.classes)),
                 }

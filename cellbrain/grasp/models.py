@@ -8,6 +8,7 @@ import torch
 from torch import nn
 
 from .features import ASPECT, SIZE, canonical, features
+from .temporal import GraspGRU
 
 
 class GraspCNN(nn.Module):
@@ -141,7 +142,12 @@ class GraspMLP(nn.Module):
         return self.classify(self.prepare(x))
 
 
-ARCHITECTURES: dict[str, Any] = {"cnn": GraspCNN, "mlp": GraspMLP, "transformer": GraspTransformer}
+ARCHITECTURES: dict[str, Any] = {
+    "cnn": GraspCNN,
+    "gru": GraspGRU,
+    "mlp": GraspMLP,
+    "transformer": GraspTransformer,
+}
 THESIS_PARAMETERS = {"cnn": 156_644, "transformer": 16_384}
 
 

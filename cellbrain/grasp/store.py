@@ -30,6 +30,7 @@ def save_model(model: Any, path: str | Path, card: dict[str, Any]) -> None:
             "arch": card["arch"],
             "classes": card["classes"],
             "state_dict": model.state_dict(),
+            "temperature": float(getattr(model, "temperature", 1.0)),
         },
         buf,
     )
@@ -71,6 +72,10 @@ def load_model(path: str | Path) -> tuple[Any, tuple[str, ...], dict[str, Any]]:
         ) from None
     if not all(bool(torch.isfinite(v).all()) for v in model.state_dict().values() if v.is_floating_point()):
         raise ConfigError("weights contain NaN or infinity: the model cannot predict; retrain it", path=path)
+    temperature = blob.get("temperature", 1.0)
+    if not isinstance(temperature, int | float) or not 0 < temperature < float("inf"):
+        raise ConfigError(f"temperature must be a positive number, found {temperature!r}", path=path)
+    model.temperature = float(temperature)
     model.eval()
     card: dict[str, Any] = {}
     if card_path(path).is_file():

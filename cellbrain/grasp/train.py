@@ -132,10 +132,13 @@ def train(
 
 
 def predict(model: nn.Module, x: NDArray[np.float32]) -> NDArray[np.float32]:
-    """Class probabilities (N, classes)."""
+    """Class probabilities (N, classes), softened by the model's ``temperature`` (1 unless
+    calibrated, :mod:`cellbrain.grasp.commit`)."""
     model.eval()
+    temperature = float(getattr(model, "temperature", 1.0))
     with torch.no_grad():
-        out: NDArray[np.float32] = torch.softmax(model(torch.from_numpy(x)), dim=-1).numpy()
+        logits = model(torch.from_numpy(x)) / temperature
+        out: NDArray[np.float32] = torch.softmax(logits, dim=-1).numpy()
     return out
 
 
@@ -155,3 +158,38 @@ def scores(y: NDArray[np.int64], pred: NDArray[np.int64], classes: int = 4) -> d
         "f1": round(float(f1.mean()), 4),
         "confusion": cm.tolist(),
     }
+
+
+def fit(
+    arch: str,
+    ds: Any,
+    frames: Indices,
+    val: Indices | None = None,
+    *,
+    seed: int = 0,
+    max_epochs: int | None = None,
+    patience: int | None = None,
+    on_epoch: Callable[[int, float], object] | None = None,
+) -> Trained:
+    """Any architecture trained on the frames ``frames`` of a ``GraspDataset`` (a temporal model
+    on the windows ending at them), validated on ``val`` where the architecture uses it."""
+    if arch == "gru":
+        from .temporal import SETTINGS as TEMPORAL
+        from .temporal import train_temporal
+
+        model, seconds = train_temporal(ds, frames, seed=seed, epochs=max_epochs, on_epoch=on_epoch)
+        epochs = int(TEMPORAL["epochs"]) if max_epochs is None else max_epochs
+        return Trained(model, epochs, epochs, seconds)
+    val = frames[:0] if val is None else val
+    return train(
+        arch,
+        ds.x[frames],
+        ds.labels[frames],
+        ds.x[val],
+        ds.labels[val],
+        seed=seed,
+        max_epochs=max_epochs,
+        patience=patience,
+        classes=len(ds.classes),
+        on_epoch=on_epoch,
+    )

@@ -35,7 +35,9 @@ def _when_patterns(spec: RuleSpec) -> list[Any]:
         patterns.append(Task(**task))
     if when.grasped is not None:
         threshold = when.min_confidence or 0.0
-        patterns.append(Grasped(object=when.grasped, confidence=P(lambda c, m=threshold: c >= m)))
+        patterns.append(
+            Grasped(object=when.grasped, confidence=P(lambda c, m=threshold: c >= m), unsure=False)
+        )
     if when.user_side is not None:
         patterns.append(UserSide(side=when.user_side))
     if when.holding is not None:
@@ -147,7 +149,13 @@ class RulePolicy:
             Task(delivered=tuple(delivered), rejected=tuple(sorted(set(rejected)))),
         ]
         if context.get("grasped"):
-            facts.append(Grasped(object=context["grasped"], confidence=float(context.get("confidence", 1.0))))
+            facts.append(
+                Grasped(
+                    object=context["grasped"],
+                    confidence=float(context.get("confidence", 1.0)),
+                    unsure=bool(context.get("unsure", False)),
+                )
+            )
         if context.get("user_side"):
             facts.append(UserSide(side=context["user_side"]))
         if context.get("holding"):

@@ -15,7 +15,7 @@ from cellbrain.errors import ConfigError
 from cellbrain.grasp import GraspDataset, load_dataset, write_dataset
 from cellbrain.grasp.enroll import choose, enroll, first_seconds
 from cellbrain.grasp.store import save_model
-from cellbrain.grasp.stream import GraspStream, replay
+from cellbrain.grasp.stream import GraspStream, commit_summary, replay
 from cellbrain.grasp.synth import generate
 from cellbrain.grasp.train import predict, train
 
@@ -51,20 +51,23 @@ def recording(values: list[float], times: list[float], label: int) -> GraspDatas
 def test_replay_judges_frames_after_the_first_window_and_feeds_gaps_as_dropouts():
     # 4 'phone' frames, then 'cube' from frame 4 on; frames 6..9 are missing
     ds = recording([0.9] * 4 + [0.1] * 2 + [0.1] * 4, [k / 30 for k in (*range(6), *range(10, 14))], label=1)
-    [got] = replay(ByLabel(), CLASSES, ds, window=2, threshold=0.9, hold=2)
+    [got] = replay(ByLabel(), CLASSES, ds, window=2, threshold=0.9, release=0.9, hold=2)
     # fed: p p p p c c _ _ _ _ c c c c (14 slots); with a window of 2, judging starts at slot 1
     assert got["frames"] == 14 and got["dropouts"] == 4
     assert got["first_correct_s"] == pytest.approx(5 / 30, abs=1e-3)  # the window is all cube at slot 5
     probs = predict(ByLabel(), ds.x)
-    stream = GraspStream(ByLabel(), CLASSES, window=2, threshold=0.9, hold=2)
+    stream = GraspStream(ByLabel(), CLASSES, window=2, threshold=0.9, release=0.9, hold=2)
     slot_of = {k: i for i, k in enumerate((*range(6), *range(10, 14)))}
     reports = []
     for k in range(14):
         o = stream.update_probabilities(probs[slot_of[k]] if k in slot_of else None)
-        reports.append(o.object if o else None)
-    # p p p p None c c c None None c c c c: the mixed window and the dropouts past `hold` are wrong
-    assert reports == ["phone"] * 4 + [None] + ["cube"] * 3 + [None] * 2 + ["cube"] * 4
+        reports.append(None if o is None else "unsure" if o.unsure else o.object)
+    # p p p p ? c c c - - c c c c: the mixed window is unsure, the dropouts past `hold` have no hand
+    assert reports == ["phone"] * 4 + ["unsure"] + ["cube"] * 3 + [None] * 2 + ["cube"] * 4
     assert got["stream_accuracy"] == pytest.approx(reports[1:].count("cube") / 13, abs=1e-4)
+    # 11 committed frames, 7 of them right; 14 - 30 settled slots: none (the recording is 0.47 s)
+    assert (got["committed"], got["right_commits"]) == (11, 7)
+    assert got["commit_precision"] == pytest.approx(7 / 11, abs=1e-4) and got["first_commit_s"] == 0.0
 
 
 def test_first_seconds_counts_from_each_recordings_start():
@@ -124,7 +127,30 @@ def test_predict_json_and_stream(two_operators, tmp_path):
     assert doc["accuracy"] == pytest.approx(np.mean(pred == ds.labels), abs=1e-4)
     assert len(doc["per_file"]) == len(ds.files) == 16
     first = doc["per_file"][0]
-    assert set(first) == {"file", "object", "frames", "accuracy", "stream_accuracy", "first_correct_s"}
+    assert set(first) == {
+        "file",
+        "object",
+        "frames",
+        "accuracy",
+        "stream_accuracy",
+        "first_correct_s",
+        "commit_precision",
+        "commit_coverage",
+        "first_commit_s",
+    }
+    # the overall commit figures are the stream's, pooled over the files, at the default threshold
+    judged = replay(model, CLASSES, ds, threshold=0.4)
+    assert doc["threshold"] == 0.4
+    assert {k: doc[k] for k in ("commit_precision", "commit_coverage", "median_commit_s")} == {
+        k: v for k, v in commit_summary(judged).items() if k != "never_committed"
+    }
+    assert first["commit_precision"] == judged[0]["commit_precision"]
+    model.temperature = 6.0  # a softer model: the threshold decides what it commits to
+    save_model(model, tmp_path / "soft.pt", {"arch": "mlp", "classes": list(CLASSES)})
+    soft = ["predict", "--model", str(tmp_path / "soft.pt"), "--data", str(folder), "--json", "--stream"]
+    low, high = (json.loads(run(*soft, "--threshold", t).stdout) for t in ("0.3", "0.6"))
+    assert (low["threshold"], high["threshold"]) == (0.3, 0.6)
+    assert high["commit_coverage"] < low["commit_coverage"] and high["accuracy"] == low["accuracy"]
     assert first["file"] == "bottle_user1_session1.csv" and first["object"] == "bottle"
     mask = ds.file_ids == 0
     assert first["accuracy"] == pytest.approx(np.mean(pred[mask] == ds.labels[mask]), abs=1e-4)

@@ -8,9 +8,12 @@ import pytest
 import torch
 
 from cellbrain.errors import ConfigError
+from cellbrain.grasp.dataset import normalise
 from cellbrain.grasp.models import GraspCNN
 from cellbrain.grasp.store import load_model, save_model
 from cellbrain.grasp.stream import GraspStream
+from cellbrain.grasp.temporal import GraspGRU
+from cellbrain.observations import GraspedObject
 
 
 class Fixed(torch.nn.Module):
@@ -28,15 +31,37 @@ CLASSES = ("bottle", "cube", "phone", "screwdriver")
 FRAME = np.random.default_rng(0).normal(size=(21, 3))
 
 
-def test_vote_threshold_and_dropouts():
+def test_commits_above_the_threshold_and_holds_until_the_release():
     model = Fixed()
-    s = GraspStream(model, CLASSES, window=4, threshold=0.7, hold=3)
+    s = GraspStream(model, CLASSES, window=4, threshold=0.7, release=0.5, hold=3)
     model.logits = torch.tensor([0.0, 0.0, 0.0, 4.0])  # screwdriver, p ~ 0.95
-    assert s.update(FRAME).object == "screwdriver"
+    assert s.update(FRAME) == GraspedObject(object="screwdriver", confidence=0.9479)
     model.logits = torch.tensor([0.0, 0.0, 0.0, 0.0])  # no idea: p = 0.25 each
-    assert s.update(FRAME) is None  # mean of 0.95 and 0.25 = 0.6 < 0.7: no object
+    # mean 0.599: below the threshold but above the release, so the commitment holds
+    assert s.update(FRAME) == GraspedObject(object="screwdriver", confidence=0.599)
+    # mean 0.483 < 0.5: released; the hand is seen, its object unsure
+    assert s.update(FRAME) == GraspedObject(object="screwdriver", confidence=0.4826, unsure=True)
     s2 = GraspStream(model, CLASSES, window=4, threshold=0.7, hold=3)
-    assert s2.update(FRAME) is None  # below the threshold: no object held
+    assert s2.update(FRAME) == GraspedObject(object="bottle", confidence=0.25, unsure=True)
+
+
+def test_a_temporal_model_sees_the_dropouts_in_its_window():
+    model = GraspGRU(window=3)
+    s = GraspStream(model, CLASSES, threshold=0.0)
+    frames = [FRAME, None, FRAME]
+    got = [s.update(f) for f in frames]
+    gap = np.full((21, 3), np.nan, dtype=np.float32)
+    third = np.stack([normalise(FRAME), gap, normalise(FRAME)])[None]
+    first = np.stack([gap, gap, normalise(FRAME)])[None]
+    with torch.no_grad():
+        p3, p1 = (torch.softmax(model(torch.from_numpy(w)), -1)[0].numpy() for w in (third, first))
+    assert not np.allclose(p3, p1)  # the gap and the earlier frame change what the model says
+    assert got[1] == got[0]  # a dropout keeps the decision
+    # the third frame's probabilities are the model's over (frame, gap, frame), voted with the first's
+    k = CLASSES.index(got[0].object)
+    assert got[2].object == got[0].object and got[2].confidence == pytest.approx(
+        (p1[k] + p3[k]) / 2, abs=1e-4
+    )
 
 
 def test_short_dropouts_do_not_flicker():
