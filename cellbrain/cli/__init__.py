@@ -413,6 +413,7 @@ def cmd_grasp_train(args: argparse.Namespace) -> int:
     from ..grasp.inference import probabilities
     from ..grasp.models import THESIS_PARAMETERS, parameters
     from ..grasp.store import save_model
+    from ..grasp.stream import THRESHOLD
     from ..grasp.temporal import SETTINGS as TEMPORAL
     from ..grasp.train import SETTINGS, fit, scores, stratified_split
 
@@ -457,6 +458,7 @@ def cmd_grasp_train(args: argparse.Namespace) -> int:
             "patience": args.patience or int(conf.get("patience", epochs)),
             "restyled_copies": int(conf.get("augment", 0)),
         },
+        "commit": {"threshold": THRESHOLD, "chosen_by": "benchmarks/grasp_real.py (nested protocol)"},
         "calibration": {
             "temperature": float(model.temperature),
             "method": CALIBRATION if args.calibrate else "none (--no-calibrate)",
@@ -716,8 +718,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument(
         "--arch",
         choices=("cnn", "gru", "mlp", "transformer"),
-        default="mlp",
-        help="mlp (default: hand features per frame), gru (hand features over the last 0.67 s) "
+        default="gru",
+        help="gru (default: hand features over the last 0.67 s), mlp (hand features per frame) "
         "or the thesis's cnn/transformer",
     )
     g.add_argument(
@@ -751,7 +753,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--threshold",
         type=bounded_float(0.0, 1.0, "a probability"),
         metavar="P",
-        help="the stream's commit threshold (default: the model card's, else 0.4)",
+        help="the stream's commit threshold (default: the model card's, else 0.8)",
     )
     g.set_defaults(func=cmd_grasp_predict)
     g = gsub.add_parser("enroll", help="adapt a model to one operator from a few seconds per object")

@@ -114,6 +114,16 @@ def normalise(points: NDArray[np.floating]) -> Array:
     return out
 
 
+def mirror(points: NDArray[np.floating]) -> NDArray[np.float64]:
+    """A left hand's image landmarks (..., 21, 3) as the right hand they mirror (x -> 1 - x).
+
+    The models know right hands; a left-handed operator's hand, mirrored, is one. In the
+    hand's frame a mirror only negates z (:func:`cellbrain.grasp.features.canonical`)."""
+    out: NDArray[np.float64] = np.array(points, dtype=np.float64, copy=True)
+    out[..., 0] = 1.0 - out[..., 0]
+    return out
+
+
 def parse_points(line: str) -> NDArray[np.float64]:
     """The points of one line as an (n, 3) array; ``ValueError`` if a point is not 3 numbers."""
     found = _POINT.findall(line)

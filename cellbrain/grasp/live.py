@@ -11,17 +11,23 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ConfigError
+from .dataset import mirror
 
 
 class HandLandmarker:
-    """``keypoints(rgb)`` gives the right hand's 21 landmarks (x, y, z) or ``None``.
+    """``keypoints(rgb)`` gives the working hand's 21 landmarks (x, y, z) or ``None``.
 
+    ``hand="left"`` is for a left-handed operator: their hand is returned mirrored
+    (:func:`cellbrain.grasp.dataset.mirror`), as the right hand the models were trained on.
     Construction does no I/O; ``setup()`` checks the model file and loads MediaPipe.
     """
 
-    def __init__(self, model: str | Path, *, hands: int = 2) -> None:
+    def __init__(self, model: str | Path, *, hands: int = 2, hand: str = "right") -> None:
+        if hand not in ("left", "right"):
+            raise ValueError(f"hand must be 'left' or 'right', found {hand!r}")
         self.model = Path(model)
         self.hands = hands
+        self.hand = hand
         self._landmarker: Any = None
         self._mp: Any = None
 
@@ -57,9 +63,14 @@ class HandLandmarker:
         mp = self._mp
         image = mp.Image(image_format=mp.ImageFormat.SRGB, data=np.ascontiguousarray(rgb))
         result = self._landmarker.detect(image)
+        found = None
         for landmarks, handed in zip(result.hand_landmarks, result.handedness, strict=False):
-            if handed and handed[0].category_name == "Right":
-                return np.array([[p.x, p.y, p.z] for p in landmarks], dtype=np.float64)
-        if result.hand_landmarks:
-            return np.array([[p.x, p.y, p.z] for p in result.hand_landmarks[0]], dtype=np.float64)
-        return None
+            if handed and handed[0].category_name.lower() == self.hand:
+                found = landmarks
+                break
+        if found is None and result.hand_landmarks:
+            found = result.hand_landmarks[0]
+        if found is None:
+            return None
+        points = np.array([[p.x, p.y, p.z] for p in found], dtype=np.float64)
+        return mirror(points) if self.hand == "left" else points

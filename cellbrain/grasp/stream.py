@@ -28,7 +28,10 @@ from numpy.typing import NDArray
 from ..observations import GraspedObject
 from .dataset import FRAME_RATE, GraspDataset, normalise
 
-WINDOW, THRESHOLD, BAND, HOLD = 30, 0.4, 0.15, 15  # BAND: threshold - release
+# THRESHOLD: the highest commit threshold benchmarks/grasp_real.py's nested protocol chose in
+# any fold (0.8 and 0.4 for the gru): the lowest whose commit precision on the training
+# operator's held-out sessions reached 0.95. BAND: threshold - release.
+WINDOW, THRESHOLD, BAND, HOLD = 30, 0.8, 0.15, 15
 SETTLE_S = 1.0  # coverage counts frames after the first second of a recording
 
 

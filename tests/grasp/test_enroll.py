@@ -65,9 +65,10 @@ def test_replay_judges_frames_after_the_first_window_and_feeds_gaps_as_dropouts(
     # p p p p ? c c c - - c c c c: the mixed window is unsure, the dropouts past `hold` have no hand
     assert reports == ["phone"] * 4 + ["unsure"] + ["cube"] * 3 + [None] * 2 + ["cube"] * 4
     assert got["stream_accuracy"] == pytest.approx(reports[1:].count("cube") / 13, abs=1e-4)
-    # 11 committed frames, 7 of them right; 14 - 30 settled slots: none (the recording is 0.47 s)
+    # 11 committed frames, 7 of them right; no slot after the first second (the recording is 0.47 s)
     assert (got["committed"], got["right_commits"]) == (11, 7)
     assert got["commit_precision"] == pytest.approx(7 / 11, abs=1e-4) and got["first_commit_s"] == 0.0
+    assert (got["settled"], got["commit_coverage"]) == (0, 0.0)
 
 
 def test_first_seconds_counts_from_each_recordings_start():
@@ -139,8 +140,8 @@ def test_predict_json_and_stream(two_operators, tmp_path):
         "first_commit_s",
     }
     # the overall commit figures are the stream's, pooled over the files, at the default threshold
-    judged = replay(model, CLASSES, ds, threshold=0.4)
-    assert doc["threshold"] == 0.4
+    judged = replay(model, CLASSES, ds, threshold=0.8)
+    assert doc["threshold"] == 0.8
     assert {k: doc[k] for k in ("commit_precision", "commit_coverage", "median_commit_s")} == {
         k: v for k, v in commit_summary(judged).items() if k != "never_committed"
     }
@@ -182,3 +183,22 @@ def test_enroll_command_writes_a_model_and_its_card(two_operators, tmp_path):
         bad.stderr == f"{folder}:1:1: the data holds 2 operators (user1, user2); choose one with --operator\n"
     )
     assert out.read_bytes() == before  # a refused enrolment leaves the earlier model as it was
+
+
+def test_train_a_gru_writes_its_temperature_and_commit_threshold(two_operators, tmp_path):
+    folder, _ = two_operators
+    out = tmp_path / "g.pt"
+    proc = run("train", "--data", str(folder), "--out", str(out), "--max-epochs", "3")
+    assert proc.returncode == 0, proc.stderr
+    card = json.loads(out.with_suffix(".json").read_text())
+    assert card["arch"] == "gru" and card["training"]["epochs"] == 3
+    assert card["commit"]["threshold"] == 0.8
+    # two sessions per operator: the temperature was fitted on the second, not left at 1
+    assert card["calibration"]["temperature"] != 1.0 and "last session" in card["calibration"]["method"]
+    from cellbrain.grasp.store import load_model
+
+    model, _, _ = load_model(out)
+    assert model.temperature == card["calibration"]["temperature"]
+    plain = tmp_path / "p.pt"
+    run("train", "--data", str(folder), "--out", str(plain), "--max-epochs", "3", "--no-calibrate")
+    assert json.loads(plain.with_suffix(".json").read_text())["calibration"]["temperature"] == 1.0

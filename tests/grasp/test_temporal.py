@@ -146,3 +146,15 @@ def test_a_higher_threshold_commits_less_and_more_precisely(synthetic):
     high = commit_summary(replay(model, CLASSES, sub, threshold=0.99))
     assert high["commit_coverage"] < low["commit_coverage"]
     assert (high["commit_precision"] or 1.0) >= low["commit_precision"]
+
+
+def test_a_mirrored_hand_is_the_same_hand_with_its_palm_normal_reversed():
+    from cellbrain.grasp.dataset import mirror, normalise
+    from cellbrain.grasp.features import canonical, features
+
+    x = np.random.default_rng(3).random((5, 21, 3))
+    q, m = (canonical(torch.from_numpy(normalise(p))) for p in (x, mirror(x)))
+    assert torch.allclose(m, q * torch.tensor([1.0, 1.0, -1.0]), atol=1e-5)
+    # bends and distances do not change; the points' z does
+    assert torch.allclose(features(m)[:, 63:], features(q)[:, 63:], atol=1e-5)
+    assert not torch.allclose(features(m), features(q), atol=1e-3)
