@@ -42,7 +42,9 @@ SHARED = Path(
     os.environ.get("CELLBRAIN_LARCC", Path(__file__).resolve().parents[2] / "shared/data/larcc-grasps")
 )
 TARGETS = {"frame": 0.80, "stream": 0.90, "precision": 0.95, "coverage": 0.80, "enrolled": 0.95}
-CANDIDATES = ("mlp", "gru")  # the first is the incumbent
+# name -> (architecture, window); the first is the incumbent, the others challenge in turn
+METHODS = {"mlp": ("mlp", None), "gru": ("gru", None), "gru 40 frames": ("gru", 40)}
+CANDIDATES = tuple(METHODS)
 THRESHOLDS = (0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95)
 PRECISION = 0.95
 
@@ -83,7 +85,8 @@ def outer_fold(ds: GraspDataset, raw: GraspDataset | None, trainer: str, held: s
     for s in sessions:
         fit_mask, judge_mask = own & (ds.sessions != s), own & (ds.sessions == s)
         for method in CANDIDATES:
-            model, _, _ = calibrated_fit(method, ds, frames_of(ds, fit_mask))
+            arch, window = METHODS[method]
+            model, _, _ = calibrated_fit(arch, ds, frames_of(ds, fit_mask), window=window)
             inner[method].append({"session": s, **judge(model, ds, judge_mask, THRESHOLDS)})
         print(f"  inner, {trainer} without session {s}: done", file=sys.stderr)
     chosen = CANDIDATES[0]
@@ -109,7 +112,8 @@ def outer_fold(ds: GraspDataset, raw: GraspDataset | None, trainer: str, held: s
     models = {}
     for method in CANDIDATES:
         start = time.perf_counter()
-        model, temperature, _ = calibrated_fit(method, ds, frames_of(ds, own))
+        arch, window = METHODS[method]
+        model, temperature, _ = calibrated_fit(arch, ds, frames_of(ds, own), window=window)
         seconds = time.perf_counter() - start
         models[method] = model
         got = judge(model, ds, test, (threshold,))
@@ -140,7 +144,7 @@ def outer_fold(ds: GraspDataset, raw: GraspDataset | None, trainer: str, held: s
                     for j in judged
                 ]
         fold["outer"][method] = row
-    fold["enrolment"] = enrolment(ds, models[chosen], chosen, held)
+    fold["enrolment"] = enrolment(ds, models[chosen], METHODS[chosen][0], held)
     return fold
 
 

@@ -418,6 +418,8 @@ def cmd_grasp_train(args: argparse.Namespace) -> int:
     from ..grasp.train import SETTINGS, fit, scores, stratified_split
 
     check_output_file(args.out, "--out")
+    if args.window is not None and args.arch != "gru":
+        raise CellbrainError(f"--window is the gru's; --arch {args.arch} reads one frame at a time")
     ds = _grasp_data(args.data, args.seed, args.layout)
     evals = [_grasp_data(d, args.seed, args.layout, ds.classes) for d in args.eval or ()]
     from ..progress import Progress
@@ -434,10 +436,13 @@ def cmd_grasp_train(args: argparse.Namespace) -> int:
             seed=args.seed,
             max_epochs=args.max_epochs,
             patience=args.patience,
+            window=args.window,
             on_epoch=lambda epoch, val: bar.update(loss=f"{val:.3f}"),
         )
     model: Any = got.model
-    model.temperature = session_temperature(args.arch, ds, tr, seed=args.seed) if args.calibrate else 1.0
+    model.temperature = (
+        session_temperature(args.arch, ds, tr, seed=args.seed, window=args.window) if args.calibrate else 1.0
+    )
     test = scores(ds.labels[te], probabilities(model, ds, te).argmax(axis=1), len(ds.classes))
     card: dict[str, Any] = {
         "arch": args.arch,
@@ -721,6 +726,12 @@ def build_parser() -> argparse.ArgumentParser:
         default="gru",
         help="gru (default: hand features over the last 0.67 s), mlp (hand features per frame) "
         "or the thesis's cnn/transformer",
+    )
+    g.add_argument(
+        "--window",
+        type=whole_number(2, most=300),
+        metavar="N",
+        help="frames the gru reads (default 20: 0.67 s at 30 Hz)",
     )
     g.add_argument(
         "--no-calibrate",

@@ -76,18 +76,22 @@ def expected_calibration_error(
     return round(total / max(1, len(labels)), 4)
 
 
-def _fit(arch: str, ds: GraspDataset, idx: NDArray[np.int64], seed: int) -> tuple[Any, float]:
+def _fit(
+    arch: str, ds: GraspDataset, idx: NDArray[np.int64], seed: int, window: int | None
+) -> tuple[Any, float]:
     from .train import fit, stratified_split
 
     if arch == "gru":
-        got = fit(arch, ds, idx, seed=seed)
+        got = fit(arch, ds, idx, seed=seed, window=window)
     else:
         tr, va, _ = stratified_split(ds.labels[idx], seed, (0.8, 0.2))
         got = fit(arch, ds, idx[tr], idx[va], seed=seed)
     return got.model, got.seconds
 
 
-def session_temperature(arch: str, ds: GraspDataset, frames: NDArray[np.int64], *, seed: int = 0) -> float:
+def session_temperature(
+    arch: str, ds: GraspDataset, frames: NDArray[np.int64], *, seed: int = 0, window: int | None = None
+) -> float:
     """The temperature for a model of ``arch`` trained on ``frames``: fitted on each operator's
     last session by a twin trained without it (:func:`session_holdout`); 1.0 with one session."""
     from .inference import probabilities
@@ -95,19 +99,19 @@ def session_temperature(arch: str, ds: GraspDataset, frames: NDArray[np.int64], 
     part, held = session_holdout(ds, frames)
     if not len(held) or not len(part):
         return 1.0
-    twin, _ = _fit(arch, ds, part, seed)
+    twin, _ = _fit(arch, ds, part, seed, window)
     return fit_temperature(probabilities(twin, ds, held), ds.labels[held])
 
 
 def calibrated_fit(
-    arch: str, ds: GraspDataset, frames: NDArray[np.int64], *, seed: int = 0
+    arch: str, ds: GraspDataset, frames: NDArray[np.int64], *, seed: int = 0, window: int | None = None
 ) -> tuple[Any, float, float]:
     """(model, temperature, seconds): a model trained on ``frames`` (a stratified 80/20 split
     validates the frame models) with its :func:`session_temperature`."""
     import time
 
     start = time.perf_counter()
-    temperature = session_temperature(arch, ds, frames, seed=seed)
-    model, _ = _fit(arch, ds, frames, seed)
+    temperature = session_temperature(arch, ds, frames, seed=seed, window=window)
+    model, _ = _fit(arch, ds, frames, seed, window)
     model.temperature = temperature
     return model, temperature, time.perf_counter() - start

@@ -31,6 +31,7 @@ def save_model(model: Any, path: str | Path, card: dict[str, Any]) -> None:
             "classes": card["classes"],
             "state_dict": model.state_dict(),
             "temperature": float(getattr(model, "temperature", 1.0)),
+            **({"window": int(model.window)} if hasattr(model, "window") else {}),
         },
         buf,
     )
@@ -63,7 +64,10 @@ def load_model(path: str | Path) -> tuple[Any, tuple[str, ...], dict[str, Any]]:
     ):
         raise ConfigError("not a cellbrain grasp model (expected format cellbrain-grasp/1)", path=path)
     classes = tuple(blob["classes"])
-    model = ARCHITECTURES[blob["arch"]](len(classes))
+    window = blob.get("window")
+    if window is not None and (not isinstance(window, int) or isinstance(window, bool) or window < 1):
+        raise ConfigError(f"window must be a whole number of frames, found {window!r}", path=path)
+    model = ARCHITECTURES[blob["arch"]](len(classes), *(() if window is None else (window,)))
     try:
         model.load_state_dict(blob["state_dict"])
     except (RuntimeError, KeyError) as exc:

@@ -59,6 +59,7 @@ class GraspStream:
         self.frames: deque[NDArray[np.float32]] = deque(maxlen=width)  # a temporal model's input
 
     def update(self, keypoints: NDArray[np.floating] | None) -> GraspedObject | None:
+        """Feed one frame's keypoints (``None``: no hand seen) and get the decision after it."""
         from .train import predict
 
         if self.frames.maxlen and self.frames.maxlen > 1:

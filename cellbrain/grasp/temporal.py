@@ -61,6 +61,7 @@ class GraspGRU(nn.Module):
         return out
 
     def fit_standardisation(self, x: torch.Tensor) -> None:
+        """Standardise the features by their mean and spread over the keypoints ``x`` (N, 21, 3)."""
         f = features(canonical(x, self.aspect))
         self.mean.copy_(f.mean(0))
         self.std.copy_(f.std(0) + 1e-6)
@@ -117,15 +118,17 @@ def train_temporal(
     epochs: int | None = None,
     model: GraspGRU | None = None,
     lr: float | None = None,
+    window: int = WINDOW,
     on_epoch: Any = None,
 ) -> tuple[GraspGRU, float]:
-    """A ``GraspGRU`` trained on the windows ending at ``frames`` (or ``model`` trained further:
-    enrolment keeps its standardisation); returns (model, seconds)."""
+    """A ``GraspGRU`` of ``window`` frames trained on the windows ending at ``frames`` (or
+    ``model`` trained further: enrolment keeps its window and standardisation); returns (model,
+    seconds)."""
     torch.manual_seed(seed)
     torch.set_num_threads(min(2, torch.get_num_threads()))
     gen = torch.Generator().manual_seed(seed)
     fresh = model is None
-    net = GraspGRU(len(ds.classes)) if model is None else model
+    net = GraspGRU(len(ds.classes), window) if model is None else model
     if fresh:
         net.fit_standardisation(torch.from_numpy(ds.x[frames]))
     idx = torch.from_numpy(windows(ds, frames, net.window))

@@ -169,15 +169,20 @@ def fit(
     seed: int = 0,
     max_epochs: int | None = None,
     patience: int | None = None,
+    window: int | None = None,
     on_epoch: Callable[[int, float], object] | None = None,
 ) -> Trained:
     """Any architecture trained on the frames ``frames`` of a ``GraspDataset`` (a temporal model
-    on the windows ending at them), validated on ``val`` where the architecture uses it."""
+    on the windows ending at them, ``window`` frames long), validated on ``val`` where the
+    architecture uses it."""
     if arch == "gru":
         from .temporal import SETTINGS as TEMPORAL
-        from .temporal import train_temporal
+        from .temporal import WINDOW, train_temporal
 
-        model, seconds = train_temporal(ds, frames, seed=seed, epochs=max_epochs, on_epoch=on_epoch)
+        width = WINDOW if window is None else window
+        model, seconds = train_temporal(
+            ds, frames, seed=seed, epochs=max_epochs, window=width, on_epoch=on_epoch
+        )
         epochs = int(TEMPORAL["epochs"]) if max_epochs is None else max_epochs
         return Trained(model, epochs, epochs, seconds)
     val = frames[:0] if val is None else val

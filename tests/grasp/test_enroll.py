@@ -200,5 +200,12 @@ def test_train_a_gru_writes_its_temperature_and_commit_threshold(two_operators, 
     model, _, _ = load_model(out)
     assert model.temperature == card["calibration"]["temperature"]
     plain = tmp_path / "p.pt"
-    run("train", "--data", str(folder), "--out", str(plain), "--max-epochs", "3", "--no-calibrate")
+    args = ["train", "--data", str(folder), "--out", str(plain), "--max-epochs", "3", "--no-calibrate"]
+    run(*args, "--window", "7")
     assert json.loads(plain.with_suffix(".json").read_text())["calibration"]["temperature"] == 1.0
+    assert load_model(plain)[0].window == 7  # the window travels with the weights
+    bad = run(*args, "--arch", "mlp", "--window", "7")
+    assert (bad.returncode, bad.stderr) == (
+        2,
+        "cellbrain: error: --window is the gru's; --arch mlp reads one frame at a time\n",
+    )

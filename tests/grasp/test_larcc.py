@@ -190,3 +190,17 @@ def test_session_tokens_need_not_be_numbers(tmp_path):
         (tmp_path / name).write_text(frame)
     ds = load_dataset(tmp_path, layout="larcc")
     assert sorted(ds.sessions.tolist()) == [2, 3]
+
+
+def test_a_date_is_a_session_token_too(tmp_path):
+    frame = json.dumps([{"points": [[0.1 * i, 0.2, 0.0] for i in range(21)]}])
+    for name in ("bottle_ana_2024-04-09.json", "phone_ana_2024-04-10.json", "cube_ana_rt1.json"):
+        (tmp_path / name).write_text(frame)
+    ds = load_dataset(tmp_path, layout="larcc")
+    assert ds.user_names == ("ana",)
+    # non-numeric tokens are numbered in sorted order after the numeric ones (none here)
+    assert dict(zip(ds.files, ds.sessions.tolist(), strict=True)) == {
+        "bottle_ana_2024-04-09.json": 1,
+        "cube_ana_rt1.json": 3,
+        "phone_ana_2024-04-10.json": 2,
+    }
