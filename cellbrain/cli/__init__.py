@@ -538,8 +538,8 @@ def _judge(
 
 def cmd_grasp_predict(args: argparse.Namespace) -> int:
     _need_torch()
+    from ..grasp.inference import probabilities
     from ..grasp.store import load_model
-    from ..grasp.train import predict
 
     model, classes, card = load_model(args.model)
     ds = _grasp_data(args.data, 0, args.layout, classes)
@@ -559,7 +559,7 @@ def cmd_grasp_predict(args: argparse.Namespace) -> int:
             print(f"{f['file']:<32} {f['object']:<12} {f['frames']:>5} frames  {f['accuracy']:.3f}{extra}")
         print(f"{'all':<32} {'':<12} {doc['frames']:>5} frames  {doc['accuracy']:.3f}")
         return 0
-    for row in predict(model, ds.x):
+    for row in probabilities(model, ds):  # a gru reads the window ending at each frame
         best = int(row.argmax())
         print(f"{classes[best]} {row[best]:.3f}")
     return 0
@@ -568,8 +568,9 @@ def cmd_grasp_predict(args: argparse.Namespace) -> int:
 def cmd_grasp_enroll(args: argparse.Namespace) -> int:
     _need_torch()
     from ..grasp.enroll import METHOD, choose, enroll
+    from ..grasp.inference import probabilities
     from ..grasp.store import load_model, save_model
-    from ..grasp.train import predict, scores
+    from ..grasp.train import scores
 
     check_output_file(args.out, "--out")
     model, classes, base_card = load_model(args.model)
@@ -593,8 +594,8 @@ def cmd_grasp_enroll(args: argparse.Namespace) -> int:
     doc: dict[str, Any] = {"operator": plan.operator, "enrolment_frames": len(plan.enrol)}
     if len(plan.test):
         y = ds.labels[plan.test]
-        before = scores(y, predict(model, ds.x[plan.test]).argmax(axis=1), len(classes))
-        after = scores(y, predict(adapted, ds.x[plan.test]).argmax(axis=1), len(classes))
+        before = scores(y, probabilities(model, ds, plan.test).argmax(axis=1), len(classes))
+        after = scores(y, probabilities(adapted, ds, plan.test).argmax(axis=1), len(classes))
         sessions = sorted(set(ds.sessions[plan.test].tolist()))
         card["enrolment"]["other_sessions"] = {
             "sessions": sessions,

@@ -90,10 +90,10 @@ def enroll(model: Any, arch: str, ds: GraspDataset, frames: NDArray[np.int64], *
 
     A temporal model (``gru``) is fine-tuned on the windows ending at the enrolment frames, so it
     learns the operator's own motion and dropouts as well as their hand; its temperature is kept."""
-    from .temporal import train_temporal
+    from .temporal import GraspGRU, train_temporal
     from .train import train
 
-    if arch == "gru":
+    if arch == "gru" or isinstance(model, GraspGRU):
         adapted, _ = train_temporal(ds, frames, seed=seed, model=copy.deepcopy(model), epochs=EPOCHS, lr=LR)
         return adapted
 

@@ -186,7 +186,9 @@ def test_enroll_command_writes_a_model_and_its_card(two_operators, tmp_path):
 
 
 def test_train_a_gru_writes_its_temperature_and_commit_threshold(two_operators, tmp_path):
-    folder, _ = two_operators
+    from cellbrain.grasp.inference import probabilities
+
+    folder, ds = two_operators
     out = tmp_path / "g.pt"
     proc = run("train", "--data", str(folder), "--out", str(out), "--max-epochs", "3")
     assert proc.returncode == 0, proc.stderr
@@ -204,6 +206,26 @@ def test_train_a_gru_writes_its_temperature_and_commit_threshold(two_operators, 
     run(*args, "--window", "7")
     assert json.loads(plain.with_suffix(".json").read_text())["calibration"]["temperature"] == 1.0
     assert load_model(plain)[0].window == 7  # the window travels with the weights
+    # every frame gets the object the gru gives it over the window ending there
+    lines = run("predict", "--model", str(out), "--data", str(folder)).stdout.splitlines()
+    probs = probabilities(model, ds)
+    assert len(lines) == len(ds) and lines[5] == f"{CLASSES[int(probs[5].argmax())]} {probs[5].max():.3f}"
+    enrolled = tmp_path / "ana.pt"
+    got = run(
+        "enroll",
+        "--model",
+        str(out),
+        "--data",
+        str(folder),
+        "--operator",
+        "user2",
+        "--out",
+        str(enrolled),
+        "--json",
+    )
+    assert got.returncode == 0, got.stderr
+    doc = json.loads(got.stdout)
+    assert doc["accuracy_after"] >= doc["accuracy_before"] and load_model(enrolled)[0].window == 20
     bad = run(*args, "--arch", "mlp", "--window", "7")
     assert (bad.returncode, bad.stderr) == (
         2,
