@@ -48,11 +48,12 @@ def test_a_terminal_gets_a_bar_with_an_eta(tmp_path, args, unit):
     assert re.search(rf"2/2 \[[0-9:]+<[0-9:]+, [ 0-9.?]+(s/{unit}|{unit}/s)", out), out
 
 
-def test_grasp_training_shows_its_epochs(tmp_path):
-    args = ["grasp", "train", "--arch", "mlp", "--max-epochs", "2", "--out", str(tmp_path / "m.pt")]
+@pytest.mark.parametrize(("arch", "shown"), [("mlp", "val_loss="), ("gru", " loss=")])
+def test_grasp_training_shows_its_epochs(tmp_path, arch, shown):
+    args = ["grasp", "train", "--arch", arch, "--max-epochs", "2", "--out", str(tmp_path / "m.pt")]
     out = _on_a_terminal(args)
     assert re.search(r"2/2 \[[0-9:]+<[0-9:]+, [ 0-9.?]+(s/epoch|epoch/s)", out), out
-    assert "val_loss=" in out
+    assert shown in out
 
 
 @pytest.mark.parametrize("args", [SWEEP, SIMULATE])

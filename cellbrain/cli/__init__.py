@@ -427,6 +427,7 @@ def cmd_grasp_train(args: argparse.Namespace) -> int:
     tr, va, te = stratified_split(ds.labels, args.seed)
     conf = TEMPORAL if args.arch == "gru" else SETTINGS[args.arch]
     epochs = args.max_epochs or int(conf["epochs"])
+    shown = "loss" if args.arch == "gru" else "val_loss"  # the gru has no validation split
     with Progress(epochs, "epoch") as bar:  # early stopping may end it before the total
         got = fit(
             args.arch,
@@ -437,7 +438,7 @@ def cmd_grasp_train(args: argparse.Namespace) -> int:
             max_epochs=args.max_epochs,
             patience=args.patience,
             window=args.window,
-            on_epoch=lambda epoch, val: bar.update(loss=f"{val:.3f}"),
+            on_epoch=lambda epoch, loss: bar.update(**{shown: f"{loss:.3f}"}),
         )
     model: Any = got.model
     model.temperature = (
