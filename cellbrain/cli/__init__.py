@@ -438,7 +438,7 @@ def cmd_grasp_train(args: argparse.Namespace) -> int:
             max_epochs=args.max_epochs,
             patience=args.patience,
             window=args.window,
-            on_epoch=lambda epoch, loss: bar.update(**{shown: f"{loss:.3f}"}),
+            on_epoch=lambda epoch, loss: bar.update(1, **{shown: f"{loss:.3f}"}),
         )
     model: Any = got.model
     model.temperature = (
