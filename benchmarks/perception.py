@@ -1,68 +1,141 @@
-"""Camera perception: per-tick time by stage (render, segment, events), the real-time factor of
-camera episodes against oracle episodes of the same seeds, and the quality figures with and
-without the realism options (lighting, noise, occlusion), against the targets. Prints one JSON
-document.
+"""Camera perception measured on scenes nobody tuned for: ``SEEDS`` (never used while the
+pipeline was developed: development used seeds 0-9 and 200-209) x two flag sets (the default
+and ``close_flags.yaml``, with gold/yellow/orange/red and black/blue) x clean and all realism
+options (lighting, noise, occlusion). Each flag set's colours are calibrated first into a copy
+of the layout (``cellbrain perception calibrate --out``), as a user would.
+
+Figures are pooled over the episodes (hovers matched / detected, blocks, side ticks), with 95 %
+intervals from a bootstrap over episodes (the episode is the unit that varies); completion
+has a Wilson interval. Also the camera's cost per tick beside the oracle's (a ratio, same run).
+Prints one JSON document. ``--quick`` runs 3 seeds of the default set (a smoke run).
 """
 
 from __future__ import annotations
 
 import json
+import math
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 import cellbrain
-from cellbrain.assets import default_flags_path, default_rules_path
-from cellbrain.sim import SimConfig, Simulation, summarize
+from cellbrain.assets import default_flags_path
+from cellbrain.layout import load_layout
+from cellbrain.sim import SimConfig, Simulation
 
-EPISODES = 4
-SEED = 5
+HERE = Path(__file__).parent
+SEEDS = list(range(1000, 1010))
+FLAG_SETS = {"default": default_flags_path(), "close_colours": HERE / "close_flags.yaml"}
+REALISM = "lighting,noise,occlusion"
+TARGET = 0.95
+BOOTSTRAP = 2000
 
 
-def run(flags: Any, rules: Any, **config: Any) -> dict[str, Any]:
-    with Simulation(SimConfig(flags=flags, rules=rules, policy="rules", max_time=120.0, **config)) as sim:
-        t0 = time.perf_counter()
-        results, simulated = [], 0.0
-        for i in range(EPISODES):
-            results.append(sim.run_episode(i, SEED))
+def calibrated_layout(flags_path: Path, folder: Path) -> Any:
+    out = folder / f"cell_{flags_path.stem}.yaml"
+    cmd = [sys.executable, "-m", "cellbrain", "perception", "calibrate", "--flags", str(flags_path)]
+    proc = subprocess.run([*cmd, "--out", str(out)], capture_output=True, text=True)
+    if proc.returncode != 0:
+        return proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else f"exit {proc.returncode}"
+    return load_layout(out)
+
+
+def episodes(flags: Any, layout: Any, seeds: list[int], **config: Any) -> tuple[list[dict[str, Any]], float]:
+    cfg = SimConfig(flags=flags, rules=None, policy="probability", max_time=150.0, layout=layout, **config)
+    rows, simulated = [], 0.0
+    t0 = time.perf_counter()
+    with Simulation(cfg) as sim:
+        for seed in seeds:
+            rows.append(sim.run_episode(0, seed))
             simulated += sim.world.t
-        wall = time.perf_counter() - t0
-    s = summarize(results)
+    return rows, simulated / (time.perf_counter() - t0)
+
+
+def wilson(k: int, n: int) -> list[float]:
+    if n == 0:
+        return [0.0, 1.0]
+    z, p = 1.96, k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return [round(max(0.0, centre - half), 4), round(min(1.0, centre + half), 4)]
+
+
+def pooled(rows: list[dict[str, Any]], num: str, den: str | tuple[str, ...], seed: int = 0) -> dict[str, Any]:
+    """sum(num) / sum(den) over episodes, and its bootstrap 95 % interval over episodes."""
+    dens = (den,) if isinstance(den, str) else den
+    a = np.array([r["perception"][num] for r in rows], dtype=float)
+    b = np.array([sum(r["perception"][d] for d in dens) for r in rows], dtype=float)
+    if b.sum() == 0:
+        return {"value": 1.0, "ci95": [1.0, 1.0], "n": 0}
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, len(rows), (BOOTSTRAP, len(rows)))
+    sa, sb = a[idx].sum(axis=1), b[idx].sum(axis=1)
+    boot = np.where(sb > 0, sa / np.maximum(sb, 1e-12), 1.0)
+    lo, hi = np.percentile(boot, [2.5, 97.5])
     return {
-        "real_time_factor": round(simulated / wall, 2),
-        "completed": s["completed"],
-        "mean_makespan_s": s["mean_makespan_s"],
-        "mean_explicit_requests": s["mean_explicit_requests"],
-        **({"perception": s["perception"]} if "perception" in s else {}),
+        "value": round(float(a.sum() / b.sum()), 4),
+        "ci95": [round(float(lo), 4), round(float(hi), 4)],
+        "n": int(b.sum()),
     }
 
 
-def main() -> dict[str, Any]:
-    flags = cellbrain.load_flags(default_flags_path())
-    rules = cellbrain.load_rules(default_rules_path(), flags=flags)
-    oracle = run(flags, rules)
-    clean = run(flags, rules, perception="camera")
-    degraded = run(flags, rules, perception="camera", realism="lighting,noise,occlusion")
-    p = degraded.get("perception", {})
-    targets = {
-        "realism_hover_precision": (p.get("hover_precision", 0.0), 0.90),
-        "realism_hover_recall": (p.get("hover_recall", 0.0), 0.90),
-        "realism_block_detection_f1": (p.get("block_detection_f1", 0.0), 0.95),
-        "realism_side_accuracy": (p.get("side_accuracy", 0.0), 0.95),
-        "realism_completed": (degraded["completed"], 1.0),
-        "clean_completed": (clean["completed"], 1.0),
-        "clean_camera_real_time_factor": (clean["real_time_factor"], 2.0),
+def figures(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    done = sum(bool(r["completed"]) for r in rows)
+    f1_rows = [{"perception": {"two_tp": 2 * r["perception"]["blocks_tp"], **r["perception"]}} for r in rows]
+    for r in f1_rows:
+        r["perception"]["f1_den"] = (
+            2 * r["perception"]["blocks_tp"] + r["perception"]["blocks_fp"] + r["perception"]["blocks_fn"]
+        )
+    return {
+        "episodes": len(rows),
+        "completed": {"value": round(done / len(rows), 4), "ci95": wilson(done, len(rows))},
+        "hover_precision": pooled(rows, "hovers_matched", "hovers_detected"),
+        "hover_recall": pooled(rows, "hovers_matched", "hovers_true"),
+        "block_detection_f1": pooled(f1_rows, "two_tp", "f1_den"),
+        "side_accuracy": pooled(rows, "side_ok", "side_n"),
+        "mean_time_ms": round(float(np.mean([r["perception"]["mean_time_ms"] for r in rows])), 2),
+        "failures": [f"seed {r['seed']}: {r.get('failure')}" for r in rows if not r["completed"]],
     }
-    out = {
-        "episodes": EPISODES,
-        "oracle": oracle,
-        "camera_clean": clean,
-        "camera_realism": degraded,
-        "camera_vs_oracle_speed": round(clean["real_time_factor"] / oracle["real_time_factor"], 3),
-        "targets": {k: {"value": v, "target": t, "met": v >= t} for k, (v, t) in targets.items()},
-    }
+
+
+def main(quick: bool = False) -> dict[str, Any]:
+    seeds = SEEDS[:3] if quick else SEEDS
+    sets = {"default": FLAG_SETS["default"]} if quick else FLAG_SETS
+    out: dict[str, Any] = {"seeds": seeds, "realism": REALISM, "flag_sets": {}}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, path in sets.items():
+            flags = cellbrain.load_flags(path)
+            layout = calibrated_layout(Path(path), Path(tmp))
+            if isinstance(layout, str):
+                out["flag_sets"][name] = {"calibration_failed": layout}
+                continue
+            entry: dict[str, Any] = {}
+            for cond, realism in (("clean", None), ("realism", REALISM)):
+                rows, rtf = episodes(flags, layout, seeds, perception="camera", realism=realism)
+                entry[cond] = {**figures(rows), "real_time_factor": round(rtf, 2)}
+            _, oracle_rtf = episodes(flags, layout, seeds[:2], perception="oracle")
+            entry["camera_vs_oracle_speed"] = round(entry["clean"]["real_time_factor"] / oracle_rtf, 3)
+            out["flag_sets"][name] = entry
+    checks = {}
+    for name, entry in out["flag_sets"].items():
+        if "realism" not in entry:
+            checks[f"{name}_calibrates"] = False
+            continue
+        r = entry["realism"]
+        for key in ("hover_precision", "hover_recall", "block_detection_f1", "side_accuracy"):
+            checks[f"{name}_realism_{key}"] = r[key]["value"] >= TARGET
+        checks[f"{name}_realism_completed"] = r["completed"]["value"] == 1.0
+        checks[f"{name}_clean_completed"] = entry["clean"]["completed"]["value"] == 1.0
+    out["targets_met"] = checks
+    out["all_met"] = all(checks.values())
     print(json.dumps(out, indent=2))
     return out
 
 
 if __name__ == "__main__":
-    main()
+    main(quick="--quick" in sys.argv)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Iterable
 from pathlib import Path
@@ -63,3 +64,36 @@ class Problems:
         tip = f"did you mean {hint!r}?" if hint else f"known: {', '.join(sorted(known))}"
         self.add(node, f"unknown {what} {name!r}; {tip}")
         return False
+
+
+def numbers(node: Node | None, n: int, problems: Problems, what: str) -> tuple[float, ...] | None:
+    if node is None:
+        return None
+    v = node.value
+    if (
+        not isinstance(v, list)
+        or len(v) != n
+        or any(
+            isinstance(x.value, bool) or not isinstance(x.value, (int, float)) or not math.isfinite(x.value)
+            for x in v
+        )
+    ):
+        problems.add(node, f"expected {what} as a list of {n} finite numbers, found {node.type_name()}")
+        return None
+    return tuple(float(x.value) for x in v)
+
+
+def number(node: Node | None, problems: Problems, what: str, positive: bool = True) -> float | None:
+    if node is None:
+        return None
+    v = node.value
+    if (
+        isinstance(v, bool)
+        or not isinstance(v, (int, float))
+        or not math.isfinite(v)
+        or (positive and v <= 0)
+    ):
+        kind = "a positive number" if positive else "a finite number"
+        problems.add(node, f"expected {what} as {kind}, found {node.type_name()}")
+        return None
+    return float(v)

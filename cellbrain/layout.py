@@ -6,7 +6,6 @@ takes its workspace from it (``load_workspace``); nothing here imports the simul
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -14,14 +13,19 @@ from typing import Any
 
 from . import _yaml
 from ._validate import Problems
+from ._validate import number as _number
+from ._validate import numbers as _numbers
 from .arm import Pose
 from .assets import asset
 from .errors import UnknownNameError
 from .flags import WRONG_BLOCK, FlagSet
 from .hand_tracking import Zone
 from .safety import SafetyParams
-from .vision.camera import CameraSpec
-from .vision.colors import HsvRange
+from .vision.camera import PinholeCamera
+from .vision.colors import HsvModel
+from .vision.colour_model import ColourModel
+from .vision.description import ColourCalibration, parse_cameras, parse_perception
+from .vision.lab import LabModel
 from .vision.palette import NAMED_COLOURS
 from .workspace import Slot, Workspace
 
@@ -31,6 +35,7 @@ RGB = tuple[float, float, float]
 
 
 Safety = SafetyParams  # the layout's ``safety`` section
+HANDOVER_HALF = 0.09  # half the side of a handover mat (m)
 
 
 @dataclass(frozen=True)
@@ -57,10 +62,19 @@ class Layout:
     hand_rest: Vec3
     palette: Mapping[str, RGB]
     safety: Safety
-    cameras: Mapping[str, CameraSpec] = field(default_factory=dict)
-    hsv: Mapping[str, HsvRange] = field(default_factory=dict)
-    table_rgb: tuple[float, float, float] | None = None  # the table's look at calibration (0-255)
+    cameras: Mapping[str, PinholeCamera] = field(default_factory=dict)
+    perception: ColourCalibration = field(default_factory=ColourCalibration)
     source: str = "<memory>"
+
+    @property
+    def table_rgb(self) -> tuple[float, float, float] | None:
+        """The table's look (RGB 0-255) at colour calibration: the white balance's reference."""
+        return self.perception.table
+
+    def colour_model(self) -> ColourModel:
+        """The calibrated colours as the model ``perception.method`` names (Lab or HSV)."""
+        cal = self.perception
+        return LabModel(cal.lab) if cal.method == "lab" else HsvModel(cal.hsv)
 
     def slot_position(self, i: int) -> Vec3:
         row, column = i % self.stock_rows, i // self.stock_rows
@@ -115,39 +129,6 @@ class Layout:
         return [c for c in self.known_colours() if c != WRONG_BLOCK]
 
 
-def _numbers(node: _yaml.Node | None, n: int, problems: Problems, what: str) -> tuple[float, ...] | None:
-    if node is None:
-        return None
-    v = node.value
-    if (
-        not isinstance(v, list)
-        or len(v) != n
-        or any(
-            isinstance(x.value, bool) or not isinstance(x.value, (int, float)) or not math.isfinite(x.value)
-            for x in v
-        )
-    ):
-        problems.add(node, f"expected {what} as a list of {n} finite numbers, found {node.type_name()}")
-        return None
-    return tuple(float(x.value) for x in v)
-
-
-def _number(node: _yaml.Node | None, problems: Problems, what: str, positive: bool = True) -> float | None:
-    if node is None:
-        return None
-    v = node.value
-    if (
-        isinstance(v, bool)
-        or not isinstance(v, (int, float))
-        or not math.isfinite(v)
-        or (positive and v <= 0)
-    ):
-        kind = "a positive number" if positive else "a finite number"
-        problems.add(node, f"expected {what} as {kind}, found {node.type_name()}")
-        return None
-    return float(v)
-
-
 SECTIONS: dict[str, tuple[str, ...]] = {
     "table": ("center", "size", "thickness"),
     "robot": ("home",),
@@ -173,7 +154,6 @@ SECTIONS: dict[str, tuple[str, ...]] = {
 }
 REQUIRED = {"safety": ("reaction_time", "stopping_time", "intrusion", "uncertainty")}
 ZONE_MARGIN = 0.6  # m: the default monitored zone is the table grown by this much
-CAMERA_KEYS = ("eye", "target", "up", "fov", "size", "near", "far")
 
 
 def load_workspace(flags: FlagSet, path: str | Path | None = None) -> Workspace:
@@ -251,9 +231,8 @@ def load_layout(path: str | Path | None = None) -> Layout:
     terms = [k for k in SECTIONS["safety"] if k != "zone"]
     safety = {k: _number(g("safety", k), problems, f"'{k}'") for k in terms}
     zone = _zone(g("safety", "zone"), problems)
-    cameras = _cameras(top.get("cameras"), problems)
-    hsv = _hsv(top.get("perception"), problems)
-    table_rgb = _table_rgb(top.get("perception"), problems)
+    cameras = parse_cameras(top.get("cameras"), problems)
+    perception = parse_perception(top.get("perception"), problems)
     if zone is None and values["table_center"] is not None and values["table_size"] is not None:
         (cx, cy), (sx, sy) = values["table_center"], values["table_size"]
         hx, hy = sx / 2 + ZONE_MARGIN, sy / 2 + ZONE_MARGIN
@@ -286,8 +265,7 @@ def load_layout(path: str | Path | None = None) -> Layout:
         palette=palette,
         safety=params,
         cameras=cameras,
-        hsv=hsv,
-        table_rgb=table_rgb,
+        perception=perception,
         source=str(path),
     )
 
@@ -308,77 +286,3 @@ def _zone(node: _yaml.Node | None, problems: Problems) -> Zone | None:
         problems.add(node.value["max"], "'zone': each coordinate of 'max' must be above that of 'min'")
         return None
     return Zone((low[0], low[1], low[2]), (high[0], high[1], high[2]))
-
-
-def _cameras(node: _yaml.Node | None, problems: Problems) -> dict[str, CameraSpec]:
-    out: dict[str, CameraSpec] = {}
-    if node is None:
-        return out
-    if not isinstance(node.value, dict):
-        problems.add(node, f"expected 'cameras' as a mapping name -> camera, found {node.type_name()}")
-        return out
-    for name, cam in node.value.items():
-        if not isinstance(cam.value, dict):
-            problems.add(cam, f"expected camera {name!r} as a mapping, found {cam.type_name()}")
-            continue
-        problems.check_keys(cam, CAMERA_KEYS, f"camera {name!r}", required=CAMERA_KEYS)
-        v = cam.value
-        eye = _numbers(v.get("eye"), 3, problems, "'eye'")
-        target = _numbers(v.get("target"), 3, problems, "'target'")
-        up = _numbers(v.get("up"), 3, problems, "'up'")
-        size = _numbers(v.get("size"), 2, problems, "'size'")
-        fov = _number(v.get("fov"), problems, "'fov'")
-        near = _number(v.get("near"), problems, "'near'")
-        far = _number(v.get("far"), problems, "'far'")
-        if near is not None and far is not None and near >= far:
-            problems.add(v["far"], f"camera {name!r}: 'far' must be beyond 'near'")
-            continue
-        if None in (eye, target, up, size, fov, near, far):
-            continue
-        assert eye and target and up and size and fov and near and far
-        out[name] = CameraSpec(eye, target, up, fov, int(size[0]), int(size[1]), near, far)  # type: ignore[arg-type]
-    return out
-
-
-def _hsv(node: _yaml.Node | None, problems: Problems) -> dict[str, HsvRange]:
-    out: dict[str, HsvRange] = {}
-    if node is None:
-        return out
-    if not isinstance(node.value, dict):
-        problems.add(node, f"expected 'perception' as a mapping, found {node.type_name()}")
-        return out
-    problems.check_keys(node, ("hsv", "table"), "'perception'")
-    ranges = node.value.get("hsv")
-    if ranges is None:
-        return out
-    if not isinstance(ranges.value, dict):
-        problems.add(
-            ranges,
-            f"expected 'hsv' as a mapping colour -> [[h, s, v], [h, s, v]], found {ranges.type_name()}",
-        )
-        return out
-    for color, spec in ranges.value.items():
-        pair = spec.value
-        if not isinstance(pair, list) or len(pair) != 2:
-            problems.add(
-                spec, f"expected the range of {color!r} as [[h, s, v], [h, s, v]], found {spec.type_name()}"
-            )
-            continue
-        lo = _numbers(pair[0], 3, problems, f"the lower bound of {color!r}")
-        hi = _numbers(pair[1], 3, problems, f"the upper bound of {color!r}")
-        if lo is not None and hi is not None:
-            out[color] = HsvRange(tuple(int(x) for x in lo), tuple(int(x) for x in hi))  # type: ignore[arg-type]
-    return out
-
-
-def _table_rgb(node: _yaml.Node | None, problems: Problems) -> tuple[float, float, float] | None:
-    """``perception.table``: the table's median RGB (0-255) under the calibration's light."""
-    if node is None or not isinstance(node.value, dict) or "table" not in node.value:
-        return None
-    rgb = _numbers(node.value["table"], 3, problems, "'table'")
-    if rgb is None:
-        return None
-    if not all(0 < c <= 255 for c in rgb):
-        problems.add(node.value["table"], "'table' needs RGB values above 0 and at most 255")
-        return None
-    return (rgb[0], rgb[1], rgb[2])

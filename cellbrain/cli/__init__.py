@@ -218,6 +218,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if (args.rerun or args.timeline != "jsonl") and not (args.record or args.trace):
         raise CellbrainError("--rerun and --timeline apply to --record DIR or --trace DIR")
     args.video = not args.trace
+    if args.frames and not (args.record or args.trace):
+        raise CellbrainError("--frames applies to --record DIR or --trace DIR")
+    if args.frames and args.perception != "camera":
+        raise CellbrainError("--frames records camera frames: it needs --perception camera")
     args.record = args.record or args.trace
     if args.record:
         check_output_dir(args.record, "--trace" if args.trace else "--record")
@@ -256,7 +260,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             from ..sim.record import Recorder
 
             recorder = Recorder(
-                sim, Path(args.record), rerun=args.rerun, timeline=args.timeline, video=args.video
+                sim,
+                Path(args.record),
+                rerun=args.rerun,
+                timeline=args.timeline,
+                video=args.video,
+                frames=args.frames,
             )
         for i in range(args.episodes):
             try:
@@ -300,32 +309,6 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     return EXIT_INCOMPLETE if failed or violations else 0
-
-
-def cmd_calibrate(args: argparse.Namespace) -> int:
-    from ..assets import asset, default_flags_path
-    from ..flags import load_flags
-    from ..layout import load_layout
-    from ..sim.calibrate import calibrate_layout, render_section, write_ranges
-
-    if not (args.layout or args.out or args.dry_run):
-        raise CellbrainError(
-            "give --layout FILE to calibrate and update that layout, or --out FILE to write a "
-            "calibrated copy of the packaged layout (the installed package is never edited)"
-        )
-    path = Path(args.layout) if args.layout else asset("sim", "cell.yaml")
-    if args.out and not args.dry_run:
-        check_output_file(args.out, "--out")
-    layout = load_layout(path)
-    flags = load_flags(args.flags or default_flags_path())
-    cal = calibrate_layout(layout, flags)
-    if args.dry_run:
-        sys.stdout.write(render_section(cal))
-        return 0
-    out = Path(args.out) if args.out else path
-    write_ranges(path, cal, out)
-    print(f"wrote HSV ranges for {len(cal.hsv)} colours to {out}", file=sys.stderr)
-    return 0
 
 
 # -- grasp ----------------------------------------------------------------------------
@@ -662,6 +645,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="per episode: a video, a JSONL command trace, a per-tick timeline and its Gantt chart",
     )
     p.add_argument(
+        "--frames",
+        action="store_true",
+        help="with --record/--trace and --perception camera: also the camera frames per episode "
+        "(episode_NNN_frames/: PNG colour and 16-bit depth, cameras.yaml, what perception saw), "
+        "to replay with `cellbrain perception run --source DIR`",
+    )
+    p.add_argument(
         "--trace",
         metavar="DIR",
         help="per episode: the JSONL command trace, the per-tick timeline and its Gantt chart, no video",
@@ -688,22 +678,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_sweep_parsers(sub, whole_number)
 
-    per = sub.add_parser("perception", help="camera perception tools")
-    psub = per.add_subparsers(dest="perception_command", required=True, parser_class=_Parser)
-    c = psub.add_parser(
-        "calibrate", help="derive HSV ranges from rendered frames and write them into a layout file"
-    )
-    c.add_argument(
-        "--layout", metavar="FILE", help="cell layout to calibrate (updated unless --out is given)"
-    )
-    c.add_argument(
-        "--out", metavar="FILE", help="write the calibrated layout here (default: --layout itself)"
-    )
-    c.add_argument(
-        "--flags", metavar="F", help="flag file whose colours are calibrated (default: the packaged one)"
-    )
-    c.add_argument("--dry-run", action="store_true", help="print the ranges, write nothing")
-    c.set_defaults(func=cmd_calibrate)
+    from .perception import add_parser as add_perception_parser
+
+    add_perception_parser(sub, _Parser)
 
     gr = sub.add_parser("grasp", help="grasp recognition from hand keypoints")
     gsub = gr.add_subparsers(dest="grasp_command", required=True, parser_class=_Parser)

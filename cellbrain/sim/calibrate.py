@@ -1,9 +1,16 @@
-"""``cellbrain perception calibrate``: HSV ranges from rendered frames of the layout's palette."""
+"""``cellbrain perception calibrate``: the layout's colours from rendered frames of its palette.
+
+The scene is rendered once under the calibration light (which sets each colour's centre and
+the table's look, the white balance's reference) and ``LIGHTS`` more times under the realism
+options' random light and sensor noise, each frame cleaned as perception cleans it (denoised,
+white-balanced on the table): those pixels give each colour's mean and covariance in Lab and
+tell which pairs overlap. ``method="hsv"`` fits the thesis's HSV ranges instead.
+"""
 
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -13,76 +20,113 @@ from numpy.typing import NDArray
 from ..files import write_atomic
 from ..flags import FlagSet
 from ..layout import Layout
-from ..vision.camera import Camera
-from ..vision.colors import HsvRange, calibrate
+from ..vision import colors, lab
+from ..vision.colour_model import SKIN, TABLE_BAND, apply_gains, denoise, table_gains
+from ..vision.description import ColourCalibration
+from .render import Realism, SceneRenderer
 from .world import SimWorld
 
-SKIN = "skin"
-TABLE_BAND = 0.004  # |height| (m) of a pixel that shows the table top
+__all__ = ["SKIN", "Calibration", "calibrate_layout", "render_section", "sample_colours", "write_colours"]
+
+LIGHTS = 6  # renders under random light and noise beside the calibration light's
+SEED = 2024
 
 
 @dataclass(frozen=True)
 class Calibration:
-    """HSV ranges per colour, and the table's median RGB under the calibration's light."""
+    """The calibrated colours and, for the Lab model, every pair's measured separation."""
 
-    hsv: dict[str, HsvRange]
-    table: tuple[float, float, float]
+    colours: ColourCalibration
+    pairs: list[lab.PairSeparation] = field(default_factory=list)
 
 
 def sample_colours(
-    layout: Layout, flags: FlagSet
-) -> tuple[dict[str, NDArray[Any]], tuple[float, float, float]]:
-    """HSV pixels of every block colour, the violet signal and the operator's hand, from the top
-    camera, and the median RGB of the table's pixels."""
-    import cv2
-
+    layout: Layout, flags: FlagSet, lights: int = LIGHTS
+) -> tuple[dict[str, NDArray[Any]], dict[str, NDArray[Any]], tuple[float, float, float]]:
+    """RGB pixels of every block colour, the signals (violet too) and the operator's hand from the
+    top camera: (under the calibration light, under it and ``lights`` random ones), and the table's
+    median RGB under the calibration light."""
     world = SimWorld(layout, flags)
     world.setup()
     try:
         world.p.removeBody(world.robot, physicsClientId=world.client)  # nothing may hide the palette
-        cam = Camera(layout.cameras["top"])
-        rgb, depth = cam.render(world.p, world.client)
-        hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
-        table_px = rgb[np.abs(cam.heights(depth)) < TABLE_BAND]
-        table = tuple(round(float(c), 1) for c in np.median(table_px, axis=0))
-        samples: dict[str, list[NDArray[Any]]] = {}
-
-        def take(name: str, point: tuple[float, float, float], half: int) -> None:
-            u, v = cam.project(np.array([point]))[0]
-            u0, v0 = round(u), round(v)
-            samples.setdefault(name, []).append(
-                hsv[v0 - half : v0 + half + 1, u0 - half : u0 + half + 1].reshape(-1, 3)
-            )
-
+        cam = layout.cameras["top"]
+        points: list[tuple[str, tuple[float, float, float], int]] = []
         size = layout.block_size
         for block in world.blocks.values():
-            take(block.color, (block.slot.x, block.slot.y, size), 2)
+            points.append((block.color, (block.slot.x, block.slot.y, size), 2))
         for color, body in world.signals.items():
             x, y, _ = world.position(body)
-            take(color, (x, y, layout.signal_size), 1)
+            points.append((color, (x, y, layout.signal_size), 1))
         hx, hy, hz = world.position(world.hand)
-        take(SKIN, (hx, hy, hz + 0.045), 2)
-        return {k: np.concatenate(v) for k, v in samples.items()}, table  # type: ignore[return-value]
+        points.append((SKIN, (hx, hy, hz + 0.045), 2))
+        typical: dict[str, list[NDArray[Any]]] = {}
+        spread: dict[str, list[NDArray[Any]]] = {}
+        reference: tuple[float, float, float] | None = None
+        rng = np.random.default_rng(SEED)
+        for k in range(lights + 1):
+            realism = Realism() if k == 0 else Realism(lighting=True, noise=20.0)
+            frame = SceneRenderer(world, realism, rng=rng, cameras={"top": cam}).frame("top", 0.0)
+            assert frame.depth is not None
+            heights = cam.heights(frame.depth)
+            rgb = denoise(frame.rgb)
+            if reference is None:
+                table_px = rgb[np.abs(heights) < TABLE_BAND]
+                reference = tuple(round(float(c), 1) for c in np.median(table_px, axis=0))  # type: ignore[assignment]
+            rgb = apply_gains(rgb, table_gains(rgb, heights, reference))
+            for name, point, half in points:
+                u, v = cam.project(np.array([point]))[0]
+                u0, v0 = round(u), round(v)
+                px = rgb[v0 - half : v0 + half + 1, u0 - half : u0 + half + 1].reshape(-1, 3)
+                spread.setdefault(name, []).append(px)
+                if k == 0:
+                    typical.setdefault(name, []).append(px)
+        assert reference is not None
+        return (
+            {k: np.concatenate(v) for k, v in typical.items()},
+            {k: np.concatenate(v) for k, v in spread.items()},
+            reference,
+        )
     finally:
         world.close()
 
 
-def calibrate_layout(layout: Layout, flags: FlagSet) -> Calibration:
-    """Ranges for the palette as rendered; ``ConfigError`` if two colours cannot be separated."""
-    samples, table = sample_colours(layout, flags)
-    return Calibration(calibrate(samples, path=layout.source), table)
+def calibrate_layout(layout: Layout, flags: FlagSet, method: str = "lab") -> Calibration:
+    """Colours for the palette as rendered; ``ConfigError`` naming each pair that overlaps."""
+    typical, spread, table = sample_colours(layout, flags, LIGHTS if method == "lab" else 0)
+    if method == "hsv":
+        hsv_px = {k: _hsv(v) for k, v in typical.items()}
+        return Calibration(ColourCalibration("hsv", {}, colors.calibrate(hsv_px, path=layout.source), table))
+    found, pairs = lab.calibrate(spread, path=layout.source)
+    return Calibration(ColourCalibration("lab", found, {}, table), pairs)
 
 
-def render_section(cal: Calibration) -> str:
+def _hsv(rgb: NDArray[Any]) -> NDArray[Any]:
+    import cv2
+
+    out: NDArray[Any] = cv2.cvtColor(rgb.reshape(-1, 1, 3).astype(np.uint8), cv2.COLOR_RGB2HSV).reshape(-1, 3)
+    return out
+
+
+def render_section(cal: ColourCalibration) -> str:
     lines = ["perception:                       # written by `cellbrain perception calibrate`"]
-    lines.append(f"  table: {list(cal.table)}            # the table's RGB at calibration (white balance)")
-    lines.append("  hsv:")
-    for name, r in cal.hsv.items():
-        lines.append(f"    {name}: {r.as_lists()}")
+    lines.append(
+        f"  table: {list(cal.table or ())}            # the table's RGB at calibration (white balance)"
+    )
+    lines.append(f"  method: {cal.method}")
+    if cal.lab:
+        lines.append("  lab:                            # centre [L, a, b] and covariance (ΔE²)")
+        for name, c in cal.lab.items():
+            d = c.describe()
+            lines.append(f"    {name}: {{centre: {d['centre']}, covariance: {d['covariance']}}}")
+    if cal.hsv:
+        lines.append("  hsv:")
+        for name, r in cal.hsv.items():
+            lines.append(f"    {name}: {r.as_lists()}")
     return "\n".join(lines) + "\n"
 
 
-def write_ranges(source: Path, cal: Calibration, out: Path | None = None) -> None:
+def write_colours(source: Path, cal: ColourCalibration, out: Path | None = None) -> None:
     """Replace (or add) the layout's ``perception`` section, keeping everything else as written;
     into ``out`` if given, else into ``source`` itself."""
     path = out or source

@@ -107,6 +107,8 @@ class Simulation:
         self.arm = arm_class(self.world, speed_scale=config.speed_scale)
         self.on_tick: list[Callable[[Episode, Any], None]] = []
         self.perception_lock: threading.Lock | None = None  # see cellbrain.watchdog
+        # (episode index, cameras) -> a FrameWriter: camera episodes record their frames
+        self.record_frames: Callable[[int, Any], Any] | None = None
         self.last_episode: Episode | None = None
         self._engine: Engine | None = None
         self.counts: FlagCounts | None = None
@@ -259,14 +261,19 @@ class Simulation:
                 rng=np.random.default_rng([seed, index, 7]),
             )
         elif cfg.perception == "camera":
-            from .camera_perception import CameraPerception
+            from ..vision.perception import CameraPerception
             from .render import Realism, SceneRenderer
             from .scoring import PerceptionScore
 
             renderer = SceneRenderer(
                 self.world, Realism.parse(cfg.realism), rng=np.random.default_rng([seed, index, 7])
             )
-            source = CameraPerception(self.layout, cfg.flags, renderer)
+            frames: Any = renderer
+            if self.record_frames is not None:
+                from ..vision.recording import RecordingSource
+
+                frames = RecordingSource(renderer, self.record_frames(index, renderer.cameras))
+            source = CameraPerception(self.layout, cfg.flags, frames)
             score = PerceptionScore()
         lock = self.perception_lock
         if lock is not None:  # perception in a watchdog's thread shares pybullet with the loop

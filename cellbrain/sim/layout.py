@@ -2,6 +2,6 @@
 
 from __future__ import annotations
 
-from ..layout import CAMERA_KEYS, SECTIONS, Layout, Safety, load_layout, load_workspace
+from ..layout import SECTIONS, Layout, Safety, load_layout, load_workspace
 
-__all__ = ["CAMERA_KEYS", "SECTIONS", "Layout", "Safety", "load_layout", "load_workspace"]
+__all__ = ["SECTIONS", "Layout", "Safety", "load_layout", "load_workspace"]

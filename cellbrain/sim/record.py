@@ -21,7 +21,8 @@ class Recorder:
     """Hooks into a ``Simulation``; writes per episode ``episode_NNN.mp4`` (with the state and
     decisions written on it), ``episode_NNN.jsonl`` (commands), ``episode_NNN_timeline.jsonl``
     (or ``.parquet``: every tick), ``episode_NNN_gantt.png``, and with ``rerun``
-    ``episode_NNN.rrd``; ``episode_NNN_camera.mp4`` under camera perception."""
+    ``episode_NNN.rrd``; ``episode_NNN_camera.mp4`` under camera perception, and with ``frames``
+    the camera frames themselves (``episode_NNN_frames/``, :mod:`cellbrain.vision.recording`)."""
 
     def __init__(
         self,
@@ -31,6 +32,7 @@ class Recorder:
         rerun: bool = False,
         timeline: str = "jsonl",
         video: bool = True,
+        frames: bool = False,
     ) -> None:
         if rerun:
             from .rerun_log import import_rerun
@@ -56,12 +58,24 @@ class Recorder:
         self.frames: list[np.ndarray[Any, Any]] = []
         self.commands_seen = 0
         self.ticks = 0
+        self.frame_writer: Any = None
+        if frames:
+            sim.record_frames = self._frame_writer
         sim.on_tick.append(self.on_tick)
+
+    def _frame_writer(self, index: int, cameras: Any) -> Any:
+        """The writer of an episode's camera frames (``episode_NNN_frames/``)."""
+        from ..vision.recording import FrameWriter
+
+        if self.frame_writer is not None:
+            self.frame_writer.close()
+        self.frame_writer = FrameWriter(self.folder / f"episode_{index:03d}_frames", cameras)
+        return self.frame_writer
 
     def _open(self, ep: Episode) -> None:
         import cv2
 
-        self.close()
+        self.close(frames=False)  # the new episode's frame writer is already open
         self.episode = ep.index
         self.current = ep
         self.commands_seen = 0
@@ -77,9 +91,9 @@ class Recorder:
         if self.with_video:
             self.video = cv2.VideoWriter(str(stem.with_suffix(".mp4")), fourcc, 5, SIZE)
         if self.with_video and hasattr(ep.perception, "annotated"):
-            spec = ep.perception.top.spec
+            top = ep.perception.top
             path = str(stem) + "_camera.mp4"
-            self.camera_video = cv2.VideoWriter(path, fourcc, 5, (spec.width, spec.height))
+            self.camera_video = cv2.VideoWriter(path, fourcc, 5, (top.width, top.height))
         self._write(
             {"event": "start", "flag": ep.flag.name, "stripes": list(ep.flag.stripes), "seed": ep.seed}
         )
@@ -120,6 +134,8 @@ class Recorder:
         row = sample(ep, record, self.sim.arm)
         self.timeline.add(row)
         camera = None
+        if self.frame_writer is not None:
+            self.frame_writer.observation(obs)
         if self.video is not None and self.ticks % FRAME_EVERY == 0:
             frame = np.ascontiguousarray(render(self.sim))
             _caption(frame, row)
@@ -132,8 +148,8 @@ class Recorder:
             self.rerun_log.tick(ep, record, row, camera)
         self.ticks += 1
 
-    def close(self) -> None:
-        """Finish the episode being recorded (its timeline, chart and Rerun file)."""
+    def close(self, frames: bool = True) -> None:
+        """Finish the episode being recorded (its timeline, chart, Rerun file and frames)."""
         if self.current is not None:
             ep = self.current
             title = f"{ep.flag.name} · policy {self.sim.config.policy} · seed {ep.seed} · episode {ep.index}"
@@ -145,6 +161,9 @@ class Recorder:
         if self.trace is not None:
             self.trace.close()
             self.trace = None
+        if frames and self.frame_writer is not None:
+            self.frame_writer.close()
+            self.frame_writer = None
         for video in (self.video, self.camera_video):
             if video is not None:
                 video.release()

@@ -1,9 +1,10 @@
 """Rendering the simulated cell for camera perception, with the room's imperfections.
 
-``SceneRenderer`` is the only handle camera perception has on the simulation: it turns a
-camera into an RGB-D frame. The realism options live here, on the scene's side: a light that
-differs per episode (direction, ambient and diffuse strength), sensor noise, and the
-operator's other arm resting over a signal block now and then.
+``SceneRenderer`` is the only handle camera perception has on the simulation: a
+``FrameSource`` (the core's contract, :mod:`cellbrain.vision.frames`) delivering RGB-D
+frames. The realism options live here, on the scene's side: a light that differs per episode
+(direction, ambient and diffuse strength), sensor noise, and the operator's other arm resting
+over a signal block now and then.
 """
 
 from __future__ import annotations
@@ -11,23 +12,17 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import CellbrainError
-from ..vision.camera import Camera
+from ..vision.camera import PinholeCamera
+from ..vision.frames import Capture, Frame, Window, depth_metres, depth_units
 from .world import SimWorld
 
-Frame = tuple[NDArray[np.uint8], NDArray[np.float64]]
-
-
-class Renderer(Protocol):
-    """Turns a camera (or a crop of one) into an RGB image and a depth buffer."""
-
-    def render(self, camera: Camera) -> Frame:
-        """RGB (H, W, 3) uint8 and the depth buffer (H, W) in 0..1."""
+Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -63,15 +58,57 @@ def check_realism(realism: str | None, perceptions: Iterable[str]) -> None:
         raise CellbrainError(str(exc)) from None
 
 
+def gl_matrices(cam: PinholeCamera) -> tuple[list[float], list[float]]:
+    """(view, projection) flattened column-major, as ``getCameraImage`` takes them, rendering
+    exactly ``cam``'s pixels (an off-axis frustum for a crop; no lens distortion)."""
+    rot = np.asarray(cam.rotation, dtype=float)
+    flip = np.diag([1.0, -1.0, -1.0])  # optical (x right, y down, z forward) -> OpenGL eye
+    view = np.eye(4)
+    view[:3, :3] = flip @ rot.T
+    view[:3, 3] = -view[:3, :3] @ cam.eye
+    w, h, n, f = cam.width, cam.height, cam.near, cam.far
+    proj = np.zeros((4, 4))
+    proj[0, 0], proj[0, 2] = 2 * cam.fx / w, 1 - 2 * (cam.cx + 0.5) / w
+    proj[1, 1], proj[1, 2] = 2 * cam.fy / h, 2 * (cam.cy + 0.5) / h - 1
+    proj[2, 2], proj[2, 3] = (f + n) / (n - f), 2 * f * n / (n - f)
+    proj[3, 2] = -1
+    return view.T.reshape(-1).tolist(), proj.T.reshape(-1).tolist()
+
+
+def render(p: Any, client: int, cam: PinholeCamera, **light: Any) -> tuple[NDArray[np.uint8], Array]:
+    """RGB (H, W, 3) and metric depth (H, W) of ``cam`` from pybullet's TinyRenderer."""
+    view, proj = gl_matrices(cam)
+    w, h = cam.width, cam.height
+    _, _, rgba, buffer, _ = p.getCameraImage(
+        w, h, view, proj, renderer=p.ER_TINY_RENDERER, physicsClientId=client, **light
+    )
+    rgb = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3]
+    d = np.asarray(buffer, dtype=np.float64).reshape(h, w)
+    depth: Array = cam.far * cam.near / (cam.far - (cam.far - cam.near) * d)
+    return np.ascontiguousarray(rgb), depth
+
+
 class SceneRenderer:
-    """Renders the pybullet scene with pybullet's TinyRenderer (headless) under ``realism``."""
+    """A ``FrameSource`` on the pybullet scene (TinyRenderer, headless) under ``realism``.
+
+    It delivers what a real RGB-D camera would: RGB, metric depth quantised to 0.1 mm (as a
+    16-bit depth image stores it, so recorded frames replay bit for bit) and the capture time
+    (the simulation's clock). Told by ``focus`` which windows perception reads, it renders
+    those at full resolution and the rest of the image at a fraction of it.
+    """
 
     def __init__(
-        self, world: SimWorld, realism: Realism | None = None, rng: np.random.Generator | None = None
+        self,
+        world: SimWorld,
+        realism: Realism | None = None,
+        rng: np.random.Generator | None = None,
+        cameras: dict[str, PinholeCamera] | None = None,
     ):
         self.world = world
         self.realism = realism or Realism()
         self.rng = rng or np.random.default_rng(0)
+        self._cameras = dict(cameras if cameras is not None else world.layout.cameras)
+        self._focus: dict[str, tuple[list[Window], int]] = {}
         self.light: dict[str, Any] = {}
         if self.realism.lighting:
             az = self.rng.uniform(0, 2 * math.pi)
@@ -84,10 +121,36 @@ class SceneRenderer:
         self.renders = 0
         self.pixels = 0
 
-    def render(self, camera: Camera) -> Frame:
-        rgb, depth = camera.render(self.world.p, self.world.client, **self.light)
+    @property
+    def cameras(self) -> dict[str, PinholeCamera]:
+        return self._cameras
+
+    def focus(self, camera: str, windows: list[Window], overview: int) -> None:
+        self._focus[camera] = (list(windows), max(1, int(overview)))
+
+    def read(self) -> Capture:
+        t = float(self.world.t)
+        return {name: self.frame(name, t) for name in self._cameras}
+
+    def frame(self, name: str, t: float | None = None) -> Frame:
+        """One camera's frame now (focused windows at full resolution, the rest coarser)."""
+        cam = self._cameras[name]
+        when = float(self.world.t) if t is None else t
+        windows, k = self._focus.get(name, ([], 1))
+        if k == 1:
+            rgb, depth = self._render(cam)
+        else:
+            small_rgb, small_depth = self._render(cam.scaled(k))
+            rgb = _upsample(small_rgb, k, cam.width, cam.height)
+            depth = _upsample(small_depth, k, cam.width, cam.height)
+            for u0, v0, u1, v1 in windows:
+                rgb[v0:v1, u0:u1], depth[v0:v1, u0:u1] = self._render(cam.crop(u0, v0, u1, v1))
+        return Frame(rgb, depth_metres(depth_units(depth)), cam, when)
+
+    def _render(self, cam: PinholeCamera) -> tuple[NDArray[np.uint8], Array]:
+        rgb, depth = render(self.world.p, self.world.client, cam, **self.light)
         self.renders += 1
-        self.pixels += camera.width * camera.height
+        self.pixels += cam.width * cam.height
         if self.realism.noise > 0:
             noise = self.rng.normal(0, self.realism.noise, rgb.shape)
             rgb = np.clip(rgb.astype(np.float32) + noise, 0, 255).astype(np.uint8)
@@ -116,3 +179,11 @@ class SceneRenderer:
             w.move_body(self._occluder, (x + 0.02, y, 0.12))
         else:
             w.move_body(self._occluder, (3, 3, -1))
+
+
+def _upsample(img: NDArray[Any], k: int, width: int, height: int) -> NDArray[Any]:
+    """Each pixel of a 1/k image as a k x k block of a ``width`` x ``height`` one (edges repeated)."""
+    big = np.repeat(np.repeat(img, k, axis=0), k, axis=1)
+    pad = [(0, max(0, height - big.shape[0])), (0, max(0, width - big.shape[1]))] + [(0, 0)] * (img.ndim - 2)
+    out: NDArray[Any] = np.ascontiguousarray(np.pad(big, pad, mode="edge")[:height, :width])
+    return out

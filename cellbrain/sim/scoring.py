@@ -39,7 +39,7 @@ class PerceptionScore:
     def report(
         self, gestures: list[tuple[float, str]], detected: list[tuple[float, str]]
     ) -> dict[str, float]:
-        """Precision and recall of hovers (a detection 0.3 s before to 1.5 s after its gesture),
+        """Counts, precision and recall of hovers (a detection 0.3 s before to 1.5 s after its gesture),
         side accuracy and block-detection F1."""
         matched_true, matched_det = set(), set()
         for i, (td, cd) in enumerate(detected):
@@ -49,7 +49,18 @@ class PerceptionScore:
                     matched_det.add(i)
                     break
         f1_den = 2 * self.tp + self.fp + self.fn
+        counts = {  # per episode, so that figures over many can be pooled
+            "hovers_detected": len(detected),
+            "hovers_true": len(gestures),
+            "hovers_matched": len(matched_det),
+            "blocks_tp": self.tp,
+            "blocks_fp": self.fp,
+            "blocks_fn": self.fn,
+            "side_ok": self.side_ok,
+            "side_n": self.side_n,
+        }
         return {
+            **counts,
             "hover_precision": round(len(matched_det) / len(detected), 4) if detected else 1.0,
             "hover_recall": round(len(matched_true) / len(gestures), 4) if gestures else 1.0,
             "side_accuracy": round(self.side_ok / self.side_n, 4) if self.side_n else 1.0,

@@ -14,13 +14,12 @@ from ..arm import Pose
 from ..assets import asset
 from ..errors import CellRuntimeError
 from ..flags import FlagSet
-from ..layout import Layout
+from ..layout import HANDOVER_HALF, Layout
 from ..workspace import Workspace
 
 PHYSICS_HZ = 240
 PHYSICS_MODES = ("physics", "kinematic")
 TOL = 0.02  # a block within this of a place is in it (m)
-HANDOVER_HALF = 0.09  # half the side of a handover mat (m)
 RESTING_BELOW = 0.06  # a block centre lower than this lies on the table (m)
 
 

@@ -1,87 +1,88 @@
-"""Block detection as in the thesis: HSV ranges, morphological close, connected components."""
+"""Block detection as in the thesis, on a colour-label image: per colour a mask kept to the
+expected heights, a morphological close, connected components."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from .camera import Camera
-from .colors import HsvRange
+from .camera import PinholeCamera
+
+Heights = NDArray[np.float64] | None  # None: a colour-only camera, heights unknown
 
 
 @dataclass(frozen=True)
 class Blob:
     color: str
     area: int
-    u: float
+    u: float  # pixel of the blob's centre in the whole frame
     v: float
-    x: float  # world position of the blob's centre (on the block's top face)
+    x: float  # cell position of the blob's centre (on the block's top face)
     y: float
     z: float
 
 
+def in_band(heights: Heights, band: tuple[float, float], shape: tuple[int, ...]) -> NDArray[np.bool_]:
+    """Pixels whose height is inside ``band``; all of them when heights are unknown."""
+    if heights is None:
+        return np.ones(shape, dtype=bool)
+    out: NDArray[np.bool_] = (heights >= band[0]) & (heights <= band[1])
+    return out
+
+
 def segment(
-    rgb: NDArray[Any],
-    heights: NDArray[np.float64],
-    ranges: Mapping[str, HsvRange],
-    camera: Camera,
+    labels: NDArray[np.int16],
+    colours: Mapping[str, int],
+    heights: Heights,
+    camera: PinholeCamera,
     *,
     band: tuple[float, float],
     min_area: int,
+    top: float,
     kernel: int = 3,
     offset: tuple[int, int] = (0, 0),
 ) -> list[Blob]:
-    """Blobs of each colour whose pixels lie ``band`` metres above the table.
+    """Blobs of each colour (name -> label index) whose pixels lie ``band`` metres above the table.
 
-    ``offset`` is the (u, v) of the images' top-left pixel when they are a crop of the frame.
+    ``camera`` is the camera of these pixels (a crop's); ``offset`` is their top-left pixel in the
+    whole frame. ``top`` is the height assumed for a blob when heights are unknown.
 
     The height band (from the depth image) keeps out the table, the handover mats, the arm and
-    the operator, which a colour threshold alone would confuse with blocks.
+    the operator, which colour alone would confuse with blocks.
     """
-    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
-    in_band = (heights >= band[0]) & (heights <= band[1])
+    keep = in_band(heights, band, labels.shape)
     close = cv2.getStructuringElement(cv2.MORPH_RECT, (kernel, kernel))
     blobs: list[Blob] = []
-    for color, rng in ranges.items():
-        mask = cv2.morphologyEx((rng.mask(hsv) & in_band).astype(np.uint8), cv2.MORPH_CLOSE, close)
+    for color, index in colours.items():
+        mask = cv2.morphologyEx(((labels == index) & keep).astype(np.uint8), cv2.MORPH_CLOSE, close)
         n, _, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
         for i in range(1, n):
             area = int(stats[i, cv2.CC_STAT_AREA])
             if area < min_area:
                 continue
-            u, v = centroids[i]
-            z = float(heights[round(v), round(u)])
-            u, v = u + offset[0], v + offset[1]
-            blobs.append(Blob(color, area, float(u), float(v), *_on_plane(camera, u, v, z)))
+            u, v = (float(c) for c in centroids[i])
+            z = top if heights is None else float(heights[round(v), round(u)])
+            x, y, _ = camera.on_plane(u, v, z)
+            blobs.append(Blob(color, area, u + offset[0], v + offset[1], x, y, z))
     return blobs
 
 
-def _on_plane(camera: Camera, u: float, v: float, z: float) -> tuple[float, float, float]:
-    """The world point seen at pixel (u, v) on the horizontal plane at height z."""
-    eye = np.asarray(camera.spec.eye)
-    far = camera.unproject(np.array([u]), np.array([v]), np.array([1.0]))[0]
-    ray = far - eye
-    t = (z - eye[2]) / ray[2]
-    p = eye + t * ray
-    return float(p[0]), float(p[1]), z
-
-
 def coverage(
-    hsv: NDArray[Any],
-    heights: NDArray[np.float64],
-    rng: HsvRange,
+    labels: NDArray[np.int16],
+    index: int,
+    heights: Heights,
     window: tuple[int, int, int, int],
     band: tuple[float, float],
 ) -> float:
     """Fraction of a pixel window (u0, v0, u1, v1) showing the colour at the expected height."""
     u0, v0, u1, v1 = window
-    patch, hp = hsv[v0:v1, u0:u1], heights[v0:v1, u0:u1]
+    patch = labels[v0:v1, u0:u1]
     if patch.size == 0:
         return 0.0
-    ok = rng.mask(patch) & (hp >= band[0]) & (hp <= band[1])
+    hp = None if heights is None else heights[v0:v1, u0:u1]
+    ok = (patch == index) & in_band(hp, band, patch.shape)
     return float(ok.mean())

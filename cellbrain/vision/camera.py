@@ -1,161 +1,223 @@
-"""A pinhole camera given by OpenGL view/projection matrices: world <-> pixel, depth -> metres."""
+"""A calibrated pinhole camera: intrinsics, lens distortion and its pose in the cell frame.
+
+The conventions are OpenCV's, so that a camera calibrated with ``cv2.calibrateCamera`` (or read
+from a RealSense) is described as it comes: pixel (u, v) has its centre at integer coordinates,
+the optical frame has x to the right, y down and z forward, ``distortion`` holds OpenCV's
+(k1, k2, p1, p2[, k3]) and ``rotation``/``position`` map optical-frame coordinates into the cell
+frame. Depth images are metric: metres along the optical axis (z), 0 or NaN where unknown.
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from functools import cached_property
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
+Matrix3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
 
 
 @dataclass(frozen=True)
-class CameraSpec:
-    """Where a camera is and what it sees (metres, degrees, pixels)."""
+class PinholeCamera:
+    """What a camera sees and from where (pixels, metres)."""
 
-    eye: tuple[float, float, float]
-    target: tuple[float, float, float]
-    up: tuple[float, float, float]
-    fov: float
     width: int
     height: int
-    near: float = 0.1
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    rotation: Matrix3  # optical frame -> cell frame
+    position: tuple[float, float, float]  # the optical centre in the cell frame
+    distortion: tuple[float, ...] = ()
+    near: float = 0.1  # depth range the camera measures (m)
     far: float = 6.0
 
+    @classmethod
+    def look_at(
+        cls,
+        eye: Sequence[float],
+        target: Sequence[float],
+        up: Sequence[float],
+        fov: float,
+        size: tuple[int, int],
+        near: float = 0.1,
+        far: float = 6.0,
+    ) -> PinholeCamera:
+        """An ideal camera at ``eye`` looking at ``target`` with a vertical field of view ``fov``
+        (degrees) and square pixels: the simulator's cameras."""
+        e, t, u = (np.asarray(a, dtype=float) for a in (eye, target, up))
+        forward = (t - e) / np.linalg.norm(t - e)
+        right = np.cross(forward, u)
+        right /= np.linalg.norm(right)
+        down = np.cross(forward, right)
+        rot = np.c_[right, down, forward]
+        w, h = int(size[0]), int(size[1])
+        f = h / 2 / math.tan(math.radians(fov) / 2)
+        return cls(
+            w,
+            h,
+            f,
+            f,
+            (w - 1) / 2,
+            (h - 1) / 2,
+            _matrix(rot),
+            (float(e[0]), float(e[1]), float(e[2])),
+            (),
+            near,
+            far,
+        )
 
-@dataclass
-class Camera:
-    """Matrices of a ``CameraSpec`` (column-major as OpenGL/pybullet give them) and the maths on them.
+    # -- derived cameras ----------------------------------------------------------------
 
-    ``window`` (u0, v0, u1, v1) makes this camera a crop of the spec's image: it renders only
-    those pixels (an off-axis frustum), at the same pixel size, and its pixel (0, 0) is the
-    full image's (u0, v0).
-    """
+    def crop(self, u0: int, v0: int, u1: int, v1: int) -> PinholeCamera:
+        """The camera seeing only pixels [u0, u1) x [v0, v1) of this one's image."""
+        if not (0 <= u0 < u1 <= self.width and 0 <= v0 < v1 <= self.height):
+            raise ValueError(f"crop {(u0, v0, u1, v1)} is not inside the {self.width}x{self.height} image")
+        return replace(self, width=u1 - u0, height=v1 - v0, cx=self.cx - u0, cy=self.cy - v0)
 
-    spec: CameraSpec
-    window: tuple[int, int, int, int] | None = None
-    view: Array = field(init=False)
-    proj: Array = field(init=False)
+    def scaled(self, factor: int) -> PinholeCamera:
+        """The camera whose pixel is ``factor`` x ``factor`` of this one's (a downsampled image)."""
+        k = float(factor)
+        return replace(
+            self,
+            width=self.width // factor,
+            height=self.height // factor,
+            fx=self.fx / k,
+            fy=self.fy / k,
+            cx=(self.cx + 0.5) / k - 0.5,
+            cy=(self.cy + 0.5) / k - 0.5,
+        )
 
-    def __post_init__(self) -> None:
-        full_w, full_h = self.spec.width, self.spec.height
-        self.view = _look_at(self.spec.eye, self.spec.target, self.spec.up)
-        self.proj = _perspective(self.spec.fov, full_w / full_h, self.spec.near, self.spec.far)
-        if self.window is not None:
-            u0, v0, u1, v1 = self.window
-            if not (0 <= u0 < u1 <= full_w and 0 <= v0 < v1 <= full_h):
-                raise ValueError(f"crop {self.window} is not inside the {full_w}x{full_h} image")
-            # clip' = a * clip + b * w per axis maps the crop's pixels onto NDC [-1, 1]
-            ax, ay = full_w / (u1 - u0), full_h / (v1 - v0)
-            bx = ax - 2 * u0 / (u1 - u0) - 1
-            by = 1 - ay + 2 * v0 / (v1 - v0)
-            p = self.proj.copy()
-            p[0] = ax * self.proj[0] + bx * self.proj[3]
-            p[1] = ay * self.proj[1] + by * self.proj[3]
-            self.proj = p
-        h, w = self.height, self.width
-        v, u = np.mgrid[0:h, 0:w]
-        # world offset from the eye of every pixel's point at optical-axis distance 1
-        self.rays = (
-            self.unproject(u.ravel(), v.ravel(), np.ones(h * w)) - np.asarray(self.spec.eye)
-        ).reshape(h, w, 3)
+    # -- geometry -----------------------------------------------------------------------
 
     @property
-    def width(self) -> int:
-        return self.spec.width if self.window is None else self.window[2] - self.window[0]
+    def eye(self) -> Array:
+        return np.asarray(self.position, dtype=float)
 
-    @property
-    def height(self) -> int:
-        return self.spec.height if self.window is None else self.window[3] - self.window[1]
+    @cached_property
+    def matrix(self) -> Array:
+        """The 3x3 intrinsic matrix K."""
+        return np.array([[self.fx, 0, self.cx], [0, self.fy, self.cy], [0, 0, 1.0]])
 
-    def crop(self, u0: int, v0: int, u1: int, v1: int) -> Camera:
-        """The camera seeing only pixels [u0, u1) x [v0, v1) of this (uncropped) camera's image."""
-        if self.window is not None:
-            raise ValueError("crop the full camera, not a crop")
-        return Camera(self.spec, (u0, v0, u1, v1))
+    @cached_property
+    def _rot(self) -> Array:
+        return np.asarray(self.rotation, dtype=float)
 
-    @property
-    def fx(self) -> float:
-        """Focal length in pixels (fx = fy for square pixels)."""
-        return float(self.proj[1, 1] * self.height / 2)
-
-    def gl_matrices(self) -> tuple[list[float], list[float]]:
-        """(view, projection) flattened column-major, as ``getCameraImage`` takes them."""
-        return self.view.T.reshape(-1).tolist(), self.proj.T.reshape(-1).tolist()
-
-    def project(self, points: Array) -> Array:
-        """Pixel coordinates (u, v) of world points (N, 3)."""
-        pts = np.atleast_2d(points)
-        h = np.c_[pts, np.ones(len(pts))] @ (self.proj @ self.view).T
-        ndc = h[:, :3] / h[:, 3:4]
-        u = (ndc[:, 0] + 1) / 2 * self.width
-        v = (1 - ndc[:, 1]) / 2 * self.height
-        out: Array = np.c_[u, v]
+    @cached_property
+    def rays(self) -> Array:
+        """Cell-frame offset from the optical centre of each pixel's point at depth 1 (H, W, 3)."""
+        v, u = np.mgrid[0 : self.height, 0 : self.width]
+        xy = self.normalised(u.ravel().astype(float), v.ravel().astype(float))
+        optical = np.c_[xy, np.ones(len(xy))]
+        out: Array = np.asarray(optical @ self._rot.T, dtype=float).reshape(self.height, self.width, 3)
         return out
 
-    def depth_to_metres(self, depth: Array) -> Array:
-        """Distance along the optical axis from the depth buffer (0..1)."""
-        n, f = self.spec.near, self.spec.far
-        out: Array = f * n / (f - (f - n) * depth)
+    def normalised(self, u: NDArray[Any], v: NDArray[Any]) -> Array:
+        """Undistorted normalised image coordinates (x/z, y/z) of pixels (N, 2)."""
+        if not any(self.distortion):
+            flat: Array = np.c_[
+                (np.asarray(u, dtype=float) - self.cx) / self.fx,
+                (np.asarray(v, dtype=float) - self.cy) / self.fy,
+            ]
+            return flat
+        import cv2
+
+        pts = np.c_[u, v].astype(np.float64).reshape(-1, 1, 2)
+        und = cv2.undistortPoints(pts, self.matrix, np.asarray(self.distortion, dtype=float))
+        return np.asarray(und, dtype=float).reshape(-1, 2)
+
+    def project(self, points: NDArray[Any]) -> Array:
+        """Pixel coordinates (u, v) of cell-frame points (N, 3), lens distortion applied."""
+        pts = np.atleast_2d(np.asarray(points, dtype=float))
+        optical = (pts - self.eye) @ self._rot  # cell -> optical frame
+        if any(self.distortion):
+            import cv2
+
+            image, _ = cv2.projectPoints(
+                optical.reshape(-1, 1, 3),
+                np.zeros(3),
+                np.zeros(3),
+                self.matrix,
+                np.asarray(self.distortion, dtype=float),
+            )
+            return np.asarray(image, dtype=float).reshape(-1, 2)
+        z = optical[:, 2]
+        uv: Array = np.c_[self.fx * optical[:, 0] / z + self.cx, self.fy * optical[:, 1] / z + self.cy]
+        return uv
+
+    def unproject(self, u: NDArray[Any], v: NDArray[Any], z: NDArray[Any]) -> Array:
+        """Cell-frame points (N, 3) of pixels (u, v) at depths z (metres along the optical axis)."""
+        xy = self.normalised(np.atleast_1d(u).astype(float), np.atleast_1d(v).astype(float))
+        optical = np.c_[xy, np.ones(len(xy))] * np.atleast_1d(z)[:, None]
+        out: Array = np.asarray(optical @ self._rot.T + self.eye, dtype=float)
         return out
 
-    def unproject(self, u: Array, v: Array, z: Array) -> Array:
-        """World points (N, 3) of pixels (u, v) at optical-axis distances z (metres)."""
-        x_ndc = 2 * (np.asarray(u) + 0.5) / self.width - 1
-        y_ndc = 1 - 2 * (np.asarray(v) + 0.5) / self.height
-        z = np.asarray(z)
-        p = self.proj  # x_ndc = (p00 x + p02 z_eye) / -z_eye, with p02 != 0 for a crop
-        x = (x_ndc + p[0, 2]) * z / p[0, 0]
-        y = (y_ndc + p[1, 2]) * z / p[1, 1]
-        eye = np.c_[x, y, -z, np.ones_like(z)]
-        world: Array = eye @ np.linalg.inv(self.view).T
-        return world[:, :3]
+    def on_plane(self, u: float, v: float, height: float) -> tuple[float, float, float]:
+        """The cell point seen at pixel (u, v) on the horizontal plane z = ``height``."""
+        ray = self.unproject(np.array([u]), np.array([v]), np.array([1.0]))[0] - self.eye
+        t = (height - self.eye[2]) / ray[2]
+        p = self.eye + t * ray
+        return float(p[0]), float(p[1]), float(height)
 
-    def points(self, depth: Array) -> Array:
-        """World point (H, W, 3) of every pixel of a depth image."""
-        z = self.depth_to_metres(depth)
-        out: Array = np.asarray(self.spec.eye) + z[..., None] * self.rays
+    def points(self, depth: NDArray[Any]) -> Array:
+        """Cell point (H, W, 3) of every pixel of a metric depth image."""
+        out: Array = self.eye + np.asarray(depth, dtype=float)[..., None] * self.rays
         return out
 
-    def heights(self, depth: Array) -> Array:
-        """Height above z = 0 of every pixel (H, W) of a depth image."""
-        out: Array = self.spec.eye[2] + self.depth_to_metres(depth) * self.rays[..., 2]
+    def heights(self, depth: NDArray[Any]) -> Array:
+        """Height above z = 0 (the table) of every pixel of a metric depth image (H, W)."""
+        out: Array = self.eye[2] + np.asarray(depth, dtype=float) * self.rays[..., 2]
         return out
 
     def pixels_per_metre(self, distance: float) -> float:
-        return self.fx / distance
+        return self.fy / distance
 
-    def render(self, p: Any, client: int, **light: Any) -> tuple[NDArray[np.uint8], Array]:
-        """RGB (H, W, 3) and depth buffer (H, W) from pybullet's TinyRenderer."""
-        view, proj = self.gl_matrices()
-        w, h = self.width, self.height
-        _, _, rgba, depth, _ = p.getCameraImage(
-            w, h, view, proj, renderer=p.ER_TINY_RENDERER, physicsClientId=client, **light
+    # -- description --------------------------------------------------------------------
+
+    def describe(self) -> dict[str, Any]:
+        """The camera as a YAML/JSON mapping (what ``from_description`` reads back)."""
+        return {
+            "size": [self.width, self.height],
+            "intrinsics": [self.fx, self.fy, self.cx, self.cy],
+            "distortion": list(self.distortion),
+            "position": list(self.position),
+            "rotation": [list(r) for r in self.rotation],
+            "near": self.near,
+            "far": self.far,
+        }
+
+    @classmethod
+    def from_description(cls, d: dict[str, Any]) -> PinholeCamera:
+        """A camera from ``describe``'s mapping (values already checked by the caller)."""
+        fx, fy, cx, cy = (float(x) for x in d["intrinsics"])
+        rot = np.asarray(d["rotation"], dtype=float)
+        return cls(
+            int(d["size"][0]),
+            int(d["size"][1]),
+            fx,
+            fy,
+            cx,
+            cy,
+            _matrix(rot),
+            (float(d["position"][0]), float(d["position"][1]), float(d["position"][2])),
+            tuple(float(x) for x in d.get("distortion") or ()),
+            float(d.get("near", 0.1)),
+            float(d.get("far", 6.0)),
         )
-        rgb = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3]
-        return np.ascontiguousarray(rgb), np.asarray(depth, dtype=np.float64).reshape(h, w)
 
 
-def _look_at(eye: tuple[float, ...], target: tuple[float, ...], up: tuple[float, ...]) -> Array:
-    e, t, u = (np.asarray(a, dtype=float) for a in (eye, target, up))
-    f = t - e
-    f /= np.linalg.norm(f)
-    s = np.cross(f, u)
-    s /= np.linalg.norm(s)
-    u2 = np.cross(s, f)
-    m = np.eye(4)
-    m[0, :3], m[1, :3], m[2, :3] = s, u2, -f
-    m[:3, 3] = -m[:3, :3] @ e
-    return m
+def _matrix(rot: Array) -> Matrix3:
+    r = [tuple(float(x) for x in row) for row in rot]
+    return (r[0], r[1], r[2])  # type: ignore[return-value]
 
 
-def _perspective(fov: float, aspect: float, near: float, far: float) -> Array:
-    f = 1 / math.tan(math.radians(fov) / 2)
-    m = np.zeros((4, 4))
-    m[0, 0], m[1, 1] = f / aspect, f
-    m[2, 2], m[2, 3] = (far + near) / (near - far), 2 * far * near / (near - far)
-    m[3, 2] = -1
-    return m
+def is_rotation(rot: Array, tol: float = 1e-3) -> bool:
+    """Whether a 3x3 matrix is a proper rotation (orthonormal, determinant +1)."""
+    m = np.asarray(rot, dtype=float)
+    return m.shape == (3, 3) and bool(np.allclose(m @ m.T, np.eye(3), atol=tol)) and np.linalg.det(m) > 0

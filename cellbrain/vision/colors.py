@@ -76,3 +76,25 @@ def calibrate(samples: Mapping[str, Image], path: str = "<calibration>") -> dict
     if problems:
         raise ConfigError([Problem(path, 1, 1, m) for m in problems])
     return ranges
+
+
+class HsvModel:
+    """A ``ColourModel`` on the thesis's HSV ranges: a pixel takes the first range it falls in."""
+
+    method = "hsv"
+
+    def __init__(self, ranges: Mapping[str, HsvRange]) -> None:
+        self.ranges = dict(ranges)
+        self.names = tuple(self.ranges)
+
+    def classify(self, rgb: Image) -> NDArray[np.int16]:
+        import cv2
+
+        hsv = cv2.cvtColor(np.ascontiguousarray(rgb, dtype=np.uint8), cv2.COLOR_RGB2HSV)
+        out = np.full(hsv.shape[:-1], -1, dtype=np.int16)
+        for i, rng in reversed(list(enumerate(self.ranges.values()))):
+            out[rng.mask(hsv)] = i
+        return out
+
+    def subset(self, names: list[str] | tuple[str, ...]) -> HsvModel:
+        return HsvModel({n: self.ranges[n] for n in names if n in self.ranges})

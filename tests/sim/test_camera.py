@@ -9,22 +9,27 @@ import pytest
 
 from cellbrain.flags import parse_flags
 from cellbrain.sim.calibrate import calibrate_layout
-from cellbrain.sim.camera_perception import CameraPerception
 from cellbrain.sim.layout import load_layout
 from cellbrain.sim.operator import Operator, profile
 from cellbrain.sim.render import Realism, SceneRenderer
 from cellbrain.sim.scoring import PerceptionScore
 from cellbrain.sim.world import SimWorld
+from cellbrain.vision.perception import CameraPerception
 
 
-class OnlyRender:
-    """The one thing camera perception may hold of the simulation: a way to render a camera."""
+class OnlyFrames:
+    """The one thing camera perception may hold of the simulation: a source of frames (and, as
+    any source may, the cameras it has; the renderer also takes focus hints)."""
 
     def __init__(self, renderer: SceneRenderer) -> None:
-        self._render = renderer.render
+        self._read, self._focus = renderer.read, renderer.focus
+        self.cameras = renderer.cameras
 
-    def render(self, camera):
-        return self._render(camera)
+    def read(self):
+        return self._read()
+
+    def focus(self, camera, windows, overview):
+        self._focus(camera, windows, overview)
 
 
 def rig(world, flag="Peru", realism=None, rng=None):
@@ -36,7 +41,7 @@ def rig(world, flag="Peru", realism=None, rng=None):
         lambda: "",
         lambda: (0.0, 0.0, 0.5),
     )
-    renderer = OnlyRender(SceneRenderer(world, realism, rng))
+    renderer = OnlyFrames(SceneRenderer(world, realism, rng))
     return op, CameraPerception(world.layout, world.flags, renderer)
 
 
@@ -56,17 +61,17 @@ def test_every_block_of_the_default_palette_is_detected(world):
     assert {b.color for b in cam.last_blobs} == set(world.flags.inventory)
 
 
-def test_camera_perception_holds_nothing_of_the_simulation_but_a_renderer(world):
+def test_camera_perception_holds_nothing_of_the_simulation_but_a_frame_source(world):
     import inspect
 
     from cellbrain.sim.perception import OraclePerception
 
-    assert list(inspect.signature(CameraPerception).parameters) == ["layout", "flags", "renderer"]
+    assert list(inspect.signature(CameraPerception).parameters) == ["layout", "flags", "source"]
     _op, cam = rig(world)
     cam.observe(0.0)
     forbidden = (SimWorld, Operator, OraclePerception, SceneRenderer)
     held = [name for name, value in vars(cam).items() if isinstance(value, forbidden)]
-    assert held == [] and isinstance(cam.renderer, OnlyRender)
+    assert held == [] and isinstance(cam.source, OnlyFrames)
 
 
 def test_the_stock_belief_starts_from_the_first_frames(world):
@@ -108,7 +113,7 @@ def test_new_colour_names_after_calibration():
     )
     layout = load_layout()
     cal = calibrate_layout(layout, fs)
-    layout = dataclasses.replace(layout, hsv=cal.hsv, table_rgb=cal.table)
+    layout = dataclasses.replace(layout, perception=cal.colours)
     world = SimWorld(layout, fs)
     world.setup()
     try:
@@ -120,8 +125,10 @@ def test_new_colour_names_after_calibration():
         world.close()
 
 
-def test_missing_ranges_are_a_clear_error(flags):
-    layout = dataclasses.replace(load_layout(), hsv={})
+def test_missing_colours_are_a_clear_error(flags):
+    from cellbrain.vision.description import ColourCalibration
+
+    layout = dataclasses.replace(load_layout(), perception=ColourCalibration())
     world = SimWorld(layout, flags)
     world.setup()
     try:
@@ -206,8 +213,9 @@ def test_block_in_hand_colour(world):
 
 
 def test_white_balance_undoes_the_rooms_light(world):
-    """Under a changed light the raw colours leave their ranges; balanced on the table they are back."""
-    import cv2
+    """Under a changed light the raw colours leave their calibration; balanced on the table they
+    are back."""
+    from cellbrain.vision.colour_model import apply_gains, denoise, table_gains
 
     for seed in range(4):
         realism, rng = Realism.parse("lighting,noise"), np.random.default_rng(seed)
@@ -215,14 +223,18 @@ def test_white_balance_undoes_the_rooms_light(world):
         obs, report = scored(world, op, cam)
         assert report["block_detection_f1"] == 1.0 and obs.stock == dict(world.flags.inventory), seed
     u, v = cam._slot_px["white#1"]
-    broken = []
+    u0, v0 = cam.stock_view.window[:2]
+    white = cam.index["white"]
+    broken, fixed = [], []
     for seed in range(4):
-        raw, _ = SceneRenderer(world, Realism(lighting=True), np.random.default_rng(seed)).render(
-            cam.stock_cam
-        )
-        hsv = cv2.cvtColor(raw, cv2.COLOR_RGB2HSV)
-        broken.append(not cam.ranges["white"].mask(hsv[v - 1 : v + 2, u - 1 : u + 2]).all())
-    assert any(broken)  # without the balance, some of these lights put white out of its range
+        frame = SceneRenderer(world, Realism(lighting=True), np.random.default_rng(seed)).frame("top")
+        rgb = denoise(frame.rgb)
+        patch = (slice(v0 + v - 1, v0 + v + 2), slice(u0 + u - 1, u0 + u + 2))
+        broken.append(not (cam.model.classify(rgb[patch]) == white).all())
+        gains = table_gains(rgb, cam.top.heights(frame.depth), cam.reference)
+        fixed.append(bool((cam.model.classify(apply_gains(rgb, gains)[patch]) == white).all()))
+    assert any(broken)  # without the balance, some of these lights take white for another colour
+    assert all(fixed)
 
 
 def test_realism_parse_rejects_unknown_options():
@@ -259,7 +271,8 @@ def test_calibrate_cli_writes_ranges_and_keeps_the_rest(tmp_path):
     assert proc.returncode == 0, proc.stderr
     text = layout.read_text()
     assert text.startswith(stripped) and "perception:" in text
-    assert load_layout(layout).hsv == load_layout().hsv
+    assert load_layout(layout).perception.method == "lab"
+    assert set(load_layout(layout).perception.lab) == set(load_layout().perception.lab)
 
 
 def test_calibrate_cli_fails_clearly_for_inseparable_colours(tmp_path):
@@ -272,7 +285,7 @@ def test_calibrate_cli_fails_clearly_for_inseparable_colours(tmp_path):
     text = (
         asset("sim", "cell.yaml")
         .read_text()
-        .replace("orange: [0.95, 0.45, 0.05]", "orange: [0.80, 0.09, 0.08]")
+        .replace("orange: [0.95, 0.45, 0.05]", "orange: [0.80, 0.085, 0.08]")
     )
     layout.write_text(text)
     proc = subprocess.run(
@@ -282,7 +295,7 @@ def test_calibrate_cli_fails_clearly_for_inseparable_colours(tmp_path):
     )
     assert proc.returncode == 2
     first = proc.stderr.splitlines()[0]
-    assert first.startswith(f"{layout}:1:1: colours 'red' and 'orange' cannot be separated")
+    assert first.startswith(f"{layout}:1:1: colours 'red' and 'orange' overlap: ")
     assert "Traceback" not in proc.stderr
     assert layout.read_text() == text  # nothing written
 
@@ -362,7 +375,7 @@ def test_black_blue_and_gold_calibrate_and_complete_with_the_camera(tmp_path, wr
     proc = subprocess.run([*cmd, "--flags", str(flags_path)], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     layout = load_layout(layout_path)
-    assert layout.hsv["black"].hi[2] < 100 and layout.hsv["black"].hi[1] == 255  # by value, any hue
+    assert layout.perception.lab["black"].centre[0] < 10  # dark: told by lightness
     fs = load_flags(flags_path)
     config = SimConfig(flags=fs, rules=None, policy="oracle", perception="camera", layout=layout)
     with Simulation(config) as sim:
@@ -405,4 +418,5 @@ def test_calibrate_never_edits_the_packaged_layout(tmp_path):
     proc = subprocess.run([*base, "--out", str(out)], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert asset("sim", "cell.yaml").read_text() == packaged
-    assert load_layout(out).hsv == load_layout().hsv and load_layout(out).table_rgb is not None
+    assert load_layout(out).perception.lab.keys() == load_layout().perception.lab.keys()
+    assert load_layout(out).table_rgb is not None

@@ -3,38 +3,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cellbrain.vision.camera import Camera, CameraSpec
 from cellbrain.vision.colors import HsvRange, calibrate, fit_range
 from cellbrain.vision.hover import HoverDetector, Pool, SideDetector
-
-SPEC = CameraSpec((0.4, 0.2, 3.0), (0.4, 0.2, 0.0), (-1, 0, 0), 40, 320, 240, 1.0, 4.0)
-
-
-def test_project_unproject_round_trip():
-    cam = Camera(SPEC)
-    pts = np.array([[0.1, 0.3, 0.0], [0.9, -0.4, 0.05], [0.4, 0.2, 0.5]])
-    uv = cam.project(pts)
-    z = SPEC.eye[2] - pts[:, 2]  # looking straight down: optical-axis distance
-    back = cam.unproject(uv[:, 0] - 0.5, uv[:, 1] - 0.5, z)
-    assert np.allclose(back, pts, atol=1e-9)
-    assert cam.project(np.array([[0.4, 0.2, 0.0]]))[0] == pytest.approx([160, 120])
-
-
-def test_matrices_match_pybullet():
-    import pybullet as p
-
-    cam = Camera(SPEC)
-    view = np.array(p.computeViewMatrix(SPEC.eye, SPEC.target, SPEC.up)).reshape(4, 4).T
-    proj = np.array(p.computeProjectionMatrixFOV(SPEC.fov, SPEC.width / SPEC.height, SPEC.near, SPEC.far))
-    assert np.allclose(view, cam.view, atol=1e-6)
-    assert np.allclose(proj.reshape(4, 4).T, cam.proj, atol=1e-6)
-    # focal length for a 40 degree vertical field of view at 240 rows
-    assert cam.fx == pytest.approx(120 / np.tan(np.radians(20)))
-
-
-def test_depth_buffer_to_metres():
-    cam = Camera(SPEC)
-    assert cam.depth_to_metres(np.array([0.0, 1.0])) == pytest.approx([SPEC.near, SPEC.far])
 
 
 def test_hue_wrap_for_red():
@@ -99,36 +69,6 @@ def test_pool_with_hold_keeps_an_item_through_one_missed_frame():
     assert pool.update(frozenset()) == {a}  # still in the window of 3
     assert pool.update(frozenset()) == set()  # gone from the window: dropped
     assert pool.update(frozenset({a})) == set()  # 1 of 3 is not enough to come back
-
-
-def test_a_crop_sees_the_same_pixels_and_points_as_the_full_camera():
-    cam = Camera(SPEC)
-    crop = cam.crop(40, 30, 140, 110)
-    assert (crop.width, crop.height) == (100, 80)
-    pts = np.array([[0.3, 0.25, 0.0], [0.5, 0.1, 0.05]])
-    assert np.allclose(crop.project(pts), cam.project(pts) - [40, 30], atol=1e-9)
-    assert np.allclose(crop.rays, cam.rays[30:110, 40:140], atol=1e-12)
-    assert crop.fx == pytest.approx(cam.fx)
-    with pytest.raises(ValueError, match=r"crop \(300, 0, 400, 10\) is not inside the 320x240 image"):
-        cam.crop(300, 0, 400, 10)
-
-
-def test_a_rendered_crop_is_the_full_frame_cut_out():
-    import pybullet as p
-
-    client = p.connect(p.DIRECT)
-    try:
-        box = p.createVisualShape(
-            p.GEOM_BOX, halfExtents=(0.2, 0.1, 0.05), rgbaColor=(0.8, 0.1, 0.1, 1), physicsClientId=client
-        )
-        p.createMultiBody(0, -1, box, basePosition=(0.4, 0.2, 0.05), physicsClientId=client)
-        cam = Camera(SPEC)
-        full, depth = cam.render(p, client)
-        part, part_depth = cam.crop(100, 80, 220, 160).render(p, client)
-        assert np.array_equal(part, full[80:160, 100:220])
-        assert np.allclose(part_depth, depth[80:160, 100:220], atol=1e-5)
-    finally:
-        p.disconnect(client)
 
 
 @pytest.mark.parametrize(
