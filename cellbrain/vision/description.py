@@ -116,6 +116,8 @@ def _pinhole(
             distortion = numbers(dist, n, problems, "'distortion'") or ()
     rot = v.get("rotation")
     rows = rot.value if rot is not None and isinstance(rot.value, list) and len(rot.value) == 3 else None
+    if rows is not None and not all(isinstance(r.value, list) for r in rows):
+        rows = None
     matrix = None
     if rot is not None:
         parsed = [numbers(r, 3, problems, "a row of 'rotation'") for r in rows] if rows else None

@@ -1,0 +1,101 @@
+"""Recorded frames: written as a source delivers them, read back bit for bit."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from cellbrain.errors import CellbrainError, ConfigError
+from cellbrain.layout import load_layout
+from cellbrain.vision.frames import DEPTH_UNIT, Frame, depth_metres, depth_units
+from cellbrain.vision.recording import FrameWriter, RecordedFrames, RecordingSource
+
+
+class Scripted:
+    """A source of made-up frames (what a camera would deliver)."""
+
+    def __init__(self, cameras, n):
+        self.cameras, self.n, self.focused = cameras, n, []
+        self.rng = np.random.default_rng(0)
+
+    def focus(self, camera, windows, overview):
+        self.focused.append((camera, overview))
+
+    def read(self):
+        if self.n == 0:
+            return None
+        self.n -= 1
+        out = {}
+        for name, cam in self.cameras.items():
+            rgb = self.rng.integers(0, 256, (cam.height, cam.width, 3), dtype=np.uint8)
+            depth = depth_metres(depth_units(self.rng.uniform(cam.near, cam.far, (cam.height, cam.width))))
+            out[name] = Frame(rgb, depth, cam, 0.1 * (3 - self.n))
+        return out
+
+
+def test_depth_units_keep_a_tenth_of_a_millimetre_and_mark_the_unknown():
+    d = np.array([0.0, 0.00004, 1.23456, np.nan, np.inf, 7.0])
+    units = depth_units(d)
+    assert units.tolist() == [0, 0, 12346, 0, 0, 65535]
+    assert depth_metres(units)[2] == pytest.approx(1.2346, abs=DEPTH_UNIT / 2)
+    q = depth_metres(depth_units(np.array([2.71828])))
+    assert np.array_equal(depth_metres(depth_units(q)), q)  # quantised once, stable after
+
+
+def test_frames_written_while_read_come_back_identical(tmp_path):
+    cameras = dict(load_layout().cameras)
+    source = Scripted(cameras, 3)
+    writer = FrameWriter(tmp_path / "rec", cameras)
+    recording = RecordingSource(source, writer)
+    recording.focus("top", [(0, 0, 10, 10)], 4)
+    live = [recording.read() for _ in range(3)]
+    assert recording.read() is None and source.focused == [("top", 4)]
+    writer.close()
+    replay = RecordedFrames(tmp_path / "rec")
+    assert replay.cameras == cameras
+    for captured in live:
+        back = replay.read()
+        assert back.keys() == captured.keys()
+        for name, frame in captured.items():
+            assert np.array_equal(back[name].rgb, frame.rgb)
+            assert np.array_equal(back[name].depth, frame.depth)
+            assert back[name].t == frame.t and back[name].camera == frame.camera
+    assert replay.read() is None
+
+
+def test_a_folder_that_is_not_a_recording_says_how_to_make_one(tmp_path):
+    with pytest.raises(CellbrainError) as info:
+        RecordedFrames(tmp_path).read()
+    assert str(info.value) == (
+        f"{tmp_path}: not a folder of recorded frames (no cameras.yaml); record one with "
+        "`cellbrain simulate --perception camera --record DIR --frames`"
+    )
+
+
+def test_a_broken_index_line_is_reported_at_its_place(tmp_path):
+    cameras = dict(load_layout().cameras)
+    writer = FrameWriter(tmp_path, cameras)
+    writer.write(Scripted(cameras, 1).read())
+    writer.close()
+    with (tmp_path / "frames.jsonl").open("a") as f:
+        f.write('{"seq": 2, "t": {"side": 0.2}}\n')
+    replay = RecordedFrames(tmp_path)
+    replay.read()
+    with pytest.raises(ConfigError) as info:
+        replay.read()
+    assert str(info.value) == f"{tmp_path / 'frames.jsonl'}:2:1: camera 'side' is not in cameras.yaml"
+
+
+def test_a_frame_of_the_wrong_size_is_refused(tmp_path):
+    import cv2
+
+    cameras = dict(load_layout().cameras)
+    writer = FrameWriter(tmp_path, cameras)
+    writer.write(Scripted(cameras, 1).read())
+    writer.close()
+    cv2.imwrite(str(tmp_path / "top" / "000001.png"), np.zeros((10, 10, 3), np.uint8))
+    with pytest.raises(CellbrainError, match=r"000001.png: expected a 640x480 image, found 10x10"):
+        RecordedFrames(tmp_path).read()
+    assert json.loads((tmp_path / "frames.jsonl").read_text())["seq"] == 1
