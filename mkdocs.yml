@@ -15,6 +15,7 @@ nav:
       - Comparing policies at scale: tutorials/sweeps.md
   - Safety and the decision loop: loop.md
   - 'Anticipation: bounds, intent, pre-positioning': anticipation.md
+  - Camera perception on any camera: perception.md
   - Grasp recognition for new operators: grasp.md
   - Fault injection: faults.md
   - From simulation to your robot: real_cell.md

@@ -107,3 +107,26 @@ def test_each_layer_imports_only_below_it():
 
 def test_the_checker_finds_a_cycle():
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+def test_camera_perception_reaches_nothing_of_the_simulator():
+    """Frames from any source: the vision pipeline and its sources import no simulator module,
+    directly or through others, and importing them loads no pybullet."""
+    import subprocess
+    import sys
+
+    graph = _graph()
+    roots = [m for m in graph if m.startswith("cellbrain.vision")]
+    seen, todo = set(), list(roots)
+    while todo:
+        m = todo.pop()
+        if m not in seen:
+            seen.add(m)
+            todo += graph[m]
+    assert sorted(m for m in seen if m.startswith(APPLICATIONS)) == []
+    code = (
+        "import sys, cellbrain.vision.perception, cellbrain.vision.sources, cellbrain.vision.recording; "
+        "print(sorted(m for m in sys.modules if m.startswith(('pybullet', 'cellbrain.sim'))))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"

@@ -44,6 +44,16 @@ def add_parser(sub: Any, add_cell_options: Callable[[argparse.ArgumentParser], N
         metavar="S",
         help="a hand seen longer ago than S s, or perception late, is unknown (default 0.5)",
     )
+    p.add_argument(
+        "--source",
+        metavar="SOURCE",
+        help="--arm ur --perception camera: the camera (opencv:N, realsense or a video file)",
+    )
+    p.add_argument(
+        "--camera",
+        metavar="FILE",
+        help="with --source: the camera's intrinsics and pose (default: the layout's)",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as one JSON document")
     p.set_defaults(func=cmd_run)
 
@@ -125,8 +135,15 @@ def _live(args: argparse.Namespace, config: Any, budget: float) -> Any:
 
     activate(config.plugins)
     factories = config.perception_factories()
+    clock = WallClock()
     if config.perception == "none":
         perception: Any = NoPerception()
+    elif config.perception == "camera":
+        from ..vision.perception import CameraPerception
+
+        perception = CameraPerception(
+            config.layout, config.flags, camera_source(args, config.layout, clock.now)
+        )
     elif config.perception in factories:
         perception = factories[config.perception](
             world=None, operator=None, oracle=None, rng=np.random.default_rng(args.seed)
@@ -143,7 +160,7 @@ def _live(args: argparse.Namespace, config: Any, budget: float) -> Any:
         engine=Engine(policy, extra_rules=config.extra_rules(), backend=config.engine),
         machine=config.machine(arm, config.layout.workspace(config.flags)),
         perception=perception,
-        clock=WallClock(),
+        clock=clock,
         monitor=SeparationMonitor(config.layout.safety),
     )
     return LiveCell(
@@ -155,6 +172,20 @@ def _live(args: argparse.Namespace, config: Any, budget: float) -> Any:
         timeout=args.perception_timeout,
         on_close=arm.close,
     )
+
+
+def camera_source(args: argparse.Namespace, layout: Any, clock: Any) -> Any:
+    """The real camera ``--source`` names, described by ``--camera FILE`` or the layout's top camera."""
+    from ..vision.description import load_cameras
+    from ..vision.sources import open_source
+
+    camera = layout.cameras.get("top")
+    if args.camera:
+        cams = load_cameras(args.camera)
+        if "top" not in cams:
+            raise CellbrainError(f"{args.camera}: the camera file needs a camera named 'top'")
+        camera = cams["top"]
+    return open_source(args.source, camera, clock=clock)
 
 
 def _table(doc: dict[str, Any]) -> str:
@@ -198,10 +229,18 @@ def cmd_run(args: argparse.Namespace) -> int:
         )
     if args.perception is None:
         args.perception = "oracle" if args.arm == "sim" else "none"
-    elif args.arm == "ur" and args.perception in ("oracle", "camera"):
+    elif args.arm == "ur" and args.perception == "oracle":
         raise CellbrainError(
-            f"--perception {args.perception} sees the simulated cell; with --arm ur give "
-            "--perception none or a plugin's perception"
+            "--perception oracle sees the simulated cell; with --arm ur give --perception none, "
+            "camera (with --source) or a plugin's perception"
+        )
+    if args.arm == "ur" and args.perception == "camera" and not args.source:
+        raise CellbrainError(
+            "--perception camera with --arm ur needs --source opencv:N|realsense|VIDEO (and --camera FILE)"
+        )
+    if args.source and not (args.arm == "ur" and args.perception == "camera"):
+        raise CellbrainError(
+            "--source applies to --arm ur --perception camera (the rehearsal renders its frames)"
         )
     if args.watch:
         watched_files(args)  # a missing file is bad input before anything starts

@@ -17,6 +17,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import _yaml
+from ..errors import CellbrainError
 from ..files import write_atomic
 from ..flags import FlagSet
 from ..layout import Layout
@@ -97,8 +99,20 @@ def calibrate_layout(layout: Layout, flags: FlagSet, method: str = "lab") -> Cal
     if method == "hsv":
         hsv_px = {k: _hsv(v) for k, v in typical.items()}
         return Calibration(ColourCalibration("hsv", {}, colors.calibrate(hsv_px, path=layout.source), table))
-    found, pairs = lab.calibrate(spread, path=layout.source)
+    found, pairs = lab.calibrate(spread, path=layout.source, positions=palette_positions(layout.source))
     return Calibration(ColourCalibration("lab", found, {}, table), pairs)
+
+
+def palette_positions(path: str) -> dict[str, tuple[int, int]]:
+    """(line, column) of each colour the layout file's ``palette`` defines, to point at."""
+    try:
+        root = _yaml.load(path)
+    except (OSError, CellbrainError):
+        return {}
+    palette = root.value.get("palette") if root is not None and isinstance(root.value, dict) else None
+    if palette is None or not isinstance(palette.value, dict):
+        return {}
+    return dict(palette.key_pos)
 
 
 def _hsv(rgb: NDArray[Any]) -> NDArray[Any]:

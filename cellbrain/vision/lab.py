@@ -156,17 +156,19 @@ def separations(colours: Mapping[str, LabColour], samples: Mapping[str, Image]) 
 
 
 def calibrate(
-    samples: Mapping[str, Image], path: str = "<calibration>"
+    samples: Mapping[str, Image],
+    path: str = "<calibration>",
+    positions: Mapping[str, tuple[int, int]] | None = None,
 ) -> tuple[dict[str, LabColour], list[PairSeparation]]:
     """Colours from RGB pixel samples and every pair's separation; a ``ConfigError`` naming
-    each pair that overlaps (more than ``MAX_OVERLAP`` of one's pixels taken for the other)."""
+    each pair that overlaps (more than ``MAX_OVERLAP`` of one's pixels taken for the other), at
+    the ``positions`` (line, column) of the first colour's definition when given."""
     colours = fit(samples)
     pairs = separations(colours, samples)
     problems = [
         Problem(
             path,
-            1,
-            1,
+            *(positions or {}).get(p.a, (1, 1)),
             f"colours {p.a!r} and {p.b!r} overlap: {p.overlap:.1%} of {p.a!r} pixels are taken for {p.b!r} "
             f"(ΔE between them {p.delta_e:.1f}, at most {MAX_OVERLAP:.0%} allowed); make them differ more "
             "in the palette, or light the cell more evenly",

@@ -11,6 +11,7 @@ RealSense reports its own intrinsics and takes only its pose from there.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -22,13 +23,18 @@ from .camera import PinholeCamera
 from .frames import Capture, Frame
 from .recording import RecordedFrames
 
+Clock = Callable[[], float]
+
 
 class OpenCVSource:
-    """Frames of a video file (capture time from its timestamps) or a camera device (the
-    monotonic clock) through ``cv2.VideoCapture``; one camera, named ``name``."""
+    """Frames of a video file (capture time from its timestamps) or a camera device (``clock``
+    at capture: give the cell's clock so that the hand's capture time is on it; default the
+    monotonic seconds since the first frame) through ``cv2.VideoCapture``; one camera, ``name``."""
 
-    def __init__(self, target: str | int, camera: PinholeCamera, name: str = "top") -> None:
-        self.target, self.camera, self.name = target, camera, name
+    def __init__(
+        self, target: str | int, camera: PinholeCamera, name: str = "top", clock: Clock | None = None
+    ) -> None:
+        self.target, self.camera, self.name, self.clock = target, camera, name, clock
         self._cap: Any = None
         self._t0: float | None = None
 
@@ -60,7 +66,9 @@ class OpenCVSource:
                 f"{self.camera.width}x{self.camera.height}; give the camera file that matches it "
                 "(--camera FILE)"
             )
-        if isinstance(self.target, int):
+        if isinstance(self.target, int) and self.clock is not None:
+            t = self.clock()
+        elif isinstance(self.target, int):
             now = time.monotonic()
             self._t0 = now if self._t0 is None else self._t0
             t = now - self._t0
@@ -89,10 +97,17 @@ def import_realsense() -> Any:
 
 class RealSenseSource:
     """Aligned colour and depth from a RealSense (``pyrealsense2``): intrinsics and depth scale
-    from the device, the pose from ``camera`` (a camera file or the layout)."""
+    from the device, the pose from ``camera`` (a camera file or the layout); capture times on
+    ``clock`` when given (the cell's), else the device's clock from the first frame."""
 
-    def __init__(self, camera: PinholeCamera, size: tuple[int, int] = (640, 480), fps: int = 30) -> None:
-        self.pose, self.size, self.fps = camera, size, fps
+    def __init__(
+        self,
+        camera: PinholeCamera,
+        size: tuple[int, int] = (640, 480),
+        fps: int = 30,
+        clock: Clock | None = None,
+    ) -> None:
+        self.pose, self.size, self.fps, self.clock = camera, size, fps, clock
         self._rs: Any = None
         self._pipeline: Any = None
         self._align: Any = None
@@ -145,7 +160,8 @@ class RealSenseSource:
         metres = (np.asanyarray(depth.get_data()).astype(np.float32) * np.float32(self._scale)).astype(
             np.float32
         )
-        return {"top": Frame(rgb, metres, self._camera, stamp - self._t0)}
+        t = self.clock() if self.clock is not None else stamp - self._t0
+        return {"top": Frame(rgb, metres, self._camera, t)}
 
     def close(self) -> None:
         if self._pipeline is not None:
@@ -153,10 +169,10 @@ class RealSenseSource:
             self._pipeline = None
 
 
-def open_source(spec: str, camera: PinholeCamera | None) -> Any:
+def open_source(spec: str, camera: PinholeCamera | None, clock: Clock | None = None) -> Any:
     """The source ``perception run --source`` names: a folder of recorded frames, ``opencv:N``
     (camera device N), ``realsense``, or a video file. ``camera`` describes a colour camera's
-    intrinsics and pose (and a RealSense's pose)."""
+    intrinsics and pose (and a RealSense's pose); live cameras stamp frames with ``clock``."""
     if spec == "realsense":
         import_realsense()
         if camera is None:
@@ -164,7 +180,7 @@ def open_source(spec: str, camera: PinholeCamera | None) -> Any:
                 "--source realsense needs the camera's pose: give --camera FILE or a layout with a "
                 "'top' camera"
             )
-        return RealSenseSource(camera)
+        return RealSenseSource(camera, clock=clock)
     path = Path(spec)
     if path.is_dir():
         return RecordedFrames(path)
@@ -182,4 +198,4 @@ def open_source(spec: str, camera: PinholeCamera | None) -> Any:
         )
     if camera is None:
         raise CellbrainError(f"--source {spec}: a colour camera needs its description: give --camera FILE")
-    return OpenCVSource(target, camera)
+    return OpenCVSource(target, camera, clock=clock if isinstance(target, int) else None)

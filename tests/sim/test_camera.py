@@ -295,7 +295,8 @@ def test_calibrate_cli_fails_clearly_for_inseparable_colours(tmp_path):
     )
     assert proc.returncode == 2
     first = proc.stderr.splitlines()[0]
-    assert first.startswith(f"{layout}:1:1: colours 'red' and 'orange' overlap: ")
+    line = text[: text.index("  red: [")].count("\n") + 1  # at the palette's colour
+    assert first.startswith(f"{layout}:{line}:3: colours 'red' and 'orange' overlap: ")
     assert "Traceback" not in proc.stderr
     assert layout.read_text() == text  # nothing written
 
@@ -353,14 +354,16 @@ def test_cli_camera_episodes_meet_the_quality_bar():
         assert doc["summary"]["perception"][key] >= 0.95, key
 
 
-FLAGS_BLACK_BLUE_GOLD = """inventory: {black: 1, red: 1, gold: 1, blue: 1, white: 1}
+FLAGS_GOLD_YELLOW = """inventory: {black: 1, red: 1, gold: 1, yellow: 1, blue: 1, white: 1}
 flags:
   Germany: [black, red, gold]
   Estonia: [blue, black, white]
+  Colombia: [yellow, blue, red]
 """
 
 
-def test_black_blue_and_gold_calibrate_and_complete_with_the_camera(tmp_path, write):
+@pytest.mark.parametrize(("realism", "target"), [(None, "Germany"), ("lighting,noise,occlusion", "Colombia")])
+def test_gold_yellow_black_and_blue_calibrate_and_complete_with_the_camera(tmp_path, write, realism, target):
     import subprocess
     import sys
 
@@ -368,20 +371,23 @@ def test_black_blue_and_gold_calibrate_and_complete_with_the_camera(tmp_path, wr
     from cellbrain.flags import load_flags
     from cellbrain.sim import SimConfig, Simulation
 
-    flags_path = write("flags.yaml", FLAGS_BLACK_BLUE_GOLD)
+    flags_path = write("flags.yaml", FLAGS_GOLD_YELLOW)
     layout_path = tmp_path / "cell.yaml"
-    layout_path.write_text(asset("sim", "cell.yaml").read_text())
-    cmd = [sys.executable, "-m", "cellbrain", "perception", "calibrate", "--layout", str(layout_path)]
+    cmd = [sys.executable, "-m", "cellbrain", "perception", "calibrate", "--out", str(layout_path)]
     proc = subprocess.run([*cmd, "--flags", str(flags_path)], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
+    assert asset("sim", "cell.yaml").read_text() != layout_path.read_text()  # a calibrated copy
     layout = load_layout(layout_path)
+    assert {"gold", "yellow", "black", "blue"} <= set(layout.perception.lab)
     assert layout.perception.lab["black"].centre[0] < 10  # dark: told by lightness
     fs = load_flags(flags_path)
-    config = SimConfig(flags=fs, rules=None, policy="oracle", perception="camera", layout=layout)
+    config = SimConfig(
+        flags=fs, rules=None, policy="oracle", perception="camera", layout=layout, realism=realism
+    )
     with Simulation(config) as sim:
-        m = sim.run_episode(0, 3, target="Germany")
+        m = sim.run_episode(0, 3, target=target)
     assert m["completed"], m["failure"]
-    assert m["built"] == ["black", "red", "gold"]
+    assert m["built"] == list(fs.flag(target).stripes)
     assert m["perception"]["block_detection_f1"] >= 0.95
 
 

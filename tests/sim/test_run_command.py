@@ -103,8 +103,17 @@ def test_sigterm_exits_143():
         (["--host", "h"], "cellbrain: error: --host applies to --arm ur"),
         (
             ["--arm", "ur", "--host", "h", "--perception", "oracle"],
-            "cellbrain: error: --perception oracle sees the simulated cell; with --arm ur give "
-            "--perception none or a plugin's perception",
+            "cellbrain: error: --perception oracle sees the simulated cell; with --arm ur give --perception "
+            "none, camera (with --source) or a plugin's perception",
+        ),
+        (
+            ["--arm", "ur", "--host", "h", "--perception", "camera"],
+            "cellbrain: error: --perception camera with --arm ur needs --source opencv:N|realsense|VIDEO "
+            "(and --camera FILE)",
+        ),
+        (
+            ["--source", "opencv:0"],
+            "cellbrain: error: --source applies to --arm ur --perception camera (the rehearsal renders its frames)",
         ),
         (["--rules", "nowhere.yaml", "--watch"], "cellbrain: error: --watch: nowhere.yaml: no such file"),
     ],

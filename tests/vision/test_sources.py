@@ -121,3 +121,11 @@ def test_a_source_that_is_not_one_says_what_is_expected(spec, message):
     with pytest.raises(CellbrainError) as info:
         open_source(spec, load_layout().cameras["top"])
     assert str(info.value) == message
+
+
+def test_a_live_camera_stamps_its_frames_with_the_cells_clock_and_a_video_with_its_own(video):
+    path, _ = video
+    cam = load_layout().cameras["top"]
+    assert open_source("opencv:3", cam, clock=lambda: 42.0).clock() == 42.0
+    source = open_source(str(path), cam, clock=lambda: 42.0)
+    assert source.clock is None and source.read()["top"].t == 0.0
