@@ -51,6 +51,14 @@ MODULES = (
     "cellbrain.sim.config",
     "cellbrain.sim.episode",
     "cellbrain.sim.summary",
+    "cellbrain.vision.camera",
+    "cellbrain.vision.colour_model",
+    "cellbrain.vision.description",
+    "cellbrain.vision.frames",
+    "cellbrain.vision.lab",
+    "cellbrain.vision.perception",
+    "cellbrain.vision.recording",
+    "cellbrain.vision.sources",
 )
 
 

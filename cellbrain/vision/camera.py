@@ -98,6 +98,7 @@ class PinholeCamera:
 
     @property
     def eye(self) -> Array:
+        """The optical centre in the cell frame (3,)."""
         return np.asarray(self.position, dtype=float)
 
     @cached_property
@@ -176,6 +177,7 @@ class PinholeCamera:
         return out
 
     def pixels_per_metre(self, distance: float) -> float:
+        """Pixels across one metre seen face-on at ``distance`` metres."""
         return self.fy / distance
 
     # -- description --------------------------------------------------------------------

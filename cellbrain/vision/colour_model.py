@@ -48,6 +48,7 @@ def table_gains(
 
 
 def apply_gains(rgb: Image, gains: NDArray[np.float32] | None) -> Image:
+    """``rgb`` with per-channel ``gains`` applied (unchanged when there are none)."""
     if gains is None:
         return rgb
     out: Image = np.clip(rgb * gains, 0, 255).astype(np.uint8)

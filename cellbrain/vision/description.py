@@ -38,10 +38,12 @@ class ColourCalibration:
 
     @property
     def colours(self) -> tuple[str, ...]:
+        """The names of the colours the chosen method has."""
         return tuple(self.lab if self.method == "lab" else self.hsv)
 
 
 def parse_cameras(node: _yaml.Node | None, problems: Problems) -> dict[str, PinholeCamera]:
+    """The ``cameras`` mapping (name -> camera), each problem added to ``problems``."""
     out: dict[str, PinholeCamera] = {}
     if node is None:
         return out
@@ -56,6 +58,7 @@ def parse_cameras(node: _yaml.Node | None, problems: Problems) -> dict[str, Pinh
 
 
 def parse_camera(cam: _yaml.Node, name: str, problems: Problems) -> PinholeCamera | None:
+    """One camera in either form (look-at or calibrated pinhole); ``None`` when it has problems."""
     if not isinstance(cam.value, dict):
         problems.add(cam, f"expected camera {name!r} as a mapping, found {cam.type_name()}")
         return None

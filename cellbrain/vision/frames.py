@@ -64,7 +64,8 @@ class FrameSource(Protocol):
     """Delivers frames; ``cameras`` names the cameras it has and how each is calibrated."""
 
     @property
-    def cameras(self) -> Mapping[str, PinholeCamera]: ...
+    def cameras(self) -> Mapping[str, PinholeCamera]:
+        """The cameras this source has, by name, as calibrated."""
 
     def read(self) -> Capture | None:
         """The next frames (one per camera, a camera that has none this instant left out), or

@@ -39,6 +39,7 @@ class LabColour:
     covariance: Matrix3
 
     def describe(self) -> dict[str, Any]:
+        """The colour as the layout file writes it."""
         return {
             "centre": [round(c, 2) for c in self.centre],
             "covariance": [[round(c, 3) for c in row] for row in self.covariance],
@@ -107,6 +108,7 @@ class LabModel:
         return result
 
     def subset(self, names: list[str] | tuple[str, ...]) -> LabModel:
+        """The model with only ``names`` (those it has)."""
         return LabModel({n: self.colours[n] for n in names if n in self.colours})
 
 
@@ -122,6 +124,7 @@ class PairSeparation:
 
     @property
     def separable(self) -> bool:
+        """Whether few enough of ``a``'s pixels are taken for ``b``."""
         return self.overlap <= MAX_OVERLAP
 
 

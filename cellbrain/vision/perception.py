@@ -67,6 +67,7 @@ class Timing:
     stages: dict[str, float] = field(default_factory=lambda: {"read": 0.0, "segment": 0.0, "events": 0.0})
 
     def report(self) -> dict[str, float]:
+        """Mean milliseconds per tick, in all and per stage."""
         n = max(1, self.ticks)
         return {
             "mean_time_ms": round(1000 * sum(self.stages.values()) / n, 2),
@@ -439,4 +440,5 @@ class CameraPerception:
         return img
 
     def report(self) -> dict[str, float]:
+        """Where the time went (``Timing.report``)."""
         return self.timing.report()

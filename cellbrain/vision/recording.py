@@ -58,6 +58,7 @@ class FrameWriter:
         self._observations: Any = None
 
     def open(self) -> None:
+        """Create the folder, the camera file and the capture list."""
         import cv2  # noqa: F401  (fail before anything is written if OpenCV is missing)
 
         self.folder.mkdir(parents=True, exist_ok=True)
@@ -67,6 +68,7 @@ class FrameWriter:
         self._index = (self.folder / INDEX_FILE).open("w", encoding="utf-8")
 
     def write(self, capture: Capture) -> None:
+        """Write one capture's frames and its line in ``frames.jsonl``."""
         import cv2
 
         if self._index is None:
@@ -90,6 +92,7 @@ class FrameWriter:
         self._observations.flush()
 
     def close(self) -> None:
+        """Close the capture list and the observations."""
         for f in (self._index, self._observations):
             if f is not None:
                 f.close()
@@ -104,14 +107,17 @@ class RecordingSource:
 
     @property
     def cameras(self) -> Mapping[str, PinholeCamera]:
+        """The wrapped source's cameras."""
         return self.source.cameras
 
     def focus(self, camera: str, windows: list[Window], overview: int) -> None:
+        """Pass the hint on to the wrapped source, if it takes one."""
         focus = getattr(self.source, "focus", None)
         if focus is not None:
             focus(camera, windows, overview)
 
     def read(self) -> Capture | None:
+        """The wrapped source's next capture, written first."""
         capture = self.source.read()
         if capture is not None:
             self.writer.write(capture)
@@ -128,6 +134,7 @@ class RecordedFrames:
 
     @property
     def cameras(self) -> dict[str, PinholeCamera]:
+        """The cameras of ``cameras.yaml``."""
         if self._cameras is None:
             path = self.folder / CAMERAS_FILE
             if not path.is_file():
@@ -139,6 +146,7 @@ class RecordedFrames:
         return self._cameras
 
     def read(self) -> Capture | None:
+        """The next capture in ``frames.jsonl``, or ``None`` after the last."""
         cameras = self.cameras
         if self._lines is None:
             index = self.folder / INDEX_FILE

@@ -40,6 +40,7 @@ class OpenCVSource:
 
     @property
     def cameras(self) -> dict[str, PinholeCamera]:
+        """The one camera, as described."""
         return {self.name: self.camera}
 
     def _open(self) -> Any:
@@ -52,6 +53,7 @@ class OpenCVSource:
         return cap
 
     def read(self) -> Capture | None:
+        """The next frame, or ``None`` at the end of a video."""
         import cv2
 
         if self._cap is None:
@@ -78,6 +80,7 @@ class OpenCVSource:
         return {self.name: Frame(rgb, None, self.camera, t)}
 
     def close(self) -> None:
+        """Release the video or device."""
         if self._cap is not None:
             self._cap.release()
             self._cap = None
@@ -117,6 +120,7 @@ class RealSenseSource:
 
     @property
     def cameras(self) -> dict[str, PinholeCamera]:
+        """The camera with the device's intrinsics (starts the device)."""
         if self._camera is None:
             self._start()
         assert self._camera is not None
@@ -147,6 +151,7 @@ class RealSenseSource:
         )
 
     def read(self) -> Capture | None:
+        """The next aligned colour and depth frame."""
         if self._pipeline is None:
             self._start()
         frames = self._align.process(self._pipeline.wait_for_frames())
@@ -164,6 +169,7 @@ class RealSenseSource:
         return {"top": Frame(rgb, metres, self._camera, t)}
 
     def close(self) -> None:
+        """Stop the device."""
         if self._pipeline is not None:
             self._pipeline.stop()
             self._pipeline = None
