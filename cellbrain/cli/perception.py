@@ -22,7 +22,7 @@ def add_parser(sub: Any, parser_class: type[argparse.ArgumentParser]) -> None:
         "calibrate",
         help="calibrate the palette's colours from rendered frames and write them into a layout file",
         description=(
-            "Renders the layout's palette under the calibration light and six random lights with "
+            "Renders the layout's palette under the calibration light and 24 random lights with "
             "sensor noise, fits each colour (lab: its mean and covariance in CIE Lab; hsv: the thesis's "
             "ranges) and measures every pair's overlap; refuses only pairs that overlap. The other "
             "method's section of the layout is kept."
@@ -76,6 +76,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     from ..flags import load_flags
     from ..layout import load_layout
     from ..sim.calibrate import calibrate_layout, render_section, write_colours
+    from ..vision.colour_model import BACKGROUND
 
     if not (args.layout or args.out or args.dry_run):
         raise CellbrainError(
@@ -105,7 +106,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         return 0
     out = Path(args.out) if args.out else path
     write_colours(path, kept, out)
-    print(f"wrote {args.method} colours for {len(kept.colours)} colours to {out}", file=sys.stderr)
+    colours = [c for c in kept.colours if not c.startswith(BACKGROUND)]
+    print(f"wrote {args.method} colours for {len(colours)} colours to {out}", file=sys.stderr)
     return 0
 
 

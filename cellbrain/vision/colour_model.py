@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 Image = NDArray[Any]
 TABLE_BAND = 0.004  # |height| (m) of a pixel that shows the table top
 SKIN = "skin"  # the calibrated colour of the operator's hand
+BACKGROUND = "background."  # calibrated classes that are never a colour (table, mats, clothes)
 
 
 class ColourModel(Protocol):

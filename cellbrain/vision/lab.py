@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ConfigError, Problem
+from .colour_model import BACKGROUND
 
 Image = NDArray[Any]
 Matrix3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
@@ -124,8 +125,9 @@ class PairSeparation:
 
     @property
     def separable(self) -> bool:
-        """Whether few enough of ``a``'s pixels are taken for ``b``."""
-        return self.overlap <= MAX_OVERLAP
+        """Whether few enough of ``a``'s pixels are taken for ``b`` (a colour's pixels taken for
+        a background class are lost, not confused with another colour: such a pair only reports)."""
+        return self.overlap <= MAX_OVERLAP or self.a.startswith(BACKGROUND) or self.b.startswith(BACKGROUND)
 
 
 def fit(samples: Mapping[str, Image]) -> dict[str, LabColour]:
@@ -143,14 +145,15 @@ def fit(samples: Mapping[str, Image]) -> dict[str, LabColour]:
 
 
 def separations(colours: Mapping[str, LabColour], samples: Mapping[str, Image]) -> list[PairSeparation]:
-    """Every ordered pair's separation, worst first."""
+    """Every ordered pair's separation, worst first (two background classes are no pair: being
+    taken for one another does not matter)."""
     model = LabModel(colours)
     index = {n: i for i, n in enumerate(model.names)}
     out = []
     for a, px in samples.items():
         labels = model.classify(np.asarray(px).reshape(-1, 1, 3))[:, 0]
         for b in model.names:
-            if a == b:
+            if a == b or (a.startswith(BACKGROUND) and b.startswith(BACKGROUND)):
                 continue
             share = float(np.mean(labels == index[b]))
             de = float(np.linalg.norm(np.subtract(colours[a].centre, colours[b].centre)))

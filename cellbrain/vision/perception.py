@@ -52,6 +52,8 @@ FRONT_SCALE = 2  # the front camera at half: a held block is still ~8 px
 MIN_BLOCK_FRACTION = 0.15  # of a block's top face: a block half hidden by the arm is still seen
 HAND_MIN_PX = 5  # overview pixels of the smallest hand (a 9 cm hand is ~12)
 NEAR_MIN_PX = 8  # full-resolution skin pixels next to a signal block that mean a hand is there
+FRONT_HAND_MIN_PX = 6  # front-camera pixels (half resolution) of the smallest hand it may see
+HELD_FRAMES = 3  # the block in the hand: the colour seen in most of these last frames
 MARGIN_PX = 14  # around crops: a hand next to a signal block is seen, blocks are never cut
 
 
@@ -171,6 +173,7 @@ class CameraPerception:
         self._seq = 0
         self._focused = False
         self.hand_position: tuple[float, float, float] | None = None
+        self._held: list[str | None] = []  # the block in the hand, last frames
         self.hand_t: float | None = None
         self.detections: list[tuple[float, str]] = []  # (t, colour) of every hover reported
         self.last_seen: set[tuple[str, str]] = set()
@@ -265,7 +268,11 @@ class CameraPerception:
         intent = self.intent.update(now, self.hand_position)
         hovers = self._hovers(now, *signal)
         user_side = self._side(points)
-        in_hand = self._in_hand(capture)
+        held = self._in_hand(capture)
+        self._held = [*self._held[-(HELD_FRAMES - 1) :], held]
+        # a block in the hand is one seen in most of the last frames: noise, or a glimpse of
+        # something behind the hand, does not start a flag
+        in_hand = held if held is not None and self._held.count(held) > HELD_FRAMES // 2 else None
         t3 = time.perf_counter()
         tm.stages["read"] += t1 - t0
         tm.stages["segment"] += t2 - t1
@@ -329,6 +336,7 @@ class CameraPerception:
     def _hand(
         self, labels: NDArray[np.int16], points: NDArray[np.float64] | None
     ) -> tuple[float, float, float] | None:
+        """The largest skin-coloured blob at a hand's heights, if it is big enough to be a hand."""
         mask = self._skin(labels, None if points is None else points[..., 2])
         n, components, stats, centroids = cv2.connectedComponentsWithStats(mask.astype(np.uint8))
         if n < 2:
@@ -372,22 +380,29 @@ class CameraPerception:
         frame = capture["front"].scaled(FRONT_SCALE)
         labels = self.model.classify(apply_gains(denoise(frame.rgb), self.gains))
         depth = frame.depth
-        # the table's brown is close to skin: only what stands above the table
-        above = None if depth is None else self.front.heights(depth) > 0.06
+        # the table's brown is close to skin: only what stands above the table, and only real
+        # surfaces (a pixel at the far end of the depth range returned nothing)
+        above = None
+        if depth is not None:
+            surface = (depth > 0) & (depth < self.front.far * 0.99)
+            above = surface & (self.front.heights(depth) > 0.06)
         skin = (labels == self.index[SKIN]) & (above if above is not None else True)
         n, components, stats, centroids = cv2.connectedComponentsWithStats(skin.astype(np.uint8))
         if n < 2:
             return None
         i = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+        if stats[i, cv2.CC_STAT_AREA] < FRONT_HAND_MIN_PX:
+            return None  # specks are not a hand
         u, v = centroids[i]
         r = int(max(stats[i, cv2.CC_STAT_WIDTH], stats[i, cv2.CC_STAT_HEIGHT]) * 1.6) + 2
         u0, v0 = max(0, int(u) - r), max(0, int(v) - r)
         window = (slice(v0, int(v) + 2 * r), slice(u0, int(u) + r))
         crop = labels[window]
         near: NDArray[np.bool_] | bool = True
-        if depth is not None:
+        if depth is not None and above is not None:
             hand_dist = float(np.median(depth[components == i]))
-            near = np.abs(depth[window] - hand_dist) < 0.12  # at the hand, not behind it
+            # at the hand, not behind it, and off the table (a mat or a block lying there)
+            near = (np.abs(depth[window] - hand_dist) < 0.12) & above[window]
         best, best_area = None, max(3, r // 2)
         for color, index in self.block_colours.items():
             area = int(((crop == index) & near).sum())
