@@ -22,7 +22,7 @@ def add_parser(sub: Any, parser_class: type[argparse.ArgumentParser]) -> None:
         "calibrate",
         help="calibrate the palette's colours from rendered frames and write them into a layout file",
         description=(
-            "Renders the layout's palette under the calibration light and 24 random lights with "
+            "Renders the layout's palette under the calibration light and six random lights with "
             "sensor noise, fits each colour (lab: its mean and covariance in CIE Lab; hsv: the thesis's "
             "ranges) and measures every pair's overlap; refuses only pairs that overlap. The other "
             "method's section of the layout is kept."
@@ -76,7 +76,6 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     from ..flags import load_flags
     from ..layout import load_layout
     from ..sim.calibrate import calibrate_layout, render_section, write_colours
-    from ..vision.colour_model import BACKGROUND
 
     if not (args.layout or args.out or args.dry_run):
         raise CellbrainError(
@@ -106,29 +105,35 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         return 0
     out = Path(args.out) if args.out else path
     write_colours(path, kept, out)
-    colours = [c for c in kept.colours if not c.startswith(BACKGROUND)]
-    print(f"wrote {args.method} colours for {len(colours)} colours to {out}", file=sys.stderr)
+    print(f"wrote {args.method} colours for {len(kept.colours)} colours to {out}", file=sys.stderr)
     return 0
 
 
-def cmd_run(args: argparse.Namespace) -> int:
-    from ..assets import default_flags_path
-    from ..flags import load_flags
-    from ..layout import load_layout
+def camera_source(args: argparse.Namespace, layout: Any, clock: Any = None) -> Any:
+    """The source ``--source`` names, its camera described by ``--camera FILE`` or the layout's
+    ``top`` camera; live cameras stamp their frames with ``clock``."""
     from ..vision.description import load_cameras
-    from ..vision.perception import CameraPerception, EndOfFrames
-    from ..vision.recording import observation_record
     from ..vision.sources import open_source
 
-    layout = load_layout(args.layout)
-    flags = load_flags(args.flags or default_flags_path())
     camera = layout.cameras.get("top")
     if args.camera:
         cams = load_cameras(args.camera)
         if "top" not in cams:
             raise CellbrainError(f"{args.camera}: the camera file needs a camera named 'top'")
         camera = cams["top"]
-    source = open_source(args.source, camera)
+    return open_source(args.source, camera, clock=clock)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from ..assets import default_flags_path
+    from ..flags import load_flags
+    from ..layout import load_layout
+    from ..vision.perception import CameraPerception, EndOfFrames
+    from ..vision.recording import observation_record
+
+    layout = load_layout(args.layout)
+    flags = load_flags(args.flags or default_flags_path())
+    source = camera_source(args, layout)
     perception = CameraPerception(layout, flags, source)
     frames, hovers = 0, []
     try:

@@ -140,6 +140,7 @@ def _live(args: argparse.Namespace, config: Any, budget: float) -> Any:
         perception: Any = NoPerception()
     elif config.perception == "camera":
         from ..vision.perception import CameraPerception
+        from .perception import camera_source
 
         perception = CameraPerception(
             config.layout, config.flags, camera_source(args, config.layout, clock.now)
@@ -172,20 +173,6 @@ def _live(args: argparse.Namespace, config: Any, budget: float) -> Any:
         timeout=args.perception_timeout,
         on_close=arm.close,
     )
-
-
-def camera_source(args: argparse.Namespace, layout: Any, clock: Any) -> Any:
-    """The real camera ``--source`` names, described by ``--camera FILE`` or the layout's top camera."""
-    from ..vision.description import load_cameras
-    from ..vision.sources import open_source
-
-    camera = layout.cameras.get("top")
-    if args.camera:
-        cams = load_cameras(args.camera)
-        if "top" not in cams:
-            raise CellbrainError(f"{args.camera}: the camera file needs a camera named 'top'")
-        camera = cams["top"]
-    return open_source(args.source, camera, clock=clock)
 
 
 def _table(doc: dict[str, Any]) -> str:

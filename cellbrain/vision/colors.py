@@ -95,6 +95,3 @@ class HsvModel:
         for i, rng in reversed(list(enumerate(self.ranges.values()))):
             out[rng.mask(hsv)] = i
         return out
-
-    def subset(self, names: list[str] | tuple[str, ...]) -> HsvModel:
-        return HsvModel({n: self.ranges[n] for n in names if n in self.ranges})

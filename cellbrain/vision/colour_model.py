@@ -15,7 +15,6 @@ from numpy.typing import NDArray
 Image = NDArray[Any]
 TABLE_BAND = 0.004  # |height| (m) of a pixel that shows the table top
 SKIN = "skin"  # the calibrated colour of the operator's hand
-BACKGROUND = "background."  # calibrated classes that are never a colour (table, mats, clothes)
 
 
 class ColourModel(Protocol):
@@ -26,9 +25,6 @@ class ColourModel(Protocol):
 
     def classify(self, rgb: Image) -> NDArray[np.int16]:
         """Index into ``names`` of each pixel's colour (H, W); -1 where it is none of them."""
-
-    def subset(self, names: list[str] | tuple[str, ...]) -> ColourModel:
-        """The model restricted to ``names`` (those it has)."""
 
 
 def table_gains(

@@ -23,7 +23,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ConfigError, Problem
-from .colour_model import BACKGROUND
 
 Image = NDArray[Any]
 Matrix3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
@@ -108,10 +107,6 @@ class LabModel:
         result: NDArray[np.int16] = out.reshape(shape)
         return result
 
-    def subset(self, names: list[str] | tuple[str, ...]) -> LabModel:
-        """The model with only ``names`` (those it has)."""
-        return LabModel({n: self.colours[n] for n in names if n in self.colours})
-
 
 @dataclass(frozen=True)
 class PairSeparation:
@@ -125,9 +120,8 @@ class PairSeparation:
 
     @property
     def separable(self) -> bool:
-        """Whether few enough of ``a``'s pixels are taken for ``b`` (a colour's pixels taken for
-        a background class are lost, not confused with another colour: such a pair only reports)."""
-        return self.overlap <= MAX_OVERLAP or self.a.startswith(BACKGROUND) or self.b.startswith(BACKGROUND)
+        """Whether few enough of ``a``'s pixels are taken for ``b``."""
+        return self.overlap <= MAX_OVERLAP
 
 
 def fit(samples: Mapping[str, Image]) -> dict[str, LabColour]:
@@ -145,15 +139,14 @@ def fit(samples: Mapping[str, Image]) -> dict[str, LabColour]:
 
 
 def separations(colours: Mapping[str, LabColour], samples: Mapping[str, Image]) -> list[PairSeparation]:
-    """Every ordered pair's separation, worst first (two background classes are no pair: being
-    taken for one another does not matter)."""
+    """Every ordered pair's separation, worst first."""
     model = LabModel(colours)
     index = {n: i for i, n in enumerate(model.names)}
     out = []
     for a, px in samples.items():
         labels = model.classify(np.asarray(px).reshape(-1, 1, 3))[:, 0]
         for b in model.names:
-            if a == b or (a.startswith(BACKGROUND) and b.startswith(BACKGROUND)):
+            if a == b:
                 continue
             share = float(np.mean(labels == index[b]))
             de = float(np.linalg.norm(np.subtract(colours[a].centre, colours[b].centre)))

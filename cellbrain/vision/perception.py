@@ -174,7 +174,6 @@ class CameraPerception:
         self._focused = False
         self.hand_position: tuple[float, float, float] | None = None
         self._held: list[str | None] = []  # the block in the hand, last frames
-        self.hand_t: float | None = None
         self.detections: list[tuple[float, str]] = []  # (t, colour) of every hover reported
         self.last_seen: set[tuple[str, str]] = set()
         self.last_blobs: list[Blob] = []
@@ -264,7 +263,6 @@ class CameraPerception:
         counts, uncertain = self._stock(now, blobs, stock[1])
         t2 = time.perf_counter()
         self.hand_position = self._hand(over_labels, points)
-        self.hand_t = top.t
         intent = self.intent.update(now, self.hand_position)
         hovers = self._hovers(now, *signal)
         user_side = self._side(points)
