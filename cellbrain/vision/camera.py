@@ -130,7 +130,12 @@ class PinholeCamera:
         import cv2
 
         pts = np.c_[u, v].astype(np.float64).reshape(-1, 1, 2)
-        und = cv2.undistortPoints(pts, self.matrix, np.asarray(self.distortion, dtype=float))
+        # iterated to convergence: OpenCV's default 5 steps leave pixels off by ~0.1 px near the
+        # corners of a strongly distorted lens
+        stop = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-10)
+        und = cv2.undistortPoints(
+            pts, self.matrix, np.asarray(self.distortion, dtype=float), None, None, None, stop
+        )
         return np.asarray(und, dtype=float).reshape(-1, 2)
 
     def project(self, points: NDArray[Any]) -> Array:
