@@ -27,12 +27,12 @@ from .facts import (
     DECISION_FACTS,
     Accepted,
     Anticipate,
-    Candidate,
     Decision,
     Grasped,
     Hover,
     InHand,
     Intent,
+    Proposal,
     Rejected,
     Request,
     Robot,
@@ -66,11 +66,11 @@ VOCABULARY: tuple[type[Fact], ...] = (
     Request,
     Robot,
     Anticipate,
-    Candidate,
+    Proposal,
     *DECISION_FACTS,
 )
 DECISIONS = {cls.__name__: cls for cls in DECISION_FACTS}
-KEPT = frozenset({"Situation", "Candidate"})
+KEPT = frozenset({"Situation", "Proposal"})
 MAX_YAML_RULES = 9000  # CLIPS saliences lie in -10000..10000; YAML rules take 1000..9999
 BUILTIN_SCALE = 10  # built-in salience s is 10 s here, leaving room for the choosers between
 
@@ -177,7 +177,7 @@ BUILTIN_RULES: dict[str, str] = {
   => (assert (Retarget (side ?side))))""",
     "fetch_candidate": """
 (defrule fetch_candidate (declare (salience 100))
-  (Candidate (color ?color) (source ?source))
+  (Proposal (color ?color) (source ?source))
   (Stock (color ?color) (count ?n&:(> ?n 0)))
   (not (Uncertain (color ?color)))
   (not (Rejected (color ?color)))
@@ -240,9 +240,9 @@ def yaml_rule(spec: RuleSpec, index: int, salience: int) -> str:
             body.append(f"(not (Rejected (color {quote(spec.fetch)})))")
         else:
             body = list(patterns)
-        body += ["(not (Candidate))", "(Situation)"]
+        body += ["(not (Proposal))", "(Situation)"]
         action = (
-            f"(assert (Candidate (color {quote(spec.fetch)}) (score {literal(float(spec.salience))})"
+            f"(assert (Proposal (color {quote(spec.fetch)}) (score {literal(float(spec.salience))})"
             f" (source {quote('rule:' + spec.name)}) (rank {quote(encode((-spec.salience, index)))})))"
         )
     return f"{head}\n  {' '.join(body)}\n  => {action})"

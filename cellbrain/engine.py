@@ -12,7 +12,6 @@ from .facts import (
     Accepted,
     Anticipate,
     Ask,
-    Candidate,
     Decline,
     Fetch,
     Grasped,
@@ -21,6 +20,7 @@ from .facts import (
     InHand,
     Intent,
     Prepare,
+    Proposal,
     Rejected,
     Request,
     Robot,
@@ -350,7 +350,7 @@ class Engine:
                     self._policy_key = key
                     self._policy_best = [
                         (
-                            Candidate,
+                            Proposal,
                             (
                                 ("color", c.color),
                                 ("score", float(c.score)),

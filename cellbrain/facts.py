@@ -160,7 +160,7 @@ class Anticipate(Fact):
 # --- policy ----------------------------------------------------------------------------
 
 
-class Candidate(Fact):
+class Proposal(Fact):
     """The best eligible proposal for the next colour (one per tick at most)."""
 
     color = Field(str, mandatory=True)

@@ -22,7 +22,7 @@ from typing import Any, Protocol
 
 from ._experta import Fact, Rule, build_engine
 from .errors import CellbrainError, UnknownNameError
-from .facts import Candidate, Decision, Situation
+from .facts import Decision, Proposal, Situation
 from .policies.base import RuleCompiledPolicy
 
 BACKENDS = ("auto", "clips", "experta")
@@ -51,7 +51,7 @@ class Network(Protocol):
     def fire(self, tick: Fact, keep: Collection[object]) -> tuple[list[Decision], list[str]]:
         """Declare ``tick``, run the rules; the decisions derived (in the order they were
         declared) and the class names of other derived facts. Every derived fact but
-        ``Situation`` and ``Candidate`` is retracted again."""
+        ``Situation`` and ``Proposal`` is retracted again."""
 
 
 class BackendError(CellbrainError):
@@ -91,7 +91,7 @@ class ExpertaNetwork:
         """Retract the last ``Situation`` and its derived candidates; declare ``Situation(n=n)``."""
         facts = self._engine.facts
         kept = {id(f) for f in keep}
-        for fact in [f for f in facts.values() if isinstance(f, (Situation, Candidate))]:
+        for fact in [f for f in facts.values() if isinstance(f, (Situation, Proposal))]:
             if id(fact) not in kept:
                 facts.retract(fact)
         facts.declare(Situation(n=n))
@@ -105,7 +105,7 @@ class ExpertaNetwork:
         decisions: list[Decision] = []
         others: list[str] = []
         for fact in list(engine.facts.values()):
-            if id(fact) in kept or isinstance(fact, (Situation, Candidate)):
+            if id(fact) in kept or isinstance(fact, (Situation, Proposal)):
                 continue
             if isinstance(fact, Decision):
                 decisions.append(fact.copy())

@@ -15,11 +15,11 @@ from .facts import (
     Accept,
     Anticipate,
     Ask,
-    Candidate,
     Decline,
     Fetch,
     Hover,
     InHand,
+    Proposal,
     Rejected,
     Request,
     Retarget,
@@ -119,7 +119,7 @@ def side_switch(engine: Any, side: str) -> None:
 
 
 @Rule(
-    Candidate(color=MATCH.color, source=MATCH.source),
+    Proposal(color=MATCH.color, source=MATCH.source),
     Stock(color=MATCH.color, count=_in_stock),
     NOT(Uncertain(color=MATCH.color)),
     NOT(Rejected(color=MATCH.color)),

@@ -31,7 +31,9 @@ class StateSpec:
     into the built-in transition ``a -> b``: when the machine would go from ``a`` to ``b`` it
     enters this state instead, and ``StateMachine.proceed()`` then takes it on to ``b`` with
     the plan ``a`` had made (neither ``a`` nor ``b`` is re-declared); it may go wherever ``a``
-    may (a refusal, a failure).
+    may (a refusal, a failure). ``reached_from=(a, ...)`` adds this state to the ``to=`` of
+    each named state, so that a new state can be entered from a built-in one without
+    re-declaring it.
     """
 
     name: str
@@ -43,6 +45,7 @@ class StateSpec:
     approaching: bool = False
     interrupts: bool = False
     between: tuple[str, str] | None = None
+    reached_from: tuple[str, ...] = ()
     doc: str = ""
 
 
@@ -56,6 +59,7 @@ def state(
     approaching: bool = False,
     interrupts: bool = False,
     between: tuple[str, str] | None = None,
+    reached_from: Iterable[str] = (),
 ) -> Callable[[F], F]:
     """Declare the decorated method ``name(self, inp)`` a state named after it."""
 
@@ -71,6 +75,7 @@ def state(
             approaching=approaching,
             interrupts=interrupts,
             between=tuple(between) if between is not None else None,  # type: ignore[arg-type]
+            reached_from=tuple(reached_from),
             doc=doc[0] if doc else "",
         )
         setattr(method, SPEC_ATTR, spec)
@@ -88,6 +93,16 @@ def collect(cls: type, inherited: Mapping[str, StateSpec]) -> dict[str, StateSpe
             specs[name] = replace(spec, name=name)
         elif name in specs and not callable(value):
             raise MachineDefinitionError(f"{cls.__name__}.{name} hides the state {name!r} with a non-method")
+    for spec in list(specs.values()):
+        unknown = [n for n in spec.reached_from if n not in specs]
+        if unknown:
+            raise MachineDefinitionError(
+                f"{cls.__name__}.{spec.name} is declared reached_from unknown state(s) "
+                f"{', '.join(map(repr, unknown))}; states: {', '.join(sorted(specs))}"
+            )
+        for source in spec.reached_from:
+            if spec.name not in specs[source].to:
+                specs[source] = replace(specs[source], to=(*specs[source].to, spec.name))
     for spec in list(specs.values()):
         if spec.between is None:
             continue

@@ -417,6 +417,52 @@ def test_a_state_between_two_needs_no_copy_of_either(flags):
                 pass
 
 
+def test_a_new_state_is_reached_from_a_built_in_one_without_re_declaring_it(flags):
+    from cellbrain.statemachine import Move
+
+    class Patient(StateMachine):
+        def idle(self, inp):  # no @state: the built-in declaration is kept, its behaviour wrapped
+            super().idle(inp)
+            if self.state == "idle" and self.plan_done and not inp.arm.busy:
+                self.enter("hovering_stock", "waiting", [Move(self.workspace.slots[0].pose.above(0.3))])
+
+        @state(takes_requests=True, to=("picking_up",), reached_from=("idle",))
+        def hovering_stock(self, inp):
+            self.start_fetch(inp)
+
+    idle = Patient.states["idle"]
+    assert idle.to == ("picking_up", "preparing", "hovering_stock")
+    assert idle.initial and idle.takes_requests  # inherited, not re-declared
+    assert "hovering_stock" not in StateMachine.states["idle"].to  # the base class is untouched
+    ws = Workspace.grid(flags)
+    arm = FakeArm(ws)
+    m = Patient(arm, ws)
+    t = 0.0
+
+    def tick(*d):
+        nonlocal t
+        m.step(TickInput(t, list(d), Observation(t=t, user_side="right"), arm.status(), CLEAR))
+        arm.advance(0.1)
+        t += 0.1
+
+    tick()
+    assert m.state == "hovering_stock"
+    tick(Fetch(color="red", why="x"))
+    assert m.state == "picking_up" and m.fetching.color == "red"
+    with pytest.raises(MachineDefinitionError) as err:
+
+        class Wrong(StateMachine):
+            @state(reached_from=("idel",))
+            def lost(self, inp):
+                pass
+
+    assert str(err.value) == (
+        "Wrong.lost is declared reached_from unknown state(s) 'idel'; states: fault, idle, lost, "
+        "moving_closer, picking_up, preparing, protective_stop, putting_down, stop_side_switch, "
+        "stop_wrong_guess"
+    )
+
+
 def test_an_abort_reads_the_right_way_round():
     from cellbrain.statemachine import abort_cause
 

@@ -8,8 +8,19 @@ from typing import Any
 
 from .._experta import MATCH, NOT, Fact, P, Rule, build_engine
 from ..conditions import Range
-from ..facts import Candidate as CandidateFact
-from ..facts import Decline, Grasped, InHand, Rejected, Request, Situation, Stock, Task, UserSide, Value
+from ..facts import (
+    Decline,
+    Grasped,
+    InHand,
+    Proposal,
+    Rejected,
+    Request,
+    Situation,
+    Stock,
+    Task,
+    UserSide,
+    Value,
+)
 from ..flags import FlagSet
 from ..rules import MAX_RULES, SALIENCE_RANGE, RuleSet, RuleSpec
 from .base import Candidate, eligible
@@ -51,7 +62,7 @@ def _when_patterns(spec: RuleSpec) -> list[Any]:
 
 
 def compile_rule(spec: RuleSpec, index: int, *, exclusive: bool = True) -> Rule:
-    """One YAML rule as an Experta rule that declares a ``Candidate`` fact (of no colour for a
+    """One YAML rule as an Experta rule that declares a ``Proposal`` fact (of no colour for a
     rule that holds back: the built-in ``fetch_candidate`` finds no stock of it, so nothing is
     fetched unasked, and no exclusive rule of lower salience fires).
 
@@ -62,10 +73,10 @@ def compile_rule(spec: RuleSpec, index: int, *, exclusive: bool = True) -> Rule:
     if exclusive and not spec.holds_back:
         patterns += [Stock(color=spec.fetch, count=_in_stock), NOT(Rejected(color=spec.fetch))]
     if exclusive:
-        patterns.append(NOT(CandidateFact()))
+        patterns.append(NOT(Proposal()))
     # Last: the joins above stay cached; the rule re-evaluates when the situation changes.
     patterns.append(Situation())
-    candidate = CandidateFact(
+    candidate = Proposal(
         color=spec.fetch,
         score=float(spec.salience),
         source=f"rule:{spec.name}",
@@ -164,9 +175,7 @@ class RulePolicy:
         facts += [Value(name=n, value=context[n]) for n in sorted(names) if context.get(n) is not None]
         engine.declare(*facts)
         engine.run()
-        found = sorted(
-            (f for f in engine.facts.values() if isinstance(f, CandidateFact)), key=lambda f: f["rank"]
-        )
+        found = sorted((f for f in engine.facts.values() if isinstance(f, Proposal)), key=lambda f: f["rank"])
         out = []
         for f in found:
             if not f["color"]:  # a rule that holds back: nothing of lower rank is proposed
