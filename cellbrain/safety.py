@@ -252,8 +252,12 @@ class SeparationMonitor:
             self._lost_while_stopped = True
         # the arm's speed limiter may lag behind a falling limit: well over it, stop
         over = seen and v_h_seen is not None and speed > limit * p.overspeed_factor + 0.05
+        # a tool already slower than creep_speed, with a seen hand still beyond the protective
+        # separation, is held by its limit rather than stopped: a stop would change nothing but
+        # the machine's state (and cost the resume hold)
+        resting = seen and speed <= p.creep_speed and d >= required
         if not self._stopped:
-            if d < trigger or over:
+            if (d < trigger and not resting) or over:
                 self._stopped, self._clear_since, self._lost_while_stopped = True, None, not seen
                 self.trips += 1
                 reason = f"{label} {d:.2f} m from the tool, needs {trigger:.2f} m"

@@ -167,6 +167,26 @@ def test_a_hand_that_starts_to_reach_is_measured_at_once():
     assert status.hand_speed == pytest.approx(0.8)
 
 
+def test_a_resting_tool_near_an_approaching_hand_is_held_by_its_limit_not_stopped():
+    """Stopping a tool already slower than creep_speed would change nothing but the state."""
+    monitor = SeparationMonitor()
+    tool = (0.0, 0.0, 0.3)
+    _seen(monitor, (0.9, 0.0, 0.3), tool, ticks=5)
+    status = monitor.update(0.5, (0.82, 0.0, 0.3), tool, (0.0, 0.0, 0.0))  # 0.8 m/s, tool at rest
+    # inside the stop trigger (S_p + what both close in a period + the hand while braking) ...
+    ahead = P.lookahead + P.stopping_time + P.hand_lookahead
+    assert status.required < status.separation < status.required + 0.8 * ahead
+    assert (status.clear, status.tripped) == (True, False)  # ... but beyond S_p: held by the limit
+    assert status.speed_limit == pytest.approx(allowed_speed(P, 0.82, 0.8))
+    assert status.speed_limit < 0.1  # a crawl
+    moving = SeparationMonitor()
+    _seen(moving, (0.9, 0.0, 0.3), tool, (0.2, 0.0, 0.0), ticks=5)
+    assert moving.update(0.5, (0.82, 0.0, 0.3), tool, (0.2, 0.0, 0.0)).tripped  # a moving tool is stopped
+    inside = SeparationMonitor()
+    _seen(inside, (0.5, 0.0, 0.3), tool, ticks=5)
+    assert inside.update(0.5, (0.42, 0.0, 0.3), tool, (0.0, 0.0, 0.0)).tripped  # within S_p: stopped
+
+
 def test_an_arm_stopped_while_the_hand_was_unseen_resumes_only_out_of_reach():
     monitor = SeparationMonitor()
     tool = (0.0, 0.0, 0.3)
