@@ -119,7 +119,7 @@ def test_policies_lists_where_each_comes_from():
 def test_a_plugin_runs_in_the_pybullet_cell(tmp_path, args, cause):
     cmd = [sys.executable, "-m", "cellbrain", "simulate", "--plugin", str(EXAMPLE), "--seed", "5"]
     proc = subprocess.run(
-        [*cmd, *args, "--json", "--record", str(tmp_path)], capture_output=True, text=True, cwd=tmp_path
+        [*cmd, *args, "--json", "--trace", str(tmp_path)], capture_output=True, text=True, cwd=tmp_path
     )
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["summary"]["completed"] == 1.0
