@@ -133,6 +133,32 @@ def test_a_fresh_venv_without_extras_simulates_outside_the_checkout(wheel, tmp_p
     )
     assert rec.returncode == 0, rec.stderr
     assert (elsewhere / "rec" / "episode_000_gantt.png").stat().st_size > 0
+    # ... and reports (a sweep in this process, no Ray, into SQLite; then its charts and table)
+    grid = ["--policies", "reactive", "--seeds", "2", "--physics", "kinematic", "--workers", "0"]
+    sweep = subprocess.run(
+        [cellbrain, "sweep", *grid, "--out", "runs.db", "--json"],
+        cwd=elsewhere,
+        capture_output=True,
+        text=True,
+    )
+    assert sweep.returncode == 0, sweep.stderr
+    assert json.loads(sweep.stdout)["ran"] == 2
+    report = subprocess.run(
+        [cellbrain, "report", "runs.db", "--out", "report"], cwd=elsewhere, capture_output=True, text=True
+    )
+    assert report.returncode == 0, report.stderr
+    assert "reactive" in (elsewhere / "report" / "report.md").read_text()
+    assert list((elsewhere / "report").glob("*.png"))
+    # issue 15, item 7: simulate --json says why the expected policy fetched what it fetched
+    why = subprocess.run(
+        [cellbrain, "simulate", "--policy", "expected", "--physics", "kinematic", "--seed", "1", "--json"],
+        cwd=elsewhere,
+        capture_output=True,
+        text=True,
+    )
+    assert why.returncode == 0, why.stderr
+    decisions = json.loads(why.stdout)["episodes"][0]["decisions"]
+    assert any(d["why"].startswith("anticipated by expected: p=") for d in decisions), decisions
     grasp = subprocess.run(
         [cellbrain, "grasp", "evaluate", "--runs", "1"], cwd=elsewhere, capture_output=True, text=True
     )
