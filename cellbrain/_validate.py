@@ -6,12 +6,13 @@ import math
 import re
 from collections.abc import Iterable
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from ._yaml import Node
 from .errors import ConfigError, Problem, suggest
+from .formats import NAME_PATTERN, shape_errors
 
-IDENTIFIER = re.compile(r"[a-z][a-z0-9_]*\Z")
+IDENTIFIER = re.compile(NAME_PATTERN.removesuffix("$") + r"\Z")  # "$" would let "red\n" through
 
 
 class Problems:
@@ -46,6 +47,26 @@ class Problems:
         for key in required:
             if key not in node.value:
                 self.add(node, f"{what} has no {key!r}; add it")
+
+    def check_shape(self, root: Node, model: Any, what: str) -> None:
+        """Report each way the whole document breaks the format's model (``cellbrain.formats``).
+
+        The loaders' own checks say more and come first; this is what keeps them and the
+        JSON Schema from disagreeing: a file a loader passes always has its format's shape.
+        """
+        for loc, message in shape_errors(model, root.plain()):
+            node, path = root, []
+            for part in loc:
+                value = node.value
+                inner = value.get(str(part)) if isinstance(value, dict) else None
+                if isinstance(value, list) and isinstance(part, int) and 0 <= part < len(value):
+                    inner = value[part]
+                if inner is None:
+                    break
+                node = inner
+                path.append(f"[{part}]" if isinstance(part, int) else str(part))
+            where = ".".join(path).replace(".[", "[") or "the top level"
+            self.add(node, f"{what} does not fit its format at {where}: {message}; see `cellbrain schema`")
 
     def check_name(self, node: Node, what: str) -> str | None:
         """A snake_case identifier, or ``None`` after reporting what was found instead."""

@@ -11,9 +11,8 @@ import yaml
 
 from . import _yaml
 from ._validate import Problems
-
-WRONG_BLOCK = "violet"
-"""The signal colour that means "the block you are fetching is wrong"."""
+from .formats import WRONG_BLOCK as WRONG_BLOCK  # the signal colour "the block is wrong"
+from .formats import FlagsFile, whole
 
 
 @dataclass(frozen=True)
@@ -81,6 +80,8 @@ def parse_flags(text: str, path: str | Path = "<string>") -> FlagSet:
     problems.check_keys(root, ("inventory", "flags"), "the flag file", required=("inventory", "flags"))
     inventory, names = _inventory(root.value.get("inventory"), problems)
     flags = _flags(root.value.get("flags"), inventory, names, problems)
+    if not problems.items:
+        problems.check_shape(root, FlagsFile, "the flag file")
     problems.raise_if_any()
     return FlagSet(inventory=inventory, flags=flags, source=str(path))
 
@@ -103,7 +104,7 @@ def _inventory(node: _yaml.Node | None, problems: Problems) -> tuple[dict[str, i
             problems.add(at, f"colour {WRONG_BLOCK!r} is reserved for the wrong-block signal; rename it")
             continue
         names.append(color)
-        value = count.value
+        value = whole(count.value)
         if isinstance(value, bool) or not isinstance(value, int):
             problems.add(count, f"expected a whole number of {color!r} blocks, found {count.type_name()}")
         elif value < 0:

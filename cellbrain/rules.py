@@ -8,17 +8,17 @@ from typing import Any
 
 import yaml
 
-from . import _yaml
+from . import _yaml, formats
 from ._validate import Problems
 from .conditions import CONDITIONS, Range
 from .errors import suggest
 from .flags import FlagSet
+from .formats import SALIENCE_RANGE, SIDES, keys, required, whole
 
-SIDES = ("left", "right")
-WHEN_KEYS = ("delivered", "rejected", "grasped", "min_confidence", "user_side", "holding")  # built-in
-RULE_KEYS = ("name", "when", "then", "salience")
-THEN_KEYS = ("fetch", "anticipate", "decline")
-SALIENCE_RANGE = (-1000, 1000)
+WHEN_KEYS = keys(formats.When)  # the built-in conditions
+RULE_KEYS = keys(formats.Rule)
+RULE_REQUIRED = required(formats.Rule)
+THEN_KEYS = keys(formats.Then)
 MAX_RULES = 100_000
 
 
@@ -138,6 +138,8 @@ def parse_rules(text: str, path: str | Path = "<string>", flags: FlagSet | None 
                 rules.append(rule)
         if len(items.value) > MAX_RULES:
             problems.add(items, f"{len(items.value)} rules; at most {MAX_RULES} fit in one file")
+    if not problems.items:
+        problems.check_shape(root, formats.RulesFile, "the rule file")
     problems.raise_if_any()
     return RuleSet(tuple(rules), source=str(path))
 
@@ -153,7 +155,7 @@ def _rule(item: _yaml.Node, problems: Problems, colors: tuple[str, ...] | None) 
         f"rule {raw_name.value!r}" if raw_name is not None and isinstance(raw_name.value, str) else "a rule"
     )
     before = len(problems.items)
-    problems.check_keys(item, RULE_KEYS, label, required=("name", "when", "then"))
+    problems.check_keys(item, RULE_KEYS, label, required=RULE_REQUIRED)
     name = _rule_name(raw_name, problems)
     when = _when(item.value.get("when"), problems, colors, label)
     then = _then(item.value.get("then"), problems, colors, label)
@@ -162,13 +164,14 @@ def _rule(item: _yaml.Node, problems: Problems, colors: tuple[str, ...] | None) 
     if "salience" in item.value:
         node = item.value["salience"]
         lo, hi = SALIENCE_RANGE
-        if isinstance(node.value, bool) or not isinstance(node.value, int) or not lo <= node.value <= hi:
+        value = whole(node.value)
+        if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
             problems.add(
                 node,
                 f"expected salience of {label} as a whole number from {lo} to {hi}, found {node.type_name()}",
             )
         else:
-            salience = node.value
+            salience = value
     if when is not None and fetch and when.rejected and fetch in when.rejected:
         problems.add(item.value["then"], f"{label} fetches {fetch!r}, which its 'rejected' list refuses")
     if len(problems.items) > before or name is None or when is None or fetch is None:

@@ -22,7 +22,8 @@ from ..facts import (
     Value,
 )
 from ..flags import FlagSet
-from ..rules import MAX_RULES, SALIENCE_RANGE, RuleSet, RuleSpec
+from ..formats import SALIENCE_RANGE
+from ..rules import MAX_RULES, RuleSet, RuleSpec
 from .base import Candidate, eligible
 
 _in_stock = P(lambda n: n > 0)
