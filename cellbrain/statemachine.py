@@ -217,7 +217,8 @@ class StateMachine:
         """Go to ``target`` with a fresh plan of arm steps (the transition must be declared).
 
         ``on_exit_<source>`` and ``on_enter_<target>`` run unless told not to: a protective
-        stop that interrupts a state and resumes it runs neither for the interrupted state.
+        stop that interrupts a state and resumes it runs neither for the interrupted state
+        (its ``on_resume_<state>`` runs instead, once the state has its remaining plan back).
         """
         if target not in self.states:
             raise CellRuntimeError(f"unknown state {target!r}; states: {', '.join(sorted(self.states))}")
@@ -471,6 +472,9 @@ class StateMachine:
             resume.steps,
             enter_hook=resume.state != interrupted,
         )
+        on_resume = getattr(self, f"on_resume_{resume.state}", None) if resume.state == interrupted else None
+        if on_resume is not None:  # the state goes on with its remaining plan after a stop
+            on_resume()
 
     @state(interrupts=True)
     def fault(self, inp: TickInput) -> None:

@@ -3,7 +3,7 @@
 A state of a ``StateMachine`` is a method decorated with ``@state(...)``. The declarations
 are checked when the class is created, as python-statemachine does: a transition to an
 unknown state, a state that cannot be reached from the initial one, or an ``on_enter_x`` /
-``on_exit_x`` hook for no state ``x`` raise ``MachineDefinitionError`` at import.
+``on_exit_x`` / ``on_resume_x`` hook for no state ``x`` raise ``MachineDefinitionError`` at import.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from .errors import MachineDefinitionError
 
 F = TypeVar("F", bound=Callable[..., Any])
 SPEC_ATTR = "__cellbrain_state__"
-HOOK_PREFIXES = ("on_enter_", "on_exit_")
+HOOK_PREFIXES = ("on_enter_", "on_exit_", "on_resume_")
 
 
 @dataclass(frozen=True)

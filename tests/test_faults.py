@@ -10,6 +10,7 @@ import pytest
 import cellbrain
 from cellbrain._experta import Rule
 from cellbrain.cell import Cell, ManualClock
+from cellbrain.errors import MachineDefinitionError
 from cellbrain.facts import Abort, Fetch, Robot, Tick
 from cellbrain.observations import HoverEvent, Observation
 from cellbrain.safety import CLEAR, SafetyStatus
@@ -310,12 +311,16 @@ def test_enter_hooks_do_not_run_again_when_a_stop_resumes(flags):
     class Counting(StateMachine):
         entered = 0
         left = 0
+        resumed = 0
 
         def on_enter_moving_closer(self):
             self.entered += 1
 
         def on_exit_moving_closer(self):
             self.left += 1
+
+        def on_resume_moving_closer(self):  # each time a stop gives the state back its plan
+            self.resumed += 1
 
     ws = Workspace.grid(flags)
     arm = FakeArm(ws)
@@ -338,10 +343,15 @@ def test_enter_hooks_do_not_run_again_when_a_stop_resumes(flags):
             tick(safety=SafetyStatus(False, "hand"))
         while m.state == "protective_stop":
             tick()
-    assert (m.entered, m.left) == (1, 0)
+    assert (m.entered, m.left, m.resumed) == (1, 0, 3)
     while m.state == "moving_closer":
         tick()
-    assert (m.entered, m.left) == (1, 1)
+    assert (m.entered, m.left, m.resumed) == (1, 1, 3)
+    with pytest.raises(MachineDefinitionError, match="on_resume_inspect is a hook for no state 'inspect'"):
+
+        class Wrong(StateMachine):
+            def on_resume_inspect(self):
+                pass
 
 
 @pytest.mark.parametrize("policy", ["rules", "probability"])
