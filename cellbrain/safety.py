@@ -43,7 +43,8 @@ class SafetyParams:
     below ``creep_speed`` (slower than the 0.05 m/s at which a tool counts as at rest) while
     the hand is seen, so that an arm stopped close to a still hand can always move away from
     it. An arm stopped while the hand was unseen resumes only once the hand is seen farther
-    than a hand starting at ``resume_hand_speed`` could close (``resume_separation()``). A
+    than a hand starting at ``resume_hand_speed`` could close (``resume_separation()``), or
+    once it has been seen in every reading for ``velocity_window`` s (its speed measured). A
     tool faster than ``overspeed_factor`` times its limit (plus 0.05 m/s) is stopped: the
     arm's speed limiter may lag behind a limit that falls fast.
     """
@@ -167,6 +168,7 @@ class SeparationMonitor:
         self._clear_since: float | None = None
         self._cell_clear = False
         self._unseen_reason = ""
+        self._seen_since: float | None = None  # the hand seen in every reading since then
         self.trips = 0
 
     def clear_cell(self) -> None:
@@ -248,8 +250,13 @@ class SeparationMonitor:
         if seen and speed > 0.02:  # the limit is on the speed toward the hand: moving away is not slowed
             limit /= max(v_r / speed, 0.3)
         label = "hand" if seen else f"unseen hand ({unseen}), at worst"
+        self._seen_since = (self._seen_since if self._seen_since is not None else t) if seen else None
         if self._stopped and not seen:
             self._lost_while_stopped = True
+        elif self._stopped and t - self._seen_since >= p.velocity_window - 1e-9:  # type: ignore[operator]
+            # seen again long enough for its speed to be measured: what the hand does is known
+            # again, and the usual resume applies (an arm near a hand that rests would wait forever)
+            self._lost_while_stopped = False
         # the arm's speed limiter may lag behind a falling limit: well over it, stop
         over = seen and v_h_seen is not None and speed > limit * p.overspeed_factor + 0.05
         # a tool already slower than creep_speed, with a seen hand still beyond the protective

@@ -187,16 +187,28 @@ def test_a_resting_tool_near_an_approaching_hand_is_held_by_its_limit_not_stoppe
     assert inside.update(0.5, (0.42, 0.0, 0.3), tool, (0.0, 0.0, 0.0)).tripped  # within S_p: stopped
 
 
-def test_an_arm_stopped_while_the_hand_was_unseen_resumes_only_out_of_reach():
+def test_an_arm_stopped_while_the_hand_was_unseen_resumes_out_of_reach_or_once_it_is_tracked_again():
     monitor = SeparationMonitor()
     tool = (0.0, 0.0, 0.3)
     _seen(monitor, (1.0, 0.0, 0.3), tool)
     assert monitor.update(0.3, None, tool, None).tripped  # lost: held
-    near = [monitor.update(0.4 + 0.1 * k, (0.6, 0.0, 0.3), tool, None) for k in range(20)]
-    assert not any(s.clear for s in near)  # seen still at 0.6 m < resume_separation()
+    # glimpses at 0.6 m (< resume_separation()), lost again before its speed is measured
+    glimpses = [
+        monitor.update(0.4 + 0.1 * k, None if k % 4 == 3 else (0.6, 0.0, 0.3), tool, None) for k in range(30)
+    ]
+    assert not any(s.clear for s in glimpses)
     assert monitor.resume_separation() == pytest.approx(0.65)
-    far = [monitor.update(2.4 + 0.1 * k, (0.7, 0.0, 0.3), tool, None) for k in range(10)]
-    assert far[-1].clear
+    assert not monitor.update(3.4, None, tool, None).clear  # lost once more
+    # then seen in every reading, still: known again after velocity_window, resumes resume_after later
+    tracked = [monitor.update(3.5 + 0.1 * k, (0.6, 0.0, 0.3), tool, None) for k in range(15)]
+    first = next(k for k, s in enumerate(tracked) if s.clear)
+    assert first * 0.1 == pytest.approx(P.velocity_window + P.resume_after)
+    # (issue 18: an arm stopped 0.61 m from a hand resting there used to wait for ever)
+    far = SeparationMonitor()
+    _seen(far, (1.0, 0.0, 0.3), tool)
+    far.update(0.3, None, tool, None)
+    back = [far.update(0.4 + 0.1 * k, (0.7, 0.0, 0.3), tool, None) for k in range(10)]
+    assert back[-1].clear  # beyond resume_separation(): the usual resume, no tracking time needed
 
 
 def test_a_tool_well_over_its_limit_is_stopped():

@@ -75,17 +75,21 @@ def gl_matrices(cam: PinholeCamera) -> tuple[list[float], list[float]]:
     return view.T.reshape(-1).tolist(), proj.T.reshape(-1).tolist()
 
 
-def render(p: Any, client: int, cam: PinholeCamera, **light: Any) -> tuple[NDArray[np.uint8], Array]:
-    """RGB (H, W, 3) and metric depth (H, W) of ``cam`` from pybullet's TinyRenderer."""
+def render(
+    p: Any, client: int, cam: PinholeCamera, *, body: int | None = None, **light: Any
+) -> tuple[NDArray[np.uint8], Array, NDArray[np.bool_] | None]:
+    """RGB (H, W, 3), metric depth (H, W) of ``cam`` from pybullet's TinyRenderer, and the
+    pixels of ``body`` (the robot: its model at its joints, as a self-filter draws it)."""
     view, proj = gl_matrices(cam)
     w, h = cam.width, cam.height
-    _, _, rgba, buffer, _ = p.getCameraImage(
+    _, _, rgba, buffer, seg = p.getCameraImage(
         w, h, view, proj, renderer=p.ER_TINY_RENDERER, physicsClientId=client, **light
     )
     rgb = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3]
     d = np.asarray(buffer, dtype=np.float64).reshape(h, w)
     depth: Array = cam.far * cam.near / (cam.far - (cam.far - cam.near) * d)
-    return np.ascontiguousarray(rgb), depth
+    mask = None if body is None else np.asarray(seg, dtype=np.int32).reshape(h, w) == body
+    return np.ascontiguousarray(rgb), depth, mask
 
 
 class SceneRenderer:
@@ -94,7 +98,10 @@ class SceneRenderer:
     It delivers what a real RGB-D camera would: RGB, metric depth quantised to 0.1 mm (as a
     16-bit depth image stores it, so recorded frames replay bit for bit) and the capture time
     (the simulation's clock). Told by ``focus`` which windows perception reads, it renders
-    those at full resolution and the rest of the image at a fraction of it.
+    those at full resolution and the rest of the image at a fraction of it. With
+    ``self_filter`` each frame also carries the robot's own pixels (``Frame.robot``): the arm's
+    model drawn at its joints, what a real cell's robot self-filter gives from the URDF and the
+    measured joint angles.
     """
 
     def __init__(
@@ -103,8 +110,10 @@ class SceneRenderer:
         realism: Realism | None = None,
         rng: np.random.Generator | None = None,
         cameras: dict[str, PinholeCamera] | None = None,
+        self_filter: bool = True,
     ):
         self.world = world
+        self.self_filter = self_filter  # frames carry the robot's own pixels
         self.realism = realism or Realism()
         self.rng = rng or np.random.default_rng(0)
         self._cameras = dict(cameras if cameras is not None else world.layout.cameras)
@@ -138,23 +147,28 @@ class SceneRenderer:
         when = float(self.world.t) if t is None else t
         windows, k = self._focus.get(name, ([], 1))
         if k == 1:
-            rgb, depth = self._render(cam)
+            rgb, depth, robot = self._render(cam)
         else:
-            small_rgb, small_depth = self._render(cam.scaled(k))
+            small_rgb, small_depth, small_robot = self._render(cam.scaled(k))
             rgb = _upsample(small_rgb, k, cam.width, cam.height)
             depth = _upsample(small_depth, k, cam.width, cam.height)
+            robot = None if small_robot is None else _upsample(small_robot, k, cam.width, cam.height)
             for u0, v0, u1, v1 in windows:
-                rgb[v0:v1, u0:u1], depth[v0:v1, u0:u1] = self._render(cam.crop(u0, v0, u1, v1))
-        return Frame(rgb, depth_metres(depth_units(depth)), cam, when)
+                part = self._render(cam.crop(u0, v0, u1, v1))
+                rgb[v0:v1, u0:u1], depth[v0:v1, u0:u1] = part[0], part[1]
+                if robot is not None and part[2] is not None:
+                    robot[v0:v1, u0:u1] = part[2]
+        return Frame(rgb, depth_metres(depth_units(depth)), cam, when, robot)
 
-    def _render(self, cam: PinholeCamera) -> tuple[NDArray[np.uint8], Array]:
-        rgb, depth = render(self.world.p, self.world.client, cam, **self.light)
+    def _render(self, cam: PinholeCamera) -> tuple[NDArray[np.uint8], Array, NDArray[np.bool_] | None]:
+        body = self.world.robot if self.self_filter and self.world.robot >= 0 else None
+        rgb, depth, robot = render(self.world.p, self.world.client, cam, body=body, **self.light)
         self.renders += 1
         self.pixels += cam.width * cam.height
         if self.realism.noise > 0:
             noise = self.rng.normal(0, self.realism.noise, rgb.shape)
             rgb = np.clip(rgb.astype(np.float32) + noise, 0, 255).astype(np.uint8)
-        return rgb, depth
+        return rgb, depth, robot
 
     def update(self, t: float) -> None:
         """Advance the scene's own imperfections to time ``t`` (the resting arm)."""

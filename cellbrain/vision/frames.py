@@ -34,12 +34,16 @@ class Frame:
     depth: NDArray[np.float32] | None
     camera: PinholeCamera
     t: float  # capture time (s, the cell's clock)
+    # the robot's own pixels (H, W) bool: its model drawn at its measured joints (a robot
+    # self-filter), so that nothing of the arm is taken for the scene; None: not known
+    robot: NDArray[np.bool_] | None = None
 
     def crop(self, window: Window) -> Frame:
         """The part of this frame in ``window`` (its camera cropped to match)."""
         u0, v0, u1, v1 = window
         depth = None if self.depth is None else self.depth[v0:v1, u0:u1]
-        return Frame(self.rgb[v0:v1, u0:u1], depth, self.camera.crop(*window), self.t)
+        robot = None if self.robot is None else self.robot[v0:v1, u0:u1]
+        return Frame(self.rgb[v0:v1, u0:u1], depth, self.camera.crop(*window), self.t, robot)
 
     def scaled(self, factor: int) -> Frame:
         """This frame with ``factor`` x ``factor`` pixels merged: RGB averaged, depth sampled."""
@@ -53,7 +57,12 @@ class Frame:
         depth = None
         if self.depth is not None:
             depth = self.depth[c::factor, c::factor][: cam.height, : cam.width]
-        return Frame(np.ascontiguousarray(rgb), depth, cam, self.t)
+        robot = None
+        if self.robot is not None:  # a merged pixel is the robot's if any of its pixels is
+            h, w = cam.height * factor, cam.width * factor
+            blocks = self.robot[:h, :w].reshape(cam.height, factor, cam.width, factor)
+            robot = np.ascontiguousarray(blocks.any(axis=(1, 3)))
+        return Frame(np.ascontiguousarray(rgb), depth, cam, self.t, robot)
 
 
 Capture = Mapping[str, Frame]  # the frames of one instant, by camera name

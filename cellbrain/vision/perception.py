@@ -35,7 +35,7 @@ from ..observations import HoverEvent, Observation
 from .blobs import Blob, Heights, coverage, in_band, segment
 from .camera import PinholeCamera
 from .colour_model import SKIN, apply_gains, denoise, table_gains
-from .frames import Capture, FocusedSource, FrameSource, Window
+from .frames import Capture, FocusedSource, Frame, FrameSource, Window
 from .hover import HoverDetector, Pool, SideDetector
 
 __all__ = ["CameraPerception", "EndOfFrames"]
@@ -94,6 +94,17 @@ class View:
 
     window: Window
     camera: PinholeCamera
+
+
+def without_robot(labels: NDArray[np.int16], robot: NDArray[np.bool_] | None) -> NDArray[np.int16]:
+    """``labels`` with the robot's own pixels (and the one-pixel rim of mixed colours around
+    them) set to -1, none of the colours: nothing of the arm can be a hand or a block."""
+    if robot is None or not robot.any():
+        return labels
+    rim = cv2.dilate(robot.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    out = labels.copy()
+    out[rim] = -1
+    return out
 
 
 class CameraPerception:
@@ -217,14 +228,13 @@ class CameraPerception:
 
     # -- images -------------------------------------------------------------------------
 
-    def _look(
-        self, rgb: NDArray[Any], depth: NDArray[np.float32] | None, view: View
-    ) -> tuple[NDArray[np.int16], Heights]:
+    def _look(self, frame: Frame, view: View) -> tuple[NDArray[np.int16], Heights]:
         """(colour labels; heights) of one window of the top frame, white-balanced and denoised."""
         u0, v0, u1, v1 = view.window
-        clean = apply_gains(denoise(rgb[v0:v1, u0:u1]), self.gains)
-        heights = None if depth is None else view.camera.heights(depth[v0:v1, u0:u1])
-        return self.model.classify(clean), heights
+        clean = apply_gains(denoise(frame.rgb[v0:v1, u0:u1]), self.gains)
+        heights = None if frame.depth is None else view.camera.heights(frame.depth[v0:v1, u0:u1])
+        robot = None if frame.robot is None else frame.robot[v0:v1, u0:u1]
+        return without_robot(self.model.classify(clean), robot), heights
 
     def _skin(self, labels: NDArray[np.int16], heights: Heights) -> NDArray[np.bool_]:
         """Skin-coloured pixels at a hand's heights."""
@@ -252,10 +262,10 @@ class CameraPerception:
         gains = table_gains(over_rgb, None if points is None else points[..., 2], self.reference)
         if gains is not None:
             self.gains = gains
-        over_labels = self.model.classify(apply_gains(over_rgb, self.gains))
-        stock = self._look(top.rgb, top.depth, self.stock_view)
-        mats = {side: self._look(top.rgb, top.depth, v) for side, v in self.mat_views.items()}
-        signal = self._look(top.rgb, top.depth, self.signal_view)
+        over_labels = without_robot(self.model.classify(apply_gains(over_rgb, self.gains)), over.robot)
+        stock = self._look(top, self.stock_view)
+        mats = {side: self._look(top, v) for side, v in self.mat_views.items()}
+        signal = self._look(top, self.signal_view)
         t1 = time.perf_counter()
         blobs = self._blobs(self.stock_view, *stock)
         for side, view in self.mat_views.items():
@@ -376,7 +386,7 @@ class CameraPerception:
         if self.front is None or "front" not in capture:
             return None
         frame = capture["front"].scaled(FRONT_SCALE)
-        labels = self.model.classify(apply_gains(denoise(frame.rgb), self.gains))
+        labels = without_robot(self.model.classify(apply_gains(denoise(frame.rgb), self.gains)), frame.robot)
         depth = frame.depth
         # the table's brown is close to skin: only what stands above the table, and only real
         # surfaces (a pixel at the far end of the depth range returned nothing)

@@ -6,6 +6,7 @@ Layout of the folder (what ``simulate --record DIR --frames`` writes per episode
     frames.jsonl             one line per capture: {"seq": n, "t": {"top": t, "front": t}}
     top/000001.png           RGB (8-bit PNG)
     top/000001_depth.png     metric depth, 16-bit PNG in units of 0.1 mm (0 = unknown)
+    top/000001_robot.png     the robot's own pixels (8-bit PNG, 255 = robot), when known
     observations.jsonl       what perception reported for each capture, when written live
 
 PNG is lossless and the depth unit is the one the simulator quantises to, so a recording
@@ -80,6 +81,8 @@ class FrameWriter:
             cv2.imwrite(str(stem) + ".png", np.ascontiguousarray(frame.rgb[:, :, ::-1]))
             if frame.depth is not None:
                 cv2.imwrite(str(stem) + "_depth.png", depth_units(frame.depth))
+            if frame.robot is not None:
+                cv2.imwrite(str(stem) + "_robot.png", frame.robot.astype(np.uint8) * 255)
             times[name] = frame.t
         self._index.write(json.dumps({"seq": self.seq, "t": times}) + "\n")
         self._index.flush()
@@ -196,5 +199,12 @@ class RecordedFrames:
                         f"{DEPTH_UNIT} m"
                     )
                 depth = depth_metres(units)
-            out[name] = Frame(np.ascontiguousarray(bgr[:, :, ::-1]), depth, cam, float(t))
+            robot_path = Path(str(stem) + "_robot.png")
+            robot = None
+            if robot_path.exists():
+                mask = cv2.imread(str(robot_path), cv2.IMREAD_GRAYSCALE)
+                if mask is None or mask.shape != (cam.height, cam.width):
+                    raise CellbrainError(f"{robot_path}: expected an 8-bit {cam.width}x{cam.height} mask")
+                robot = mask > 127
+            out[name] = Frame(np.ascontiguousarray(bgr[:, :, ::-1]), depth, cam, float(t), robot)
         return out

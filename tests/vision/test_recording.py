@@ -31,7 +31,8 @@ class Scripted:
         for name, cam in self.cameras.items():
             rgb = self.rng.integers(0, 256, (cam.height, cam.width, 3), dtype=np.uint8)
             depth = depth_metres(depth_units(self.rng.uniform(cam.near, cam.far, (cam.height, cam.width))))
-            out[name] = Frame(rgb, depth, cam, 0.1 * (3 - self.n))
+            robot = self.rng.random((cam.height, cam.width)) < 0.1 if name == "top" else None
+            out[name] = Frame(rgb, depth, cam, 0.1 * (3 - self.n), robot)
         return out
 
 
@@ -61,6 +62,10 @@ def test_frames_written_while_read_come_back_identical(tmp_path):
         for name, frame in captured.items():
             assert np.array_equal(back[name].rgb, frame.rgb)
             assert np.array_equal(back[name].depth, frame.depth)
+            if frame.robot is None:
+                assert back[name].robot is None
+            else:
+                assert np.array_equal(back[name].robot, frame.robot)  # the robot's own pixels too
             assert back[name].t == frame.t and back[name].camera == frame.camera
     assert replay.read() is None
 
@@ -99,3 +104,20 @@ def test_a_frame_of_the_wrong_size_is_refused(tmp_path):
     with pytest.raises(CellbrainError, match=r"000001.png: expected a 640x480 image, found 10x10"):
         RecordedFrames(tmp_path).read()
     assert json.loads((tmp_path / "frames.jsonl").read_text())["seq"] == 1
+
+
+def test_the_robots_own_pixels_follow_crops_and_scaling_and_are_no_colour():
+    from cellbrain.vision.perception import without_robot
+
+    cam = load_layout().cameras["top"]
+    robot = np.zeros((cam.height, cam.width), bool)
+    robot[100:110, 200:220] = True
+    frame = Frame(np.zeros((cam.height, cam.width, 3), np.uint8), None, cam, 0.0, robot)
+    assert frame.crop((200, 100, 210, 105)).robot.all()
+    small = frame.scaled(4).robot
+    assert small[25:28, 50:55].all() and small.sum() == 3 * 5  # rows 100-109 touch blocks 25-27
+    labels = np.full((cam.height, cam.width), 3, np.int16)
+    out = without_robot(labels, robot)
+    assert (out[100:110, 200:220] == -1).all()
+    assert out[99, 205] == -1 and out[98, 205] == 3  # a one-pixel rim of mixed colours goes too
+    assert without_robot(labels, None) is labels
