@@ -110,7 +110,7 @@ class SceneRenderer:
         realism: Realism | None = None,
         rng: np.random.Generator | None = None,
         cameras: dict[str, PinholeCamera] | None = None,
-        self_filter: bool = True,
+        self_filter: bool = False,
     ):
         self.world = world
         self.self_filter = self_filter  # frames carry the robot's own pixels
