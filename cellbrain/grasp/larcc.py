@@ -102,8 +102,15 @@ def load(root: Path, classes: tuple[str, ...], *, raw: bool) -> GraspDataset:
             problems.extend(exc.problems)
     if problems:
         raise ConfigError(problems)
-    if not xs:
-        raise ConfigError("the dataset has no frame with a right hand", path=folder)
+    if not xs:  # every file is named: the one place to look is each file
+        raise ConfigError(
+            [
+                Problem(
+                    str(path), 1, 1, "no frame with a right hand in this file, nor in any file of the dataset"
+                )
+                for path, *_ in named
+            ]
+        )
     table = np.array(rows, dtype=np.float64)
     return GraspDataset(
         np.stack(xs),

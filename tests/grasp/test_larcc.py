@@ -154,6 +154,16 @@ def test_file_names_and_empty_folders(tmp_path):
         load_dataset(tmp_path / "nowhere")
 
 
+def test_a_recording_without_a_right_hand_is_named_at_its_place(tmp_path):
+    """Found by the property test below: an empty recording was reported at the folder, not the file."""
+    (tmp_path / "cube_ana_1.json").write_text("[]")
+    with pytest.raises(ConfigError) as info:
+        load_dataset(tmp_path, layout="larcc")
+    assert str(info.value) == (
+        f"{tmp_path / 'cube_ana_1.json'}:1:1: no frame with a right hand in this file, nor in any file of the dataset"
+    )
+
+
 @settings(max_examples=40, deadline=None)
 @given(st.text(alphabet='[]{}":,0123456789.e- \npointshand', max_size=60))
 def test_any_text_is_read_or_refused_with_a_place(tmp_path_factory, text):
