@@ -16,21 +16,28 @@ class HoverDetector:
     """One per signal block; ``update`` returns True on the frame the gesture completes."""
 
     min_covered: int = 3
+    max_covered: int = 30  # a cover longer than this (3 s at 10 Hz) is something resting there
     covered_below: float = 0.25
     visible_above: float = 0.55
     covered: bool = False
     frames_covered: int = 0
+    frames_with_hand: int = 0
 
     def update(self, visible_fraction: float, hand_present: bool) -> bool:
         if not self.covered:
             if visible_fraction < self.covered_below and hand_present:
-                self.covered, self.frames_covered = True, 1
+                self.covered, self.frames_covered, self.frames_with_hand = True, 1, 1
             return False
         if visible_fraction > self.visible_above:
-            fired = self.frames_covered >= self.min_covered
-            self.covered, self.frames_covered = False, 0
+            # a gesture: the hand was there for most of the cover, and the cover was short
+            fired = (
+                self.min_covered <= self.frames_covered <= self.max_covered
+                and 2 * self.frames_with_hand >= self.frames_covered
+            )
+            self.covered, self.frames_covered, self.frames_with_hand = False, 0, 0
             return fired
         self.frames_covered += 1
+        self.frames_with_hand += bool(hand_present)
         return False
 
 

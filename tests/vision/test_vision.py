@@ -44,6 +44,23 @@ def test_hover_needs_a_deliberate_cover_then_reveal():
     assert not any(d.update(f, False) for f in [0.0] * 6 + [1.0])
 
 
+def test_a_cover_the_hand_only_passed_or_that_rests_too_long_is_no_hover():
+    """Issue 21: the resting arm (occlusion) covered a signal block while the hand passed near:
+    revealed seconds later, it read as a hover (close colours, precision 0.85)."""
+    d = HoverDetector()
+    passing = [True, True] + [False] * 8  # the hand near at the start of the cover only
+    covered = [0.0] * 10
+    assert not any(d.update(f, h) for f, h in zip(covered, passing, strict=True))
+    assert not d.update(1.0, False)
+    d = HoverDetector(max_covered=30)
+    assert not any(d.update(0.0, True) for _ in range(40))  # 4 s under something: resting, not a gesture
+    assert not d.update(1.0, True)
+    d = HoverDetector()
+    held = [True] * 6 + [False] * 4  # the hand there for most of the cover: a hover
+    assert not any(d.update(0.0, h) for h in held)
+    assert d.update(1.0, False)
+
+
 def test_side_hysteresis():
     s = SideDetector(margin=0.08, confirm=3)
     seq = [0.4, 0.3, -0.02, -0.05, -0.3, -0.3, -0.3, -0.3]
