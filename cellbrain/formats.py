@@ -70,12 +70,6 @@ class FlagEntry(_Strict):
     weight: float = Field(1.0, gt=0, description="relative frequency of the flag (default 1)")
 
 
-def _no_wrong_block(value: dict[str, int]) -> dict[str, int]:
-    if WRONG_BLOCK in value:
-        raise ValueError(f"colour {WRONG_BLOCK!r} is reserved for the wrong-block signal")
-    return value
-
-
 class FlagsFile(_Strict):
     """A flag set: the blocks in the robot's stock and the flags the cell builds from them."""
 
@@ -92,7 +86,8 @@ class FlagsFile(_Strict):
 
     @model_validator(mode="after")
     def _reserved(self) -> FlagsFile:
-        _no_wrong_block(self.inventory)
+        if WRONG_BLOCK in self.inventory:
+            raise ValueError(f"colour {WRONG_BLOCK!r} is reserved for the wrong-block signal")
         return self
 
 

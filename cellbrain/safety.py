@@ -253,7 +253,11 @@ class SeparationMonitor:
         self._seen_since = (self._seen_since if self._seen_since is not None else t) if seen else None
         if self._stopped and not seen:
             self._lost_while_stopped = True
-        elif self._stopped and t - self._seen_since >= p.velocity_window - 1e-9:  # type: ignore[operator]
+        elif (
+            self._stopped
+            and self._seen_since is not None
+            and t - self._seen_since >= p.velocity_window - 1e-9
+        ):
             # seen again long enough for its speed to be measured: what the hand does is known
             # again, and the usual resume applies (an arm near a hand that rests would wait forever)
             self._lost_while_stopped = False
