@@ -10,9 +10,16 @@ from typing import Any, NoReturn
 
 from ._yaml import Node
 from .errors import ConfigError, Problem, suggest
-from .formats import NAME_PATTERN, shape_errors
+from .formats import CONTROL, NAME_PATTERN, shape_errors
 
 IDENTIFIER = re.compile(NAME_PATTERN.removesuffix("$") + r"\Z")  # "$" would let "red\n" through
+_CONTROL = re.compile(f"[{CONTROL}]")
+
+
+def control_character(text: str) -> str:
+    """The first control character in ``text`` as ``U+XXXX`` ("" when there is none)."""
+    found = _CONTROL.search(text)
+    return f"U+{ord(found.group()):04X}" if found else ""
 
 
 class Problems:

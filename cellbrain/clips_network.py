@@ -75,8 +75,15 @@ MAX_YAML_RULES = 9000  # CLIPS saliences lie in -10000..10000; YAML rules take 1
 BUILTIN_SCALE = 10  # built-in salience s is 10 s here, leaving room for the choosers between
 
 
+# NUL ends a CLIPS string; a backspace eats what precedes it
+UNQUOTABLE = {"\x00": "U+0000", "\x08": "U+0008"}
+
+
 def quote(text: str) -> str:
-    """``text`` as a CLIPS string literal."""
+    """``text`` as a CLIPS string literal; ``ValueError`` for a character CLIPS cannot hold."""
+    for char, code in UNQUOTABLE.items():
+        if char in text:
+            raise ValueError(f"CLIPS strings cannot hold the character {code} (in {text!r})")
     return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 

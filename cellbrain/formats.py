@@ -29,7 +29,9 @@ SALIENCE_RANGE = (-1000, 1000)
 SIDES = ("left", "right")
 
 Name = Annotated[str, StringConstraints(pattern=NAME_PATTERN)]
-Text = Annotated[str, StringConstraints(pattern=r"\S")]
+CONTROL = r"\x00-\x1f\x7f-\x9f"  # control characters: never in a name or a reason
+TEXT_PATTERN = rf"^[^{CONTROL}]*[^\s{CONTROL}][^{CONTROL}]*$"  # printable, not blank
+Text = Annotated[str, StringConstraints(pattern=TEXT_PATTERN)]
 
 
 def whole(value: Any) -> Any:

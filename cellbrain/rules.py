@@ -9,7 +9,7 @@ from typing import Any
 import yaml
 
 from . import _yaml, formats
-from ._validate import Problems
+from ._validate import Problems, control_character
 from .conditions import CONDITIONS, Range
 from .errors import suggest
 from .flags import FlagSet
@@ -65,6 +65,9 @@ class RuleSet:
 
     rules: tuple[RuleSpec, ...]
     source: str = field(default="<memory>", compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "rules", tuple(self.rules))  # a list given is kept as a tuple
 
     def __len__(self) -> int:
         return len(self.rules)
@@ -183,6 +186,10 @@ def _rule_name(node: _yaml.Node | None, problems: Problems) -> str | None:
     if node is None:
         return None
     if isinstance(node.value, str) and node.value.strip():
+        if bad := control_character(node.value):
+            what = f"found the control character {bad} in it"
+            problems.add(node, f"expected the rule name as printable text, {what}")
+            return None
         return node.value
     problems.add(node, f"expected the rule name as text, found {node.type_name()}")
     return None
@@ -329,6 +336,10 @@ def _then(
         reason = node.value["decline"]
         if not isinstance(reason.value, str) or not reason.value.strip():
             problems.add(reason, f"'decline' of {label} needs the reason as text, found {reason.type_name()}")
+            return None
+        if bad := control_character(reason.value):
+            what = f"found the control character {bad}"
+            problems.add(reason, f"'decline' of {label} needs the reason as printable text, {what}")
             return None
         return "", reason.value.strip()
     if given == ["anticipate"]:

@@ -22,7 +22,7 @@ from cellbrain.flags import WRONG_BLOCK
 from cellbrain.memory import TaskMemory
 from cellbrain.networks import BackendError
 from cellbrain.observations import GraspedObject, HoverEvent, Observation
-from cellbrain.rules import RuleSpec, When, parse_rules
+from cellbrain.rules import RuleSet, RuleSpec, When, parse_rules
 from cellbrain.safety import SafetyStatus
 
 FLAGS = cellbrain.load_flags(default_flags_path())
@@ -253,6 +253,22 @@ def test_names_and_reasons_are_quoted_as_clips_strings() -> None:
         decided(a)
         == decided(b)
         == [("Fetch", ("color", "white"), ("why", "anticipated by rule:" + rules.rules[0].name))]
+    )
+
+
+@pytest.mark.parametrize("char", ["\x00", "\x08"])
+def test_a_rule_name_clips_cannot_hold_runs_on_experta(char: str) -> None:
+    # NUL ends a CLIPS string and a backspace eats what precedes it: found by fuzzing rule files
+    spec = RuleSpec(f"red{char}first", When(), "red")
+    policy = cellbrain.make_policy("rules", flags=FLAGS, rules=RuleSet([spec]))
+    assert Engine(policy).network == "experta"
+    engine = Engine(policy, backend="clips")
+    with pytest.raises(BackendError) as err:
+        engine.setup()
+    code = f"U+{ord(char):04X}"
+    assert str(err.value) == (
+        f"the clips backend cannot run this cell: CLIPS strings cannot hold the character {code} "
+        f"(in {'rule:red' + char + 'first'!r}); use backend 'experta' or 'auto'"
     )
 
 

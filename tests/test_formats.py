@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from cellbrain import formats
@@ -74,12 +76,19 @@ def rule_files(draw: st.DrawFn) -> dict[str, object]:
     return {"rules": rules}
 
 
+def _ecma_pattern(validator, pattern, instance, schema):  # type: ignore[no-untyped-def]
+    """JSON Schema's ``pattern`` as ECMA-262 reads it: ``$`` only at the very end ("red\\n" does
+    not match ``^red$``; Python's ``re``, which the jsonschema package uses, lets it through)."""
+    if validator.is_type(instance, "string") and not re.search(
+        re.sub(r"(?<!\\)\$$", r"\\Z", pattern), instance
+    ):
+        yield jsonschema.ValidationError(f"{instance!r} does not match {pattern!r}")
+
+
 def _schema_says(doc: object, schema: dict[str, object]) -> bool:
-    try:
-        jsonschema.validate(doc, schema)
-    except jsonschema.ValidationError:
-        return False
-    return True
+    base = jsonschema.validators.validator_for(schema)
+    validator = jsonschema.validators.extend(base, {"pattern": _ecma_pattern})(schema)
+    return validator.is_valid(doc)
 
 
 def _loader_says(load: object, doc: object) -> bool:
@@ -102,6 +111,10 @@ def _semantic_slips(doc: dict[str, object]) -> bool:
 
 @settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(rule_files())
+@example({"rules": [{"name": "rule 0", "when": {"holding": "red\n"}, "then": {"fetch": "red"}}]})
+@example({"rules": [{"name": "rule\x00", "when": {}, "then": {"fetch": "red"}}]})
+@example({"rules": [{"name": "rule 0", "when": {}, "then": {"decline": "no\tway"}}]})
+@example({"rules": [{"name": "a\n", "when": {}, "then": {"fetch": "red"}}]})
 def test_a_rule_file_passes_the_loader_exactly_when_it_passes_the_schema(doc):
     by_loader = _loader_says(parse_rules, doc)
     by_schema = _schema_says(doc, rules_schema())

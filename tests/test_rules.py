@@ -139,6 +139,19 @@ def test_colours_checked_only_against_given_flags(flags):
             ["rules.yaml:2:12: expected the rule name as text, found the number 7"],
         ),
         (
+            'rules:\n  - {name: "a\\0b", when: {}, then: {fetch: red}}\n',
+            [
+                "rules.yaml:2:12: expected the rule name as printable text, found the control character U+0000 in it"
+            ],
+        ),
+        (
+            'rules:\n  - {name: a, when: {}, then: {decline: "out\\bof red"}}\n',
+            [
+                "rules.yaml:2:41: 'decline' of rule 'a' needs the reason as printable text, "
+                "found the control character U+0008"
+            ],
+        ),
+        (
             "rules:\n  - {name: a, when: {}, then: {fetch: red, speed: 2}}\n",
             [
                 "rules.yaml:2:44: unknown key 'speed' in 'then' of rule 'a'; expected one of: fetch, anticipate, decline"
