@@ -74,6 +74,15 @@ def test_a_nan_coordinate_in_a_dataset_is_bad_input():
         parse_points("[nan 0.5 0.1]")
 
 
+def test_a_point_with_a_control_character_is_shown_escaped():
+    # a NEL (U+0085) split a number in two; printed raw, it broke the one-line message
+    from cellbrain.grasp.dataset import parse_points
+
+    with pytest.raises(ValueError) as err:
+        parse_points("[0.1 0.2 0.0\x8512]")
+    assert str(err.value) == "expected 3 numbers in a point, found 4: [0.1 0.2 0.0\\x8512]"
+
+
 def test_a_model_with_nan_weights_is_refused(tmp_path):
     torch = pytest.importorskip("torch")
     from cellbrain.grasp.models import ARCHITECTURES

@@ -132,11 +132,12 @@ def parse_points(line: str) -> NDArray[np.float64]:
     pts = []
     for text in found:
         values = text.split()
+        shown = "[" + (text.strip() if text.isprintable() else text.strip().encode("unicode_escape").decode()) + "]"
         if len(values) != 3:
-            raise ValueError(f"expected 3 numbers in a point, found {len(values)}: [{text.strip()}]")
+            raise ValueError(f"expected 3 numbers in a point, found {len(values)}: {shown}")
         point = [float(v) for v in values]
         if not all(math.isfinite(v) for v in point):
-            raise ValueError(f"a coordinate is not a finite number: [{text.strip()}]")
+            raise ValueError(f"a coordinate is not a finite number: {shown}")
         pts.append(point)
     rest = _POINT.sub("", line).replace(",", "").strip()
     if rest:
