@@ -132,7 +132,8 @@ def parse_points(line: str) -> NDArray[np.float64]:
     pts = []
     for text in found:
         values = text.split()
-        shown = "[" + (text.strip() if text.isprintable() else text.strip().encode("unicode_escape").decode()) + "]"
+        inner = text.strip()
+        shown = "[" + (inner if inner.isprintable() else inner.encode("unicode_escape").decode()) + "]"
         if len(values) != 3:
             raise ValueError(f"expected 3 numbers in a point, found {len(values)}: {shown}")
         point = [float(v) for v in values]
