@@ -37,7 +37,9 @@ class SafetyParams:
     taken to approach at that speed. A hand never seen is presumed at the side of the
     monitored ``zone`` nearest the tool; without a zone the arm is held until
     ``SeparationMonitor.clear_cell()``. A hand that is seen may start moving at any moment:
-    the speed limit assumes it approaches at least at ``assumed_hand_speed``, while a stop
+    the speed limit assumes it approaches at least at ``assumed_hand_speed`` (rising to
+    ``max_hand_speed`` as the reading ages to ``max_hand_age``: a hand at rest in an old frame
+    may have set off since; ``SeparationMonitor.assumed_speed``), while a stop
     is triggered by its measured speed (from ``velocity_window`` s of readings), looked
     ``hand_lookahead`` s further ahead when it is faster than that. The limit never falls
     below ``creep_speed`` (slower than the 0.05 m/s at which a tool counts as at rest) while
@@ -244,7 +246,7 @@ class SeparationMonitor:
         # speed lags the true one at the start of a reach (and under noise)
         ahead = p.hand_lookahead if v_trip > p.assumed_hand_speed else 0.0
         trigger = required + (v_trip + v_r) * p.lookahead + v_trip * (p.stopping_time + ahead)
-        limit = allowed_speed(p, d, max(v_h, p.assumed_hand_speed))
+        limit = allowed_speed(p, d, max(v_h, self.assumed_speed(t) if seen else p.assumed_hand_speed))
         if seen:
             limit = max(p.creep_speed, limit)
         if seen and speed > 0.02:  # the limit is on the speed toward the hand: moving away is not slowed
@@ -292,6 +294,16 @@ class SeparationMonitor:
             self._clear_since = None
         reason = f"{label} {d:.2f} m from the tool, allows {limit:.2f} m/s (resumes at {p.resume_speed:g})"
         return SafetyStatus(False, reason, d, required, v_h, v_r, False, 0.0, seen)
+
+    def assumed_speed(self, t: float) -> float:
+        """The speed a seen hand is presumed able to approach at, unmeasured, at time ``t``:
+        ``assumed_hand_speed`` for a reading of now, rising to ``max_hand_speed`` (an unseen
+        hand's) as the reading ages to ``max_hand_age`` — a hand at rest in an old frame may be
+        moving by now."""
+        p, captured = self.params, self.tracker.captured
+        age = 0.0 if captured is None else max(0.0, t - captured)
+        rise = (p.max_hand_speed - p.assumed_hand_speed) * min(1.0, age / p.max_hand_age)
+        return p.assumed_hand_speed + rise
 
     def resume_separation(self) -> float:
         """After the hand was unseen during a stop: the least separation (m) to move again at,

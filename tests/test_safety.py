@@ -126,6 +126,26 @@ def test_a_stale_reading_counts_as_unseen():
     assert "old" in stale.reason or stale.clear
 
 
+def test_a_hand_at_rest_in_an_old_frame_is_presumed_able_to_be_moving_by_now():
+    """Found by the soak with a fault profile it had not run (``latency:0.1``): a still hand in
+    frames 0.1 s old let the tool come on at full speed, the intruder set off unseen, and the
+    stop came a tick late (50 separation violations in 10 episodes)."""
+    tool, hand = (0.0, 0.0, 0.3), (1.2, 0.0, 0.3)
+    limits = []
+    for age in (0.0, 0.1, 0.2):
+        monitor = SeparationMonitor()
+        for k in range(6):  # a still hand, each frame ``age`` s old when judged
+            status = monitor.update(k * 0.1 + age, hand, tool, (0.0, 0.0, 0.0), hand_t=k * 0.1)
+        p = monitor.params
+        assumed = p.assumed_hand_speed + (p.max_hand_speed - p.assumed_hand_speed) * age / p.max_hand_age
+        assert monitor.assumed_speed(0.5 + age) == pytest.approx(assumed)
+        d = 1.2 - p.max_hand_speed * age
+        assert status.clear and status.separation == pytest.approx(d)
+        assert status.speed_limit == pytest.approx(max(p.creep_speed, allowed_speed(p, d, assumed)))
+        limits.append(status.speed_limit)
+    assert limits == pytest.approx([2.314, 0.867, 0.040], abs=1e-3)  # fresh, 0.1 s and 0.2 s old
+
+
 def test_an_impossible_jump_is_not_trusted():
     monitor = SeparationMonitor()
     tool = (0.0, 0.0, 0.3)

@@ -131,7 +131,9 @@ def test_a_blind_cell_never_comes_near_the_intruder(flags, rules, tmp_path, phys
     assert m["min_separation_margin_m"] is None or m["min_separation_margin_m"] >= 0
 
 
-@pytest.mark.parametrize("faults", ["dropout:3/6", "noise:0.01", "flicker:0.3", "occlusion:0.4"])
+@pytest.mark.parametrize(
+    "faults", ["dropout:3/6", "noise:0.01", "flicker:0.3", "occlusion:0.4", "latency:0.1"]
+)
 def test_the_intruder_causes_no_violation_through_faulty_perception(flags, rules, faults):
     """Regression (items 2, 3): a lost hand was frozen where last seen; noise read as speed."""
     from cellbrain.faults import parse_faults
