@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import sys
 from dataclasses import replace
@@ -47,8 +48,9 @@ def policy_help() -> str:
     )
 
 
+@functools.cache
 def operator_help() -> str:
-    """The --operator help, from the packaged profiles."""
+    """The --operator help, from the packaged profiles (read once: three commands show it)."""
     from .. import _yaml
     from ..assets import asset
 
