@@ -36,6 +36,8 @@ FAULT_PROFILES = {
     "occlusion_near_arm": "occlusion:0.4",
     "noise_1cm": "noise:0.01",
     "stale_frames": "latency:0.25",
+    "late_frames": "latency:0.1",  # a camera's usual delay
+    "light_flicker": "flicker:0.1",
     "perception_crash": "crash:perception@8",
     "policy_crash": "crash:policy@8",
     "arm_command_failure": "arm@10",

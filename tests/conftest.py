@@ -8,11 +8,20 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 import cellbrain
 from cellbrain.assets import default_flags_path, default_rules_path
 
 ROOT = Path(__file__).resolve().parent.parent
+
+# Property tests draw the same examples on every run (a test never fails at random and blocks a
+# landing: test_formats once did, on a rare draw). To look for new counterexamples, run
+# ``HYPOTHESIS_PROFILE=explore make test`` (fresh random draws each run) and pin what it finds
+# with ``@example``.
+settings.register_profile("cellbrain", derandomize=True, database=None, print_blob=True)
+settings.register_profile("explore", derandomize=False, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "cellbrain"))
 
 
 @pytest.fixture(scope="session")
