@@ -98,6 +98,47 @@ def test_a_model_with_nan_weights_is_refused(tmp_path):
         load_model(path)
 
 
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"classes": None}, "expected 'classes' as a list of distinct object names, found None"),
+        ({"classes": 5}, "expected 'classes' as a list of distinct object names, found 5"),
+        ({"classes": "abcd"}, "expected 'classes' as a list of distinct object names, found 'abcd'"),
+        ({"classes": []}, "expected 'classes' as a list of distinct object names, found []"),
+        (
+            {"classes": [1, 2, 3, 4]},
+            "expected 'classes' as a list of distinct object names, found [1, 2, 3, 4]",
+        ),
+        (
+            {"classes": ["a", "a", "b", "c"]},
+            "expected 'classes' as a list of distinct object names, found ['a', 'a', 'b', 'c']",
+        ),
+        (
+            {"state_dict": 3},
+            "weights do not fit the mlp architecture: Expected state_dict to be dict-like, got <class 'int'>.",
+        ),
+        ({"temperature": True}, "temperature must be a positive number, found True"),
+        ({"temperature": float("nan")}, "temperature must be a positive number, found nan"),
+        ({"window": 0}, "window must be a whole number of frames, found 0"),
+    ],
+)
+def test_a_model_file_with_bad_contents_is_refused_in_one_line(tmp_path, change, message):
+    # found by crafting model files: a missing or non-list 'classes' and a non-dict state crashed
+    torch = pytest.importorskip("torch")
+    from cellbrain.grasp.models import ARCHITECTURES
+    from cellbrain.grasp.store import load_model, save_model
+
+    path = tmp_path / "m.pt"
+    save_model(ARCHITECTURES["mlp"](4), path, {"arch": "mlp", "classes": ["a", "b", "c", "d"]})
+    blob = torch.load(path, weights_only=True)
+    blob.update(change)
+    blob = {k: v for k, v in blob.items() if v is not None}
+    torch.save(blob, path)
+    with pytest.raises(ConfigError) as err:
+        load_model(path)
+    assert str(err.value) == f"{path}:1:1: {message}"
+
+
 def test_a_corrupt_model_card_is_bad_input(tmp_path):
     pytest.importorskip("torch")
     from cellbrain.grasp.models import ARCHITECTURES

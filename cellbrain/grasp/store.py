@@ -63,21 +63,34 @@ def load_model(path: str | Path) -> tuple[Any, tuple[str, ...], dict[str, Any]]:
         or blob.get("arch") not in ARCHITECTURES
     ):
         raise ConfigError("not a cellbrain grasp model (expected format cellbrain-grasp/1)", path=path)
-    classes = tuple(blob["classes"])
+    names = blob.get("classes")
+    if (
+        not isinstance(names, list | tuple)
+        or not names
+        or not all(isinstance(c, str) and c.strip() for c in names)
+        or len(set(names)) != len(names)
+    ):
+        shown = repr(names) if len(repr(names)) <= 60 else repr(names)[:57] + "..."
+        raise ConfigError(f"expected 'classes' as a list of distinct object names, found {shown}", path=path)
+    classes = tuple(names)
     window = blob.get("window")
     if window is not None and (not isinstance(window, int) or isinstance(window, bool) or window < 1):
         raise ConfigError(f"window must be a whole number of frames, found {window!r}", path=path)
     model = ARCHITECTURES[blob["arch"]](len(classes), *(() if window is None else (window,)))
     try:
         model.load_state_dict(blob["state_dict"])
-    except (RuntimeError, KeyError) as exc:
+    except (RuntimeError, KeyError, TypeError) as exc:
         raise ConfigError(
             f"weights do not fit the {blob['arch']} architecture: {str(exc).splitlines()[0]}", path=path
         ) from None
     if not all(bool(torch.isfinite(v).all()) for v in model.state_dict().values() if v.is_floating_point()):
         raise ConfigError("weights contain NaN or infinity: the model cannot predict; retrain it", path=path)
     temperature = blob.get("temperature", 1.0)
-    if not isinstance(temperature, int | float) or not 0 < temperature < float("inf"):
+    if (
+        isinstance(temperature, bool)
+        or not isinstance(temperature, int | float)
+        or not 0 < temperature < float("inf")
+    ):
         raise ConfigError(f"temperature must be a positive number, found {temperature!r}", path=path)
     model.temperature = float(temperature)
     model.eval()
