@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..errors import CellbrainError, ConfigError, Problem
 from ..observations import Observation
@@ -162,8 +163,6 @@ class RecordedFrames:
         return None
 
     def _capture(self, line_no: int, line: str, cameras: dict[str, PinholeCamera]) -> Capture:
-        import cv2
-
         where = str(self.folder / INDEX_FILE)
         try:
             entry = json.loads(line)
@@ -185,14 +184,20 @@ class RecordedFrames:
                 raise ConfigError([Problem(where, line_no, 1, f"camera {name!r} is not in {CAMERAS_FILE}")])
             cam = cameras[name]
             stem = self.folder / name / f"{seq:06d}"
-            bgr = cv2.imread(str(stem) + ".png", cv2.IMREAD_COLOR)
-            if bgr is None or bgr.shape[:2] != (cam.height, cam.width):
-                found = "nothing readable" if bgr is None else f"{bgr.shape[1]}x{bgr.shape[0]}"
+            rgb = read_png(Path(str(stem) + ".png"), "RGB")
+            if rgb is None or rgb.shape[:2] != (cam.height, cam.width):
+                found = (
+                    "no such file"
+                    if not Path(str(stem) + ".png").exists()
+                    else "nothing readable"
+                    if rgb is None
+                    else f"{rgb.shape[1]}x{rgb.shape[0]}"
+                )
                 raise CellbrainError(f"{stem}.png: expected a {cam.width}x{cam.height} image, found {found}")
             depth_path = Path(str(stem) + "_depth.png")
             depth = None
             if depth_path.exists():
-                units = cv2.imread(str(depth_path), cv2.IMREAD_UNCHANGED)
+                units = read_png(depth_path, "")
                 if units is None or units.dtype != np.uint16 or units.shape != (cam.height, cam.width):
                     raise CellbrainError(
                         f"{depth_path}: expected a 16-bit {cam.width}x{cam.height} depth image in units of "
@@ -202,9 +207,24 @@ class RecordedFrames:
             robot_path = Path(str(stem) + "_robot.png")
             robot = None
             if robot_path.exists():
-                mask = cv2.imread(str(robot_path), cv2.IMREAD_GRAYSCALE)
+                mask = read_png(robot_path, "L")
                 if mask is None or mask.shape != (cam.height, cam.width):
                     raise CellbrainError(f"{robot_path}: expected an 8-bit {cam.width}x{cam.height} mask")
                 robot = mask > 127
-            out[name] = Frame(np.ascontiguousarray(bgr[:, :, ::-1]), depth, cam, float(t), robot)
+            out[name] = Frame(np.ascontiguousarray(rgb), depth, cam, float(t), robot)
         return out
+
+
+def read_png(path: Path, mode: str) -> NDArray[Any] | None:
+    """The image at ``path`` as an array (``mode`` "RGB", "L", or "" for as stored: a depth PNG's
+    16 bits), or ``None`` if it is missing or not a readable image. Decoded by Pillow, which
+    raises on a corrupt file where OpenCV's libpng writes to stderr (a second line beside the
+    one-line error); the pixels are the same."""
+    from PIL import Image
+
+    try:
+        with Image.open(path) as image:
+            image.load()
+            return np.asarray(image.convert(mode) if mode else image).copy()
+    except (OSError, ValueError, Image.DecompressionBombError):
+        return None

@@ -46,7 +46,12 @@ class OpenCVSource:
     def _open(self) -> Any:
         import cv2
 
-        cap = cv2.VideoCapture(self.target)
+        level = cv2.utils.logging.getLogLevel()
+        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)  # its warnings: our one line
+        try:
+            cap = cv2.VideoCapture(self.target)
+        finally:
+            cv2.utils.logging.setLogLevel(level)
         if not cap.isOpened():
             what = f"camera {self.target}" if isinstance(self.target, int) else f"video {self.target}"
             raise CellbrainError(f"cannot open {what} with OpenCV: not found or not a format it reads")

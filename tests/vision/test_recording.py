@@ -106,6 +106,33 @@ def test_a_frame_of_the_wrong_size_is_refused(tmp_path):
     assert json.loads((tmp_path / "frames.jsonl").read_text())["seq"] == 1
 
 
+@pytest.mark.parametrize(("damage", "found"), [("corrupt", "nothing readable"), ("delete", "no such file")])
+def test_a_corrupt_or_missing_frame_is_one_line_and_nothing_else_on_stderr(tmp_path, damage, found):
+    # OpenCV's decoder wrote libpng's complaint (or its own warning) to stderr beside the error
+    import subprocess
+    import sys
+
+    cameras = dict(load_layout().cameras)
+    writer = FrameWriter(tmp_path, cameras)
+    writer.write(Scripted(cameras, 1).read())
+    writer.close()
+    png = tmp_path / "top" / "000001.png"
+    if damage == "corrupt":  # two bytes of the image data flipped
+        data = bytearray(png.read_bytes())
+        data[2000] ^= 0xFF
+        data[3000] ^= 0x55
+        png.write_bytes(bytes(data))
+    else:
+        png.unlink()
+    done = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "perception", "run", "--source", str(tmp_path), "--json"],
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 2
+    assert done.stderr.splitlines() == [f"cellbrain: error: {png}: expected a 640x480 image, found {found}"]
+
+
 def test_the_robots_own_pixels_follow_crops_and_scaling_and_are_no_colour():
     from cellbrain.vision.perception import without_robot
 

@@ -106,6 +106,20 @@ def test_the_realsense_without_its_sdk_is_one_line():
     )
 
 
+def test_a_camera_that_is_not_there_is_one_line_on_stderr():
+    # OpenCV's own two warnings (V4L2, FFMPEG) used to come before the error
+    proc = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "perception", "run", "--source", "opencv:97", "--json"],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 2
+    assert (
+        proc.stderr
+        == "cellbrain: error: cannot open camera 97 with OpenCV: not found or not a format it reads\n"
+    )
+
+
 @pytest.mark.parametrize(
     ("spec", "message"),
     [
