@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 from typing import Any
 
 from ..arguments import SEED, whole_number
 from ..errors import CellbrainError
+from ..files import check_output_file
 
 
 def add_parser(sub: Any) -> None:
@@ -47,7 +47,7 @@ def cmd_costs(args: argparse.Namespace) -> int:
     from ..sim import SimConfig, load_layout, profile
     from ..sim.cost_calibration import calibrate_costs
 
-    out = Path(args.out) if args.out else None
+    out = check_output_file(args.out, "--out") if args.out else None
     if out is not None and not out.parent.is_dir():
         raise CellbrainError(f"cannot write {out}: the folder {out.parent} does not exist; create it first")
     flags = load_flags(args.flags or default_flags_path())

@@ -6,11 +6,11 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from pathlib import Path
 from typing import Any
 
 from ..arguments import bounded_float, whole_number
 from ..errors import CellbrainError
+from ..files import check_output_file
 
 
 def add_parser(sub: Any) -> None:
@@ -48,8 +48,8 @@ def cmd_learn(args: argparse.Namespace) -> int:
     from ..gym import FlagAssemblyEnv, train_tabular
     from ..progress import Progress
 
-    out = Path(args.out)
-    if not out.parent.is_dir():  # found before training, not after it
+    out = check_output_file(args.out, "--out")  # found before training, not after it
+    if not out.parent.is_dir():
         raise CellbrainError(f"cannot write {out}: the folder {out.parent} does not exist; create it first")
     env = FlagAssemblyEnv(args.flags, operators=tuple(args.operator or ("default",)))
     t0 = time.perf_counter()

@@ -171,6 +171,25 @@ def test_learn_refuses_a_folder_that_is_not_there_before_training(tmp_path) -> N
     )
 
 
+@pytest.mark.parametrize("case", ["folder", "under a file"])
+def test_learn_refuses_an_output_it_cannot_write_before_training(tmp_path, case) -> None:
+    # a folder given as --out was found only after training; a file in the way was called missing
+    (tmp_path / "notes").write_text("kept\n")
+    out = tmp_path if case == "folder" else tmp_path / "notes" / "agent.json"
+    done = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "learn", "--out", str(out), "--episodes", "500"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    why = (
+        "is a folder; give a file path"
+        if case == "folder"
+        else f"{tmp_path / 'notes'} is a file, not a folder"
+    )
+    assert done.returncode == 2
+    assert done.stderr.strip() == f"cellbrain: error: --out {out}: {why}"
+    assert (tmp_path / "notes").read_text() == "kept\n"
+
+
 def test_a_broken_agent_file_is_one_line_with_its_position(tmp_path) -> None:
     path = tmp_path / "agent.json"
     path.write_text(
