@@ -31,8 +31,9 @@ def blocking_file(path: Path) -> Path | None:
     return None
 
 
-def check_output_file(path: str | Path, what: str) -> Path:
-    """A file path the command may write: not a folder, not under a file, writable.
+def check_output_file(path: str | Path, what: str, *, folder_exists: bool = False) -> Path:
+    """A file path the command may write: not a folder, not under a file, writable (and, with
+    ``folder_exists``, in a folder that is already there: for commands that work long first).
 
     Raises ``CellbrainError`` (one line naming ``what``, e.g. ``--out``) before any work is done.
     """
@@ -48,6 +49,8 @@ def check_output_file(path: str | Path, what: str) -> Path:
     target = p if p.exists() else existing
     if target is not None and not os.access(target, os.W_OK):
         raise CellbrainError(f"{what} {p}: {target} is not writable")
+    if folder_exists and not p.parent.is_dir():
+        raise CellbrainError(f"cannot write {p}: the folder {p.parent} does not exist; create it first")
     return p
 
 

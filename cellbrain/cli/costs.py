@@ -8,7 +8,6 @@ import json
 from typing import Any
 
 from ..arguments import SEED, whole_number
-from ..errors import CellbrainError
 from ..files import check_output_file
 
 
@@ -47,9 +46,7 @@ def cmd_costs(args: argparse.Namespace) -> int:
     from ..sim import SimConfig, load_layout, profile
     from ..sim.cost_calibration import calibrate_costs
 
-    out = check_output_file(args.out, "--out") if args.out else None
-    if out is not None and not out.parent.is_dir():
-        raise CellbrainError(f"cannot write {out}: the folder {out.parent} does not exist; create it first")
+    out = check_output_file(args.out, "--out", folder_exists=True) if args.out else None
     flags = load_flags(args.flags or default_flags_path())
     operator_flags = load_flags(args.operator_flags) if args.operator_flags else None
     config = SimConfig(

@@ -9,7 +9,6 @@ import time
 from typing import Any
 
 from ..arguments import bounded_float, whole_number
-from ..errors import CellbrainError
 from ..files import check_output_file
 
 
@@ -48,9 +47,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
     from ..gym import FlagAssemblyEnv, train_tabular
     from ..progress import Progress
 
-    out = check_output_file(args.out, "--out")  # found before training, not after it
-    if not out.parent.is_dir():
-        raise CellbrainError(f"cannot write {out}: the folder {out.parent} does not exist; create it first")
+    out = check_output_file(args.out, "--out", folder_exists=True)  # before training, not after it
     env = FlagAssemblyEnv(args.flags, operators=tuple(args.operator or ("default",)))
     t0 = time.perf_counter()
     try:

@@ -132,18 +132,22 @@ def parse_points(line: str) -> NDArray[np.float64]:
     pts = []
     for text in found:
         values = text.split()
-        inner = text.strip()
-        shown = "[" + (inner if inner.isprintable() else inner.encode("unicode_escape").decode()) + "]"
         if len(values) != 3:
-            raise ValueError(f"expected 3 numbers in a point, found {len(values)}: {shown}")
+            raise ValueError(f"expected 3 numbers in a point, found {len(values)}: {_shown(text)}")
         point = [float(v) for v in values]
         if not all(math.isfinite(v) for v in point):
-            raise ValueError(f"a coordinate is not a finite number: {shown}")
+            raise ValueError(f"a coordinate is not a finite number: {_shown(text)}")
         pts.append(point)
     rest = _POINT.sub("", line).replace(",", "").strip()
     if rest:
         raise ValueError(f"unexpected text {rest[:20]!r} between points")
     return np.array(pts, dtype=np.float64).reshape(-1, 3)
+
+
+def _shown(point: str) -> str:
+    """A point's text for a one-line message: bracketed, control characters escaped."""
+    inner = point.strip()
+    return "[" + (inner if inner.isprintable() else inner.encode("unicode_escape").decode()) + "]"
 
 
 def _right_hand(hands: NDArray[np.float64], pose: NDArray[np.float64] | None) -> NDArray[np.float64]:

@@ -184,16 +184,14 @@ class RecordedFrames:
                 raise ConfigError([Problem(where, line_no, 1, f"camera {name!r} is not in {CAMERAS_FILE}")])
             cam = cameras[name]
             stem = self.folder / name / f"{seq:06d}"
-            rgb = read_png(Path(str(stem) + ".png"), "RGB")
+            png = Path(f"{stem}.png")
+            rgb = read_png(png, "RGB")
             if rgb is None or rgb.shape[:2] != (cam.height, cam.width):
-                found = (
-                    "no such file"
-                    if not Path(str(stem) + ".png").exists()
-                    else "nothing readable"
-                    if rgb is None
-                    else f"{rgb.shape[1]}x{rgb.shape[0]}"
-                )
-                raise CellbrainError(f"{stem}.png: expected a {cam.width}x{cam.height} image, found {found}")
+                if rgb is not None:
+                    found = f"{rgb.shape[1]}x{rgb.shape[0]}"
+                else:
+                    found = "nothing readable" if png.exists() else "no such file"
+                raise CellbrainError(f"{png}: expected a {cam.width}x{cam.height} image, found {found}")
             depth_path = Path(str(stem) + "_depth.png")
             depth = None
             if depth_path.exists():
