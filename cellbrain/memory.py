@@ -62,6 +62,12 @@ class TaskMemory:
         """The requests not yet served, declined, superseded or withdrawn."""
         return [r for r in self.history if not r.outcome]
 
+    def unanswered(self) -> list[RequestRecord]:
+        """The pending requests that no fetch under way is answering (a request for the colour
+        whose block is on its way is being answered)."""
+        coming = self.in_flight[0] if self.in_flight else None
+        return [r for r in self.pending() if r.color != coming]
+
     def new_flag(self) -> None:
         """Forget the previous flag (pending requests are superseded by it)."""
         self._close(lambda r: True, "superseded", "a new flag started")

@@ -247,10 +247,10 @@ class SeparationMonitor:
         ahead = p.hand_lookahead if v_trip > p.assumed_hand_speed else 0.0
         trigger = required + (v_trip + v_r) * p.lookahead + v_trip * (p.stopping_time + ahead)
         limit = allowed_speed(p, d, max(v_h, self.assumed_speed(t) if seen else p.assumed_hand_speed))
-        if seen:
-            limit = max(p.creep_speed, limit)
-        if seen and speed > 0.02:  # the limit is on the speed toward the hand: moving away is not slowed
+        if speed > 0.02:  # the limit is on the speed toward the hand: moving away is not slowed
             limit /= max(v_r / speed, 0.3)
+        if seen:  # creep is a whole speed, whatever its direction: a hand may set off toward it
+            limit = max(p.creep_speed, limit)
         label = "hand" if seen else f"unseen hand ({unseen}), at worst"
         self._seen_since = (self._seen_since if self._seen_since is not None else t) if seen else None
         if self._stopped and not seen:

@@ -207,6 +207,22 @@ def test_a_resting_tool_near_an_approaching_hand_is_held_by_its_limit_not_stoppe
     assert inside.update(0.5, (0.42, 0.0, 0.3), tool, (0.0, 0.0, 0.0)).tripped  # within S_p: stopped
 
 
+def test_a_tool_moving_away_from_a_near_still_hand_only_creeps():
+    """Regression: the creep allowance was divided by the share of the speed toward the hand,
+    so a tool moving partly away crept at up to 0.13 m/s: over 0.05 m/s it is moving, and a
+    hand that sets off toward it finds the separation not protective (ISO/TS 15066 counts
+    every tool speed, whatever its direction)."""
+    monitor = SeparationMonitor()
+    hand, tool = (0.35, 0.0, 0.3), (0.0, 0.0, 0.3)
+    away = (-0.02, 0.02, 0.0)  # as much away from the hand as across it, at creep
+    status = _seen(monitor, hand, tool, away, ticks=5)
+    assert allowed_speed(P, status.separation, P.assumed_hand_speed) == 0.0
+    assert status.clear and status.speed_limit == P.creep_speed
+    farther = _seen(SeparationMonitor(), (1.2, 0.0, 0.3), tool, away, ticks=5)
+    toward = allowed_speed(P, 1.2, P.assumed_hand_speed)
+    assert farther.speed_limit == pytest.approx(toward / 0.3)  # beyond it, moving away is not slowed
+
+
 def test_an_arm_stopped_while_the_hand_was_unseen_resumes_out_of_reach_or_once_it_is_tracked_again():
     monitor = SeparationMonitor()
     tool = (0.0, 0.0, 0.3)

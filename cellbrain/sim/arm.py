@@ -31,6 +31,9 @@ HOME_SEED = np.array([0.0, -1.9, 1.9, -1.57, -1.57, 0.0])
 FINGER_OPEN = 0.07
 IK_MEMORY = 4096  # remembered IK answers (see PybulletArm.solve)
 WRIST_SEED_STEP = math.pi / 4  # IK seeds the last joint at the current angle, to this step
+LOOKAHEAD = 0.4  # s of the plan the speed limiter keeps under the cap (a tick, and time to brake)
+LOOKAHEAD_SAMPLES = 11
+MIN_SPEED_FRACTION = 0.01  # of the nominal joint speeds: the limiter's lowest scale
 
 
 @dataclass
@@ -47,6 +50,7 @@ class PybulletArm:
         self.world = world
         self.base_velocity = K.MAX_VELOCITY * speed_scale
         self.max_velocity = self.base_velocity.copy()
+        self.cap = math.inf  # m/s: the tool speed limit_speed was last given
         self.target_q: NDArray[np.float64] | None = None
         self.max_acceleration = np.full(6, MAX_ACCELERATION)
         self.max_jerk = np.full(6, MAX_JERK)
@@ -90,7 +94,7 @@ class PybulletArm:
         self.q, self.dq, self.ddq = q.copy(), np.zeros(6), np.zeros(6)
         self.plan, self.holding, self.constraint, self.error = None, None, -1, None
         self.grip_until, self.stopped = 0.0, False
-        self.max_velocity, self.target_q = self.base_velocity.copy(), None
+        self.max_velocity, self.target_q, self.cap = self.base_velocity.copy(), None, math.inf
         self._command(self.q, self.dq)
         self._fingers(FINGER_OPEN)
 
@@ -245,24 +249,66 @@ class PybulletArm:
     def limit_speed(self, speed: float | None) -> None:
         """Cap the tool speed by scaling the joint speed limits and re-planning the motion.
 
-        A proportional correction each control tick: too fast -> scale down to the cap; well
-        below a cap that the scaling caused -> scale back up (at most to the nominal limits).
+        Predictive: the plan's tool speed over the next ``LOOKAHEAD`` s (forward kinematics of
+        its sampled joint states) is kept under the cap, so that a motion accelerating toward
+        a speed over it is slowed before it gets there (a limiter that only corrected the
+        measured speed let a move that started under the cap reach 2.5 times it by the next
+        tick). The measured speed is also held to the cap (a tracking lag in physics mode).
+        Well below a cap that the scaling caused, the scale rises again (at most to the
+        nominal limits), and only as far as the plan stays under the cap.
         """
-        fraction = float(self.max_velocity[0] / self.base_velocity[0])
-        cap = math.inf if speed is None else speed
+        fraction = self._fraction()
+        cap = self.cap = math.inf if speed is None else speed
         _, velocity = self.tcp_motion()
         current = math.hypot(*velocity)
         if current > 0.9 * cap:
-            new = max(0.03, fraction * 0.85 * cap / max(current, 1e-6))
-        elif fraction < 1.0 and current < 0.5 * cap:
+            new = max(MIN_SPEED_FRACTION, fraction * 0.85 * cap / max(current, 1e-6))
+        elif fraction < 1.0 and current < 0.5 * cap and self._planned_speed() < 0.5 * cap:
             new = min(1.0, fraction * 1.5)
         else:
-            return
-        if abs(new - fraction) < 0.1 * fraction:
-            return
-        self.max_velocity = self.base_velocity * new
-        if self.plan is not None and not self.plan.stopping and self.target_q is not None:
-            self._plan_to(self.target_q)
+            new = fraction
+        if abs(new - fraction) >= 0.1 * fraction:
+            self.max_velocity = self.base_velocity * new
+            if self._moving():
+                assert self.target_q is not None
+                self._plan_to(self.target_q)
+                return
+        self._keep_under_cap()
+
+    def _fraction(self) -> float:
+        return float(self.max_velocity[0] / self.base_velocity[0])
+
+    def _moving(self) -> bool:
+        return self.plan is not None and not self.plan.stopping and self.target_q is not None
+
+    def _planned_speed(self, horizon: float = LOOKAHEAD) -> float:
+        """The plan's peak tool speed (m/s) over the next ``horizon`` s (0 without a plan)."""
+        plan = self.plan
+        if plan is None or plan.stopping:
+            return 0.0
+        start = max(0.0, self.world.t - plan.t0)
+        end = min(float(plan.traj.duration), start + horizon)
+        if end - start < 1e-3:
+            return 0.0
+        ts = np.linspace(start, end, LOOKAHEAD_SAMPLES)
+        tool = K.positions([plan.traj.at_time(float(t))[0] for t in ts])
+        return float(np.max(np.linalg.norm(np.diff(tool, axis=0), axis=1)) / (ts[1] - ts[0]))
+
+    def _keep_under_cap(self) -> None:
+        """Slow the plan (scale down and re-plan) until its look-ahead peak is under the cap."""
+        for _ in range(4):
+            if not self._moving() or not math.isfinite(self.cap):
+                return
+            peak = self._planned_speed()
+            if peak <= 0.9 * self.cap:
+                return
+            fraction = self._fraction()
+            new = max(MIN_SPEED_FRACTION, fraction * 0.85 * self.cap / peak)
+            if new >= 0.98 * fraction:
+                return
+            self.max_velocity = self.base_velocity * new
+            assert self.target_q is not None
+            self._plan_once(self.target_q)
 
     def status(self) -> ArmStatus:
         busy = self.plan is not None or self.world.t < self.grip_until
@@ -298,6 +344,10 @@ class PybulletArm:
         self._command(self.q, self.dq)
 
     def _plan_to(self, q: NDArray[np.float64]) -> None:
+        self._plan_once(q)
+        self._keep_under_cap()
+
+    def _plan_once(self, q: NDArray[np.float64]) -> None:
         from ruckig import InputParameter, Result, Trajectory
 
         self.target_q = q

@@ -443,7 +443,7 @@ class Simulation:
             learn = getattr(ep.cell.engine.policy, "completed", None)
             if callable(learn):
                 learn(tuple(ep.cell.memory.delivered))  # before finish_flag clears it
-            ep.unanswered = len(ep.cell.memory.pending())  # before finish_flag closes them
+            ep.unanswered = len(ep.cell.memory.unanswered())  # before finish_flag closes them
             ep.cell.memory.finish_flag()
 
     def misplaced_block(self, ep: Episode) -> str | None:

@@ -50,6 +50,22 @@ def forward(q: NDArray[np.float64] | list[float], tcp: float = TCP_OFFSET) -> Ma
     return out
 
 
+def positions(qs: NDArray[np.float64] | list[NDArray[np.float64]], tcp: float = TCP_OFFSET) -> Matrix:
+    """TCP positions (N x 3, base_link) for N joint configurations at once (``forward``'s, batched)."""
+    q = np.asarray(qs, dtype=float).reshape(-1, 6)
+    t = np.broadcast_to(_BASE, (len(q), 4, 4)).copy()
+    for i in range(6):
+        ct, st = np.cos(q[:, i]), np.sin(q[:, i])
+        ca, sa = math.cos(ALPHA[i]), math.sin(ALPHA[i])
+        m = np.zeros((len(q), 4, 4))
+        m[:, 0, 0], m[:, 0, 1], m[:, 0, 2], m[:, 0, 3] = ct, -st * ca, st * sa, A[i] * ct
+        m[:, 1, 0], m[:, 1, 1], m[:, 1, 2], m[:, 1, 3] = st, ct * ca, -ct * sa, A[i] * st
+        m[:, 2, 1], m[:, 2, 2], m[:, 2, 3], m[:, 3, 3] = sa, ca, D[i], 1.0
+        t = t @ m
+    out: Matrix = t[:, :3, 3] + tcp * t[:, :3, 2]
+    return out
+
+
 def pose_error(t: Matrix, position: NDArray[np.float64], rotation: Matrix) -> tuple[float, float]:
     """(position error in m, orientation error in rad) between a pose and a target."""
     dp = float(np.linalg.norm(t[:3, 3] - position))
