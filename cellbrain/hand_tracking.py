@@ -5,6 +5,11 @@ readings it can trust and estimates the hand's velocity as the least-squares slo
 positions over a short window (the readings of the last ``velocity_window`` s, at least two;
 never over less than ``min_dt``): one
 reading's noise cannot read as a fast hand, and a millimetre in a millisecond is not 1 m/s.
+A hand that sets off is measured at once: when the newest reading (or the newest two) leaves
+the line through the ones before by more than ``noise_factor`` times the sensor's noise (the
+scatter of the readings about their lines, averaged over time: ``noise``), the speed is the
+newest step's, and a first step is taken at its upper bound (its displacement plus the noise):
+under noise, the first step of a reach is the least certain, and the one a stop depends on.
 
 A reading is *refused* (and the hand counts as unseen for it) when it is non-finite, outside
 the monitored zone (``Zone``), or farther from the last trusted reading than a hand can move in
@@ -68,7 +73,8 @@ class HandTracker:
         max_hand_speed: float,
         zone: Zone | None = None,
         velocity_window: float = 0.4,
-        noise_factor: float = 3.0,
+        noise_factor: float = 2.0,
+        noise_floor: float = 0.002,
         min_dt: float = 0.05,
         jump_allowance: float = 0.1,
         max_gap: float = 0.5,
@@ -77,6 +83,7 @@ class HandTracker:
         self.zone = zone
         self.velocity_window = velocity_window
         self.noise_factor = noise_factor
+        self.noise_floor = noise_floor
         self.min_dt = min_dt
         self.jump_allowance = jump_allowance
         self.max_gap = max_gap
@@ -87,6 +94,7 @@ class HandTracker:
         self._readings: deque[tuple[float, Vec3]] = deque()
         self.refused = 0
         self.suspect: Vec3 | None = None  # the last refused reading, if it was a jump
+        self._noise2: float | None = None  # mean square scatter of the readings about their line
 
     @property
     def position(self) -> Vec3 | None:
@@ -98,13 +106,18 @@ class HandTracker:
         """Capture time (s) of the last trusted reading."""
         return self._readings[-1][0] if self._readings else None
 
+    @property
+    def noise(self) -> float | None:
+        """The sensor's noise (m, RMS over the three axes) as measured so far (``None`` before
+        four readings), never below ``noise_floor``."""
+        return None if self._noise2 is None else max(self.noise_floor, math.sqrt(self._noise2))
+
     def velocity(self) -> Vec3 | None:
         """The hand's velocity (m/s); ``None`` from a single reading.
 
-        The least-squares slope over the window; but when the newest reading departs from the
-        line through the ones before by more than their own scatter explains (a hand that
-        starts, stops or turns), the newest step's. Readings closer in time than ``min_dt``
-        give their displacement over ``min_dt``.
+        The least-squares slope over the window; but when the hand sets off (see the module
+        doc), the newest step's. Readings closer in time than ``min_dt`` give their
+        displacement over ``min_dt``.
         """
         readings = list(self._readings)
         if len(readings) < 2:
@@ -112,15 +125,22 @@ class HandTracker:
         (t0, a), (t1, b) = readings[-2], readings[-1]
         dt = max(t1 - t0, self.min_dt)
         if len(readings) < 3:
-            return ((b[0] - a[0]) / dt, (b[1] - a[1]) / dt, (b[2] - a[2]) / dt)
+            return _step(a, b, dt)
         before = readings[:-1]
         line, scatter = _fit(before)
-        mean_t = sum(t for t, _ in before) / len(before)
-        predicted = tuple(c + k * (t1 - mean_t) for c, k in line)
-        if math.dist(b, predicted) > self.noise_factor * scatter + 1e-6:
-            # from where the line put the hand at the previous reading (less noisy than it)
-            start = tuple(c + k * (t0 - mean_t) for c, k in line)
-            return ((b[0] - start[0]) / dt, (b[1] - start[1]) / dt, (b[2] - start[2]) / dt)
+        noise = self.noise
+        ref = noise if noise is not None else scatter
+        threshold = self.noise_factor * ref + 1e-6
+        if len(readings) >= 4:  # the newest two left the line through the ones before them
+            base, _ = _fit(readings[:-2])
+            base_t = _mean_time(readings[:-2])
+            off_a, off_b = math.dist(a, _at(base, base_t, t0)), math.dist(b, _at(base, base_t, t1))
+            if threshold < off_a < off_b:
+                return _step(a, b, dt)
+        start = _at(line, _mean_time(before), t0)  # where the line put the hand at the previous reading
+        if math.dist(b, _at(line, _mean_time(before), t1)) > threshold:
+            upper = 1.0 + ref / max(math.dist(start, b), 1e-9)  # the first step at its upper bound
+            return tuple(v * upper for v in _step(start, b, dt))  # type: ignore[return-value]
         fitted, _ = _fit(readings)
         return (fitted[0][1], fitted[1][1], fitted[2][1])
 
@@ -158,7 +178,29 @@ class HandTracker:
             self._readings.append((captured, p))
         while len(self._readings) > 2 and captured - self._readings[0][0] > self.velocity_window + 1e-9:
             self._readings.popleft()
+        if len(self._readings) >= 4:  # the readings before the newest (which may be a reach's start)
+            _, scatter = _fit(list(self._readings)[:-1])
+            n2 = self._noise2
+            # a running mean, each step at most 4x it: a reach that turns is not sensor noise
+            self._noise2 = scatter**2 if n2 is None else 0.9 * n2 + 0.1 * min(scatter**2, 4 * n2)
         return ""
+
+
+def _step(a: Vec3, b: Vec3, dt: float) -> Vec3:
+    return ((b[0] - a[0]) / dt, (b[1] - a[1]) / dt, (b[2] - a[2]) / dt)
+
+
+def _mean_time(readings: list[tuple[float, Vec3]]) -> float:
+    return sum(t for t, _ in readings) / len(readings)
+
+
+def _at(line: list[tuple[float, float]], mean_t: float, t: float) -> Vec3:
+    """Where a fitted line (``_fit``'s, about ``mean_t``) puts the hand at ``t``."""
+    return (
+        line[0][0] + line[0][1] * (t - mean_t),
+        line[1][0] + line[1][1] * (t - mean_t),
+        line[2][0] + line[2][1] * (t - mean_t),
+    )
 
 
 def _fit(readings: list[tuple[float, Vec3]]) -> tuple[list[tuple[float, float]], float]:

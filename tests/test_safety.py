@@ -184,7 +184,51 @@ def test_a_hand_that_starts_to_reach_is_measured_at_once():
     tool = (0.0, 0.0, 0.3)
     _seen(monitor, (1.5, 0.0, 0.3), tool, ticks=5)
     status = monitor.update(0.5, (1.42, 0.0, 0.3), tool, (0.0, 0.0, 0.0))  # 0.8 m/s from rest
-    assert status.hand_speed == pytest.approx(0.8)
+    # a first step is taken at its upper bound: its displacement plus the noise (the floor here)
+    assert status.hand_speed == pytest.approx((0.08 + monitor.tracker.noise_floor) / 0.1)
+
+
+def noisy(rng: random.Random, x: float, sigma: float) -> tuple[float, float, float]:
+    return (x + rng.gauss(0, sigma), rng.gauss(0, sigma), 0.3 + rng.gauss(0, sigma))
+
+
+def onset_speeds(sigma: float, seeds: range) -> list[float]:
+    """The approach speed measured on the first and second readings of a reach at 0.8 m/s that
+    starts from 2 s at rest, under ``sigma`` of noise per axis, 10 readings a second."""
+    out = []
+    for seed in seeds:
+        rng = random.Random(seed)
+        monitor, tool = SeparationMonitor(), (0.0, 0.0, 0.3)
+        for k in range(20):
+            monitor.update(k / 10, noisy(rng, 1.5, sigma), tool, (0.0, 0.0, 0.0))
+        first = monitor.update(2.0, noisy(rng, 1.42, sigma), tool, (0.0, 0.0, 0.0)).hand_speed
+        second = monitor.update(2.1, noisy(rng, 1.34, sigma), tool, (0.0, 0.0, 0.0)).hand_speed
+        out.append(min(first, second) if monitor.trips == 0 else 0.8)
+    return out
+
+
+def test_a_reach_under_noise_is_measured_fast_from_its_first_readings():
+    """Regression: with 1 cm of noise the window's own scatter hid a reach's first step (read as
+    0.15-0.4 m/s for 0.8 m/s: 35 of 200 reaches read 0.5 m/s or more), so the stop came a tick
+    late: the intruder violated the separation in 46 ticks of 120 episodes (seed 3030)."""
+    speeds = onset_speeds(0.01, range(200))
+    assert sum(s >= 0.5 for s in speeds) >= 0.95 * len(speeds)
+
+
+def test_a_noisy_still_hand_rarely_reads_as_moving():
+    """The price of measuring a reach at once: a still hand under 1 cm of noise reads faster
+    than 0.3 m/s in a few readings in a hundred (none under 5 mm)."""
+    for sigma, most in ((0.005, 0.0), (0.01, 0.05)):
+        fast = total = 0
+        for seed in range(50):
+            rng = random.Random(seed)
+            monitor, tool = SeparationMonitor(), (0.0, 0.0, 0.3)
+            for k in range(100):
+                status = monitor.update(k / 10, noisy(rng, 1.5, sigma), tool, (0.0, 0.0, 0.0))
+                if k >= 5:
+                    total += 1
+                    fast += status.hand_speed > 0.3
+        assert fast <= most * total
 
 
 def test_a_resting_tool_near_an_approaching_hand_is_held_by_its_limit_not_stopped():
@@ -197,7 +241,8 @@ def test_a_resting_tool_near_an_approaching_hand_is_held_by_its_limit_not_stoppe
     ahead = P.lookahead + P.stopping_time + P.hand_lookahead
     assert status.required < status.separation < status.required + 0.8 * ahead
     assert (status.clear, status.tripped) == (True, False)  # ... but beyond S_p: held by the limit
-    assert status.speed_limit == pytest.approx(allowed_speed(P, 0.82, 0.8))
+    assert status.hand_speed == pytest.approx((0.08 + monitor.tracker.noise_floor) / 0.1)
+    assert status.speed_limit == pytest.approx(max(P.creep_speed, allowed_speed(P, 0.82, status.hand_speed)))
     assert status.speed_limit < 0.1  # a crawl
     moving = SeparationMonitor()
     _seen(moving, (0.9, 0.0, 0.3), tool, (0.2, 0.0, 0.0), ticks=5)
