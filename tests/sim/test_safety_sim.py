@@ -134,7 +134,7 @@ def test_a_blind_cell_never_comes_near_the_intruder(flags, rules, tmp_path, phys
 NOISE_GAP = pytest.mark.xfail(
     strict=True,
     reason="known gap (issue 18): under 1 cm of noise a hand setting off toward an approaching "
-    "tool is measured a tick late; 2 violation ticks in episodes 0 and 2 of seed 101",
+    "tool is measured a tick late now and then; 2 violation ticks in episode 2 of seed 101",
 )
 
 
