@@ -33,6 +33,7 @@ IK_MEMORY = 4096  # remembered IK answers (see PybulletArm.solve)
 WRIST_SEED_STEP = math.pi / 4  # IK seeds the last joint at the current angle, to this step
 LOOKAHEAD = 0.4  # s of the plan the speed limiter keeps under the cap (a tick, and time to brake)
 LOOKAHEAD_SAMPLES = 11
+WHOLE_PLAN_SAMPLES = 16  # the whole plan's peak, coarsely: lets most ticks skip the look-ahead
 MIN_SPEED_FRACTION = 0.01  # of the nominal joint speeds: the limiter's lowest scale
 
 
@@ -51,6 +52,7 @@ class PybulletArm:
         self.base_velocity = K.MAX_VELOCITY * speed_scale
         self.max_velocity = self.base_velocity.copy()
         self.cap = math.inf  # m/s: the tool speed limit_speed was last given
+        self._whole_peak: float | None = None  # m/s: the current plan's peak, coarsely sampled
         self.target_q: NDArray[np.float64] | None = None
         self.max_acceleration = np.full(6, MAX_ACCELERATION)
         self.max_jerk = np.full(6, MAX_JERK)
@@ -263,7 +265,7 @@ class PybulletArm:
         current = math.hypot(*velocity)
         if current > 0.9 * cap:
             new = max(MIN_SPEED_FRACTION, fraction * 0.85 * cap / max(current, 1e-6))
-        elif fraction < 1.0 and current < 0.5 * cap and self._planned_speed() < 0.5 * cap:
+        elif fraction < 1.0 and current < 0.5 * cap and self._plan_peak_under(0.5 * cap):
             new = min(1.0, fraction * 1.5)
         else:
             new = fraction
@@ -281,7 +283,7 @@ class PybulletArm:
     def _moving(self) -> bool:
         return self.plan is not None and not self.plan.stopping and self.target_q is not None
 
-    def _planned_speed(self, horizon: float = LOOKAHEAD) -> float:
+    def _planned_speed(self, horizon: float = LOOKAHEAD, samples: int = LOOKAHEAD_SAMPLES) -> float:
         """The plan's peak tool speed (m/s) over the next ``horizon`` s (0 without a plan)."""
         plan = self.plan
         if plan is None or plan.stopping:
@@ -290,15 +292,24 @@ class PybulletArm:
         end = min(float(plan.traj.duration), start + horizon)
         if end - start < 1e-3:
             return 0.0
-        ts = np.linspace(start, end, LOOKAHEAD_SAMPLES)
+        ts = np.linspace(start, end, samples)
         tool = K.positions([plan.traj.at_time(float(t))[0] for t in ts])
         return float(np.max(np.linalg.norm(np.diff(tool, axis=0), axis=1)) / (ts[1] - ts[0]))
+
+    def _plan_peak_under(self, speed: float) -> bool:
+        """True if the plan's look-ahead peak is under ``speed`` (the whole plan's, sampled
+        coarsely when it was made, answers most calls without forward kinematics)."""
+        if self._whole_peak is not None and self._whole_peak <= 0.8 * speed:
+            return True
+        return self._planned_speed() < speed
 
     def _keep_under_cap(self) -> None:
         """Slow the plan (scale down and re-plan) until its look-ahead peak is under the cap."""
         for _ in range(4):
             if not self._moving() or not math.isfinite(self.cap):
                 return
+            if self._whole_peak is not None and self._whole_peak <= 0.8 * 0.9 * self.cap:
+                return  # the whole plan is well under the cap
             peak = self._planned_speed()
             if peak <= 0.9 * self.cap:
                 return
@@ -366,6 +377,7 @@ class PybulletArm:
             self.plan = None
             return
         self.plan = _Plan(traj, self.world.t)
+        self._whole_peak = self._planned_speed(horizon=float(traj.duration), samples=WHOLE_PLAN_SAMPLES)
 
     def _command(self, q: NDArray[np.float64], dq: NDArray[np.float64]) -> None:
         w = self.world
