@@ -137,8 +137,9 @@ class HandTracker:
             off_a, off_b = math.dist(a, _at(base, base_t, t0)), math.dist(b, _at(base, base_t, t1))
             if threshold < off_a < off_b:
                 return _step(a, b, dt)
-        start = _at(line, _mean_time(before), t0)  # where the line put the hand at the previous reading
-        if math.dist(b, _at(line, _mean_time(before), t1)) > threshold:
+        before_t = _mean_time(before)
+        start = _at(line, before_t, t0)  # where the line put the hand at the previous reading
+        if math.dist(b, _at(line, before_t, t1)) > threshold:
             upper = 1.0 + ref / max(math.dist(start, b), 1e-9)  # the first step at its upper bound
             return tuple(v * upper for v in _step(start, b, dt))  # type: ignore[return-value]
         fitted, _ = _fit(readings)
