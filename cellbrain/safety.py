@@ -48,7 +48,9 @@ class SafetyParams:
     than a hand starting at ``resume_hand_speed`` could close (``resume_separation()``), or
     once it has been seen in every reading for ``velocity_window`` s (its speed measured). A
     tool faster than ``overspeed_factor`` times its limit (plus 0.05 m/s) is stopped: the
-    arm's speed limiter may lag behind a limit that falls fast.
+    arm's speed limiter may lag behind a limit that falls fast. A tool moving away from a
+    seen hand at least as fast as the hand comes, with the separation protective, is not
+    stopped: its motion widens the separation, a stop would narrow it.
     """
 
     reaction_time: float = 0.1
@@ -120,10 +122,16 @@ def allowed_speed(params: SafetyParams, d: float, v_h: float) -> float:
 
 def approach_speed(velocity: Vec3, origin: Vec3, toward: Vec3) -> float:
     """The part of ``velocity`` (of a point at ``origin``) directed at ``toward``; 0 if moving away."""
+    return max(0.0, closing_speed(velocity, origin, toward))
+
+
+def closing_speed(velocity: Vec3, origin: Vec3, toward: Vec3) -> float:
+    """The signed part of ``velocity`` (of a point at ``origin``) directed at ``toward``:
+    negative when the point moves away (its whole speed toward ``toward`` if they coincide)."""
     d = math.dist(origin, toward)
     if d < 1e-9:
         return math.hypot(*velocity)
-    return max(0.0, sum(v * (b - a) / d for v, a, b in zip(velocity, origin, toward, strict=True)))
+    return sum(v * (b - a) / d for v, a, b in zip(velocity, origin, toward, strict=True))
 
 
 @dataclass(frozen=True)
@@ -269,8 +277,19 @@ class SeparationMonitor:
         # separation, is held by its limit rather than stopped: a stop would change nothing but
         # the machine's state (and cost the resume hold)
         resting = seen and speed <= p.creep_speed and d >= required
+        # a tool moving away from a seen hand at least as fast as the hand comes, with the
+        # separation protective, is not stopped: it widens the separation, a stop would narrow
+        # it (a still hand whose noise reads as a reach would otherwise stop every departure)
+        receding = (
+            seen
+            and v_h_seen is not None
+            and where is not None
+            and speed > p.creep_speed
+            and -closing_speed(velocity, tool, where) >= v_h
+            and d >= required
+        )
         if not self._stopped:
-            if (d < trigger and not resting) or over:
+            if ((d < trigger and not resting) or over) and not receding:
                 self._stopped, self._clear_since, self._lost_while_stopped = True, None, not seen
                 self.trips += 1
                 reason = f"{label} {d:.2f} m from the tool, needs {trigger:.2f} m"

@@ -268,6 +268,31 @@ def test_a_tool_moving_away_from_a_near_still_hand_only_creeps():
     assert farther.speed_limit == pytest.approx(toward / 0.3)  # beyond it, moving away is not slowed
 
 
+def _approach(tool_velocity, ticks=6):
+    """A hand coming along x at 0.5 m/s toward a tool at the origin: the last verdict, and
+    how many stops the monitor commanded."""
+    monitor, tool = SeparationMonitor(), (0.0, 0.0, 0.3)
+    for k in range(ticks):
+        status = monitor.update(k * 0.1, (0.75 - 0.05 * k, 0.0, 0.3), tool, tool_velocity)
+    return status, monitor.trips
+
+
+def test_a_tool_moving_away_faster_than_the_hand_comes_is_not_stopped():
+    """Regression: a tool leaving a hand that came toward it (or whose noise read as coming)
+    was stopped, which narrows the separation that its motion was widening; under 1 cm of
+    hand noise this was a quarter of the default operator's spurious stops."""
+    away, trips = _approach((-0.8, 0.0, 0.0))
+    assert away.hand_speed == pytest.approx(0.5) and away.tool_speed == 0.0
+    trigger = away.required + 0.5 * (P.lookahead + P.stopping_time + P.hand_lookahead)
+    assert away.required < away.separation < trigger  # a stop would be due, were it not leaving
+    assert (away.clear, trips) == (True, 0)
+    # a tool moving across the hand's path, or away slower than the hand comes, is stopped
+    assert _approach((0.0, 0.8, 0.0))[1] == 1
+    assert _approach((-0.3, 0.0, 0.0))[1] == 1
+    # and so is one within the protective separation itself
+    assert _approach((-0.8, 0.0, 0.0), ticks=14)[1] == 1
+
+
 def test_an_arm_stopped_while_the_hand_was_unseen_resumes_out_of_reach_or_once_it_is_tracked_again():
     monitor = SeparationMonitor()
     tool = (0.0, 0.0, 0.3)
