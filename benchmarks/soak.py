@@ -11,8 +11,9 @@ per fault profile the same counts and the makespan relative to the fault-free ep
 
 Counted honestly: separation violations are judged against the true hand with the standard's
 terms; ``lost_blocks`` is counted in every episode, faulted ones included; ``requests_unanswered``
-counts the requests pending when a completed flag was finished, except one whose block was on
-its way (a faulted episode's pending requests are reported apart, as ``requests_pending_at_fault``).
+counts the requests pending when a completed flag was finished that the robot passed over (not
+one whose block was on its way, nor one made after the last fetch started: it was waiting its
+turn); a faulted episode's pending requests are reported apart, as ``requests_pending_at_fault``.
 """
 
 from __future__ import annotations

@@ -14,6 +14,7 @@ before its fetch started (one made while it was being put down is for the next s
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -52,6 +53,7 @@ class TaskMemory:
     explicit_requests: int = 0
     t: float = 0.0  # time of the tick being applied
     in_flight: tuple[str, float] | None = None  # (colour, start time) of the fetch under way
+    last_started: float | None = None  # start time of the last fetch (under way or done)
 
     @property
     def requests(self) -> list[str]:
@@ -63,10 +65,12 @@ class TaskMemory:
         return [r for r in self.history if not r.outcome]
 
     def unanswered(self) -> list[RequestRecord]:
-        """The pending requests that no fetch under way is answering (a request for the colour
-        whose block is on its way is being answered)."""
+        """The pending requests that the robot passed over: not those for the colour whose
+        block is on its way (being answered), nor those made after the last fetch started
+        (they wait their turn behind it; when its block ends the flag, they are moot)."""
         coming = self.in_flight[0] if self.in_flight else None
-        return [r for r in self.pending() if r.color != coming]
+        since = self.last_started if self.last_started is not None else math.inf
+        return [r for r in self.pending() if r.color != coming and r.t < since]
 
     def new_flag(self) -> None:
         """Forget the previous flag (pending requests are superseded by it)."""
@@ -78,6 +82,7 @@ class TaskMemory:
         self.failures.clear()
         self.explicit_requests = 0
         self.in_flight = None  # a delivery still under way belongs to the previous flag
+        self.last_started = None
 
     def finish_flag(self) -> None:
         """The flag is complete: requests still pending (made after its last block came) are moot."""
@@ -124,6 +129,7 @@ class TaskMemory:
         """Record what the machine reports it did (events of ``cellbrain.statemachine``)."""
         if isinstance(event, Started):
             self.in_flight = (event.color, self.t)
+            self.last_started = self.t
         elif isinstance(event, Delivered):
             if self.in_flight is None:  # started before new_flag(): the previous flag's block
                 return

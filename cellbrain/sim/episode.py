@@ -74,7 +74,7 @@ class Episode:
     renderer: Any = None  # camera perception's SceneRenderer
     score: Any = None  # camera perception's PerceptionScore
     at_rest: bool | None = None  # after a fault: did the arm come to rest
-    unanswered: int | None = None  # requests pending when the flag was finished
+    unanswered: int | None = None  # requests passed over, pending when the flag was finished
     decisions: list[dict[str, Any]] = field(default_factory=list)  # each new decision, with its why
     last_decisions: frozenset[Any] = frozenset()
     conserved: tuple[Any, ...] | None = None  # kinematic: the blocks' state last found all in place
