@@ -32,6 +32,7 @@ from ..statemachine import StateMachine
 from ..watchdog import LockedPerception
 from .arm import PybulletArm, step_world
 from .config import LEARNING_POLICIES, PERCEPTIONS, SimConfig, colour_hint, section_node
+from .config import simulation_rules as simulation_rules  # its home before sim/config.py
 from .kinematic_arm import KinematicArm
 from .metrics import fluency, intervals_from_samples
 from .operator import Operator, profile
