@@ -6,8 +6,9 @@ Usage: ``python benchmarks/soak.py [--episodes N] [--workers W] [--seed S] [--ph
 ``simulate --faults`` (repeatable; default: every profile, ``none`` included). Episodes are spread
 round-robin over the grid (operator profiles x policies x fault profiles) and run in W
 processes. Prints ``{"episodes", "completed", "lost_blocks", "requests_unanswered",
-"separation_violations", "faults", "faults_at_rest", "failures": {reason: count}, ...}``, and
-per fault profile the same counts and the makespan relative to the fault-free episodes.
+"separation_violations", "faults", "faults_at_rest", "failures": {reason: count}, ...}`` (a
+fault's reason without its time), and per fault profile the same counts and the makespan
+relative to the fault-free episodes.
 
 Counted honestly: separation violations are judged against the true hand with the standard's
 terms; ``lost_blocks`` is counted in every episode, faulted ones included; ``requests_unanswered``
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import time
 from collections import Counter
@@ -131,7 +133,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             if not args.json:
                 print(f"{len(results)}/{args.episodes} episodes", file=sys.stderr)
     wall = time.perf_counter() - start
-    failures = Counter(r["failure"] for r in results if r["failure"])
+    # a fault's time says when it struck, not what it was: counted by what it was
+    failures = Counter(re.sub(r" at t=[0-9.]+ s", "", r["failure"]) for r in results if r["failure"])
     by_profile = {
         p: {
             "episodes": sum(r["operator"] == p for r in results),
