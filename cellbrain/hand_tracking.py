@@ -10,6 +10,11 @@ the line through the ones before by more than ``noise_factor`` times the sensor'
 scatter of the readings about their lines, averaged over time: ``noise``), the speed is the
 newest step's, and a first step is taken at its upper bound (its displacement plus the noise):
 under noise, the first step of a reach is the least certain, and the one a stop depends on.
+A hand at rest (a second of readings, ``rest_window``, whose line is flat within the noise and
+which scatter no more than it) is placed at their mean instead, and the newest reading is
+compared with that: the mean of ten readings places a still hand far better than the line
+through the window's four, so its noise reads as a reach about seven times less often, and a
+reach from rest is seen as soon.
 
 A reading is *refused* (and the hand counts as unseen for it) when it is non-finite, outside
 the monitored zone (``Zone``), or farther from the last trusted reading than a hand can move in
@@ -25,6 +30,8 @@ from collections import deque
 from dataclasses import dataclass
 
 Vec3 = tuple[float, float, float]
+REST_SCATTER = 1.5  # a hand at rest: its readings scatter no more than this times the noise
+REST_SLOPE = 3.0  # and their line's slope is within this many standard errors of 0
 
 
 @dataclass(frozen=True)
@@ -78,6 +85,8 @@ class HandTracker:
         min_dt: float = 0.05,
         jump_allowance: float = 0.1,
         max_gap: float = 0.5,
+        rest_window: float = 1.0,
+        rest_readings: int = 6,
     ) -> None:
         self.max_hand_speed = max_hand_speed
         self.zone = zone
@@ -87,11 +96,14 @@ class HandTracker:
         self.min_dt = min_dt
         self.jump_allowance = jump_allowance
         self.max_gap = max_gap
+        self.rest_window = rest_window
+        self.rest_readings = rest_readings
         self.reset()
 
     def reset(self) -> None:
         """Forget every reading."""
         self._readings: deque[tuple[float, Vec3]] = deque()
+        self._history: deque[tuple[float, Vec3]] = deque()  # the last rest_window s of readings
         self.refused = 0
         self.suspect: Vec3 | None = None  # the last refused reading, if it was a jump
         self._noise2: float | None = None  # mean square scatter of the readings about their line
@@ -131,6 +143,15 @@ class HandTracker:
         noise = self.noise
         ref = noise if noise is not None else scatter
         threshold = self.noise_factor * ref + 1e-6
+        rest = self._rest(ref)
+        if rest is not None:  # a hand at rest: its place is the mean of the last second's readings
+            start = rest
+            off_b = math.dist(b, start)
+            if off_b > threshold:  # it set off: the first step at its upper bound
+                upper = 1.0 + ref / max(off_b, 1e-9)
+                return tuple(v * upper for v in _step(start, b, dt))  # type: ignore[return-value]
+            fitted, _ = _fit(readings)
+            return (fitted[0][1], fitted[1][1], fitted[2][1])
         if len(readings) >= 4:  # the newest two left the line through the ones before them
             base, _ = _fit(readings[:-2])
             base_t = _mean_time(readings[:-2])
@@ -144,6 +165,29 @@ class HandTracker:
             return tuple(v * upper for v in _step(start, b, dt))  # type: ignore[return-value]
         fitted, _ = _fit(readings)
         return (fitted[0][1], fitted[1][1], fitted[2][1])
+
+    def _rest(self, ref: float) -> Vec3 | None:
+        """Where a hand at rest is (the mean of the readings before the newest, over
+        ``rest_window``), if those readings show a hand at rest: at least ``rest_readings`` of
+        them, their line's slope within what the noise ``ref`` explains, their scatter no more
+        than it. ``None`` otherwise.
+
+        The mean of a second of readings places a still hand far better than the line through
+        the window's few (whose extrapolation to the newest reading has 2.5 times the noise's
+        variance), so a still hand's noise reads as a reach far less often.
+        """
+        history = list(self._history)[:-1]
+        if len(history) < self.rest_readings:
+            return None
+        line, scatter = _fit(history)
+        ts = [t for t, _ in history]
+        mean_t = sum(ts) / len(ts)
+        spread = math.sqrt(sum((t - mean_t) ** 2 for t in ts)) or 1e-12
+        slope = math.sqrt(line[0][1] ** 2 + line[1][1] ** 2 + line[2][1] ** 2)
+        # ref is an RMS over three axes: one axis's noise is ref / sqrt(3), its slope's that / spread
+        if scatter > REST_SCATTER * ref or slope > REST_SLOPE * ref / math.sqrt(3) / spread:
+            return None
+        return (line[0][0], line[1][0], line[2][0])
 
     def check(self, captured: float, hand: object) -> str:
         """Why a reading would be refused ("" if it would be trusted)."""
@@ -172,13 +216,17 @@ class HandTracker:
             return why
         p: Vec3 = tuple(float(v) for v in hand)  # type: ignore[assignment, attr-defined]
         if self._readings and captured == self._readings[-1][0]:
-            self._readings[-1] = (captured, p)  # the same frame again
+            self._readings[-1] = self._history[-1] = (captured, p)  # the same frame again
         else:
             if self._readings and captured - self._readings[-1][0] > self.max_gap:
                 self._readings.clear()  # a long gap: the old readings say nothing of the speed now
+                self._history.clear()
             self._readings.append((captured, p))
+            self._history.append((captured, p))
         while len(self._readings) > 2 and captured - self._readings[0][0] > self.velocity_window + 1e-9:
             self._readings.popleft()
+        while captured - self._history[0][0] > self.rest_window + 1e-9:
+            self._history.popleft()
         if len(self._readings) >= 4:  # the readings before the newest (which may be a reach's start)
             _, scatter = _fit(list(self._readings)[:-1])
             n2 = self._noise2
