@@ -147,7 +147,9 @@ class HandTracker:
         if rest is not None:  # a hand at rest: its place is the mean of the last second's readings
             start = rest
             off_b = math.dist(b, start)
-            if off_b > threshold:  # it set off: the first step at its upper bound
+            if off_b > threshold and math.dist(a, start) > threshold:
+                return _step(a, b, dt)  # it had set off by the reading before: the newest step
+            if off_b > threshold:  # it sets off: the first step at its upper bound
                 upper = 1.0 + ref / max(off_b, 1e-9)
                 return tuple(v * upper for v in _step(start, b, dt))  # type: ignore[return-value]
             fitted, _ = _fit(readings)

@@ -188,6 +188,20 @@ def test_a_hand_that_starts_to_reach_is_measured_at_once():
     assert status.hand_speed == pytest.approx((0.08 + monitor.tracker.noise_floor) / 0.1)
 
 
+@pytest.mark.parametrize("rest", [5, 15])  # readings at rest before the reach: 0.5 s, 1.5 s
+def test_a_reach_from_rest_is_measured_at_its_speed_from_its_first_readings(rest):
+    """A hand at rest for a second is placed at the mean of its readings; once it has set off,
+    the newest step is its speed (not the way from where it rested over one interval)."""
+    monitor = SeparationMonitor()
+    tool = (0.0, 0.0, 0.3)
+    _seen(monitor, (1.5, 0.0, 0.3), tool, ticks=rest)
+    t = rest / 10
+    first = monitor.update(t, (1.42, 0.0, 0.3), tool, (0.0, 0.0, 0.0))
+    assert first.hand_speed == pytest.approx((0.08 + monitor.tracker.noise_floor) / 0.1)
+    second = monitor.update(t + 0.1, (1.34, 0.0, 0.3), tool, (0.0, 0.0, 0.0))
+    assert second.hand_speed == pytest.approx(0.8)
+
+
 def noisy(rng: random.Random, x: float, sigma: float) -> tuple[float, float, float]:
     return (x + rng.gauss(0, sigma), rng.gauss(0, sigma), 0.3 + rng.gauss(0, sigma))
 
