@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 Vec3 = tuple[float, float, float]
 REST_SCATTER = 1.5  # a hand at rest: its readings scatter no more than this times the noise
-REST_SLOPE = 3.0  # and their line's slope is within this many standard errors of 0
+REST_SLOPE = 4.0  # and their line's slope is within this many standard errors of 0
 
 
 @dataclass(frozen=True)

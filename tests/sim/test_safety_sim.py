@@ -131,25 +131,20 @@ def test_a_blind_cell_never_comes_near_the_intruder(flags, rules, tmp_path, phys
     assert m["min_separation_margin_m"] is None or m["min_separation_margin_m"] >= 0
 
 
-NOISE_GAP = pytest.mark.xfail(
-    strict=True,
-    reason="known gap (issue 18): under 1 cm of noise a hand setting off toward an approaching "
-    "tool is measured a tick late now and then; 2 violation ticks in episode 2 of seed 101",
-)
-
-
 @pytest.mark.parametrize(
     "faults",
     [
         "dropout:3/6",
-        pytest.param("noise:0.01", marks=NOISE_GAP),
+        "noise:0.01",
         "flicker:0.3",
         "occlusion:0.4",
         "latency:0.1",
     ],
 )
 def test_the_intruder_causes_no_violation_through_faulty_perception(flags, rules, faults):
-    """Regression (items 2, 3): a lost hand was frozen where last seen; noise read as speed."""
+    """Regression (items 2, 3): a lost hand was frozen where last seen; noise read as speed
+    (under 1 cm of noise: 2 violation ticks in episode 2 of seed 101 until a hand at rest was
+    placed at the mean of its readings rather than on the window's line)."""
     from cellbrain.faults import parse_faults
 
     config = SimConfig(
