@@ -13,7 +13,7 @@ under noise, the first step of a reach is the least certain, and the one a stop 
 A hand at rest (a second of readings, ``rest_window``, whose line is flat within the noise and
 which scatter no more than it) is placed at their mean instead, and the newest reading is
 compared with that: the mean of ten readings places a still hand far better than the line
-through the window's four, so its noise reads as a reach about seven times less often, and a
+through the window's four, so its noise reads as a reach about ten times less often, and a
 reach from rest is seen as soon.
 
 A reading is *refused* (and the hand counts as unseen for it) when it is non-finite, outside
