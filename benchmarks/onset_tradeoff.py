@@ -11,8 +11,9 @@ Two scenarios, on the ``SeparationMonitor`` alone (no simulator), 10 readings a 
   UR10e does in kinematic mode (0.6 then 0.09 of its speed a tick later, then rest). Judged
   like an episode: the true hand, the standard's terms, every tick the tool moves. Counts the
   trials with a separation violation.
-* ``still``: a still hand with a tool 0.45-0.9 m away moving at 0.1-0.8 m/s across it or away
-  from it (a new pose every tick). Counts protective stops per 1,000 readings.
+* ``still``: a still hand with a tool 0.45-0.9 m away moving at 0.1-0.8 m/s toward it, across
+  it or away from it, within the speed limit the monitor sets near a still hand (a new pose
+  every tick). Counts protective stops per 1,000 readings.
 
 Noise-free, the tracker catches every reach on time and stops for no still hand, while the
 plain fit catches almost every reach late; noise makes the tracker pay for its onset detection
@@ -29,11 +30,11 @@ import math
 
 import numpy as np
 
-from cellbrain.safety import SafetyParams, SeparationMonitor, protective_separation
+from cellbrain.safety import SafetyParams, SeparationMonitor, allowed_speed, protective_separation
 
 TICK = 0.1
 BRAKE = (0.6, 0.09, 0.0)  # the tool's speed, as a fraction of its speed at the stop, tick by tick
-JUDGE = SafetyParams()
+JUDGE = PARAMS = SafetyParams()
 
 
 def monitor(onset: bool) -> SeparationMonitor:
@@ -82,9 +83,13 @@ def still_stops(rng: np.random.Generator, sigma: float, onset: bool, readings: i
         angle, d = rng.uniform(0.0, 2 * math.pi), rng.uniform(0.45, 0.9)
         out = np.array([math.cos(angle), math.sin(angle), 0.0])
         across = np.array([-out[1], out[0], 0.0])
-        mix = rng.uniform(0.0, 1.0)
-        direction = mix * out + (1.0 - mix) * across
-        velocity = rng.uniform(0.1, 0.8) * direction / np.linalg.norm(direction)
+        mix = rng.uniform(-1.0, 1.0)  # toward the hand (< 0), across it (0) or away (> 0)
+        direction = mix * out + (1.0 - abs(mix)) * across
+        direction /= np.linalg.norm(direction)
+        # within the limit the monitor sets near a still hand (faster would be an overspeed stop)
+        toward = max(0.0, -float(direction @ out))
+        limit = allowed_speed(PARAMS, d, PARAMS.assumed_hand_speed) / max(toward, 0.3)
+        velocity = min(rng.uniform(0.1, 0.8), 0.8 * limit) * direction
         reading = tuple(float(x) for x in hand + rng.normal(0.0, sigma, 3))
         m.update(k * TICK, reading, tuple(hand + d * out), tuple(velocity))
     return m.trips

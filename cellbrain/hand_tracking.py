@@ -10,11 +10,11 @@ the line through the ones before by more than ``noise_factor`` times the sensor'
 scatter of the readings about their lines, averaged over time: ``noise``), the speed is the
 newest step's, and a first step is taken at its upper bound (its displacement plus the noise):
 under noise, the first step of a reach is the least certain, and the one a stop depends on.
-A hand at rest (a second of readings, ``rest_window``, whose line is flat within the noise and
-which scatter no more than it) is placed at their mean instead, and the newest reading is
-compared with that: the mean of ten readings places a still hand far better than the line
-through the window's four, so its noise reads as a reach about ten times less often, and a
-reach from rest is seen as soon.
+A hand at rest (a second of readings, ``rest_window``, or their newest ``rest_readings``, whose
+line is flat within the noise and which scatter no more than it) is placed at their mean
+instead, and the newest reading is compared with that: the mean of ten readings places a still
+hand far better than the line through the window's four, so its noise reads as a reach about
+thirty times less often, and a reach from rest is seen as soon.
 
 A reading is *refused* (and the hand counts as unseen for it) when it is non-finite, outside
 the monitored zone (``Zone``), or farther from the last trusted reading than a hand can move in
@@ -80,7 +80,7 @@ class HandTracker:
         max_hand_speed: float,
         zone: Zone | None = None,
         velocity_window: float = 0.4,
-        noise_factor: float = 2.0,
+        noise_factor: float = 2.5,
         noise_floor: float = 0.002,
         min_dt: float = 0.05,
         jump_allowance: float = 0.1,
@@ -181,15 +181,19 @@ class HandTracker:
         history = list(self._history)[:-1]
         if len(history) < self.rest_readings:
             return None
-        line, scatter = _fit(history)
-        ts = [t for t, _ in history]
-        mean_t = sum(ts) / len(ts)
-        spread = math.sqrt(sum((t - mean_t) ** 2 for t in ts)) or 1e-12
-        slope = math.sqrt(line[0][1] ** 2 + line[1][1] ** 2 + line[2][1] ** 2)
-        # ref is an RMS over three axes: one axis's noise is ref / sqrt(3), its slope's that / spread
-        if scatter > REST_SCATTER * ref or slope > REST_SLOPE * ref / math.sqrt(3) / spread:
-            return None
-        return (line[0][0], line[1][0], line[2][0])
+        # the whole window, or (a hand that came to rest less than a window ago) its newest part
+        for part in (history, history[-self.rest_readings :]):
+            line, scatter = _fit(part)
+            ts = [t for t, _ in part]
+            mean_t = sum(ts) / len(ts)
+            spread = math.sqrt(sum((t - mean_t) ** 2 for t in ts)) or 1e-12
+            slope = math.sqrt(line[0][1] ** 2 + line[1][1] ** 2 + line[2][1] ** 2)
+            # ref is an RMS over three axes: an axis's noise is ref / sqrt(3), its slope's that / spread
+            if scatter <= REST_SCATTER * ref and slope <= REST_SLOPE * ref / math.sqrt(3) / spread:
+                return (line[0][0], line[1][0], line[2][0])
+            if len(part) == self.rest_readings:
+                break
+        return None
 
     def check(self, captured: float, hand: object) -> str:
         """Why a reading would be refused ("" if it would be trusted)."""

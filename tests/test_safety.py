@@ -231,10 +231,10 @@ def test_a_reach_under_noise_is_measured_fast_from_its_first_readings():
 
 def test_a_noisy_still_hand_rarely_reads_as_moving():
     """The price of measuring a reach at once: a still hand reads faster than 0.3 m/s in under
-    one reading in a hundred under 1 cm of noise, three under 2 cm, none under 5 mm.
-    Regression: a still hand was placed by the line through the window's 4-5 readings, whose
-    extrapolation carries 2.5 times the noise's variance: 3.3 and 8.0 in a hundred."""
-    for sigma, most in ((0.005, 0.0), (0.01, 0.01), (0.02, 0.03)):
+    one reading in two hundred under 1 cm of noise, one in a hundred under 2 cm, none under
+    5 mm. Regression: a still hand was placed by the line through the window's 4-5 readings,
+    whose extrapolation carries 2.5 times the noise's variance: 3.3 and 8.0 in a hundred."""
+    for sigma, most in ((0.005, 0.0), (0.01, 0.005), (0.02, 0.01)):
         fast = total = 0
         for seed in range(50):
             rng = random.Random(seed)
