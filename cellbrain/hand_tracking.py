@@ -170,9 +170,9 @@ class HandTracker:
 
     def _rest(self, ref: float) -> Vec3 | None:
         """Where a hand at rest is (the mean of the readings before the newest, over
-        ``rest_window``), if those readings show a hand at rest: at least ``rest_readings`` of
-        them, their line's slope within what the noise ``ref`` explains, their scatter no more
-        than it. ``None`` otherwise.
+        ``rest_window`` or else over their newest ``rest_readings``), if those readings show a
+        hand at rest: at least ``rest_readings`` of them, their line's slope within what the
+        noise ``ref`` explains, their scatter no more than it. ``None`` otherwise.
 
         The mean of a second of readings places a still hand far better than the line through
         the window's few (whose extrapolation to the newest reading has 2.5 times the noise's
