@@ -52,9 +52,9 @@ def reach_trial(rng: np.random.Generator, sigma: float, onset: bool) -> bool:
     speed, stopped_at, reaching = v_r, None, False
     phase = float(rng.random())
     for k in range(60):
-        away = (hand - tool) / np.linalg.norm(hand - tool)
+        to_hand = (hand - tool) / np.linalg.norm(hand - tool)
         reading = tuple(float(x) for x in hand + rng.normal(0.0, sigma, 3))
-        status = m.update(k * TICK, reading, tuple(tool), tuple(away * speed))
+        status = m.update(k * TICK, reading, tuple(tool), tuple(to_hand * speed))
         if status.tripped and stopped_at is None:
             stopped_at = k
         if stopped_at is not None:
@@ -65,8 +65,8 @@ def reach_trial(rng: np.random.Generator, sigma: float, onset: bool) -> bool:
             step = v_h * TICK
         elif d < 1.1:
             reaching, step = True, v_h * TICK * (1.0 - phase)
-        hand = hand - away * min(step, max(0.0, d - 0.2))
-        tool = tool + away * speed * TICK
+        hand = hand - to_hand * min(step, max(0.0, d - 0.2))
+        tool = tool + to_hand * speed * TICK
         margin = float(np.linalg.norm(hand - tool)) - protective_separation(JUDGE, step / TICK, speed)
         if speed > 0.05 and margin < 0:
             return True
