@@ -107,6 +107,7 @@ class HandTracker:
         self.refused = 0
         self.suspect: Vec3 | None = None  # the last refused reading, if it was a jump
         self._noise2: float | None = None  # mean square scatter of the readings about their line
+        self._before_fit: tuple[list[tuple[float, float]], float] | None = None  # of all but the newest
 
     @property
     def position(self) -> Vec3 | None:
@@ -139,21 +140,19 @@ class HandTracker:
         if len(readings) < 3:
             return _step(a, b, dt)
         before = readings[:-1]
-        line, scatter = _fit(before)
+        # add() fitted the readings before the newest already (for the noise); reuse that fit
+        line, scatter = self._before_fit if self._before_fit is not None else _fit(before)
         noise = self.noise
         ref = noise if noise is not None else scatter
         threshold = self.noise_factor * ref + 1e-6
         rest = self._rest(ref)
         if rest is not None:  # a hand at rest: its place is the mean of the last second's readings
-            start = rest
-            off_b = math.dist(b, start)
-            if off_b > threshold and math.dist(a, start) > threshold:
+            off_b = math.dist(b, rest)
+            if off_b > threshold and math.dist(a, rest) > threshold:
                 return _step(a, b, dt)  # it had set off by the reading before: the newest step
-            if off_b > threshold:  # it sets off: the first step at its upper bound
-                upper = 1.0 + ref / max(off_b, 1e-9)
-                return tuple(v * upper for v in _step(start, b, dt))  # type: ignore[return-value]
-            fitted, _ = _fit(readings)
-            return (fitted[0][1], fitted[1][1], fitted[2][1])
+            if off_b > threshold:  # it sets off
+                return _first_step(rest, b, dt, ref)
+            return _slope(readings)
         if len(readings) >= 4:  # the newest two left the line through the ones before them
             base, _ = _fit(readings[:-2])
             base_t = _mean_time(readings[:-2])
@@ -163,10 +162,8 @@ class HandTracker:
         before_t = _mean_time(before)
         start = _at(line, before_t, t0)  # where the line put the hand at the previous reading
         if math.dist(b, _at(line, before_t, t1)) > threshold:
-            upper = 1.0 + ref / max(math.dist(start, b), 1e-9)  # the first step at its upper bound
-            return tuple(v * upper for v in _step(start, b, dt))  # type: ignore[return-value]
-        fitted, _ = _fit(readings)
-        return (fitted[0][1], fitted[1][1], fitted[2][1])
+            return _first_step(start, b, dt, ref)
+        return _slope(readings)
 
     def _rest(self, ref: float) -> Vec3 | None:
         """Where a hand at rest is (the mean of the readings before the newest, over
@@ -233,8 +230,10 @@ class HandTracker:
             self._readings.popleft()
         while captured - self._history[0][0] > self.rest_window + 1e-9:
             self._history.popleft()
+        self._before_fit = None
         if len(self._readings) >= 4:  # the readings before the newest (which may be a reach's start)
-            _, scatter = _fit(list(self._readings)[:-1])
+            self._before_fit = _fit(list(self._readings)[:-1])
+            scatter = self._before_fit[1]
             n2 = self._noise2
             # a running mean, each step at most 4x it: a reach that turns is not sensor noise
             self._noise2 = scatter**2 if n2 is None else 0.9 * n2 + 0.1 * min(scatter**2, 4 * n2)
@@ -243,6 +242,20 @@ class HandTracker:
 
 def _step(a: Vec3, b: Vec3, dt: float) -> Vec3:
     return ((b[0] - a[0]) / dt, (b[1] - a[1]) / dt, (b[2] - a[2]) / dt)
+
+
+def _first_step(start: Vec3, b: Vec3, dt: float, noise: float) -> Vec3:
+    """A reach's first step, from ``start`` to ``b``, at its upper bound (its displacement
+    plus the noise): under noise it is the least certain step, and the one a stop depends on."""
+    upper = 1.0 + noise / max(math.dist(start, b), 1e-9)
+    v = _step(start, b, dt)
+    return (v[0] * upper, v[1] * upper, v[2] * upper)
+
+
+def _slope(readings: list[tuple[float, Vec3]]) -> Vec3:
+    """The least-squares slope of the readings (m/s)."""
+    fitted, _ = _fit(readings)
+    return (fitted[0][1], fitted[1][1], fitted[2][1])
 
 
 def _mean_time(readings: list[tuple[float, Vec3]]) -> float:
