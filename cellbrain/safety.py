@@ -247,7 +247,8 @@ class SeparationMonitor:
         v_trip = v_h if not seen or v_h_seen is not None else p.assumed_hand_speed
         speed = math.hypot(*velocity)
         # never seen: the worst case approaches straight at the tool
-        v_r = speed if where is None else approach_speed(velocity, tool, where)
+        closing = speed if where is None else closing_speed(velocity, tool, where)
+        v_r = max(0.0, closing)
         required = protective_separation(p, v_trip, v_r)
         # One sampling period ahead, and the hand keeps coming while the arm brakes.
         # a hand coming faster than assumed_hand_speed is looked further ahead: its measured
@@ -285,7 +286,7 @@ class SeparationMonitor:
             and v_h_seen is not None
             and where is not None
             and speed > p.creep_speed
-            and -closing_speed(velocity, tool, where) >= v_h
+            and -closing >= v_h
             and d >= required
         )
         if not self._stopped:

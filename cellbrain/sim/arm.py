@@ -34,6 +34,7 @@ WRIST_SEED_STEP = math.pi / 4  # IK seeds the last joint at the current angle, t
 LOOKAHEAD = 0.4  # s of the plan the speed limiter keeps under the cap (a tick, and time to brake)
 LOOKAHEAD_SAMPLES = 11
 WHOLE_PLAN_SAMPLES = 16  # the whole plan's peak, coarsely: lets most ticks skip the look-ahead
+WHOLE_PLAN_MARGIN = 0.8  # the coarse peak answers only when this far under: it may miss the peak
 MIN_SPEED_FRACTION = 0.01  # of the nominal joint speeds: the limiter's lowest scale
 
 
@@ -299,7 +300,7 @@ class PybulletArm:
     def _plan_peak_under(self, speed: float) -> bool:
         """True if the plan's look-ahead peak is under ``speed`` (the whole plan's, sampled
         coarsely when it was made, answers most calls without forward kinematics)."""
-        if self._whole_peak is not None and self._whole_peak <= 0.8 * speed:
+        if self._whole_peak is not None and self._whole_peak <= WHOLE_PLAN_MARGIN * speed:
             return True
         return self._planned_speed() < speed
 
@@ -308,7 +309,7 @@ class PybulletArm:
         for _ in range(4):
             if not self._moving() or not math.isfinite(self.cap):
                 return
-            if self._whole_peak is not None and self._whole_peak <= 0.8 * 0.9 * self.cap:
+            if self._whole_peak is not None and self._whole_peak <= WHOLE_PLAN_MARGIN * 0.9 * self.cap:
                 return  # the whole plan is well under the cap
             peak = self._planned_speed()
             if peak <= 0.9 * self.cap:
