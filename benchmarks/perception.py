@@ -1,5 +1,6 @@
 """Camera perception measured on scenes nobody tuned for: ``SEEDS`` (never used while the
-pipeline was developed: development used seeds 0-9 and 200-209) x two flag sets (the default
+pipeline was developed: development used seeds 0-9 and 200-209; 1000-1009 were the held-out
+seeds until stop 35, after two rounds of measuring on them) x two flag sets (the default
 and ``close_flags.yaml``, with gold/yellow/orange/red and black/blue) x clean and all realism
 options (lighting, noise, occlusion). Each flag set's colours are calibrated first into a copy
 of the layout (``cellbrain perception calibrate --out``), as a user would.
@@ -7,7 +8,8 @@ of the layout (``cellbrain perception calibrate --out``), as a user would.
 Figures are pooled over the episodes (hovers matched / detected, blocks, side ticks), with 95 %
 intervals from a bootstrap over episodes (the episode is the unit that varies); completion
 has a Wilson interval. Also the camera's cost per tick beside the oracle's (a ratio, same run).
-Prints one JSON document. ``--quick`` runs 3 seeds of the default set (a smoke run).
+Prints one JSON document. ``--quick`` runs 3 seeds of the default set (a smoke run);
+``--set NAME`` one flag set (two processes can share the work); ``--seeds A-B`` other seeds.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from cellbrain.layout import load_layout
 from cellbrain.sim import SimConfig, Simulation
 
 HERE = Path(__file__).parent
-SEEDS = list(range(1000, 1010))
+SEEDS = list(range(6000, 6010))
 FLAG_SETS = {"default": default_flags_path(), "close_colours": HERE / "close_flags.yaml"}
 REALISM = "lighting,noise,occlusion"
 TARGET = 0.95
@@ -103,9 +105,11 @@ def figures(rows: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-def main(quick: bool = False) -> dict[str, Any]:
-    seeds = SEEDS[:3] if quick else SEEDS
+def main(quick: bool = False, only: str | None = None, seeds: list[int] | None = None) -> dict[str, Any]:
+    seeds = seeds or (SEEDS[:3] if quick else SEEDS)
     sets = {"default": FLAG_SETS["default"]} if quick else FLAG_SETS
+    if only is not None:
+        sets = {only: FLAG_SETS[only]}
     out: dict[str, Any] = {"seeds": seeds, "realism": REALISM, "flag_sets": {}}
     with tempfile.TemporaryDirectory() as tmp:
         for name, path in sets.items():
@@ -137,5 +141,11 @@ def main(quick: bool = False) -> dict[str, Any]:
     return out
 
 
+def option(name: str) -> str | None:
+    return sys.argv[sys.argv.index(name) + 1] if name in sys.argv[:-1] else None
+
+
 if __name__ == "__main__":
-    main(quick="--quick" in sys.argv)
+    span = option("--seeds")
+    lo, hi = (int(x) for x in span.split("-")) if span else (0, -1)
+    main(quick="--quick" in sys.argv, only=option("--set"), seeds=list(range(lo, hi + 1)) or None)

@@ -436,7 +436,9 @@ class StateMachine:
             return
         self.fetching = None
         self._retreated = False
-        self.enter("idle", "stopped, not holding a block")
+        # wait at home, as after a handover: an arm left above the stock hides its slots from a
+        # camera (a fetch from idle replans from wherever the arm is on its way)
+        self.enter("idle", "stopped, not holding a block", [Move(self.workspace.home)])
 
     @state(interrupts=True)
     def protective_stop(self, inp: TickInput) -> None:

@@ -123,8 +123,13 @@ def test_wrong_guess_returns_block_to_its_own_slot(rig, state, after_grasp):
     returned = [e for e in rig.events if isinstance(e, Returned)]
     assert returned == ([Returned("white#1", "white")] if after_grasp else [])
     assert not any(isinstance(e, Delivered) for e in rig.events)
-    # the arm ends above the slot, clear of the stock
-    assert rig.arm.pose == slot.pose.above(rig.ws.approach)
+    # then it waits at home, where it hides no slot from a camera over the stock
+    for _ in range(400):
+        if not rig.arm.status().busy:
+            break
+        rig.tick()
+    assert rig.machine.state == "idle"
+    assert rig.arm.pose == rig.ws.home
 
 
 def test_wrong_guess_during_the_grasp_returns_the_block(rig):

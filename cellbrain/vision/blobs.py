@@ -3,6 +3,7 @@ expected heights, a morphological close, connected components."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -69,6 +70,17 @@ def segment(
             x, y, _ = camera.on_plane(u, v, z)
             blobs.append(Blob(color, area, u + offset[0], v + offset[1], x, y, z))
     return blobs
+
+
+def one_per_block(blobs: list[Blob], size: float) -> list[Blob]:
+    """The blobs with each block's colour once: of blobs whose centres lie closer than half a
+    block's ``size`` (m), the largest. A block has one colour; a patch of its face read as a
+    close colour (a yellow block's shaded edge as gold) is part of it, not another block."""
+    kept: list[Blob] = []
+    for blob in sorted(blobs, key=lambda b: -b.area):
+        if all(math.hypot(blob.x - k.x, blob.y - k.y) >= size / 2 for k in kept):
+            kept.append(blob)
+    return kept
 
 
 def coverage(

@@ -7,6 +7,7 @@ Two models: ``LabModel`` (nearest colour in CIE Lab with a reject distance, the 
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any, Protocol
 
 import numpy as np
@@ -25,6 +26,26 @@ class ColourModel(Protocol):
 
     def classify(self, rgb: Image) -> NDArray[np.int16]:
         """Index into ``names`` of each pixel's colour (H, W); -1 where it is none of them."""
+
+
+def mean_colour(
+    pixels: Image, model: ColourModel, allowed: Mapping[str, int], min_pixels: int = 1
+) -> str | None:
+    """The colour (one of ``allowed``: name -> index in ``model.names``) of the mean of those
+    ``pixels`` (any shape ending in 3) that ``model`` gives one of the allowed colours; ``None``
+    when fewer than ``min_pixels`` do, or their mean is none of the allowed colours.
+
+    Where two colours are close, a surface's pixels scatter across the border between them
+    (sensor noise; a bright light that saturates one towards the other); their mean is its colour.
+    """
+    flat = np.asarray(pixels).reshape(-1, 1, 3)
+    ok = np.isin(model.classify(flat)[:, 0], list(allowed.values()))
+    if int(ok.sum()) < max(1, min_pixels):
+        return None
+    mean = flat[ok].mean(axis=0).round().astype(np.uint8).reshape(1, 1, 3)
+    index = int(model.classify(mean)[0, 0])
+    name = model.names[index] if index >= 0 else None
+    return name if name in allowed else None
 
 
 def table_gains(

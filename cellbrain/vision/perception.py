@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import cv2
@@ -32,9 +32,9 @@ from ..flags import FlagSet
 from ..intent import IntentEstimator
 from ..layout import HANDOVER_HALF, Layout
 from ..observations import HoverEvent, Observation
-from .blobs import Blob, Heights, coverage, in_band, segment
+from .blobs import Blob, Heights, coverage, in_band, one_per_block, segment
 from .camera import PinholeCamera
-from .colour_model import SKIN, apply_gains, denoise, table_gains
+from .colour_model import SKIN, apply_gains, denoise, mean_colour, table_gains
 from .frames import Capture, FocusedSource, Frame, FrameSource, Window
 from .hover import HoverDetector, Pool, SideDetector
 
@@ -55,6 +55,8 @@ NEAR_MIN_PX = 8  # full-resolution skin pixels next to a signal block that mean 
 FRONT_HAND_MIN_PX = 6  # front-camera pixels (half resolution) of the smallest hand it may see
 HELD_FRAMES = 3  # the block in the hand: the colour seen in most of these last frames
 MARGIN_PX = 14  # around crops: a hand next to a signal block is seen, blocks are never cut
+FACE_PX = 5  # side of the square at a block face's centre whose mean colour names the block
+FACE_MIN_PX = 8  # of its pixels showing a block colour, or the pixels' own colour stands
 
 
 class EndOfFrames(CellbrainError):
@@ -270,6 +272,7 @@ class CameraPerception:
         blobs = self._blobs(self.stock_view, *stock)
         for side, view in self.mat_views.items():
             blobs += self._blobs(view, *mats[side])
+        blobs = [self._face_colour(top, b) for b in one_per_block(blobs, self.layout.block_size)]
         counts, uncertain = self._stock(now, blobs, stock[1])
         t2 = time.perf_counter()
         self.hand_position = self._hand(over_labels, points)
@@ -312,6 +315,21 @@ class CameraPerception:
             offset=view.window[:2],
         )
 
+    def _face_colour(self, frame: Frame, blob: Blob) -> Blob:
+        """``blob`` with the colour of its face's mean: pixels close to two colours (yellow
+        and gold under a bright light, its noise spreading them across the border) split a
+        block's face between them; their mean is the block's colour, the pixels' votes are
+        not. The mean is taken over the face's centre (``FACE_PX`` square) where its pixels
+        show a block colour (a hand or the arm over part of it stays out)."""
+        u, v, half = round(blob.u), round(blob.v), FACE_PX // 2
+        pad = half + 1  # the median filter's border stays outside the face
+        raw = frame.rgb[max(0, v - pad) : v + pad + 1, max(0, u - pad) : u + pad + 1]
+        if raw.shape[0] != 2 * pad + 1 or raw.shape[1] != 2 * pad + 1:
+            return blob  # at the frame's edge
+        face = apply_gains(denoise(raw), self.gains)[1:-1, 1:-1]
+        name = mean_colour(face, self.model, self.block_colours, FACE_MIN_PX)
+        return blob if name is None or name == blob.color else replace(blob, color=name)
+
     def _stock(self, t: float, blobs: list[Blob], heights: Heights) -> tuple[dict[str, int], tuple[str, ...]]:
         """Stock counts of the slots seen clearly, and the colours some unsure slot may hold."""
         current = {(p, b.color) for b in blobs if (p := self._place_of(b.x, b.y)) is not None}
@@ -338,7 +356,9 @@ class CameraPerception:
             if slot.known and slot.color is not None:
                 counts[slot.color] = counts.get(slot.color, 0) + 1
             if not slot.known or t - slot.seen_at > UNSURE_AFTER:
-                unsure.add(slot.color or self.plan[name])  # what it held, or what belongs there
+                # what it was last seen to hold, and what belongs there (a close colour may
+                # have been taken for it)
+                unsure.update(c for c in (slot.color, self.plan[name]) if c is not None)
         return counts, tuple(sorted(unsure))
 
     def _hand(

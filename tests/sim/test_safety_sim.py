@@ -194,6 +194,6 @@ def test_requests_pending_at_the_finish_are_counted(flags, rules, monkeypatch):
     monkeypatch.setattr(TaskMemory, "finish_flag", spy)
     config = SimConfig(flags=flags, rules=rules, operator=profile("erratic"), noise=True, physics="kinematic")
     with Simulation(config) as sim:
-        runs = [sim.run_episode(i, 11) for i in range(3)]
+        runs = [sim.run_episode(i, 14) for i in range(3)]
     assert [m["requests_unanswered"] for m in runs] == [u for _, u in pending]
-    assert pending[1] == (1, 0)  # episode 1 of this seed finishes with a request whose block is coming
+    assert pending[0] == (1, 0)  # episode 0 of this seed finishes with a request whose block is coming

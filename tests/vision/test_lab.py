@@ -8,6 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cellbrain.errors import ConfigError
+from cellbrain.vision.colour_model import mean_colour
 from cellbrain.vision.lab import REJECT, LabModel, calibrate, fit, to_lab
 
 
@@ -73,3 +74,21 @@ def test_calibration_refuses_colours_that_really_overlap_and_says_by_how_much():
 def test_a_colour_calibrated_on_clean_pixels_keeps_a_minimum_spread():
     (colour,) = fit({"red": np.array([[204, 20, 20]] * 50, dtype=np.uint8)}).values()
     assert np.allclose(np.diag(colour.covariance), 4.0, atol=1e-6)  # MIN_SPREAD², no zero variance
+
+
+def test_a_face_whose_noisy_pixels_straddle_two_close_colours_takes_the_colour_of_its_mean():
+    model = LabModel(
+        fit({"gold": noisy(GOLD), "yellow": noisy(YELLOW, seed=1), "skin": noisy((200, 150, 130))})
+    )
+    allowed = {"gold": 0, "yellow": 1}
+    # a yellow face under a light that moves it half way to gold, with strong sensor noise
+    lit = (np.asarray(YELLOW) * 0.55 + np.asarray(GOLD) * 0.45).round()
+    face = noisy(lit, n=25, sigma=12.0, seed=5)
+    votes = model.classify(face.reshape(-1, 1, 3))[:, 0]
+    assert 0.2 < np.mean(votes == 0) < 0.5  # a good share of its pixels read as gold
+    assert mean_colour(face, model, allowed) == "yellow"
+    # pixels of no allowed colour (a hand over a corner) stay out of the mean
+    hand = np.tile(np.array([[200, 150, 130]], dtype=np.uint8), (10, 1))
+    assert mean_colour(np.concatenate([face, hand]), model, allowed) == "yellow"
+    assert mean_colour(hand, model, allowed) is None
+    assert mean_colour(face[:5], model, allowed, min_pixels=8) is None
