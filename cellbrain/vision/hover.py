@@ -13,20 +13,39 @@ from dataclasses import dataclass, field
 
 @dataclass
 class HoverDetector:
-    """One per signal block; ``update`` returns True on the frame the gesture completes."""
+    """One per signal block; ``update`` returns True on the frame the gesture completes.
+
+    A block that something other than a hand already hides (the operator's other arm resting
+    on it) cannot be covered and revealed: over it, a hover is the hand held over the block
+    (``hand_over``: the block nearest the hand) for ``min_covered`` to ``max_covered`` frames,
+    then gone for ``gone_after`` frames, while the block stays hidden.
+    """
 
     min_covered: int = 3
     max_covered: int = 30  # a cover longer than this (3 s at 10 Hz) is something resting there
     covered_below: float = 0.25
     visible_above: float = 0.55
+    hidden_after: int = 2  # frames hidden with no hand near: something else rests on the block
     covered: bool = False
     frames_covered: int = 0
     frames_with_hand: int = 0
+    frames_hidden: int = 0  # hidden with no hand near, in a row
+    frames_over: int = 0  # the hand over a block something else hides, in a row
+    gone_after: int = 3  # frames without the hand over a hidden block that end its hover
+    frames_gone: int = 0
 
-    def update(self, visible_fraction: float, hand_present: bool) -> bool:
+    def update(self, visible_fraction: float, hand_present: bool, hand_over: bool | None = None) -> bool:
+        over = hand_present if hand_over is None else hand_over
+        if self.frames_hidden >= self.hidden_after:
+            return self._over_hidden(visible_fraction, over)
         if not self.covered:
-            if visible_fraction < self.covered_below and hand_present:
-                self.covered, self.frames_covered, self.frames_with_hand = True, 1, 1
+            if visible_fraction < self.covered_below:
+                if hand_present:
+                    self.covered, self.frames_covered, self.frames_with_hand = True, 1, 1
+                else:
+                    self.frames_hidden += 1
+            else:
+                self.frames_hidden = 0
             return False
         if visible_fraction > self.visible_above:
             # a gesture: the hand was there for most of the cover, and the cover was short
@@ -39,6 +58,24 @@ class HoverDetector:
         self.frames_covered += 1
         self.frames_with_hand += bool(hand_present)
         return False
+
+    def _over_hidden(self, visible_fraction: float, over: bool) -> bool:
+        """The block is hidden by something else: a hover is the hand held over it, then gone."""
+        revealed = visible_fraction > self.visible_above
+        if over and not revealed:
+            self.frames_over += 1 + self.frames_gone  # a frame or so without it is flicker
+            self.frames_gone = 0
+            return False
+        if not revealed and self.frames_over:
+            self.frames_gone += 1
+            if self.frames_gone < self.gone_after:
+                return False
+        # the hand gone, or the block shown again (what hid it went with the hand)
+        fired = self.min_covered <= self.frames_over <= self.max_covered
+        self.frames_over = self.frames_gone = 0
+        if revealed:  # back to covers and reveals
+            self.frames_hidden = 0
+        return fired
 
 
 @dataclass

@@ -52,6 +52,7 @@ FRONT_SCALE = 2  # the front camera at half: a held block is still ~8 px
 MIN_BLOCK_FRACTION = 0.15  # of a block's top face: a block half hidden by the arm is still seen
 HAND_MIN_PX = 5  # overview pixels of the smallest hand (a 9 cm hand is ~12)
 NEAR_MIN_PX = 8  # full-resolution skin pixels next to a signal block that mean a hand is there
+OVER_PX = 10  # the hand's centre within this of a signal block's: the hand is over it
 FRONT_HAND_MIN_PX = 6  # front-camera pixels (half resolution) of the smallest hand it may see
 HELD_FRAMES = 3  # the block in the hand: the colour seen in most of these last frames
 MARGIN_PX = 14  # around crops: a hand next to a signal block is seen, blocks are never cut
@@ -379,16 +380,28 @@ class CameraPerception:
 
     def _hovers(self, t: float, labels: NDArray[np.int16], heights: Heights) -> tuple[HoverEvent, ...]:
         hand_mask = self._skin(labels, heights)
+        under = self._under_hand(hand_mask)
         events = []
         for color, window in self.windows.items():
             visible = coverage(labels, self.index[color], heights, window, SIGNAL_BAND)
             u0, v0, u1, v1 = window
             near = hand_mask[max(0, v0 - 6) : v1 + 6, max(0, u0 - 6) : u1 + 6].sum() >= NEAR_MIN_PX
-            if self.hover[color].update(visible, bool(near)):
+            if self.hover[color].update(visible, bool(near), under == color):
                 self._seq += 1
                 events.append(HoverEvent(color=color, seq=self._seq))
                 self.detections.append((t, color))
         return tuple(events)
+
+    def _under_hand(self, hand_mask: NDArray[np.bool_]) -> str | None:
+        """The signal block under the centre of the hand's pixels over the signal board (the
+        nearest, within ``OVER_PX``), if the hand is there."""
+        vs, us = np.nonzero(hand_mask)
+        if len(us) < NEAR_MIN_PX:
+            return None
+        cu, cv = float(us.mean()), float(vs.mean())
+        dist = {c: math.hypot(w[0] + 1 - cu, w[1] + 1 - cv) for c, w in self.windows.items()}
+        best = min(dist, key=dist.__getitem__)
+        return best if dist[best] <= OVER_PX else None
 
     def _side(self, points: NDArray[np.float64] | None) -> str | None:
         """The operator's nearest point to the camera (highest) in the operator's region."""

@@ -61,6 +61,44 @@ def test_a_cover_the_hand_only_passed_or_that_rests_too_long_is_no_hover():
     assert d.update(1.0, False)
 
 
+def test_a_hover_over_a_block_something_else_already_hides_is_the_hand_held_over_it_then_gone():
+    """Issue 21: the operator's other arm rested on the signal block it then hovered; the block
+    was never revealed, so the hover was missed (default set, all realism, recall 0.92)."""
+    d = HoverDetector()
+    hidden = [d.update(0.0, False) for _ in range(5)]  # the resting arm over it, no hand
+    held = [d.update(0.0, True, True) for _ in range(8)]  # the hand held over it
+    assert not any(hidden + held)
+    # the hand gone for three frames, the block still hidden: the hover
+    assert [d.update(0.0, False) for _ in range(3)] == [False, False, True]
+    assert not any(d.update(0.0, False) for _ in range(10))  # one hover, not one per frame
+    # a frame or two in which too little of the hand was seen do not split a hover in two
+    dwell = [True] * 4 + [False, False] + [True] * 4 + [False] * 3
+    assert [d.update(0.0, h, h) for h in dwell] == [False] * 12 + [True]
+
+
+def test_over_a_hidden_block_a_passing_hand_or_one_over_its_neighbour_is_no_hover():
+    d = HoverDetector()
+    for _ in range(5):
+        d.update(0.0, False)
+    assert not any(d.update(0.0, True, True) for _ in range(2))  # passing: two frames
+    assert not any(d.update(0.0, False) for _ in range(3))
+    # hovering the next block: near this one, but not over it
+    assert not any(d.update(0.0, True, False) for _ in range(8))
+    assert not any(d.update(0.0, False) for _ in range(3))
+    # something resting and the hand over it for longer than a gesture lasts
+    assert not any(d.update(0.0, True, True) for _ in range(40))
+    assert not any(d.update(0.0, False) for _ in range(3))
+
+
+def test_a_hidden_block_shown_again_goes_back_to_covers_and_reveals():
+    d = HoverDetector()
+    for _ in range(5):
+        d.update(0.0, False)
+    assert not d.update(1.0, False)  # what hid it went away
+    frames = [0.0] * 5 + [1.0]  # then an ordinary hover: covered by the hand, revealed
+    assert [d.update(f, True) for f in frames] == [False] * 5 + [True]
+
+
 def test_side_hysteresis():
     s = SideDetector(margin=0.08, confirm=3)
     seq = [0.4, 0.3, -0.02, -0.05, -0.3, -0.3, -0.3, -0.3]
