@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -108,6 +109,14 @@ def without_robot(labels: NDArray[np.int16], robot: NDArray[np.bool_] | None) ->
     out = labels.copy()
     out[rim] = -1
     return out
+
+
+def could_be_held(
+    colour: str, stock: Mapping[str, int], uncertain: Iterable[str], inventory: Mapping[str, int]
+) -> bool:
+    """Whether a block of ``colour`` can be in the operator's hand: not when every block of it
+    is seen in its slot (the operator takes blocks from the handover mats, not the stock)."""
+    return colour in uncertain or stock.get(colour, 0) < inventory.get(colour, 0)
 
 
 class CameraPerception:
@@ -285,6 +294,8 @@ class CameraPerception:
         # a block in the hand is one seen in most of the last frames: noise, or a glimpse of
         # something behind the hand, does not start a flag
         in_hand = held if held is not None and self._held.count(held) > HELD_FRAMES // 2 else None
+        if in_hand is not None and not could_be_held(in_hand, counts, uncertain, self.flags.inventory):
+            in_hand = None  # every block of that colour is seen in its slot: something dark, not a block
         t3 = time.perf_counter()
         tm.stages["read"] += t1 - t0
         tm.stages["segment"] += t2 - t1
