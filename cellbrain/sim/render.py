@@ -46,39 +46,6 @@ class Realism:
         return cls("lighting" in names, 20.0 if "noise" in names else 0.0, "occlusion" in names)
 
 
-AMBIENT = (0.25, 0.8)  # the realism light's ranges: ambient and diffuse strength, and the
-DIFFUSE = (0.3, 0.8)  # height of its direction over the horizontal (any azimuth)
-ELEVATION = (0.6, 1.5)
-
-
-def light(azimuth: float, elevation: float, ambient: float, diffuse: float) -> dict[str, Any]:
-    """A light as ``getCameraImage`` takes it."""
-    return {
-        "lightDirection": [math.cos(azimuth), math.sin(azimuth), elevation],
-        "lightAmbientCoeff": ambient,
-        "lightDiffuseCoeff": diffuse,
-    }
-
-
-def random_light(rng: np.random.Generator) -> dict[str, Any]:
-    """The realism option's light: uniform over its ranges."""
-    az = rng.uniform(0, 2 * math.pi)
-    return light(az, rng.uniform(*ELEVATION), float(rng.uniform(*AMBIENT)), float(rng.uniform(*DIFFUSE)))
-
-
-def light_grid(azimuths: int = 4) -> list[dict[str, Any]]:
-    """Lights at every corner of the realism light's ranges (ambient, diffuse, elevation), from
-    ``azimuths`` directions: the extremes a calibration must have seen, the brightest (which
-    saturates light colours) and the dimmest among them."""
-    return [
-        light(2 * math.pi * (k + 0.5) / azimuths, e, a, d)
-        for k in range(azimuths)
-        for e in ELEVATION
-        for a in AMBIENT
-        for d in DIFFUSE
-    ]
-
-
 def check_realism(realism: str | None, perceptions: Iterable[str]) -> None:
     """Realism options must be known and apply only to camera perception (``CellbrainError``)."""
     if not realism:
@@ -144,7 +111,6 @@ class SceneRenderer:
         rng: np.random.Generator | None = None,
         cameras: dict[str, PinholeCamera] | None = None,
         self_filter: bool = False,
-        lighting: dict[str, Any] | None = None,
     ):
         self.world = world
         self.self_filter = self_filter  # frames carry the robot's own pixels
@@ -153,10 +119,13 @@ class SceneRenderer:
         self._cameras = dict(cameras if cameras is not None else world.layout.cameras)
         self._focus: dict[str, tuple[list[Window], int]] = {}
         self.light: dict[str, Any] = {}
-        if lighting is not None:  # a given light (calibration's grid), else the realism's own
-            self.light = dict(lighting)
-        elif self.realism.lighting:
-            self.light = random_light(self.rng)
+        if self.realism.lighting:
+            az = self.rng.uniform(0, 2 * math.pi)
+            self.light = {
+                "lightDirection": [math.cos(az), math.sin(az), self.rng.uniform(0.6, 1.5)],
+                "lightAmbientCoeff": float(self.rng.uniform(0.25, 0.8)),
+                "lightDiffuseCoeff": float(self.rng.uniform(0.3, 0.8)),
+            }
         self._occluder = -1
         self.renders = 0
         self.pixels = 0
