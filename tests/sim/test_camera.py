@@ -204,13 +204,25 @@ def test_side_changes_with_the_operator(world):
 def test_block_in_hand_colour(world):
     op, cam = rig(world)
     assert cam.observe(0.0).in_hand is None
-    op.carrying = "green#1"
-    world.set_kinematic(world.blocks["green#1"].body, True)
+    green = world.blocks["green#1"].body
+    world.set_kinematic(green, True)
     op.hand = (1.15, -0.2, 0.25)
     world.move_body(world.hand, op.hand)
-    world.move_body(world.blocks["green#1"].body, (op.hand[0], op.hand[1], op.hand[2] - 0.06))
+    # while the stock still shows the (only) green block in its slot, it cannot be in the hand
+    world.move_body(green, (op.hand[0], op.hand[1], op.hand[2] - 0.06))
+    seen = [cam.observe(0.1) for _ in range(3)]
+    assert [o.in_hand for o in seen] == [None] * 3 and seen[-1].stock["green"] == 1
+    # taken from the stock as the robot takes it: something over the slot, then the slot empty
+    slot = world.blocks["green#1"].slot
+    world.move_body(world.hand, (slot.x, slot.y, 0.2))
+    world.move_body(green, (3.0, 3.0, -1.0))
+    cam.observe(0.3)
+    world.move_body(world.hand, op.hand)
+    assert [cam.observe(0.3).stock["green"] for _ in range(4)][-1] == 0
+    op.carrying = "green#1"
+    world.move_body(green, (op.hand[0], op.hand[1], op.hand[2] - 0.06))
     # the block in the hand is the colour seen in most of the last 3 frames: one glimpse is not
-    assert [cam.observe(0.1 * i).in_hand for i in range(3)] == [None, "green", "green"]
+    assert [cam.observe(0.4 + 0.1 * i).in_hand for i in range(3)] == [None, "green", "green"]
 
 
 def test_white_balance_undoes_the_rooms_light(world):
