@@ -26,13 +26,13 @@ class HoverDetector:
     covered_below: float = 0.25
     visible_above: float = 0.55
     hidden_after: int = 2  # frames hidden with no hand near: something else rests on the block
+    gone_after: int = 3  # frames without the hand over a hidden block that end its hover
     covered: bool = False
     frames_covered: int = 0
     frames_with_hand: int = 0
     frames_hidden: int = 0  # hidden with no hand near, in a row
     frames_over: int = 0  # the hand over a block something else hides, in a row
-    gone_after: int = 3  # frames without the hand over a hidden block that end its hover
-    frames_gone: int = 0
+    frames_gone: int = 0  # then without it, in a row
 
     def update(self, visible_fraction: float, hand_present: bool, hand_over: bool | None = None) -> bool:
         over = hand_present if hand_over is None else hand_over

@@ -240,13 +240,14 @@ class CameraPerception:
 
     # -- images -------------------------------------------------------------------------
 
-    def _look(self, frame: Frame, view: View) -> tuple[NDArray[np.int16], Heights]:
-        """(colour labels; heights) of one window of the top frame, white-balanced and denoised."""
+    def _look(self, frame: Frame, view: View) -> tuple[NDArray[np.int16], Heights, NDArray[np.uint8]]:
+        """(colour labels; heights; the pixels, white-balanced and denoised) of one window of
+        the top frame."""
         u0, v0, u1, v1 = view.window
         clean = apply_gains(denoise(frame.rgb[v0:v1, u0:u1]), self.gains)
         heights = None if frame.depth is None else view.camera.heights(frame.depth[v0:v1, u0:u1])
         robot = None if frame.robot is None else frame.robot[v0:v1, u0:u1]
-        return without_robot(self.model.classify(clean), robot), heights
+        return without_robot(self.model.classify(clean), robot), heights, clean
 
     def _skin(self, labels: NDArray[np.int16], heights: Heights) -> NDArray[np.bool_]:
         """Skin-coloured pixels at a hand's heights."""
@@ -277,17 +278,17 @@ class CameraPerception:
         over_labels = without_robot(self.model.classify(apply_gains(over_rgb, self.gains)), over.robot)
         stock = self._look(top, self.stock_view)
         mats = {side: self._look(top, v) for side, v in self.mat_views.items()}
-        signal = self._look(top, self.signal_view)
+        signal_labels, signal_heights, _ = self._look(top, self.signal_view)
         t1 = time.perf_counter()
         blobs = self._blobs(self.stock_view, *stock)
         for side, view in self.mat_views.items():
             blobs += self._blobs(view, *mats[side])
-        blobs = [self._face_colour(top, b) for b in one_per_block(blobs, self.layout.block_size)]
+        blobs = one_per_block(blobs, self.layout.block_size)
         counts, uncertain = self._stock(now, blobs, stock[1])
         t2 = time.perf_counter()
         self.hand_position = self._hand(over_labels, points)
         intent = self.intent.update(now, self.hand_position)
-        hovers = self._hovers(now, *signal)
+        hovers = self._hovers(now, signal_labels, signal_heights)
         user_side = self._side(points)
         held = self._in_hand(capture)
         self._held = [*self._held[-(HELD_FRAMES - 1) :], held]
@@ -315,8 +316,11 @@ class CameraPerception:
             intent_progress=self.intent.progress,
         )
 
-    def _blobs(self, view: View, labels: NDArray[np.int16], heights: Heights) -> list[Blob]:
-        return segment(
+    def _blobs(
+        self, view: View, labels: NDArray[np.int16], heights: Heights, clean: NDArray[np.uint8]
+    ) -> list[Blob]:
+        """The blocks of one window, each named by its face (``_face_colour``)."""
+        found = segment(
             labels,
             self.block_colours,
             heights,
@@ -326,19 +330,19 @@ class CameraPerception:
             top=self.layout.block_size,
             offset=view.window[:2],
         )
+        return [self._face_colour(clean, view, b) for b in found]
 
-    def _face_colour(self, frame: Frame, blob: Blob) -> Blob:
+    def _face_colour(self, clean: NDArray[np.uint8], view: View, blob: Blob) -> Blob:
         """``blob`` with the colour of its face's mean: pixels close to two colours (yellow
         and gold under a bright light, its noise spreading them across the border) split a
         block's face between them; their mean is the block's colour, the pixels' votes are
         not. The mean is taken over the face's centre (``FACE_PX`` square) where its pixels
-        show a block colour (a hand or the arm over part of it stays out)."""
-        u, v, half = round(blob.u), round(blob.v), FACE_PX // 2
-        pad = half + 1  # the median filter's border stays outside the face
-        raw = frame.rgb[max(0, v - pad) : v + pad + 1, max(0, u - pad) : u + pad + 1]
-        if raw.shape[0] != 2 * pad + 1 or raw.shape[1] != 2 * pad + 1:
-            return blob  # at the frame's edge
-        face = apply_gains(denoise(raw), self.gains)[1:-1, 1:-1]
+        show a block colour (a hand or the arm over part of it stays out), in ``clean``, the
+        pixels of ``view`` as ``_look`` cleaned them."""
+        u, v, half = round(blob.u) - view.window[0], round(blob.v) - view.window[1], FACE_PX // 2
+        face = clean[max(0, v - half) : v + half + 1, max(0, u - half) : u + half + 1]
+        if face.shape[:2] != (FACE_PX, FACE_PX):
+            return blob  # at the window's edge
         name = mean_colour(face, self.model, self.block_colours, FACE_MIN_PX)
         return blob if name is None or name == blob.color else replace(blob, color=name)
 
