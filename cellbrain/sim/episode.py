@@ -266,8 +266,13 @@ class Simulation:
             from .render import Realism, SceneRenderer
             from .scoring import PerceptionScore
 
+            # the robot's own pixels come with each frame, as a real cell's self-filter draws
+            # them from the arm's model at its measured joints: an arm is never a hand
             renderer = SceneRenderer(
-                self.world, Realism.parse(cfg.realism), rng=np.random.default_rng([seed, index, 7])
+                self.world,
+                Realism.parse(cfg.realism),
+                rng=np.random.default_rng([seed, index, 7]),
+                self_filter=True,
             )
             frames: Any = renderer
             if self.record_frames is not None:

@@ -52,6 +52,8 @@ OVERVIEW_SCALE = 4  # the overview reads the top camera at 1/4 of its resolution
 FRONT_SCALE = 2  # the front camera at half: a held block is still ~8 px
 MIN_BLOCK_FRACTION = 0.15  # of a block's top face: a block half hidden by the arm is still seen
 HAND_MIN_PX = 5  # overview pixels of the smallest hand (a 9 cm hand is ~12)
+HAND_KEEP_PX = 3  # ... of a hand already tracked, seen again where it was (a dim light darkens half of it)
+HAND_GATE = 0.08  # m: how far from its last reading a small blob may be and still be that hand
 NEAR_MIN_PX = 8  # full-resolution skin pixels next to a signal block that mean a hand is there
 OVER_PX = 10  # the hand's centre within this of a signal block's: the hand is over it
 FRONT_HAND_MIN_PX = 6  # front-camera pixels (half resolution) of the smallest hand it may see
@@ -102,7 +104,7 @@ class View:
 
 def without_robot(labels: NDArray[np.int16], robot: NDArray[np.bool_] | None) -> NDArray[np.int16]:
     """``labels`` with the robot's own pixels (and the one-pixel rim of mixed colours around
-    them) set to -1, none of the colours: nothing of the arm can be a hand or a block."""
+    them) set to -1, none of the colours: nothing of the arm can be a hand."""
     if robot is None or not robot.any():
         return labels
     rim = cv2.dilate(robot.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
@@ -240,14 +242,19 @@ class CameraPerception:
 
     # -- images -------------------------------------------------------------------------
 
-    def _look(self, frame: Frame, view: View) -> tuple[NDArray[np.int16], Heights, NDArray[np.uint8]]:
+    def _look(
+        self, frame: Frame, view: View, *, robot_free: bool = False
+    ) -> tuple[NDArray[np.int16], Heights, NDArray[np.uint8]]:
         """(colour labels; heights; the pixels, white-balanced and denoised) of one window of
-        the top frame."""
+        the top frame; ``robot_free``: the robot's own pixels and their rim are no colour (where
+        a hand is looked for: the rim would take pixels from a block beside the arm)."""
         u0, v0, u1, v1 = view.window
         clean = apply_gains(denoise(frame.rgb[v0:v1, u0:u1]), self.gains)
         heights = None if frame.depth is None else view.camera.heights(frame.depth[v0:v1, u0:u1])
-        robot = None if frame.robot is None else frame.robot[v0:v1, u0:u1]
-        return without_robot(self.model.classify(clean), robot), heights, clean
+        labels = self.model.classify(clean)
+        if robot_free and frame.robot is not None:
+            labels = without_robot(labels, frame.robot[v0:v1, u0:u1])
+        return labels, heights, clean
 
     def _skin(self, labels: NDArray[np.int16], heights: Heights) -> NDArray[np.bool_]:
         """Skin-coloured pixels at a hand's heights."""
@@ -278,7 +285,7 @@ class CameraPerception:
         over_labels = without_robot(self.model.classify(apply_gains(over_rgb, self.gains)), over.robot)
         stock = self._look(top, self.stock_view)
         mats = {side: self._look(top, v) for side, v in self.mat_views.items()}
-        signal_labels, signal_heights, _ = self._look(top, self.signal_view)
+        signal_labels, signal_heights, _ = self._look(top, self.signal_view, robot_free=True)
         t1 = time.perf_counter()
         blobs = self._blobs(self.stock_view, *stock)
         for side, view in self.mat_views.items():
@@ -385,13 +392,35 @@ class CameraPerception:
         n, components, stats, centroids = cv2.connectedComponentsWithStats(mask.astype(np.uint8))
         if n < 2:
             return None
-        best = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-        if stats[best, cv2.CC_STAT_AREA] < HAND_MIN_PX:
-            return None  # specks (noise, mixed pixels at edges) are not a hand
+        areas = stats[1:, cv2.CC_STAT_AREA]
+        best = 1 + int(np.argmax(areas))
+        if stats[best, cv2.CC_STAT_AREA] >= HAND_MIN_PX:
+            return self._blob_position(best, components, centroids, points)
+        # specks (noise, mixed pixels at edges) are not a hand, but the hand seen last tick,
+        # seen again where it was with fewer pixels (under a dim light), is still that hand
+        last = self.hand_position
+        if last is None:
+            return None
+        for i in 1 + np.argsort(-areas):
+            if stats[i, cv2.CC_STAT_AREA] < HAND_KEEP_PX:
+                break
+            where = self._blob_position(int(i), components, centroids, points)
+            if math.dist(where, last) <= HAND_GATE:
+                return where
+        return None
+
+    def _blob_position(
+        self,
+        index: int,
+        components: NDArray[Any],
+        centroids: NDArray[Any],
+        points: NDArray[np.float64] | None,
+    ) -> tuple[float, float, float]:
+        """Where in the cell overview blob ``index`` is (the mean of its points)."""
         if points is None:
-            cu, cv = (float(c) for c in centroids[best])
+            cu, cv = (float(c) for c in centroids[index])
             return self.overview.on_plane(cu, cv, HAND_PLANE)
-        return tuple(float(c) for c in points[components == best].mean(axis=0))  # type: ignore[return-value]
+        return tuple(float(c) for c in points[components == index].mean(axis=0))  # type: ignore[return-value]
 
     def _hovers(self, t: float, labels: NDArray[np.int16], heights: Heights) -> tuple[HoverEvent, ...]:
         hand_mask = self._skin(labels, heights)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -105,6 +106,77 @@ def test_the_hand_is_where_the_camera_sees_it(world):
     world.move_body(world.hand, (0.9, -0.1, 0.25))
     hand = cam.observe(0.1).hand
     assert hand is not None and np.linalg.norm(np.subtract(hand, (0.9, -0.1, 0.25))) < 0.05
+
+
+class HandMostlyHidden(OnlyFrames):
+    """Frames in which the hand at ``where`` is painted blue but for a patch of skin 2 x 4 pixels
+    of the overview (what is left of a hand under a dim light: 4 pixels once denoised)."""
+
+    where: tuple[float, float, float] | None = None
+    skin: tuple[int, int, int] = (0, 0, 0)
+
+    def read(self):
+        capture = dict(self._read())
+        if self.where is not None:
+            top = capture["top"]
+            u, v = (int(c) for c in top.camera.project(np.array([self.where]))[0])
+            u, v = u - u % 4, v - v % 4  # the patch is whole overview pixels
+            rgb, depth = top.rgb.copy(), top.depth.copy()
+            rgb[v - 40 : v + 48, u - 40 : u + 48] = (0, 0, 255)
+            rgb[v : v + 8, u - 4 : u + 12] = self.skin
+            depth[v : v + 8, u - 4 : u + 12] = depth[v + 4, u + 4]
+            capture["top"] = dataclasses.replace(top, rgb=rgb, depth=depth)
+        return capture
+
+
+def test_a_tracked_hand_seen_again_small_where_it_was_is_still_the_hand(world):
+    """Issue 21 (close colours, all realism, seed 211): under a dim light the resting hand read as
+    4-7 overview pixels, so it was lost every few frames and the monitor held the arm for most of
+    the episode. A hand already tracked keeps its track on fewer pixels where it was; a few
+    skin-coloured pixels elsewhere, or with no hand tracked, are not a hand."""
+    import cv2
+
+    source = HandMostlyHidden(SceneRenderer(world))
+    cam = CameraPerception(world.layout, world.flags, source)
+    lab = np.array([[cam.model.colours["skin"].centre]], dtype=np.float32)
+    source.skin = tuple(int(c) for c in (cv2.cvtColor(lab, cv2.COLOR_Lab2RGB)[0, 0] * 255).round())
+    world.move_body(world.hand, (0.9, -0.1, 0.25))
+    seen = cam.observe(0.0).hand
+    assert seen is not None
+    source.where = (0.9, -0.1, 0.25)
+    kept = cam.observe(0.1).hand
+    assert kept is not None and math.dist(kept, seen) < 0.03
+    world.move_body(world.hand, (0.9, 0.2, 0.25))  # elsewhere, and as small
+    source.where = (0.9, 0.2, 0.25)
+    assert cam.observe(0.2).hand is None
+    fresh = CameraPerception(world.layout, world.flags, source)
+    assert fresh.observe(0.3).hand is None  # a few pixels start no track
+
+
+def test_an_arm_the_colour_of_skin_is_not_taken_for_the_hand(world):
+    """Issue 21 (all realism, seed 211): under a dim light the arm's links read as skin; larger
+    than the resting hand, they were taken for it (the track jumped, the hand was lost and the
+    arm held). The simulated camera now gives each frame the robot's own pixels, as a real
+    cell's self-filter draws them from the arm's model at its measured joints, and they are no
+    colour; the episodes' renderer does so."""
+    import cv2
+
+    from cellbrain.sim import SimConfig, Simulation
+
+    plain = CameraPerception(world.layout, world.flags, SceneRenderer(world))
+    filtered = CameraPerception(world.layout, world.flags, SceneRenderer(world, self_filter=True))
+    lab = np.array([[plain.model.colours["skin"].centre]], dtype=np.float32)
+    skin = [float(c) for c in cv2.cvtColor(lab, cv2.COLOR_Lab2RGB)[0, 0]]
+    for link in range(-1, world.p.getNumJoints(world.robot, physicsClientId=world.client)):
+        world.p.changeVisualShape(world.robot, link, rgbaColor=[*skin, 1.0], physicsClientId=world.client)
+    world.move_body(world.hand, (1.19, -0.3, 0.2))  # resting, beside the arm
+    assert math.dist(plain.observe(0.0).hand, (1.19, -0.3, 0.2)) > 0.3  # the arm, taken for it
+    assert math.dist(filtered.observe(0.0).hand, (1.19, -0.3, 0.2)) < 0.05
+    with Simulation(SimConfig(flags=world.flags, rules=None, policy="oracle", perception="camera")) as sim:
+        ep = sim.start(0, 1)
+        sim.step(ep)
+        robot = ep.perception.last_capture["top"].robot
+    assert robot is not None and robot.sum() > 500
 
 
 def test_new_colour_names_after_calibration():
