@@ -1,10 +1,12 @@
 """Learning anticipation on cellbrain/FlagAssembly-v0: a tabular agent against the built-in
 policies, on held-out seeds of the same kinematic cell.
 
-Usage: ``python benchmarks/learn.py [--episodes N] [--eval-seeds N]``. Trains
+Usage: ``python benchmarks/learn.py [--episodes N] [--eval-seeds N]``. Trains two agents with
 ``cellbrain.gym.train_tabular`` (every-visit Monte Carlo, ε-greedy; training seeds drawn from
-``--seed``) and then runs every policy — the agent as ``--policy gym:FILE`` — on the same
-held-out episode seeds (from 100000, never used in training) with ``Simulation``. Prints one
+``--seed``): one choosing among wait and fetch, one also among the prepare actions (wait with
+the arm above a colour's slots). Then runs every policy — the agents as ``--policy gym:FILE``,
+``bayes`` with its costs measured first on seeds 0-9 — on the same held-out episode seeds
+(from 100000, never used in training or in measuring costs) with ``Simulation``. Prints one
 JSON document: per policy the mean makespan, wrong fetches and requests with 95 % intervals
 (t distribution), the gap to the oracle closed relative to reactive, the training wall time,
 and a random agent's speed in simulated seconds per wall second (the same run).
@@ -13,6 +15,7 @@ and a random agent's speed in simulated seconds per wall second (the same run).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import statistics
 import tempfile
@@ -27,8 +30,9 @@ from cellbrain.assets import default_flags_path, default_rules_path
 from cellbrain.gym import FlagAssemblyEnv, train_tabular
 from cellbrain.gym.agent import legal_actions
 from cellbrain.sim import SimConfig, Simulation
+from cellbrain.sim.cost_calibration import measured_costs
 
-POLICIES = ("reactive", "probability", "expected", "oracle")
+POLICIES = ("reactive", "probability", "expected", "bayes", "oracle")
 EVAL_FROM = 100_000
 T95 = {
     n: t
@@ -70,6 +74,8 @@ def random_speed(env: FlagAssemblyEnv, episodes: int, seed: int) -> float:
 def evaluate(policy: str, seeds: range, flags: Any, rules: Any, store: str) -> list[dict[str, Any]]:
     """The policy's episodes on ``seeds`` (``expected`` counts flags into ``store``, fresh)."""
     config = SimConfig(flags=flags, rules=rules, policy=policy, physics="kinematic", store=store)
+    if policy == "bayes":
+        config = dataclasses.replace(config, costs=measured_costs(config))
     with Simulation(config) as sim:
         return [sim.run_episode(0, s) for s in seeds]
 
@@ -85,28 +91,31 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     flags = cellbrain.load_flags(default_flags_path())
     rules = cellbrain.load_rules(default_rules_path(), flags=flags)
     env = FlagAssemblyEnv(flags)
-    t0 = time.perf_counter()
-    agent = train_tabular(env, args.episodes, seed=args.seed)
-    train_s = time.perf_counter() - t0
+    agents, train_s = {}, {}
+    for name, prepare in (("tabular agent", False), ("tabular agent, prepare", True)):
+        t0 = time.perf_counter()
+        agents[name] = train_tabular(env, args.episodes, seed=args.seed, prepare=prepare)
+        train_s[name] = round(time.perf_counter() - t0, 1)
     speed = random_speed(env, 5, seed=args.seed)
     env.close()
     seeds = range(EVAL_FROM, EVAL_FROM + args.eval_seeds)
     results: dict[str, list[dict[str, Any]]] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "agent.json"
-        agent.save(path)
-        for name in (*POLICIES, f"gym:{path}"):
-            store = f"sqlite:///{tmp}/{name.replace(':', '_').replace('/', '_')}.db"
-            results["tabular agent" if name.startswith("gym:") else name] = evaluate(
-                name, seeds, flags, rules, store
-            )
+        files = {}
+        for i, (name, agent) in enumerate(agents.items()):
+            files[name] = Path(tmp) / f"agent_{i}.json"
+            agent.save(files[name])
+        runs = [(name, name) for name in POLICIES] + [(name, f"gym:{path}") for name, path in files.items()]
+        for label, name in runs:
+            store = f"sqlite:///{tmp}/{label.replace(' ', '_').replace(',', '')}.db"
+            results[label] = evaluate(name, seeds, flags, rules, store)
     mean = {k: statistics.fmean(e["makespan_s"] for e in v) for k, v in results.items()}
     gap = mean["reactive"] - mean["oracle"]
     doc: dict[str, Any] = {
         "training": {
             "episodes": args.episodes,
-            "wall_s": round(train_s, 1),
-            "states": len(agent.cost),
+            "wall_s": train_s,
+            "states": {name: len(agent.cost) for name, agent in agents.items()},
             "seed": args.seed,
         },
         "random_agent_sim_s_per_wall_s": round(speed, 1),

@@ -39,6 +39,11 @@ def add_parser(sub: Any) -> None:
         metavar="P",
         help="how often an episode's step explores a random legal action (default 0.2)",
     )
+    p.add_argument(
+        "--prepare",
+        action="store_true",
+        help="also learn the prepare actions (wait with the arm above a colour's slots)",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as one JSON document")
     p.set_defaults(func=cmd_learn)
 
@@ -53,7 +58,12 @@ def cmd_learn(args: argparse.Namespace) -> int:
     try:
         with Progress(args.episodes, "episode", desc="learning") as bar:
             agent = train_tabular(
-                env, args.episodes, seed=args.seed, epsilon=args.epsilon, on_episode=lambda i: bar.update()
+                env,
+                args.episodes,
+                seed=args.seed,
+                epsilon=args.epsilon,
+                prepare=args.prepare,
+                on_episode=lambda i: bar.update(),
             )
     finally:
         env.close()
@@ -64,6 +74,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
         "states": len(agent.cost),
         "wall_s": round(time.perf_counter() - t0, 1),
         "seed": args.seed,
+        "prepare": agent.prepare,
     }
     if args.json:
         print(json.dumps(summary))

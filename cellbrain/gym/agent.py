@@ -1,10 +1,11 @@
 """Trained agents: a tabular agent learned on ``FlagAssembly-v0``, its file, and the cellbrain
 policy that runs it in any cell (``--policy gym:FILE``).
 
-The agent file is JSON (``format: cellbrain-gym-agent``, ``version: 1``): the colours of the
-flag set it learned on (in action order), and per state (``state_key``: accepted stripes and
-refused colours) the estimated remaining seconds of each action, their spread (the sum of
-squared deviations) and how often it was tried;
+The agent file is JSON (``format: cellbrain-gym-agent``, ``version: 2``; version 1 files, which
+have no prepare actions, still load): the colours of the flag set it learned on (in action
+order), ``prepare`` (whether it also chose among the prepare actions), and per state
+(``state_key``: accepted stripes and refused colours) the estimated remaining seconds of each
+action, their spread (the sum of squared deviations) and how often it was tried;
 ``min_visits``: how often an action must have been tried before the agent relies on it. Until
 then it does what the flag set's prior says (fetch the likeliest colour).
 """
@@ -27,13 +28,16 @@ from ..policies.base import Candidate
 from .observation import Encoding, state_key
 
 FORMAT = "cellbrain-gym-agent"
-VERSION = 1
+VERSION = 2
+VERSIONS = (1, 2)  # the versions read: 1 is 2 without prepare actions
 
 
-def legal_actions(observation: Mapping[str, Any]) -> list[int]:
-    """Wait, and fetching each colour that is in stock and not refused."""
+def legal_actions(observation: Mapping[str, Any], prepare: bool = False) -> list[int]:
+    """Wait, and fetching each colour that is in stock and not refused; with ``prepare``, also
+    waiting prepared for each of those colours."""
     stock, refused = observation["stock"], observation["refused"]
-    return [0] + [k + 1 for k in range(len(stock)) if int(stock[k]) > 0 and not int(refused[k])]
+    usable = [k for k in range(len(stock)) if int(stock[k]) > 0 and not int(refused[k])]
+    return [0] + [k + 1 for k in usable] + ([len(stock) + k + 1 for k in usable] if prepare else [])
 
 
 def prior_action(observation: Mapping[str, Any]) -> int:
@@ -57,6 +61,12 @@ class TabularAgent:
     visits: dict[str, list[int]] = field(default_factory=dict)
     spread: dict[str, list[float]] = field(default_factory=dict)  # sum of squared deviations
     min_visits: int = 3
+    prepare: bool = False  # also chooses among the prepare actions (actions C+1..2C)
+
+    @property
+    def actions(self) -> int:
+        """How many actions each state has estimates for."""
+        return 1 + len(self.colors) * (2 if self.prepare else 1)
 
     def error(self, key: str, action: int) -> float:
         """The standard error (s) of the estimate of ``action`` in state ``key``."""
@@ -71,7 +81,7 @@ class TabularAgent:
         if tried is None or tried[default] < self.min_visits:
             return default
         cost = self.cost[key]
-        known = [a for a in legal_actions(observation) if tried[a] >= self.min_visits]
+        known = [a for a in legal_actions(observation, self.prepare) if tried[a] >= self.min_visits]
         best = min(known, key=lambda a: (cost[a], a))
         if best != default and cost[best] + self.error(key, best) + self.error(key, default) < cost[default]:
             return best
@@ -80,7 +90,7 @@ class TabularAgent:
     def update(self, key: str, action: int, seconds: float) -> None:
         """Add one observed remaining time of ``action`` in state ``key`` (Welford's running
         mean and spread)."""
-        n = len(self.colors) + 1
+        n = self.actions
         cost = self.cost.setdefault(key, [0.0] * n)
         visits = self.visits.setdefault(key, [0] * n)
         spread = self.spread.setdefault(key, [0.0] * n)
@@ -97,6 +107,7 @@ class TabularAgent:
             "format": FORMAT,
             "version": VERSION,
             "colors": list(self.colors),
+            "prepare": self.prepare,
             "min_visits": self.min_visits,
             "states": {
                 k: {
@@ -125,7 +136,7 @@ class TabularAgent:
             problems.fail(root or (1, 1), "expected a JSON object with 'format', 'colors' and 'states'")
         problems.check_keys(
             root,
-            ("format", "version", "colors", "min_visits", "states"),
+            ("format", "version", "colors", "prepare", "min_visits", "states"),
             "the agent file",
             ("format", "colors", "states"),
         )
@@ -133,14 +144,23 @@ class TabularAgent:
         v = root.value
         if v["format"].value != FORMAT:
             problems.add(v["format"], f"expected format {FORMAT!r}, found {v['format'].value!r}")
-        if "version" in v and v["version"].value != VERSION:
+        if "version" in v and v["version"].value not in VERSIONS:
             problems.add(v["version"], f"expected version {VERSION}, found {v['version'].value!r}")
         colors_node = v["colors"]
         colors = [c.value for c in colors_node.value] if isinstance(colors_node.value, list) else None
         if not colors or not all(isinstance(c, str) for c in colors):
             problems.fail(colors_node, "expected 'colors' as a non-empty list of colour names")
-        n = len(colors) + 1
         agent = cls(tuple(colors))
+        if "prepare" in v:
+            if not isinstance(v["prepare"].value, bool):
+                problems.add(
+                    v["prepare"], f"expected 'prepare' as true or false, found {v['prepare'].value!r}"
+                )
+            elif v.get("version") is not None and v["version"].value == 1 and v["prepare"].value:
+                problems.add(v["prepare"], "a version 1 agent file has no prepare actions")
+            else:
+                agent.prepare = v["prepare"].value
+        n = agent.actions
         if "min_visits" in v:
             m = v["min_visits"].value
             if isinstance(m, bool) or not isinstance(m, int) or m < 1:
@@ -226,6 +246,19 @@ class AgentPolicy:
         color = self.encoding.color_of(self.agent.act(obs))
         return [Candidate(color, 1.0, self.name)] if color else []
 
+    def standby(
+        self,
+        *,
+        delivered: Sequence[str] = (),
+        rejected: Collection[str] = (),
+        stock: Mapping[str, int] | None = None,
+        **context: Any,
+    ) -> dict[str, float]:
+        """Where the arm waits when the agent's action is to wait prepared for a colour."""
+        obs = self.encoding.encode(delivered, rejected, stock, **context)
+        color = self.encoding.prepared_for(self.agent.act(obs))
+        return {color: 1.0} if color else {}
+
 
 def load_agent_policy(path: str | Path, flags: FlagSet) -> AgentPolicy:
     """The policy of ``--policy gym:FILE``: the agent file, checked against ``flags``."""
@@ -245,19 +278,21 @@ def train_tabular(
     seed: int,
     epsilon: float = 0.2,
     agent: TabularAgent | None = None,
+    prepare: bool = False,
     on_episode: Callable[[int], object] | None = None,
 ) -> TabularAgent:
     """Every-visit Monte Carlo control on ``env`` (a ``FlagAssemblyEnv``): ε-greedy episodes,
     each (state, action) credited with the seconds that remained after it (``on_episode(i)``
-    after each). Seeded: the same ``seed`` gives the same agent."""
-    agent = agent or TabularAgent(env.encoding.colors)
+    after each); with ``prepare`` (for a new agent) the prepare actions are tried too. Seeded:
+    the same ``seed`` gives the same agent."""
+    agent = agent or TabularAgent(env.encoding.colors, prepare=prepare)
     rng = np.random.default_rng(seed)
     for i in range(episodes):
         obs, _ = env.reset(seed=int(rng.integers(2**31 - 1)))
         trail: list[tuple[str, int, float]] = []
         done = False
         while not done:
-            legal = legal_actions(obs)
+            legal = legal_actions(obs, agent.prepare)
             action = int(rng.choice(legal)) if rng.random() < epsilon else agent.act(obs)
             key = state_key(obs)
             obs, reward, terminated, truncated, _ = env.step(action)

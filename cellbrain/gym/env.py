@@ -2,7 +2,8 @@
 
 One step is one decision point: the moment the cell's engine asks its policy what to fetch
 (the situation changed: a stripe accepted, a colour refused, the stock, the operator's side
-or hand). The agent answers with an action (wait, or fetch colour k); the cell then runs —
+or hand). The agent answers with an action (wait, fetch colour k, or wait with the arm
+prepared for colour k: above its slots); the cell then runs —
 the real engine, state machine, kinematic UR10e and simulated operator, at 10 Hz of simulated
 time — until it asks again or the flag is done. The reward is minus the simulated time that
 passed, so an episode's return is minus its makespan, and a wrong fetch costs what it costs in
@@ -40,6 +41,7 @@ class _Seat:
     def __init__(self, env: FlagAssemblyEnv) -> None:
         self.env = env
         self.stopped = False
+        self.prepared: str | None = None  # the colour the last answer waits prepared for
 
     def candidates(
         self,
@@ -57,9 +59,16 @@ class _Seat:
         action = env._to_worker.get()
         if action is _STOP:
             self.stopped = True
+            self.prepared = None
             return []
+        self.prepared = env.encoding.prepared_for(action)
         color = env.encoding.color_of(action)
         return [Candidate(color, 1.0, f"gym action {action}")] if color else []
+
+    def standby(self, **situation: Any) -> dict[str, float]:
+        """Where the arm waits: the colour of the last answer's prepare action (the engine asks
+        right after ``candidates``, in the same situation)."""
+        return {self.prepared: 1.0} if self.prepared is not None else {}
 
 
 class FlagAssemblyEnv(gymnasium.Env[dict[str, Any], np.int64]):
@@ -220,7 +229,7 @@ class FlagAssemblyEnv(gymnasium.Env[dict[str, Any], np.int64]):
         if self._worker is None:
             raise RuntimeError("call reset() before step(), and again after an episode ends")
         if not self.action_space.contains(np.int64(action)):
-            raise ValueError(f"expected an action in 0..{len(self.encoding.colors)}, found {action!r}")
+            raise ValueError(f"expected an action in 0..{2 * len(self.encoding.colors)}, found {action!r}")
         self._to_worker.put(int(action))
         obs, reward, terminated, truncated = self._next()
         info: dict[str, Any] = {"t": self._t}

@@ -21,7 +21,9 @@ SIDES = ("left", "right")  # user_side: 0 unknown, 1 left, 2 right
 class Encoding:
     """The observation and action spaces of a flag set.
 
-    Actions: ``0`` waits to be asked; ``k`` (1..C) fetches colour ``colors[k - 1]``.
+    Actions: ``0`` waits to be asked; ``k`` (1..C) fetches colour ``colors[k - 1]``; ``C + k``
+    waits to be asked with the arm prepared for colour ``colors[k - 1]`` (above its slots: the
+    cell's ``Prepare``, carried out when the arm is free and nothing is asked).
     Observation (a ``Dict``): ``delivered`` (the accepted stripes, ``k`` = colour ``k - 1``,
     0 = none yet), ``refused`` (colours refused since the last stripe), ``stock`` (usable
     blocks per colour, capped at ``max_stock``), ``user_side``, ``hand`` (the colour in the
@@ -53,8 +55,8 @@ class Encoding:
 
     @property
     def action_space(self) -> spaces.Discrete:
-        """Wait, or fetch one of the colours."""
-        return spaces.Discrete(1 + len(self.colors))
+        """Wait, fetch one of the colours, or wait prepared for one of them."""
+        return spaces.Discrete(1 + 2 * len(self.colors))
 
     @property
     def observation_space(self) -> spaces.Dict:
@@ -71,12 +73,24 @@ class Encoding:
             }
         )
 
+    def decode(self, action: int) -> tuple[str, str | None]:
+        """What an action does: ``("wait", None)``, ``("fetch", colour)`` or ``("prepare", colour)``."""
+        action, c = int(action), len(self.colors)
+        if not 0 <= action <= 2 * c:
+            raise ValueError(f"expected an action in 0..{2 * c}, found {action}")
+        if action == 0:
+            return "wait", None
+        return ("fetch", self.colors[action - 1]) if action <= c else ("prepare", self.colors[action - c - 1])
+
     def color_of(self, action: int) -> str | None:
-        """The colour an action fetches (``None``: wait)."""
-        action = int(action)
-        if not 0 <= action <= len(self.colors):
-            raise ValueError(f"expected an action in 0..{len(self.colors)}, found {action}")
-        return self.colors[action - 1] if action else None
+        """The colour an action fetches (``None``: it waits, prepared or not)."""
+        kind, color = self.decode(action)
+        return color if kind == "fetch" else None
+
+    def prepared_for(self, action: int) -> str | None:
+        """The colour an action waits prepared for (``None``: it waits at home or fetches)."""
+        kind, color = self.decode(action)
+        return color if kind == "prepare" else None
 
     def encode(
         self,

@@ -101,8 +101,29 @@ def test_a_reset_in_the_middle_of_an_episode_starts_clean(env) -> None:
 
 def test_a_bad_action_is_refused_with_the_valid_range(env) -> None:
     env.reset(seed=0)
-    with pytest.raises(ValueError, match=r"expected an action in 0\.\.7, found 9"):
-        env.step(9)
+    with pytest.raises(ValueError, match=r"expected an action in 0\.\.14, found 15"):
+        env.step(15)
+
+
+def test_waiting_prepared_for_the_colour_asked_next_is_faster_than_waiting_at_home(env) -> None:
+    """Actions C+1..2C wait with the arm above a colour's slots (the cell's ``Prepare``): the
+    fetch that follows the request starts nearer its block."""
+    c = len(env.encoding.colors)
+    env.reset(seed=5)
+    stripes = env._sim.last_episode.flag.stripes
+
+    def prepared(obs):
+        done = int((obs["delivered"] > 0).sum())
+        return c + 1 + env.encoding.colors.index(stripes[done]) if done < len(stripes) else 0
+
+    _, at_home, _ = play(env, 5, lambda obs: 0)
+    assert "preparing" not in [tr.target for tr in env._sim.last_episode.cell.machine.transitions]
+    _, ready, info = play(env, 5, prepared)
+    assert "preparing" in [tr.target for tr in env._sim.last_episode.cell.machine.transitions]
+    assert info["metrics"]["completed"] and info["metrics"]["wrong_fetches"] == 0
+    assert ready > at_home  # rewards are minus time: less negative is faster
+    assert env.encoding.decode(c + 1) == ("prepare", env.encoding.colors[0])
+    assert env.encoding.color_of(c + 1) is None and env.encoding.prepared_for(1) is None
 
 
 def test_a_random_agent_runs_whole_flags(env) -> None:
@@ -127,6 +148,42 @@ def test_training_is_seeded_and_the_agent_round_trips_through_its_file(env, tmp_
     assert loaded.cost == {k: [round(x, 4) for x in v] for k, v in a.cost.items()}
 
 
+def test_an_agent_that_learns_prepare_actions_keeps_them_in_its_file_and_in_the_cell(env, tmp_path) -> None:
+    agent = train_tabular(env, 3, seed=4, prepare=True)
+    assert agent.prepare and all(len(v) == 1 + 2 * len(agent.colors) for v in agent.visits.values())
+    assert any(sum(v[1 + len(agent.colors) :]) for v in agent.visits.values())  # prepare tried
+    path = tmp_path / "agent.json"
+    agent.save(path)
+    loaded = TabularAgent.load(path)
+    assert loaded.prepare and loaded.visits == agent.visits
+    # the agent trusts a prepare action it found faster; in the cell it is a standby, not a fetch
+    key, n = state_key(Encoding.of(FLAGS).encode((), (), dict(FLAGS.inventory))), len(agent.colors)
+    loaded.visits[key] = [5] * (1 + 2 * n)
+    loaded.cost[key] = [30.0] * (1 + 2 * n)
+    loaded.cost[key][n + 3] = 10.0
+    loaded.spread[key] = [0.0] * (1 + 2 * n)
+    policy = AgentPolicy(loaded, FLAGS)
+    stock = dict(FLAGS.inventory)
+    assert policy.candidates(delivered=(), rejected=(), stock=stock) == []
+    assert policy.standby(delivered=(), rejected=(), stock=stock) == {agent.colors[2]: 1.0}
+
+
+def test_a_version_1_agent_file_without_prepare_actions_still_loads(tmp_path) -> None:
+    path = tmp_path / "agent.json"
+    path.write_text(
+        '{"format": "cellbrain-gym-agent", "version": 1, "colors": ["red", "white"],\n'
+        ' "states": {"|00": {"seconds": [1, 2, 3], "visits": [1, 2, 3]}}}'
+    )
+    agent = TabularAgent.load(path)
+    assert not agent.prepare and agent.visits == {"|00": [1, 2, 3]}
+    path.write_text(
+        '{"format": "cellbrain-gym-agent", "version": 1, "colors": ["red"], "prepare": true,\n "states": {}}'
+    )
+    with pytest.raises(ConfigError) as err:
+        TabularAgent.load(path)
+    assert str(err.value) == f"{path}:1:79: a version 1 agent file has no prepare actions"
+
+
 def test_an_agent_acts_in_the_cell_as_it_did_in_the_environment(env) -> None:
     agent = train_tabular(env, 4, seed=9)
     policy = AgentPolicy(agent, FLAGS)
@@ -143,12 +200,13 @@ def test_learn_writes_an_agent_that_simulate_runs_as_a_policy(tmp_path) -> None:
     path = tmp_path / "agent.json"
     learned = subprocess.run(
         [sys.executable, "-m", "cellbrain", "learn", "--out", str(path), "--episodes", "2", "--seed", "3",
-         "--operator", "hasty", "--json"],
+         "--operator", "hasty", "--prepare", "--json"],
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert learned.returncode == 0, learned.stderr
     summary = json.loads(learned.stdout)
     assert summary["episodes"] == 2 and summary["states"] == len(TabularAgent.load(path).cost) > 0
+    assert summary["prepare"] and TabularAgent.load(path).prepare
     done = subprocess.run(
         [sys.executable, "-m", "cellbrain", "simulate", "--physics", "kinematic", "--episodes", "1",
          "--policy", f"gym:{path}", "--json"],
