@@ -56,6 +56,7 @@ HAND_KEEP_PX = 3  # ... of a hand already tracked, seen again where it was (a di
 HAND_GATE = 0.08  # m: how far from its last reading a small blob may be and still be that hand
 NEAR_MIN_PX = 8  # full-resolution skin pixels next to a signal block that mean a hand is there
 OVER_PX = 10  # the hand's centre within this of a signal block's: the hand is over it
+OVER_MIN_PX = 3  # skin pixels over the board that may be a hand over a hidden block (its edge)
 FRONT_HAND_MIN_PX = 6  # front-camera pixels (half resolution) of the smallest hand it may see
 HELD_FRAMES = 3  # the block in the hand: the colour seen in most of these last frames
 MARGIN_PX = 14  # around crops: a hand next to a signal block is seen, blocks are never cut
@@ -440,7 +441,7 @@ class CameraPerception:
         """The signal block under the centre of the hand's pixels over the signal board (the
         nearest, within ``OVER_PX``), if the hand is there."""
         vs, us = np.nonzero(hand_mask)
-        if len(us) < NEAR_MIN_PX:
+        if len(us) < OVER_MIN_PX:
             return None
         cu, cv = float(us.mean()), float(vs.mean())
         dist = {c: math.hypot(w[0] + 1 - cu, w[1] + 1 - cv) for c, w in self.windows.items()}

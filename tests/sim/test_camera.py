@@ -134,12 +134,9 @@ def test_a_tracked_hand_seen_again_small_where_it_was_is_still_the_hand(world):
     4-7 overview pixels, so it was lost every few frames and the monitor held the arm for most of
     the episode. A hand already tracked keeps its track on fewer pixels where it was; a few
     skin-coloured pixels elsewhere, or with no hand tracked, are not a hand."""
-    import cv2
-
     source = HandMostlyHidden(SceneRenderer(world))
     cam = CameraPerception(world.layout, world.flags, source)
-    lab = np.array([[cam.model.colours["skin"].centre]], dtype=np.float32)
-    source.skin = tuple(int(c) for c in (cv2.cvtColor(lab, cv2.COLOR_Lab2RGB)[0, 0] * 255).round())
+    source.skin = skin_rgb(cam)
     world.move_body(world.hand, (0.9, -0.1, 0.25))
     seen = cam.observe(0.0).hand
     assert seen is not None
@@ -260,6 +257,65 @@ def test_hover_events_from_scripted_hand_motion(world):
     (second,) = _hover(world, op, cam, "violet", 6)
     assert (first.color, second.color) == ("green", "violet")
     assert second.seq > first.seq
+
+
+class SkinAt(OnlyFrames):
+    """Frames with a 3 x 3 patch of skin colour at ``where`` (a cell point): what shows of a hand
+    held under something that hides the rest of it (5 pixels once denoised)."""
+
+    where: tuple[float, float, float] | None = None
+    skin: tuple[int, int, int] = (0, 0, 0)
+
+    def read(self):
+        capture = dict(self._read())
+        if self.where is not None:
+            top = capture["top"]
+            u, v = (round(float(c)) for c in top.camera.project(np.array([self.where]))[0])
+            rgb = top.rgb.copy()
+            rgb[v - 1 : v + 2, u - 1 : u + 2] = self.skin
+            capture["top"] = dataclasses.replace(top, rgb=rgb)
+        return capture
+
+
+def skin_rgb(cam) -> tuple[int, int, int]:
+    import cv2
+
+    lab = np.array([[cam.model.colours["skin"].centre]], dtype=np.float32)
+    return tuple(int(c) for c in (cv2.cvtColor(lab, cv2.COLOR_Lab2RGB)[0, 0] * 255).round())
+
+
+def test_a_hover_under_the_arm_resting_on_a_signal_block_is_seen_by_the_hand_at_its_edge(world):
+    """Issue 21 (default flags, all realism, development seed 212): the operator's other arm rested
+    over the green signal block and two beside it; the hand hovered under it, 3-6 pixels of it
+    showing at the arm's edge, fewer than the 8 a hand over the board needed, and the hover was
+    missed. Over a block something else hides, a few skin pixels over it are the hand."""
+    source = SkinAt(SceneRenderer(world))
+    cam = CameraPerception(world.layout, world.flags, source)
+    source.skin = skin_rgb(cam)
+    x, y, _ = world.position(world.signals["green"])
+    box = world.p.createVisualShape(
+        world.p.GEOM_BOX, halfExtents=(0.05, 0.12, 0.03), rgbaColor=(0.25, 0.35, 0.55, 1),
+        physicsClientId=world.client,
+    )  # fmt: skip
+    arm = world.p.createMultiBody(0, -1, box, basePosition=(x + 0.02, y, 0.12), physicsClientId=world.client)
+    t = iter(np.arange(0.0, 10.0, 0.1))
+
+    def frames(n, where=None):
+        source.where = where
+        return [e.color for _ in range(n) for e in cam.observe(float(next(t))).hovers]
+
+    edge = (x - 0.025, y, 0.15)  # on the arm's top face, at its edge over the green block
+    try:
+        assert frames(4) == []  # the arm comes to rest over the block
+        assert frames(1, edge) + frames(4) == []  # a glimpse is no hover
+        assert frames(8, edge) + frames(4) == ["green"]
+        neighbour = min(
+            (c for c in world.signals if c != "green"),
+            key=lambda c: math.dist(world.position(world.signals[c])[:2], (x, y + 0.085)),
+        )
+        assert frames(8, (x - 0.025, y + 0.085, 0.15)) + frames(4) == [neighbour]  # hidden too
+    finally:
+        world.p.removeBody(arm, physicsClientId=world.client)
 
 
 def test_side_changes_with_the_operator(world):
