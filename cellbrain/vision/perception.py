@@ -370,6 +370,10 @@ class CameraPerception:
             colours = {c for p, c in pooled if p == name}
             if len(colours) == 1:
                 slot.color, slot.known, slot.seen_at, slot.touched = colours.pop(), True, t, False
+            elif not colours and settled and self._block_there(heights, u0, v0):
+                # a block stands in the slot but shows none of the colours (a light that
+                # saturates it): it is the colour the slot was stocked with
+                slot.color, slot.known, slot.seen_at, slot.touched = self.plan[name], True, t, False
             elif not colours and settled and (slot.touched or not slot.known):
                 slot.color, slot.known, slot.seen_at, slot.touched = None, True, t, False
             # else: detections disagree, or a block went unseen with nothing over its slot (a
@@ -384,6 +388,15 @@ class CameraPerception:
                 # have been taken for it)
                 unsure.update(c for c in (slot.color, self.plan[name]) if c is not None)
         return counts, tuple(sorted(unsure))
+
+    @staticmethod
+    def _block_there(heights: Heights, u: int, v: int) -> bool:
+        """Whether the 3 x 3 pixels at a slot's centre (in the stock window) are all at the
+        height of a block's top face."""
+        if heights is None:
+            return False
+        centre = heights[max(0, v - 1) : v + 2, max(0, u - 1) : u + 2]
+        return bool(centre.size) and bool(((centre > BLOCK_BAND[0]) & (centre < BLOCK_BAND[1])).all())
 
     def _hand(
         self, labels: NDArray[np.int16], points: NDArray[np.float64] | None

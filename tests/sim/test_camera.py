@@ -223,6 +223,25 @@ def test_removed_block_is_seen_missing_and_handover_block_seen(world):
     assert ("handover_left", "white") in {(p, c) for p, c in cam.pool.frames[-1]}
 
 
+def test_a_block_in_its_slot_that_shows_none_of_the_colours_is_the_colour_it_was_stocked_with(world):
+    """Issue 21 (default flags, all realism, held-out seed 9505): a bright light saturated the white
+    and yellow blocks, the table's white balance darkened them out of their colours, and the stock
+    believed from the first frames had no white and no yellow: the cell never fetched yellow. A block
+    standing in its slot (the depth says so) whose face is none of the colours is the colour the
+    slot was stocked with; an empty slot stays empty."""
+    _, cam = rig(world)
+    block = world.blocks["white#1"]
+    world.p.changeVisualShape(block.body, -1, rgbaColor=[0.5, 0.5, 0.5, 1], physicsClientId=world.client)
+    seen = [cam.observe(0.1 * i) for i in range(3)]
+    assert not any(color == "white" for _, color in cam.pool.frames[-1])  # its face is no colour
+    assert seen[-1].stock["white"] == 1 and seen[-1].uncertain == ()
+    world.move_body(block.body, (3.0, 3.0, -1.0))
+    world.move_body(world.hand, (block.slot.x, block.slot.y, 0.12))  # taken, as the robot takes it
+    cam.observe(0.3)
+    world.move_body(world.hand, (1.2, -0.3, 0.2))
+    assert [cam.observe(0.4 + 0.1 * i).stock["white"] for i in range(3)][-1] == 0
+
+
 def test_a_block_that_vanishes_untouched_stays_counted(world):
     """Only a missed detection can make a block vanish with nothing over its slot: the count
     holds, and after a while the camera says it is unsure."""
