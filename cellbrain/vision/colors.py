@@ -87,9 +87,13 @@ class HsvModel:
         self.ranges = dict(ranges)
         self.names = tuple(self.ranges)
 
-    def classify(self, rgb: Image) -> NDArray[np.int16]:
+    def classify(self, rgb: Image, ceiling: Image | None = None) -> NDArray[np.int16]:
+        """Index into ``names`` of each pixel's colour, -1 where none; a pixel with a
+        ``ceiling`` (a clipped sensor) is taken at the middle of its range."""
         import cv2
 
+        if ceiling is not None:
+            rgb = ((np.asarray(rgb, np.uint16) + np.asarray(ceiling, np.uint16)) // 2).astype(np.uint8)
         hsv = cv2.cvtColor(np.ascontiguousarray(rgb, dtype=np.uint8), cv2.COLOR_RGB2HSV)
         out = np.full(hsv.shape[:-1], -1, dtype=np.int16)
         for i, rng in reversed(list(enumerate(self.ranges.values()))):

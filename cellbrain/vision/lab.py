@@ -7,7 +7,9 @@ under the calibration light and under random lights with sensor noise (so a colo
 the room's, direction by direction: light moves lightness far more than hue). A pixel takes the
 colour of highest likelihood (Mahalanobis distance plus the log-determinant, as quadratic
 discriminant analysis does), and only if it lies within ``REJECT`` standard deviations of it;
-everything else (the arm, clothes, shadows) is no colour at all.
+everything else (the arm, clothes, shadows) is no colour at all. A pixel whose sensor may have
+clipped (a ``ceiling`` above its value, :func:`~cellbrain.vision.colour_model.white_balance`) is
+measured against each colour at the value in its range that fits that colour best.
 
 Calibration measures every pair: the share of one colour's pixels taken for the other
 (``overlap``) and the ΔE between their centres; only pairs that really overlap are refused.
@@ -29,6 +31,8 @@ Matrix3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[fl
 MIN_SPREAD = 2.0  # ΔE: no colour's standard deviation is narrower than this along any axis
 REJECT = 5.0  # Mahalanobis distance beyond which a pixel is none of the colours
 MAX_OVERLAP = 0.02  # share of a colour's pixels taken for another that makes the pair inseparable
+LEVELS = 6  # values tried across a clipped channel's range (a step of about 2 standard deviations)
+CHUNK = 4096  # clipped pixels measured at once
 
 
 @dataclass(frozen=True)
@@ -93,12 +97,42 @@ class LabModel:
         out: NDArray[np.float32] = feats @ self._quadratic
         return out
 
-    def classify(self, rgb: Image) -> NDArray[np.int16]:
-        """Index into ``names`` of every pixel's colour (H, W), -1 where it is none of them."""
+    def censored(self, rgb: NDArray[np.uint8], ceiling: NDArray[np.uint8]) -> NDArray[np.float32]:
+        """Squared Mahalanobis distance (N, K) of pixels (N, 3) whose true value lies anywhere
+        between ``rgb`` and ``ceiling``: to each colour, the least over ``LEVELS`` values per
+        open channel (its range's ends included)."""
+        d2 = self.squared(to_lab(rgb.reshape(-1, 1, 3)))
+        open_ = ceiling > rgb
+        code = open_ @ np.array([1, 2, 4])
+        for pattern in range(1, 8):
+            rows = np.flatnonzero(code == pattern)
+            if not len(rows):
+                continue
+            channels = [c for c in range(3) if pattern >> c & 1]
+            steps = np.linspace(0.0, 1.0, LEVELS, dtype=np.float32)
+            axes = np.meshgrid(*[steps] * len(channels), indexing="ij")
+            grid = np.stack(axes, -1).reshape(-1, len(channels))
+            for start in range(0, len(rows), CHUNK):
+                part = rows[start : start + CHUNK]
+                lo = rgb[part].astype(np.float32)
+                span = ceiling[part].astype(np.float32) - lo
+                cand = np.repeat(lo[:, None, :], len(grid), axis=1)
+                cand[:, :, channels] += grid[None, :, :] * span[:, None, channels]
+                lab = to_lab(np.rint(cand).astype(np.uint8).reshape(-1, 1, 3))
+                d2[part] = self.squared(lab).reshape(len(part), len(grid), -1).min(axis=1)
+        return d2
+
+    def classify(self, rgb: Image, ceiling: Image | None = None) -> NDArray[np.int16]:
+        """Index into ``names`` of every pixel's colour (H, W), -1 where it is none of them;
+        with a ``ceiling``, each pixel measured anywhere in its range (``censored``)."""
         shape = np.shape(rgb)[:-1]
         if not self.names:
             return np.full(shape, -1, dtype=np.int16)
-        d2 = self.squared(to_lab(rgb))
+        if ceiling is None:
+            d2 = self.squared(to_lab(rgb))
+        else:
+            flat = np.asarray(rgb, np.uint8).reshape(-1, 3)
+            d2 = self.censored(flat, np.asarray(ceiling, np.uint8).reshape(-1, 3))
         score = d2 + self._logdet
         best = score.argmin(axis=1)
         rows = np.arange(len(best))

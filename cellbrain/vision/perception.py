@@ -9,7 +9,8 @@ operator's side; a ``front`` camera, when the source has one, shows the block in
 operator's hand. A source that can (the simulator's renderer) is told which windows are read.
 
 Robustness: each frame is white-balanced so that the table looks as it did at calibration
-(gains from the table's median colour; the colours were calibrated on that look), denoised (3x3
+(gains from the table's median colour; the colours were calibrated on that look; a channel the
+sensor may have clipped is anywhere from its darkened value up, ``white_balance``), denoised (3x3
 median), and judged with temporal filters. A slot the camera has not seen clearly for
 ``UNSURE_AFTER`` seconds (hidden, or its detections disagree) is reported as uncertain
 (``Observation.uncertain``) instead of guessed, and so is the stock before the first frames.
@@ -35,7 +36,7 @@ from ..layout import HANDOVER_HALF, Layout
 from ..observations import HoverEvent, Observation
 from .blobs import Blob, Heights, coverage, in_band, one_per_block, segment
 from .camera import PinholeCamera
-from .colour_model import SKIN, apply_gains, denoise, mean_colour, table_gains
+from .colour_model import SKIN, Balanced, denoise, mean_colour, table_gains, white_balance
 from .frames import Capture, FocusedSource, Frame, FrameSource, Window
 from .hover import HoverDetector, Pool, SideDetector
 
@@ -44,6 +45,7 @@ __all__ = ["CameraPerception", "EndOfFrames"]
 BLOCK_BAND = (0.03, 0.07)  # heights of a big block's top face (m)
 SIGNAL_BAND = (0.012, 0.05)
 HAND_BAND = (0.04, 0.5)
+ABOVE_TABLE = (0.004, math.inf)  # heights (m) of what stands on the table (a block, a hand)
 HAND_PLANE = 0.1  # m: where a hand is taken to be when depth is unknown
 OCCLUDED_ABOVE = 0.085  # something this high over a slot hides it
 SLOT_TOL = 0.03  # m between a blob and a slot centre
@@ -245,14 +247,14 @@ class CameraPerception:
 
     def _look(
         self, frame: Frame, view: View, *, robot_free: bool = False
-    ) -> tuple[NDArray[np.int16], Heights, NDArray[np.uint8]]:
+    ) -> tuple[NDArray[np.int16], Heights, Balanced]:
         """(colour labels; heights; the pixels, white-balanced and denoised) of one window of
         the top frame; ``robot_free``: the robot's own pixels and their rim are no colour (where
         a hand is looked for: the rim would take pixels from a block beside the arm)."""
         u0, v0, u1, v1 = view.window
-        clean = apply_gains(denoise(frame.rgb[v0:v1, u0:u1]), self.gains)
+        clean = white_balance(denoise(frame.rgb[v0:v1, u0:u1]), self.gains)
         heights = None if frame.depth is None else view.camera.heights(frame.depth[v0:v1, u0:u1])
-        labels = self.model.classify(clean)
+        labels = clean.classify(self.model, in_band(heights, ABOVE_TABLE, clean.rgb.shape[:2]))
         if robot_free and frame.robot is not None:
             labels = without_robot(labels, frame.robot[v0:v1, u0:u1])
         return labels, heights, clean
@@ -283,7 +285,9 @@ class CameraPerception:
         gains = table_gains(over_rgb, None if points is None else points[..., 2], self.reference)
         if gains is not None:
             self.gains = gains
-        over_labels = without_robot(self.model.classify(apply_gains(over_rgb, self.gains)), over.robot)
+        hand_heights = in_band(None if points is None else points[..., 2], HAND_BAND, over_rgb.shape[:2])
+        over_labels = white_balance(over_rgb, self.gains).classify(self.model, hand_heights)
+        over_labels = without_robot(over_labels, over.robot)
         stock = self._look(top, self.stock_view)
         mats = {side: self._look(top, v) for side, v in self.mat_views.items()}
         signal_labels, signal_heights, _ = self._look(top, self.signal_view, robot_free=True)
@@ -324,9 +328,7 @@ class CameraPerception:
             intent_progress=self.intent.progress,
         )
 
-    def _blobs(
-        self, view: View, labels: NDArray[np.int16], heights: Heights, clean: NDArray[np.uint8]
-    ) -> list[Blob]:
+    def _blobs(self, view: View, labels: NDArray[np.int16], heights: Heights, clean: Balanced) -> list[Blob]:
         """The blocks of one window, each named by its face (``_face_colour``)."""
         found = segment(
             labels,
@@ -340,7 +342,7 @@ class CameraPerception:
         )
         return [self._face_colour(clean, view, b) for b in found]
 
-    def _face_colour(self, clean: NDArray[np.uint8], view: View, blob: Blob) -> Blob:
+    def _face_colour(self, clean: Balanced, view: View, blob: Blob) -> Blob:
         """``blob`` with the colour of its face's mean: pixels close to two colours (yellow
         and gold under a bright light, its noise spreading them across the border) split a
         block's face between them; their mean is the block's colour, the pixels' votes are
@@ -349,7 +351,7 @@ class CameraPerception:
         pixels of ``view`` as ``_look`` cleaned them."""
         u, v, half = round(blob.u) - view.window[0], round(blob.v) - view.window[1], FACE_PX // 2
         face = clean[max(0, v - half) : v + half + 1, max(0, u - half) : u + half + 1]
-        if face.shape[:2] != (FACE_PX, FACE_PX):
+        if face.rgb.shape[:2] != (FACE_PX, FACE_PX):
             return blob  # at the window's edge
         name = mean_colour(face, self.model, self.block_colours, FACE_MIN_PX)
         return blob if name is None or name == blob.color else replace(blob, color=name)
@@ -477,7 +479,6 @@ class CameraPerception:
         if self.front is None or "front" not in capture:
             return None
         frame = capture["front"].scaled(FRONT_SCALE)
-        labels = without_robot(self.model.classify(apply_gains(denoise(frame.rgb), self.gains)), frame.robot)
         depth = frame.depth
         # the table's brown is close to skin: only what stands above the table, and only real
         # surfaces (a pixel at the far end of the depth range returned nothing)
@@ -485,6 +486,8 @@ class CameraPerception:
         if depth is not None:
             surface = (depth > 0) & (depth < self.front.far * 0.99)
             above = surface & (self.front.heights(depth) > 0.06)
+        clean = white_balance(denoise(frame.rgb), self.gains)
+        labels = without_robot(clean.classify(self.model, above), frame.robot)
         skin = (labels == self.index[SKIN]) & (above if above is not None else True)
         n, components, stats, centroids = cv2.connectedComponentsWithStats(skin.astype(np.uint8))
         if n < 2:

@@ -108,25 +108,36 @@ def test_the_hand_is_where_the_camera_sees_it(world):
     assert hand is not None and np.linalg.norm(np.subtract(hand, (0.9, -0.1, 0.25))) < 0.05
 
 
-class HandMostlyHidden(OnlyFrames):
-    """Frames in which the hand at ``where`` is painted blue but for a patch of skin 2 x 4 pixels
-    of the overview (what is left of a hand under a dim light: 4 pixels once denoised)."""
+class Painted(OnlyFrames):
+    """Frames whose top image is painted (``paint``) at the pixel of ``where``, a cell point,
+    while it is set, in ``skin`` colour where the paint is skin."""
 
     where: tuple[float, float, float] | None = None
     skin: tuple[int, int, int] = (0, 0, 0)
+
+    def paint(self, rgb, depth, u, v):
+        raise NotImplementedError
 
     def read(self):
         capture = dict(self._read())
         if self.where is not None:
             top = capture["top"]
-            u, v = (int(c) for c in top.camera.project(np.array([self.where]))[0])
-            u, v = u - u % 4, v - v % 4  # the patch is whole overview pixels
+            u, v = (round(float(c)) for c in top.camera.project(np.array([self.where]))[0])
             rgb, depth = top.rgb.copy(), top.depth.copy()
-            rgb[v - 40 : v + 48, u - 40 : u + 48] = (0, 0, 255)
-            rgb[v : v + 8, u - 4 : u + 12] = self.skin
-            depth[v : v + 8, u - 4 : u + 12] = depth[v + 4, u + 4]
+            self.paint(rgb, depth, u, v)
             capture["top"] = dataclasses.replace(top, rgb=rgb, depth=depth)
         return capture
+
+
+class HandMostlyHidden(Painted):
+    """The hand at ``where`` painted blue but for a patch of skin 2 x 4 pixels of the overview
+    (what is left of a hand under a dim light: 4 pixels once denoised)."""
+
+    def paint(self, rgb, depth, u, v):
+        u, v = u - u % 4, v - v % 4  # the patch is whole overview pixels
+        rgb[v - 40 : v + 48, u - 40 : u + 48] = (0, 0, 255)
+        rgb[v : v + 8, u - 4 : u + 12] = self.skin
+        depth[v : v + 8, u - 4 : u + 12] = depth[v + 4, u + 4]
 
 
 def test_a_tracked_hand_seen_again_small_where_it_was_is_still_the_hand(world):
@@ -278,22 +289,12 @@ def test_hover_events_from_scripted_hand_motion(world):
     assert second.seq > first.seq
 
 
-class SkinAt(OnlyFrames):
-    """Frames with a 3 x 3 patch of skin colour at ``where`` (a cell point): what shows of a hand
-    held under something that hides the rest of it (5 pixels once denoised)."""
+class SkinAt(Painted):
+    """A 3 x 3 patch of skin colour at ``where``: what shows of a hand held under something that
+    hides the rest of it (5 pixels once denoised)."""
 
-    where: tuple[float, float, float] | None = None
-    skin: tuple[int, int, int] = (0, 0, 0)
-
-    def read(self):
-        capture = dict(self._read())
-        if self.where is not None:
-            top = capture["top"]
-            u, v = (round(float(c)) for c in top.camera.project(np.array([self.where]))[0])
-            rgb = top.rgb.copy()
-            rgb[v - 1 : v + 2, u - 1 : u + 2] = self.skin
-            capture["top"] = dataclasses.replace(top, rgb=rgb)
-        return capture
+    def paint(self, rgb, depth, u, v):
+        rgb[v - 1 : v + 2, u - 1 : u + 2] = self.skin
 
 
 def skin_rgb(cam) -> tuple[int, int, int]:
@@ -395,6 +396,35 @@ def test_white_balance_undoes_the_rooms_light(world):
         fixed.append(bool((cam.model.classify(apply_gains(rgb, gains)[patch]) == white).all()))
     assert any(broken)  # without the balance, some of these lights take white for another colour
     assert all(fixed)
+
+
+BRIGHT = {"lightDirection": [-0.98, 0.2, 1.29], "lightAmbientCoeff": 0.76, "lightDiffuseCoeff": 0.77}
+
+
+def test_blocks_a_bright_light_saturates_keep_their_colours(world, monkeypatch):
+    """Issue 21 (default flags, all realism, held-out seed 9505): under a light this bright the
+    sensor clips white and yellow at 255 and the table's gains (0.67) darkened them to a grey:
+    white was taken for skin, yellow for nothing. A clipped channel is a range, and the blocks
+    are seen in their colours again (their faces, not the slot's plan)."""
+    import cellbrain.vision.perception as perception
+    from cellbrain.vision.colour_model import Balanced
+
+    def blob_colours():
+        renderer = SceneRenderer(world)
+        renderer.light = dict(BRIGHT)
+        cam = CameraPerception(world.layout, world.flags, OnlyFrames(renderer))
+        for i in range(3):
+            cam.observe(0.1 * i)
+        assert cam.gains is not None and (cam.gains < 0.7).all()  # the light is that bright
+        return sorted(b.color for b in cam.last_blobs)
+
+    stocked = sorted(b.color for b in world.blocks.values())
+    assert blob_colours() == stocked
+    # the same frames with every clipped channel taken at its darkened value: both are lost
+    plain = perception.white_balance
+    monkeypatch.setattr(perception, "white_balance", lambda rgb, gains: Balanced(plain(rgb, gains).rgb))
+    lost = blob_colours()
+    assert "white" not in lost and "yellow" not in lost
 
 
 def test_realism_parse_rejects_unknown_options():
