@@ -1,8 +1,9 @@
 """Camera perception measured on scenes nobody tuned for: ``SEEDS`` (never used while the
 pipeline was developed: development used seeds 0-9 and 200-229; 1000-1009 were the held-out
 seeds until stop 35, 6000-6009, 7000-7009 and 8000-8009 were each run once on the code of their
-time, 9000-9009 and 9500-9509 once each in stop 36) x two flag sets (the default
-and ``close_flags.yaml``, with gold/yellow/orange/red and black/blue) x clean and all realism
+time, 9000-9009, 9500-9509 and 9700-9709 once each in stop 36, 9800-9809 once in stop 37;
+9505 became a development seed once diagnosed) x two flag sets (the default and
+``close_flags.yaml``, with gold/yellow/orange/red and black/blue) x clean and all realism
 options (lighting, noise, occlusion). Each flag set's colours are calibrated first into a copy
 of the layout (``cellbrain perception calibrate --out``), as a user would.
 
@@ -32,7 +33,7 @@ from cellbrain.layout import load_layout
 from cellbrain.sim import SimConfig, Simulation
 
 HERE = Path(__file__).parent
-SEEDS = list(range(9500, 9510))
+SEEDS = list(range(9800, 9810))
 FLAG_SETS = {"default": default_flags_path(), "close_colours": HERE / "close_flags.yaml"}
 REALISM = "lighting,noise,occlusion"
 TARGET = 0.95
