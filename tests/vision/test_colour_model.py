@@ -116,3 +116,17 @@ def test_the_hsv_model_takes_a_clipped_pixel_at_the_middle_of_its_range():
     rgb = np.array([[[170, 170, 170]]], dtype=np.uint8)
     assert hsv.classify(rgb).tolist() == [[-1]]
     assert hsv.classify(rgb, np.full_like(rgb, 255)).tolist() == [[0]]
+
+
+def test_close_colours_clipped_in_their_bright_channels_stay_apart():
+    """Gold, yellow and orange under a light 1.3x the calibration's: yellow's red and green and
+    orange's red clip; darkened, both leave their colours; as ranges all three are read right
+    (gold's green, below the clip, still tells it from yellow)."""
+    gold, yellow, orange = (217, 166, 31), (242, 217, 26), (242, 115, 13)
+    m = LabModel(fit({"gold": noisy(gold), "yellow": noisy(yellow, seed=1), "orange": noisy(orange, seed=2)}))
+    gains = np.full(3, 1 / 1.3, dtype=np.float32)
+    for name, rgb in (("gold", gold), ("yellow", yellow), ("orange", orange)):
+        raw = noisy(rgb, seed=7, scale=1.3)
+        assert share(white_balance(raw, gains).classify(m), m, name) > 0.97, name
+        if name != "gold":
+            assert share(m.classify(apply_gains(raw, gains)), m, name) < 0.05, name
