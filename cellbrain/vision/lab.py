@@ -104,12 +104,12 @@ class LabModel:
         d2 = self.squared(to_lab(rgb.reshape(-1, 1, 3)))
         open_ = ceiling > rgb
         code = open_ @ np.array([1, 2, 4])
+        steps = np.linspace(0.0, 1.0, LEVELS, dtype=np.float32)
         for pattern in range(1, 8):
             rows = np.flatnonzero(code == pattern)
             if not len(rows):
                 continue
             channels = [c for c in range(3) if pattern >> c & 1]
-            steps = np.linspace(0.0, 1.0, LEVELS, dtype=np.float32)
             axes = np.meshgrid(*[steps] * len(channels), indexing="ij")
             grid = np.stack(axes, -1).reshape(-1, len(channels))
             for start in range(0, len(rows), CHUNK):

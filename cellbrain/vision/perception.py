@@ -282,11 +282,12 @@ class CameraPerception:
         over = top.scaled(OVERVIEW_SCALE)
         over_rgb = denoise(over.rgb)
         points = None if over.depth is None else self.overview.points(over.depth)
-        gains = table_gains(over_rgb, None if points is None else points[..., 2], self.reference)
+        over_heights = None if points is None else points[..., 2]
+        gains = table_gains(over_rgb, over_heights, self.reference)
         if gains is not None:
             self.gains = gains
-        hand_heights = in_band(None if points is None else points[..., 2], HAND_BAND, over_rgb.shape[:2])
-        over_labels = white_balance(over_rgb, self.gains).classify(self.model, hand_heights)
+        at_hand = in_band(over_heights, HAND_BAND, over_rgb.shape[:2])
+        over_labels = white_balance(over_rgb, self.gains).classify(self.model, at_hand)
         over_labels = without_robot(over_labels, over.robot)
         stock = self._look(top, self.stock_view)
         mats = {side: self._look(top, v) for side, v in self.mat_views.items()}
