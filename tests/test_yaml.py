@@ -119,3 +119,104 @@ def test_arbitrary_text_only_raises_config_error(text):
         _yaml.parse(text, "f.yaml")
     except ConfigError as exc:
         assert exc.line >= 1 and exc.column >= 1
+
+
+def composed_both_ways(text: str) -> tuple[object, object]:
+    """The Node tree (values and every position) from libyaml's fast path and from the pure
+    parser, or the error each raised."""
+
+    def tree(node: _yaml.Node | None) -> object:
+        if node is None:
+            return None
+        if isinstance(node.value, dict):
+            inner: object = {k: (node.key_pos[k], tree(v)) for k, v in node.value.items()}
+        elif isinstance(node.value, list):
+            inner = [tree(v) for v in node.value]
+        else:
+            inner = (type(node.value).__name__, node.value)
+        return (node.line, node.column, inner)
+
+    def pure() -> object:
+        try:
+            return tree(_yaml._Builder("f.yaml").build(_yaml._compose(text, "f.yaml")))
+        except ConfigError as exc:
+            return [str(p) for p in exc.problems]
+        except AttributeError:  # an empty document: nothing to build
+            return None
+
+    def public() -> object:
+        try:
+            return tree(_yaml.parse(text, "f.yaml"))
+        except ConfigError as exc:
+            return [str(p) for p in exc.problems]
+
+    return public(), pure()
+
+
+def test_the_project_files_read_the_same_through_libyaml():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    files = sorted(
+        p for d in ("flags", "rules", "sim", "examples", "benchmarks") for p in (root / d).glob("*.yaml")
+    )
+    assert len(files) >= 8
+    for path in files:
+        text = path.read_text(encoding="utf-8")
+        assert _yaml._compose_fast(text, "f.yaml")[0], path  # the fast path is taken
+        fast, pure = composed_both_ways(text)
+        assert fast == pure, path
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "é: [1, 2]\nbé: ☃x\n  # c\nc: {x: 1, ☃: 2}\n",  # non-ASCII before a value moves no column
+        "a: 1\r\nb: [1,\r\n 2]\r\n",  # Windows line ends
+        "a: 1\rb: 2\r",  # old Mac line ends
+        "a: |\n  two\n  lines\nb: >-\n  folded\n  text\n",
+        "x: &a [1, 2]\ny: *a\n",
+        "k: 'it''s'\nn: 012\nf: 1e3\ng: .inf\n",
+        "a:\n  b: x\nb: [1, 2",  # unterminated: the pure parser's words
+        "a: b: c\n",
+        "a: 1\na: 2\n",
+        "# only a comment\n",
+        "a: 1\n---\nb: 2\n",
+        "a:\tb\n",  # a tab: the pure parser only
+        "a: x\u2028b: y\n",  # a Unicode line separator: the pure parser only
+    ],
+)
+def test_the_fast_path_reads_what_the_pure_parser_reads(text):
+    fast, pure = composed_both_ways(text)
+    assert fast == pure
+
+
+@given(
+    st.recursive(
+        st.one_of(
+            st.none(),
+            st.booleans(),
+            st.integers(-(10**6), 10**6),
+            st.floats(allow_nan=False, allow_infinity=False, width=32),
+            st.text(st.characters(codec="utf-8", exclude_categories=("Cs",)), max_size=8),
+        ),
+        lambda inner: st.one_of(
+            st.lists(inner, max_size=4),
+            st.dictionaries(st.text(st.characters(codec="utf-8"), min_size=1, max_size=6), inner, max_size=4),
+        ),
+        max_leaves=12,
+    ),
+    st.sampled_from([{"default_flow_style": False}, {"default_flow_style": True}, {"allow_unicode": True}]),
+)
+def test_any_document_reads_the_same_through_libyaml(value, style):
+    import yaml
+
+    text = yaml.safe_dump(value, **style)
+    fast, pure = composed_both_ways(text)
+    assert fast == pure
+
+
+@given(st.text(max_size=200))
+def test_any_text_reads_the_same_through_libyaml(text):
+    fast, pure = composed_both_ways(text)
+    assert fast == pure
