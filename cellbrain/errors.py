@@ -74,7 +74,10 @@ class ArmError(CellRuntimeError):
 
 
 def suggest(name: str, valid: Iterable[str]) -> str | None:
-    """The closest valid name to ``name``, if one is close enough."""
+    """The closest valid name to ``name``, if one is close enough (none for a value that is
+    not a string: ``None`` where a name was expected)."""
+    if not isinstance(name, str):
+        return None
     matches = difflib.get_close_matches(name, list(valid), n=1, cutoff=0.6)
     return matches[0] if matches else None
 

@@ -262,3 +262,13 @@ def test_each_episode_lists_its_decisions_with_their_why(flags, rules):
     assert all(d["why"] == "anticipated by oracle" for d in fetches)
     assert [d["t"] for d in m["decisions"]] == sorted(d["t"] for d in m["decisions"])
     assert set(m["decisions"][0]) == {"t", "kind", "color", "why"}
+
+
+@pytest.mark.parametrize("name", [None, "oracel"])
+def test_an_unknown_perception_is_named_before_anything_starts(flags, name) -> None:
+    from cellbrain.errors import UnknownNameError
+
+    with pytest.raises(UnknownNameError) as info:
+        Simulation(SimConfig(flags=flags, perception=name))
+    hint = "; did you mean 'oracle'?" if name else ""
+    assert str(info.value).startswith(f"unknown perception {name!r}{hint} (valid: camera, ")
