@@ -50,7 +50,12 @@ def test_a_terminal_gets_a_bar_with_an_eta(tmp_path, args, unit):
 
 @pytest.mark.parametrize(("arch", "shown"), [("mlp", "val_loss="), ("gru", " loss=")])
 def test_grasp_training_shows_its_epochs(tmp_path, arch, shown):
-    args = ["grasp", "train", "--arch", arch, "--max-epochs", "2", "--out", str(tmp_path / "m.pt")]
+    from cellbrain.grasp import write_dataset
+    from cellbrain.grasp.synth import generate
+
+    write_dataset(tmp_path / "data", generate(users=2, sessions=2, frames=40, seed=3))
+    args = ["grasp", "train", "--arch", arch, "--data", str(tmp_path / "data"), "--max-epochs", "2"]
+    args += ["--out", str(tmp_path / "m.pt")]
     out = _on_a_terminal(args)
     assert re.search(r"2/2 \[[0-9:]+<[0-9:]+, [ 0-9.?]+(s/epoch|epoch/s)", out), out
     assert shown in out

@@ -127,7 +127,17 @@ def cmd_grasp_train(args: argparse.Namespace) -> int:
         )
     model: Any = got.model
     model.temperature = (
-        session_temperature(args.arch, ds, tr, seed=args.seed, window=args.window) if args.calibrate else 1.0
+        session_temperature(
+            args.arch,
+            ds,
+            tr,
+            seed=args.seed,
+            window=args.window,
+            max_epochs=args.max_epochs,
+            patience=args.patience,
+        )
+        if args.calibrate
+        else 1.0
     )
     test = scores(ds.labels[te], probabilities(model, ds, te).argmax(axis=1), len(ds.classes))
     card: dict[str, Any] = {

@@ -15,7 +15,7 @@ training frames in time.
 from __future__ import annotations
 
 import itertools
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,6 +26,15 @@ METHOD = (
     "temperature scaling: one T fitted (NLL) on each operator's last session by a twin model "
     "trained without it"
 )
+
+
+class Recipe(TypedDict):
+    """How long a model trains (``None``: the architecture's own setting)."""
+
+    max_epochs: int | None
+    patience: int | None
+
+
 GRID = np.geomspace(0.2, 20.0, 241)  # temperatures tried; the fit is a deterministic 1-D search
 
 
@@ -77,41 +86,62 @@ def expected_calibration_error(
 
 
 def _fit(
-    arch: str, ds: GraspDataset, idx: NDArray[np.int64], seed: int, window: int | None
+    arch: str,
+    ds: GraspDataset,
+    idx: NDArray[np.int64],
+    seed: int,
+    window: int | None,
+    recipe: Recipe,
 ) -> tuple[Any, float]:
     from .train import fit, stratified_split
 
     if arch == "gru":
-        got = fit(arch, ds, idx, seed=seed, window=window)
+        got = fit(arch, ds, idx, seed=seed, window=window, **recipe)
     else:
         tr, va, _ = stratified_split(ds.labels[idx], seed, (0.8, 0.2))
-        got = fit(arch, ds, idx[tr], idx[va], seed=seed)
+        got = fit(arch, ds, idx[tr], idx[va], seed=seed, **recipe)
     return got.model, got.seconds
 
 
 def session_temperature(
-    arch: str, ds: GraspDataset, frames: NDArray[np.int64], *, seed: int = 0, window: int | None = None
+    arch: str,
+    ds: GraspDataset,
+    frames: NDArray[np.int64],
+    *,
+    seed: int = 0,
+    window: int | None = None,
+    max_epochs: int | None = None,
+    patience: int | None = None,
 ) -> float:
     """The temperature for a model of ``arch`` trained on ``frames``: fitted on each operator's
-    last session by a twin trained without it (:func:`session_holdout`); 1.0 with one session."""
+    last session by a twin trained without it (:func:`session_holdout`) the way the model is
+    (``max_epochs`` and ``patience``, default the architecture's); 1.0 with one session."""
     from .inference import probabilities
 
     part, held = session_holdout(ds, frames)
     if not len(held) or not len(part):
         return 1.0
-    twin, _ = _fit(arch, ds, part, seed, window)
+    twin, _ = _fit(arch, ds, part, seed, window, Recipe(max_epochs=max_epochs, patience=patience))
     return fit_temperature(probabilities(twin, ds, held), ds.labels[held])
 
 
 def calibrated_fit(
-    arch: str, ds: GraspDataset, frames: NDArray[np.int64], *, seed: int = 0, window: int | None = None
+    arch: str,
+    ds: GraspDataset,
+    frames: NDArray[np.int64],
+    *,
+    seed: int = 0,
+    window: int | None = None,
+    max_epochs: int | None = None,
+    patience: int | None = None,
 ) -> tuple[Any, float, float]:
     """(model, temperature, seconds): a model trained on ``frames`` (a stratified 80/20 split
-    validates the frame models) with its :func:`session_temperature`."""
+    validates the frame models) with its :func:`session_temperature`, both the same way."""
     import time
 
     start = time.perf_counter()
-    temperature = session_temperature(arch, ds, frames, seed=seed, window=window)
-    model, _ = _fit(arch, ds, frames, seed, window)
+    recipe = Recipe(max_epochs=max_epochs, patience=patience)
+    temperature = session_temperature(arch, ds, frames, seed=seed, window=window, **recipe)
+    model, _ = _fit(arch, ds, frames, seed, window, recipe)
     model.temperature = temperature
     return model, temperature, time.perf_counter() - start

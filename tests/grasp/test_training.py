@@ -161,3 +161,28 @@ def test_cli_table_and_plots(tmp_path):
     )
     pngs = sorted(p.name for p in (tmp_path / "png").iterdir())
     assert pngs == ["cnn_session_confusion.png", "cnn_session_learning_curves.png"]
+
+
+@pytest.mark.parametrize("arch", ["mlp", "gru"])
+def test_the_calibration_twin_trains_as_long_as_the_model(tmp_path, monkeypatch, arch):
+    """`grasp train --max-epochs N --patience P`: the twin that fits the temperature is trained
+    the same way, not for the architecture's default epochs."""
+    import cellbrain.grasp.train as train_module
+    from cellbrain.cli import main
+
+    folder = tmp_path / "data"
+    write_dataset(folder, generate(users=2, sessions=2, frames=30, seed=5))
+    calls = []
+    real_fit = train_module.fit
+
+    def recording_fit(*args, **kwargs):
+        calls.append((kwargs.get("max_epochs"), kwargs.get("patience")))
+        return real_fit(*args, **kwargs)
+
+    monkeypatch.setattr(train_module, "fit", recording_fit)
+    out = tmp_path / "m.pt"
+    argv = ["grasp", "train", "--arch", arch, "--data", str(folder), "--max-epochs", "2", "--patience", "1"]
+    assert main([*argv, "--out", str(out)]) == 0
+    assert calls == [(2, 1), (2, 1)]  # the model, then its calibration twin
+    card = json.loads(out.with_suffix(".json").read_text())
+    assert card["calibration"]["temperature"] > 0
