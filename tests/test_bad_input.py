@@ -205,6 +205,7 @@ def test_a_fault_spec_error_exits_2(capsys, spec, message):
         (["report", "{db}", "--out", "{file}"], "--out {file}: is a file; give a folder"),
         (["sweep", "--seeds", "1", "--out", "{file}/x.db"], "{file} is a file, not a folder"),
         (["perception", "calibrate", "--out", "{dir}"], "--out {dir}: is a folder; give a file path"),
+        (["grasp", "evaluate", "--plot", "{file}"], "--plot {file}: is a file; give a folder"),
     ],
 )
 def test_output_paths_that_cannot_be_written_are_refused_first(capsys, tmp_path, argv, message):

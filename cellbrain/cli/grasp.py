@@ -63,6 +63,8 @@ def cmd_grasp_evaluate(args: argparse.Namespace) -> int:
     from ..grasp.evaluate import evaluate, plot, splits, table
     from ..progress import Progress
 
+    if args.plot:
+        check_output_dir(args.plot, "--plot")  # before the models are trained, not after
     ds = _grasp_data(args.data, args.seed, args.layout)
     curves: dict[str, list[tuple[float, float]]] = {}
     total = args.runs * sum(1 for _ in splits(ds, args.protocol, 0))
