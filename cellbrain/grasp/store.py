@@ -35,10 +35,7 @@ def save_model(model: Any, path: str | Path, card: dict[str, Any]) -> None:
         },
         buf,
     )
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_bytes(buf.getvalue())
-    tmp.replace(path)
+    write_atomic(path, buf.getvalue())
     versions = {"python": platform.python_version(), "torch": torch.__version__}
     write_atomic(
         card_path(path),

@@ -122,10 +122,9 @@ class TabularAgent:
 
     def save(self, path: str | Path) -> None:
         """Write the agent file (whole, or not at all: a temporary file is renamed)."""
-        path = Path(path)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(self.to_json())
-        tmp.replace(path)
+        from ..files import write_atomic
+
+        write_atomic(Path(path), self.to_json())
 
     @classmethod
     def load(cls, path: str | Path) -> TabularAgent:

@@ -69,10 +69,9 @@ class Costs:
 
     def save(self, path: str | Path) -> None:
         """Write the costs file whole, or not at all (a temporary file is renamed)."""
-        path = Path(path)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(self.to_json() + "\n")
-        tmp.replace(path)
+        from ..files import write_atomic
+
+        write_atomic(Path(path), self.to_json() + "\n")
 
     @classmethod
     def load(cls, path: str | Path) -> Costs:
