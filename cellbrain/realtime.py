@@ -135,6 +135,14 @@ class Pacer:
         self._deadline = now
         return True
 
+    def wait_until(self, when: float) -> None:
+        """Wait until the clock reads ``when`` (at once if it already has), the deadline the
+        schedule then goes on from (now, if that is later)."""
+        now = self.clock()
+        self._deadline = max(when, now)
+        if when > now:
+            self._wait(when - now)
+
     def elapsed(self) -> float:
         """Seconds since ``start()``."""
         return self.clock() - self.t0

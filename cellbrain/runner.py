@@ -106,6 +106,9 @@ def run_cell(
             changed = reload.pending()
             if changed:
                 reload.apply(changed)
+        if total is not None and duration is not None and pacer.stats.ticks >= total:
+            pacer.wait_until(start + duration)  # the last period ends with the duration, not after
+            break
         pacer.wait_next()
     wall = pacer.elapsed()
     at_rest = _bring_to_rest(driver, pacer, signals)

@@ -176,3 +176,12 @@ def test_a_second_ctrl_c_breaks_a_stuck_tick_and_the_run_still_ends_with_its_sum
     assert result.exit_code == 130 and result.doc["exit_reason"] == "SIGINT"
     assert result.doc["ticks"] == 2  # the stuck tick did not finish
     assert driver.stop_calls == 1 and result.doc["arm_at_rest"] is True
+
+
+def test_a_duration_shorter_than_the_period_ends_on_time():
+    """`--rate 0.1 --duration 0.5`: one tick, and the run ends at 0.5 s, not a period (10 s) later."""
+    clock = FakeTime()
+    driver = Driver(clock)
+    result = run(driver, clock, ShutdownSignals(), rate=0.1, duration=0.5)
+    assert (result.doc["ticks"], result.doc["exit_reason"], result.exit_code) == (1, "duration", 0)
+    assert result.doc["wall_s"] == 0.5
