@@ -10,11 +10,11 @@ from typing import Any, Protocol
 from ._experta import Fact, Rule
 from .arm import Arm
 from .engine import Engine
-from .errors import CellRuntimeError, raised_at
+from .errors import raised_at
 from .flags import FlagSet
 from .logs import get_logger
 from .memory import TaskMemory
-from .observations import Observation, PerceptionSource
+from .observations import Observation, PerceptionSource, checked
 from .policies.base import Policy
 from .safety import SafetyParams, SafetyStatus, SeparationMonitor
 from .statemachine import Event, StateMachine, TickInput, Transition
@@ -210,9 +210,7 @@ class Cell:
         safety = FAULT_SAFETY
         before = len(self.machine.transitions)
         try:
-            obs = self.perception.observe(t)
-            if not isinstance(obs, Observation):
-                raise CellRuntimeError(f"observe() returned {type(obs).__name__}, not an Observation")
+            obs = checked(self.perception.observe(t))
             stage = "arm"
             arm = self.machine.arm
             status = arm.status()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any, Literal, Protocol, runtime_checkable
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 Side = Literal["left", "right"]
 
@@ -55,6 +55,27 @@ class Observation(BaseModel):
     hand: tuple[float, float, float] | None = None
     hand_t: float | None = None
     extras: dict[str, Any] = Field(default_factory=dict)
+
+
+def checked(obs: object) -> Observation:
+    """``obs`` as a valid ``Observation``: a perception source's result checked field by field
+    (``model_copy(update=...)`` builds one without checking). ``TypeError`` naming what is
+    wrong, in one line, otherwise (a cell then stops the arm and faults)."""
+    if not isinstance(obs, Observation):
+        raise TypeError(f"observe() returned {type(obs).__name__}, not an Observation")
+    try:
+        return type(obs).model_validate(obs.__dict__)
+    except ValidationError as exc:
+        wrong = "; ".join(
+            f"{'.'.join(str(part) for part in e['loc'])}: {e['msg']} (found {_shown(e.get('input'))})"
+            for e in exc.errors()
+        )
+        raise TypeError(f"observe() returned an Observation with {wrong}") from None
+
+
+def _shown(value: object, limit: int = 40) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 @runtime_checkable

@@ -96,6 +96,57 @@ def test_an_exception_in_a_rule_stops_the_arm_and_faults_the_cell(flags):
     assert [c for c, _ in arm.log[sent:] if c != "stop"] == []
 
 
+@pytest.mark.parametrize(
+    ("update", "wrong"),
+    [
+        ({"stock": ("red",)}, "stock: Input should be a valid dictionary (found ('red',))"),
+        (
+            {"hand": ("a", 0.0, 0.3)},
+            "hand.0: Input should be a valid number, unable to parse string as a number (found 'a')",
+        ),
+        (
+            {"hand_t": "now"},
+            "hand_t: Input should be a valid number, unable to parse string as a number (found 'now')",
+        ),
+    ],
+)
+def test_an_observation_built_without_checks_is_checked_and_a_wrong_one_stops_the_arm(flags, update, wrong):
+    """``model_copy(update=...)`` skips pydantic's checks: a plugin's wrongly typed field used
+    to fault deep inside the monitor or the engine (``unhashable type: 'dict' (engine.py:376)``)."""
+    cell, arm, op = _cell(flags)
+    op.hovers = ["red"]
+    _run(cell, arm, 300, until=lambda: arm.velocity != (0.0, 0.0, 0.0) and cell.machine.state == "picking_up")
+    observe = op.observe
+    op.observe = lambda t: observe(t).model_copy(update=update)  # type: ignore[method-assign]
+    record = cell.tick()
+    assert record.state == "fault" and arm.stop_kinds == ["controlled"]
+    assert cell.fault is not None and cell.fault.message == (
+        f"fault at t={record.t:.1f} s: perception: TypeError: observe() returned an Observation with "
+        f"{wrong} (observations.py:{_line_of_checked()})"
+    )
+
+
+def test_an_observation_with_values_that_convert_is_taken_as_converted(flags):
+    import numpy as np
+
+    cell, _arm, op = _cell(flags)
+    observe = op.observe
+    op.observe = lambda t: observe(t).model_copy(update={"hand": np.array(FAR)})  # type: ignore[method-assign]
+    record = cell.tick()
+    assert cell.fault is None and record.observation.hand == FAR and type(record.observation.hand) is tuple
+
+
+def _line_of_checked() -> int:
+    import inspect
+
+    from cellbrain import observations
+
+    lines, start = inspect.getsourcelines(observations.checked)
+    return start + next(
+        i for i, line in enumerate(lines) if 'raise TypeError(f"observe() returned an' in line
+    )
+
+
 def test_a_perception_crash_stops_the_arm_with_a_one_line_message(flags):
     cell, arm, op = _cell(flags)
     op.hovers = ["red"]
