@@ -38,7 +38,7 @@ from .memory import TaskMemory
 from .networks import BackendError, ExpertaNetwork, Network, check_backend, clips_network
 from .observations import Observation
 from .orchestration import BUILTIN_RULES
-from .policies.base import Policy, RuleCompiledPolicy, eligible
+from .policies.base import Policy, RuleCompiledPolicy, checked, eligible
 from .safety import CLEAR, SafetyStatus
 
 log = get_logger("cellbrain.engine")
@@ -338,9 +338,10 @@ class Engine:
                 rejected = tuple(memory.rejected)
                 key = (delivered, rejected, tuple(sorted(stock.items())), tuple(sorted(context.items())))
                 if key != self._policy_key:  # re-derive only when the situation changed
-                    ranked = self.policy.candidates(
+                    answer = self.policy.candidates(
                         delivered=delivered, rejected=rejected, stock=stock, **context
                     )
+                    ranked = checked(self.policy.name, answer)
                     standby = getattr(self.policy, "standby", None)
                     self._policy_standby = (
                         dict(standby(delivered=delivered, rejected=rejected, stock=stock, **context))

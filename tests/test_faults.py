@@ -147,6 +147,64 @@ def _line_of_checked() -> int:
     )
 
 
+class _Answers:
+    """A policy whose candidates() answer is given."""
+
+    name = "junk"
+    anticipates_first = True
+
+    def __init__(self, answer):
+        self.answer = answer
+
+    def candidates(self, **context):
+        return self.answer
+
+
+@pytest.mark.parametrize(
+    ("answer", "found"),
+    [
+        (None, "None (a NoneType)"),
+        ("red", "'red' (a str)"),
+        ({"red": 1.0}, "{'red': 1.0} (a dict)"),
+        ([("red", 1.0)], "('red', 1.0) (a tuple) among them"),
+        ([cellbrain.Candidate(5, 1.0)], "a Candidate whose color is 5 (an int)"),  # type: ignore[arg-type]
+        ([cellbrain.Candidate("red", math.nan)], "a Candidate for 'red' whose score is nan (a float)"),
+    ],
+)
+def test_a_policy_answer_that_is_not_candidates_faults_with_what_it_returned(flags, answer, found):
+    ws = Workspace.grid(flags)
+    arm = FakeArm(ws)
+    op = Operator(flags)
+    cell = Cell.build(
+        flags=flags, policy=_Answers(answer), arm=arm, perception=op, clock=ManualClock(), workspace=ws
+    )
+    cell.setup()
+    record = cell.tick()
+    assert record.state == "fault" and cell.fault is not None
+    expected = "policy 'junk': candidates() must return a list of Candidate(color, score), best first"
+    assert re.fullmatch(
+        rf"fault at t=0\.0 s: engine: TypeError: {re.escape(expected)}; found {re.escape(found)} \(base\.py:\d+\)",
+        cell.fault.message,
+    ), cell.fault.message
+
+
+def test_a_policy_may_answer_with_a_tuple_of_candidates(flags):
+    ws = Workspace.grid(flags)
+    arm = FakeArm(ws)
+    answer = (cellbrain.Candidate("red", 1.0),)
+    cell = Cell.build(
+        flags=flags,
+        policy=_Answers(answer),
+        arm=arm,
+        perception=Operator(flags),
+        clock=ManualClock(),
+        workspace=ws,
+    )
+    cell.setup()
+    cell.tick()
+    assert cell.fault is None
+
+
 def test_a_perception_crash_stops_the_arm_with_a_one_line_message(flags):
     cell, arm, op = _cell(flags)
     op.hovers = ["red"]

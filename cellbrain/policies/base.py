@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Collection, Mapping, Sequence
+import math
+from collections.abc import Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
@@ -19,6 +20,31 @@ class Candidate:
 def rank(candidates: Sequence[Candidate]) -> list[Candidate]:
     """Best first: higher score, then colour name (ties break the same way every time)."""
     return sorted(candidates, key=lambda c: (-c.score, c.color))
+
+
+def checked(policy: str, answer: object) -> list[Candidate]:
+    """A policy's ``candidates()`` answer as a list, each one a ``Candidate`` with a colour name
+    and a score that is a number (not NaN); ``TypeError`` naming the policy and what it returned
+    otherwise (a cell then stops the arm and faults)."""
+    expected = f"policy {policy!r}: candidates() must return a list of Candidate(color, score), best first"
+    if isinstance(answer, (str, bytes, Mapping)) or not isinstance(answer, Iterable):
+        raise TypeError(f"{expected}; found {_described(answer)}")
+    out = list(answer)
+    for c in out:
+        if not isinstance(c, Candidate):
+            raise TypeError(f"{expected}; found {_described(c)} among them")
+        if not isinstance(c.color, str):
+            raise TypeError(f"{expected}; found a Candidate whose color is {_described(c.color)}")
+        if isinstance(c.score, bool) or not isinstance(c.score, (int, float)) or math.isnan(c.score):
+            found = f"a Candidate for {c.color!r} whose score is {_described(c.score)}"
+            raise TypeError(f"{expected}; found {found}")
+    return out
+
+
+def _described(value: object) -> str:
+    text, kind = repr(value), type(value).__name__
+    article = "an" if kind[0] in "aeiou" else "a"
+    return f"{text if len(text) <= 40 else text[:37] + '...'} ({article} {kind})"
 
 
 def eligible(
