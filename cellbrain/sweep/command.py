@@ -20,11 +20,14 @@ PHYSICS_CHOICES = (
 )  # cellbrain.sim.world.PHYSICS_MODES, without importing the simulator
 
 
-def _listed(values: list[str] | None, default: str) -> list[str]:
-    """Repeatable, comma-separated option values, in order, without repeats."""
+def _listed(values: list[str] | None, default: str, option: str) -> list[str]:
+    """Repeatable, comma-separated option values, in order, without repeats (at least one)."""
     out: list[str] = []
     for value in values or [default]:
         out += [v.strip() for v in value.split(",") if v.strip() and v.strip() not in out]
+    if not out:
+        given = ",".join(values or [])
+        raise CellbrainError(f"{option} {given!r}: no name given; give at least one")
     return out
 
 
@@ -48,10 +51,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.address and args.workers == 0:
         raise CellbrainError("--address runs on a Ray cluster; --workers 0 runs in this process: give one")
     grid = Grid(
-        policies=_listed(args.policy, "rules"),
-        operators=_listed(args.operator, "default"),
+        policies=_listed(args.policy, "rules", "--policies"),
+        operators=_listed(args.operator, "default", "--operators"),
         flags=[_absolute(f) for f in args.flags] if args.flags else [""],
-        perceptions=_listed(args.perception, "oracle"),
+        perceptions=_listed(args.perception, "oracle", "--perceptions"),
         seeds=range(args.first_seed, args.first_seed + args.seeds),
         episodes=args.episodes,
         physics=args.physics,

@@ -138,13 +138,17 @@ class Grid:
         if self.physics not in PHYSICS_MODES:
             raise CellbrainError(f"--physics must be one of {', '.join(PHYSICS_MODES)}, not {self.physics!r}")
         for path in self.flags:
-            if path and not Path(path).is_file():
+            if path and not Path(path).exists():
                 raise CellbrainError(f"flag file {path} does not exist")
+            if path and not Path(path).is_file():
+                raise CellbrainError(f"flag file {path} is not a file")
             flags = load_flags(path) if path else None
             if self.rules and flags is not None:
                 load_rules(self.rules, flags=flags)
-        if self.rules and not Path(self.rules).is_file():
+        if self.rules and not Path(self.rules).exists():
             raise CellbrainError(f"rule file {self.rules} does not exist")
+        if self.rules and not Path(self.rules).is_file():
+            raise CellbrainError(f"rule file {self.rules} is not a file")
 
 
 def sim_config(run: Run) -> Any:
