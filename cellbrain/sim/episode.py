@@ -21,7 +21,7 @@ from ..arm import Pose
 from ..cell import Cell, new_decisions
 from ..counts import MEMORY_STORE, FlagCounts, flag_set_id
 from ..engine import Engine
-from ..errors import UnknownNameError
+from ..errors import CellRuntimeError, UnknownNameError
 from ..faults import FaultyArm, FaultyPerception, faulty_policy
 from ..flags import Flag
 from ..layout import load_layout
@@ -35,7 +35,7 @@ from .config import LEARNING_POLICIES, PERCEPTIONS, SimConfig, colour_hint, sect
 from .config import simulation_rules as simulation_rules  # its home before sim/config.py
 from .kinematic_arm import KinematicArm
 from .metrics import fluency, intervals_from_samples
-from .operator import Operator, profile
+from .operator import Operator, Profile, profile
 from .perception import HandNoise, OraclePerception
 from .world import PHYSICS_HZ, PHYSICS_MODES, SimWorld
 
@@ -100,6 +100,11 @@ class Simulation:
         extra = {k: v for p in config.plugins for k, v in p.palette.items()}
         if extra:  # colours a plugin names (its parts, tools, ...)
             self.layout = dataclasses.replace(self.layout, palette={**self.layout.palette, **extra})
+        if config.operator is not None and not isinstance(config.operator, Profile):
+            raise TypeError(
+                f"SimConfig(operator=...) takes an operator Profile, e.g. cellbrain.sim.profile('hasty'); "
+                f"found {config.operator!r}"
+            )
         self.profile = config.operator or profile("default")
         if config.physics not in PHYSICS_MODES:
             raise UnknownNameError("physics mode", config.physics, PHYSICS_MODES)
@@ -118,6 +123,12 @@ class Simulation:
 
     def setup(self) -> None:
         """Check the colours, connect to pybullet, build the scene, check every pose is in reach."""
+        if self.config.policy == "rules" and self.config.rules is None:
+            raise TypeError(
+                "SimConfig(policy='rules') runs YAML rules: give "
+                "rules=cellbrain.load_rules(FILE, flags=flags) "
+                "(the packaged ones: cellbrain.assets.default_rules_path()), or choose another policy"
+            )
         self.check_colours()
         if self.config.policy in LEARNING_POLICIES:
             self.counts = FlagCounts(self.config.store or MEMORY_STORE)
@@ -227,6 +238,13 @@ class Simulation:
 
     def start(self, index: int, seed: int, target: str | None = None) -> Episode:
         """Reset the scene and build the cell and operator of one episode."""
+        if self.world.client < 0:
+            raise CellRuntimeError(
+                "the simulation is not set up: call setup() first (or use `with Simulation(config) as sim:`)"
+            )
+        for what, value in (("seed", seed), ("episode index", index)):
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+                raise ValueError(f"the {what} must be a whole number, 0 or more; found {value!r}")
         rng = np.random.default_rng([seed, index])
         flag = self.choose_flag(rng, target)
         self.world.reset()

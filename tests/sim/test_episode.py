@@ -272,3 +272,46 @@ def test_an_unknown_perception_is_named_before_anything_starts(flags, name) -> N
         Simulation(SimConfig(flags=flags, perception=name))
     hint = "; did you mean 'oracle'?" if name else ""
     assert str(info.value).startswith(f"unknown perception {name!r}{hint} (valid: camera, ")
+
+
+def test_an_episode_before_setup_says_to_set_up(flags) -> None:
+    from cellbrain.errors import CellRuntimeError
+
+    sim = Simulation(SimConfig(flags=flags, policy="reactive", physics="kinematic"))
+    with pytest.raises(CellRuntimeError) as info:
+        sim.run_episode(0, 0)
+    assert str(info.value) == (
+        "the simulation is not set up: call setup() first (or use `with Simulation(config) as sim:`)"
+    )
+
+
+@pytest.mark.parametrize(
+    ("index", "seed", "what"), [(0, -1, "seed -1"), (0, 1.5, "seed 1.5"), (-2, 0, "episode index -2")]
+)
+def test_a_seed_or_index_that_is_not_a_whole_number_is_refused(flags, index, seed, what) -> None:
+    name, value = what.rsplit(" ", 1)
+    with Simulation(SimConfig(flags=flags, policy="probability", physics="kinematic", max_time=1.0)) as sim:
+        with pytest.raises(ValueError) as info:
+            sim.run_episode(index, seed)
+        assert str(info.value) == f"the {name} must be a whole number, 0 or more; found {value}"
+        assert sim.run_episode(0, 3)["seed"] == 3  # the simulation is still usable
+
+
+def test_an_operator_given_by_name_says_how_to_give_a_profile(flags) -> None:
+    with pytest.raises(TypeError) as info:
+        Simulation(SimConfig(flags=flags, policy="reactive", operator="hasty"))  # type: ignore[arg-type]
+    assert str(info.value) == (
+        "SimConfig(operator=...) takes an operator Profile, e.g. cellbrain.sim.profile('hasty'); found 'hasty'"
+    )
+
+
+def test_the_rules_policy_without_rules_is_refused_at_setup(flags) -> None:
+    sim = Simulation(
+        SimConfig(flags=flags)
+    )  # rules may still be given (after a plugin registered its conditions)
+    with pytest.raises(TypeError) as info:
+        sim.setup()
+    assert str(info.value) == (
+        "SimConfig(policy='rules') runs YAML rules: give rules=cellbrain.load_rules(FILE, flags=flags) "
+        "(the packaged ones: cellbrain.assets.default_rules_path()), or choose another policy"
+    )
