@@ -23,12 +23,6 @@ _STANDARD_TAGS = {"tag:yaml.org,2002:" + t for t in ("str", "int", "float", "boo
 _INT = re.compile(r"[-+]?[0-9]+\Z")
 _FLOAT = re.compile(r"[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?\Z")
 _SPECIAL_FLOAT = {".inf": float("inf"), "+.inf": float("inf"), "-.inf": float("-inf")}
-_FAST_LOADER = getattr(yaml, "CSafeLoader", None)  # present when PyYAML was built with libyaml
-# what only the pure parser is trusted with: characters its reader refuses, and the line
-# breaks (NEL, LS, PS), tabs and byte-order marks where the two might count positions apart
-_UNUSUAL = re.compile(
-    r"[^\n\r\x20-\x7e\xa0-\u2027\u202a-\ud7ff\ue000-\ufefe\uff00-\ufffd\U00010000-\U0010ffff]"
-)
 
 
 @dataclass
@@ -90,32 +84,9 @@ def read_text(path: str | Path) -> str:
 def parse(text: str, path: str | Path) -> Node | None:
     """Parse one YAML document into a ``Node`` tree; ``None`` if the document is empty."""
     name = str(path)
-    composed, root = _compose_fast(text, name)
-    if not composed:
-        root = _compose(text, name)
-    if root is None:
-        return None
-    return _Builder(name).build(root)
-
-
-def _compose_fast(text: str, name: str) -> tuple[bool, yaml.Node | None]:
-    """``(True, document)`` composed by libyaml (PyYAML's C parser, ~10x faster), or
-    ``(False, None)`` where it is not used or finds a problem. Its nodes start where the pure
-    parser's do; its messages differ, so a problem is left to ``_compose`` to report."""
-    if _FAST_LOADER is None or _UNUSUAL.search(text):
-        return False, None
     try:
-        _check_depth(text, name, _FAST_LOADER)
-        return True, yaml.compose(text, Loader=_FAST_LOADER)
-    except (yaml.YAMLError, ConfigError):
-        return False, None
-
-
-def _compose(text: str, name: str) -> yaml.Node | None:
-    """The document composed by PyYAML's pure parser; a problem is a ``ConfigError``."""
-    try:
-        _check_depth(text, name, yaml.SafeLoader)  # before composing: the composer recurses per level
-        return yaml.compose(text, Loader=yaml.SafeLoader)
+        _check_depth(text, name)  # before composing: PyYAML's composer recurses per level
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line, col = (mark.line + 1, mark.column + 1) if mark else (1, 1)
@@ -123,12 +94,15 @@ def _compose(text: str, name: str) -> yaml.Node | None:
         raise ConfigError([Problem(name, line, col, f"invalid YAML: {what}")]) from None
     except yaml.YAMLError as exc:
         raise ConfigError([Problem(name, 1, 1, f"invalid YAML: {exc}")]) from None
+    if root is None:
+        return None
+    return _Builder(name).build(root)
 
 
-def _check_depth(text: str, name: str, loader: Any) -> None:
+def _check_depth(text: str, name: str) -> None:
     """Fail on nesting deeper than ``MAX_DEPTH`` from the parser's events (no recursion)."""
     depth = 0
-    for event in yaml.parse(text, Loader=loader):
+    for event in yaml.parse(text, Loader=yaml.SafeLoader):
         if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
             depth += 1
             if depth > MAX_DEPTH + 1:
@@ -187,7 +161,7 @@ class _Builder:
 
 def _scalar(node: yaml.ScalarNode) -> Any:
     text = node.value
-    if node.style:  # quoted or block scalar: always a string (plain is None, or "" from libyaml)
+    if node.style is not None:  # quoted or block scalar: always a string
         return text
     if text in ("", "~", "null", "Null", "NULL"):
         return None
