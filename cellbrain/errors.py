@@ -82,6 +82,12 @@ def suggest(name: str, valid: Iterable[str]) -> str | None:
     return matches[0] if matches else None
 
 
+def shown(value: object, limit: int = 40) -> str:
+    """``repr(value)``, cut to ``limit`` characters (``...`` at the end): a found value in a message."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def unknown_message(kind: str, name: str, valid: Iterable[str]) -> str:
     """``unknown policy 'probabilty'; did you mean 'probability'? (valid: ...)``."""
     valid = sorted(valid)

@@ -6,6 +6,8 @@ from typing import Any, Literal, Protocol, runtime_checkable
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from .errors import shown
+
 Side = Literal["left", "right"]
 
 
@@ -67,15 +69,10 @@ def checked(obs: object) -> Observation:
         return type(obs).model_validate(obs.__dict__)
     except ValidationError as exc:
         wrong = "; ".join(
-            f"{'.'.join(str(part) for part in e['loc'])}: {e['msg']} (found {_shown(e.get('input'))})"
+            f"{'.'.join(str(part) for part in e['loc'])}: {e['msg']} (found {shown(e.get('input'))})"
             for e in exc.errors()
         )
         raise TypeError(f"observe() returned an Observation with {wrong}") from None
-
-
-def _shown(value: object, limit: int = 40) -> str:
-    text = repr(value)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 @runtime_checkable

@@ -23,6 +23,7 @@ import numpy as np
 
 from .. import _yaml
 from .._validate import Problems
+from ..files import write_atomic
 from ..flags import FlagSet
 from ..policies.base import Candidate
 from .observation import Encoding, state_key
@@ -122,8 +123,6 @@ class TabularAgent:
 
     def save(self, path: str | Path) -> None:
         """Write the agent file (whole, or not at all: a temporary file is renamed)."""
-        from ..files import write_atomic
-
         write_atomic(Path(path), self.to_json())
 
     @classmethod

@@ -7,6 +7,8 @@ from collections.abc import Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
+from ..errors import shown
+
 
 @dataclass(frozen=True, order=True)
 class Candidate:
@@ -42,9 +44,8 @@ def checked(policy: str, answer: object) -> list[Candidate]:
 
 
 def _described(value: object) -> str:
-    text, kind = repr(value), type(value).__name__
-    article = "an" if kind[0] in "aeiou" else "a"
-    return f"{text if len(text) <= 40 else text[:37] + '...'} ({article} {kind})"
+    kind = type(value).__name__
+    return f"{shown(value)} ({'an' if kind[0] in 'aeiou' else 'a'} {kind})"
 
 
 def eligible(

@@ -30,6 +30,7 @@ from typing import Any
 
 from .. import _yaml
 from .._validate import Problems
+from ..files import write_atomic
 
 FORMAT = "cellbrain-costs"
 VERSION = 1
@@ -69,8 +70,6 @@ class Costs:
 
     def save(self, path: str | Path) -> None:
         """Write the costs file whole, or not at all (a temporary file is renamed)."""
-        from ..files import write_atomic
-
         write_atomic(Path(path), self.to_json() + "\n")
 
     @classmethod
