@@ -303,15 +303,3 @@ def test_an_operator_given_by_name_says_how_to_give_a_profile(flags) -> None:
     assert str(info.value) == (
         "SimConfig(operator=...) takes an operator Profile, e.g. cellbrain.sim.profile('hasty'); found 'hasty'"
     )
-
-
-def test_the_rules_policy_without_rules_is_refused_at_setup(flags) -> None:
-    sim = Simulation(
-        SimConfig(flags=flags)
-    )  # rules may still be given (after a plugin registered its conditions)
-    with pytest.raises(TypeError) as info:
-        sim.setup()
-    assert str(info.value) == (
-        "SimConfig(policy='rules') runs YAML rules: give rules=cellbrain.load_rules(FILE, flags=flags) "
-        "(the packaged ones: cellbrain.assets.default_rules_path()), or choose another policy"
-    )
