@@ -85,8 +85,55 @@ def parse(text: str, path: str | Path) -> Node | None:
     """Parse one YAML document into a ``Node`` tree; ``None`` if the document is empty."""
     name = str(path)
     try:
+        root = _compose_guarded(text)
+    except (yaml.YAMLError, _TooDeep, RecursionError):
+        root = _compose_checked(text, name)  # a problem: found and worded by the two passes below
+    if root is None:
+        return None
+    return _Builder(name).build(root)
+
+
+class _TooDeep(Exception):
+    """More collections open than ``MAX_DEPTH + 1`` while composing."""
+
+
+class _GuardedLoader(yaml.SafeLoader):
+    """PyYAML's safe loader composing in one pass, refusing to recurse past ``MAX_DEPTH + 1``
+    open collections (the composer recurses per level) — the same events counted the same way
+    as ``_check_depth``, without parsing the text twice."""
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self.open_collections = 0
+
+    def compose_node(self, parent: yaml.Node | None, index: Any) -> yaml.Node | None:
+        collection = self.check_event(yaml.MappingStartEvent, yaml.SequenceStartEvent)
+        if collection:
+            self.open_collections += 1
+            if self.open_collections > MAX_DEPTH + 1:
+                raise _TooDeep
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            if collection:
+                self.open_collections -= 1
+
+
+def _compose_guarded(text: str) -> yaml.Node | None:
+    """The document in one pass; any problem raises (and is then reported by ``_compose_checked``)."""
+    loader = _GuardedLoader(text)
+    try:
+        return loader.get_single_node()
+    finally:
+        loader.dispose()
+
+
+def _compose_checked(text: str, name: str) -> yaml.Node | None:
+    """The document composed after a first pass over its events has checked its depth: every
+    problem as a one-line ``ConfigError`` with its position."""
+    try:
         _check_depth(text, name)  # before composing: PyYAML's composer recurses per level
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
+        return yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line, col = (mark.line + 1, mark.column + 1) if mark else (1, 1)
@@ -94,9 +141,6 @@ def parse(text: str, path: str | Path) -> Node | None:
         raise ConfigError([Problem(name, line, col, f"invalid YAML: {what}")]) from None
     except yaml.YAMLError as exc:
         raise ConfigError([Problem(name, 1, 1, f"invalid YAML: {exc}")]) from None
-    if root is None:
-        return None
-    return _Builder(name).build(root)
 
 
 def _check_depth(text: str, name: str) -> None:

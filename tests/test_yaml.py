@@ -119,3 +119,61 @@ def test_arbitrary_text_only_raises_config_error(text):
         _yaml.parse(text, "f.yaml")
     except ConfigError as exc:
         assert exc.line >= 1 and exc.column >= 1
+
+
+def _tree_or_problems(compose, text: str) -> object:
+    """Every value with its position, or the problems' lines."""
+
+    def tree(node: _yaml.Node | None) -> object:
+        if node is None:
+            return None
+        if isinstance(node.value, dict):
+            inner: object = {k: (node.key_pos[k], tree(v)) for k, v in node.value.items()}
+        elif isinstance(node.value, list):
+            inner = [tree(v) for v in node.value]
+        else:
+            inner = (type(node.value).__name__, node.value)
+        return (node.line, node.column, inner)
+
+    try:
+        return tree(compose(text))
+    except ConfigError as exc:
+        return [str(p) for p in exc.problems]
+
+
+def _two_passes(text: str) -> _yaml.Node | None:
+    root = _yaml._compose_checked(text, "f.yaml")
+    return None if root is None else _yaml._Builder("f.yaml").build(root)
+
+
+YAMLISH = st.text(st.sampled_from([*"ab:-[]{},'\"#&*!|>?%@ \n\t.019~", "é", "\x85", "\ufeff"]), max_size=60)
+
+
+@given(st.one_of(YAMLISH, st.text(max_size=120)))
+def test_one_pass_reads_every_text_as_the_two_passes_did(text):
+    """Composing in one pass (the depth guarded on the way) gives the same values, positions and
+    problems as checking the depth over the events first and composing after."""
+    assert _tree_or_problems(lambda t: _yaml.parse(t, "f.yaml"), text) == _tree_or_problems(_two_passes, text)
+
+
+@pytest.mark.parametrize("depth", [_yaml.MAX_DEPTH, _yaml.MAX_DEPTH + 1, _yaml.MAX_DEPTH + 2, 400])
+@pytest.mark.parametrize("kind", ["[", "{a: "])
+def test_nesting_at_and_past_the_limit_reads_as_the_two_passes_did(depth, kind):
+    close = "]" if kind == "[" else "}"
+    text = "k: " + kind * depth + "1" + close * depth + "\n"
+    assert _tree_or_problems(lambda t: _yaml.parse(t, "f.yaml"), text) == _tree_or_problems(_two_passes, text)
+
+
+def test_the_project_files_read_as_the_two_passes_did():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    files = sorted(
+        p for d in ("flags", "rules", "sim", "examples", "benchmarks") for p in (root / d).glob("*.yaml")
+    )
+    assert len(files) >= 8
+    for path in files:
+        text = path.read_text(encoding="utf-8")
+        assert _tree_or_problems(lambda t: _yaml.parse(t, "f.yaml"), text) == _tree_or_problems(
+            _two_passes, text
+        )
