@@ -15,7 +15,7 @@ training frames in time.
 from __future__ import annotations
 
 import itertools
-from typing import Any, TypedDict
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,13 +26,6 @@ METHOD = (
     "temperature scaling: one T fitted (NLL) on each operator's last session by a twin model "
     "trained without it"
 )
-
-
-class Recipe(TypedDict):
-    """How long a model trains (``None``: the architecture's own setting)."""
-
-    max_epochs: int | None
-    patience: int | None
 
 
 GRID = np.geomspace(0.2, 20.0, 241)  # temperatures tried; the fit is a deterministic 1-D search
@@ -91,15 +84,16 @@ def _fit(
     idx: NDArray[np.int64],
     seed: int,
     window: int | None,
-    recipe: Recipe,
+    max_epochs: int | None,
+    patience: int | None,
 ) -> tuple[Any, float]:
     from .train import fit, stratified_split
 
     if arch == "gru":
-        got = fit(arch, ds, idx, seed=seed, window=window, **recipe)
+        got = fit(arch, ds, idx, seed=seed, window=window, max_epochs=max_epochs, patience=patience)
     else:
         tr, va, _ = stratified_split(ds.labels[idx], seed, (0.8, 0.2))
-        got = fit(arch, ds, idx[tr], idx[va], seed=seed, **recipe)
+        got = fit(arch, ds, idx[tr], idx[va], seed=seed, max_epochs=max_epochs, patience=patience)
     return got.model, got.seconds
 
 
@@ -121,7 +115,7 @@ def session_temperature(
     part, held = session_holdout(ds, frames)
     if not len(held) or not len(part):
         return 1.0
-    twin, _ = _fit(arch, ds, part, seed, window, Recipe(max_epochs=max_epochs, patience=patience))
+    twin, _ = _fit(arch, ds, part, seed, window, max_epochs, patience)
     return fit_temperature(probabilities(twin, ds, held), ds.labels[held])
 
 
@@ -140,8 +134,9 @@ def calibrated_fit(
     import time
 
     start = time.perf_counter()
-    recipe = Recipe(max_epochs=max_epochs, patience=patience)
-    temperature = session_temperature(arch, ds, frames, seed=seed, window=window, **recipe)
-    model, _ = _fit(arch, ds, frames, seed, window, recipe)
+    temperature = session_temperature(
+        arch, ds, frames, seed=seed, window=window, max_epochs=max_epochs, patience=patience
+    )
+    model, _ = _fit(arch, ds, frames, seed, window, max_epochs, patience)
     model.temperature = temperature
     return model, temperature, time.perf_counter() - start
