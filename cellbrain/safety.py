@@ -44,7 +44,10 @@ class SafetyParams:
     ``hand_lookahead`` s further ahead when it is faster than that. The limit never falls
     below ``creep_speed`` (slower than the 0.05 m/s at which a tool counts as at rest) while
     the hand is seen, so that an arm stopped close to a still hand can always move away from
-    it. An arm stopped while the hand was unseen resumes only once the hand is seen farther
+    it. A stop is triggered early enough for the hand's approach while the tool brakes: for
+    ``stopping_time`` from ``stopping_speed`` or faster, proportionally less from a slower tool
+    (constant deceleration), allowing it to speed up at that rate for one ``lookahead`` first.
+    An arm stopped while the hand was unseen resumes only once the hand is seen farther
     than a hand starting at ``resume_hand_speed`` could close (``resume_separation()``), or
     once it has been seen in every reading for ``velocity_window`` s (its speed measured). A
     tool faster than ``overspeed_factor`` times its limit (plus 0.05 m/s) is stopped: the
@@ -65,6 +68,7 @@ class SafetyParams:
     assumed_hand_speed: float = 0.3
     hand_lookahead: float = 0.1
     resume_hand_speed: float = 1.0
+    stopping_speed: float = 1.0
     velocity_window: float = 0.4
     overspeed_factor: float = 1.2
     creep_speed: float = 0.04
@@ -254,7 +258,7 @@ class SeparationMonitor:
         # a hand coming faster than assumed_hand_speed is looked further ahead: its measured
         # speed lags the true one at the start of a reach (and under noise)
         ahead = p.hand_lookahead if v_trip > p.assumed_hand_speed else 0.0
-        trigger = required + (v_trip + v_r) * p.lookahead + v_trip * (p.stopping_time + ahead)
+        trigger = required + (v_trip + v_r) * p.lookahead + v_trip * (self.braking_time(speed) + ahead)
         limit = allowed_speed(p, d, max(v_h, self.assumed_speed(t) if seen else p.assumed_hand_speed))
         if speed > 0.02:  # the limit is on the speed toward the hand: moving away is not slowed
             limit /= max(v_r / speed, 0.3)
@@ -324,6 +328,13 @@ class SeparationMonitor:
         age = 0.0 if captured is None else max(0.0, t - captured)
         rise = (p.max_hand_speed - p.assumed_hand_speed) * min(1.0, age / p.max_hand_age)
         return p.assumed_hand_speed + rise
+
+    def braking_time(self, speed: float) -> float:
+        """How long (s) a tool at ``speed`` (m/s) may take to stop: ``stopping_time`` from
+        ``stopping_speed`` or faster, proportionally less from slower (constant deceleration),
+        after speeding up at that rate for one ``lookahead`` (the speed it may have by then)."""
+        p = self.params
+        return min(p.stopping_time, p.stopping_time * speed / max(p.stopping_speed, 1e-9) + p.lookahead)
 
     def resume_separation(self) -> float:
         """After the hand was unseen during a stop: the least separation (m) to move again at,

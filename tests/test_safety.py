@@ -57,7 +57,7 @@ def test_an_approaching_hand_trips_once_then_resumes_after_the_hold_time():
     assert _seen(monitor, (1.9, 0.0, 0.3), tool, v, ticks=2).clear
     tripped = monitor.update(0.2, (1.7, 0.0, 0.3), tool, v)  # the hand comes in at 2 m/s
     assert (tripped.clear, tripped.tripped, tripped.hand_speed) == (False, True, pytest.approx(2.0))
-    assert tripped.reason == "hand 1.20 m from the tool, needs 2.09 m"
+    assert tripped.reason == "hand 1.20 m from the tool, needs 1.93 m"  # braking from 0.4 m/s: 0.22 s
     held = [monitor.update(0.2 + 0.1 * k, (1.7, 0.0, 0.3), tool, None) for k in range(1, 12)]
     # the hand stops at once, but the monitor holds until its speed reads low for resume_after
     first_clear = next(k for k, s in enumerate(held, start=1) if s.clear)
@@ -422,3 +422,31 @@ def test_no_rule_can_remove_the_interlock(flags, extra):
         cell.tick()
     assert cell.machine.state == "picking_up"  # resumed where it was
     assert cell.monitor.trips == 1
+
+
+def test_a_slow_tool_brakes_sooner_so_a_reach_stops_it_later():
+    """Regression (spurious stops under noise): the stop trigger let the hand close for the
+    whole stopping_time while the tool braked, even from 0.12 m/s (a tool coming to rest at
+    the end of its move), so a reach read a little fast 0.96 m away stopped a tool that was
+    stopping anyway: half of the default operator's stops under 1 cm of noise."""
+    monitor = SeparationMonitor()
+    assert monitor.braking_time(0.0) == pytest.approx(P.lookahead)  # it may speed up first
+    assert monitor.braking_time(0.5) == pytest.approx(0.5 * P.stopping_time + P.lookahead)
+    assert monitor.braking_time(P.stopping_speed) == monitor.braking_time(3.0) == P.stopping_time
+
+    def reach(speed):
+        """A hand coming at 1 m/s to 0.96 m of a tool crossing its path at ``speed``."""
+        monitor, tool, across = SeparationMonitor(), (0.0, 0.0, 0.3), (0.0, speed, 0.0)
+        for k in range(5):
+            status = monitor.update(k * 0.1, (1.36 - 0.1 * k, 0.0, 0.3), tool, across)
+        return status
+
+    slow, fast = reach(0.12), reach(1.0)
+    assert slow.hand_speed == fast.hand_speed == pytest.approx(1.0)
+    assert (slow.tripped, fast.tripped) == (False, True)
+    assert fast.reason == "hand 0.96 m from the tool, needs 1.05 m"
+    # what the slow tool would need: S_p, a period of the hand, the hand while it brakes
+    needs = (
+        slow.required + 1.0 * P.lookahead + 1.0 * (0.12 * P.stopping_time + P.lookahead + P.hand_lookahead)
+    )
+    assert needs == pytest.approx(0.8860) and needs < slow.separation
