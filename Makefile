@@ -23,8 +23,10 @@ lint: install
 	$(BIN)/ruff format --check $(LINTED)
 	$(BIN)/mypy
 
+# The default suite on every core (`-n auto`): each worker takes the next test when it is free.
+# `make test-all` (the slow end-to-end runs too, some paced by the wall clock) runs one test at a time.
 test: lint
-	$(BIN)/pytest
+	$(BIN)/pytest -n auto --dist worksteal
 
 test-all: lint
 	$(BIN)/pytest -m ''
