@@ -147,6 +147,7 @@ SECTIONS: dict[str, tuple[str, ...]] = {
         "uncertainty",
         "max_hand_speed",
         "max_hand_age",
+        "assumed_hand_speed",
         "zone",
     ),
     "cameras": (),

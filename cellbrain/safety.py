@@ -100,6 +100,7 @@ MINIMUMS: dict[str, tuple[float, str, str]] = {
     "lookahead": (0.01, "s", "the monitor's sampling period"),
     "max_hand_speed": (1.6, "m/s", "ISO 13855's walking speed of a person"),
     "max_hand_age": (0.01, "s", "a reading is always a little old"),
+    "assumed_hand_speed": (0.3, "m/s", "a resting hand may set off at least this fast"),
     "resume_after": (0.0, "s", "a hold time cannot be negative"),
     "creep_speed": (0.0, "m/s", "a speed cannot be negative"),
 }

@@ -186,6 +186,35 @@ def test_validate_checks_a_layouts_safety_terms(capsys, write):
     )
 
 
+def test_a_layout_may_raise_the_speed_a_resting_hand_is_presumed_to_set_off_at(capsys, write):
+    """A noisier sensor hides a reach's start longer: the layout can presume a faster set-off
+    (the arm then slows sooner near a resting hand), never a slower one than 0.3 m/s."""
+    from cellbrain.assets import asset
+    from cellbrain.layout import load_layout
+    from cellbrain.safety import SeparationMonitor
+
+    base = asset("sim", "cell.yaml").read_text()
+    anchor = "  uncertainty: 0.05"
+    assert anchor in base
+    raised = write("raised.yaml", base.replace(anchor, "  assumed_hand_speed: 0.6\n" + anchor))
+    params = load_layout(raised).safety
+    assert params.assumed_hand_speed == 0.6 and params.problems() == []
+    limits = []
+    for monitor in (SeparationMonitor(), SeparationMonitor(params)):
+        for k in range(5):  # a still hand 1.1 m from a resting tool
+            status = monitor.update(k * 0.1, (1.4, 0.0, 0.3), (0.3, 0.0, 0.3), (0.0, 0.0, 0.0))
+        limits.append(status.speed_limit)
+    assert limits == pytest.approx([(1.1 - 0.15 - 0.3 * 0.8) / 0.35, (1.1 - 0.15 - 0.6 * 0.8) / 0.35])
+    text = base.replace(anchor, "  assumed_hand_speed: 0.1\n" + anchor)
+    lowered = write("lowered.yaml", text)
+    code, _, err = run(capsys, "validate", str(lowered))
+    line = next(i for i, t in enumerate(text.splitlines(), 1) if "assumed_hand_speed" in t)
+    assert code == 2 and err.strip() == (
+        f"{lowered}:{line}:23: safety 'assumed_hand_speed' must be at least 0.3 m/s (a resting hand "
+        "may set off at least this fast), found 0.1"
+    )
+
+
 def test_simulate_help_lists_the_registered_policies_and_profiles(capsys):
     """issue 15, item 8: --help listed four of six policies and no profile."""
     from cellbrain.policies import POLICIES
