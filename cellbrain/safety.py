@@ -32,7 +32,8 @@ class SafetyParams:
     separation must allow a tool speed of ``resume_speed`` before the arm may move again.
 
     The monitor fails closed. A hand not seen (no reading, a non-finite, implausible or
-    impossible one, or one captured more than ``max_hand_age`` ago) may be anywhere within
+    impossible one, one captured more than ``max_hand_age`` ago, or one stamped more than a
+    ``lookahead`` ahead of the cell's clock) may be anywhere within
     ``max_hand_speed`` (ISO 13855's 1.6 m/s) times the time since it was last seen, and is
     taken to approach at that speed. A hand never seen is presumed at the side of the
     monitored ``zone`` nearest the tool; without a zone the arm is held until
@@ -206,7 +207,14 @@ class SeparationMonitor:
         """(where the hand is judged, distance to the tool, its approach speed or None, why unseen)."""
         p, tr = self.params, self.tracker
         captured = t if hand_t is None else hand_t
-        why = "no hand in view" if hand is None else tr.add(captured, hand)
+        if hand is None:
+            why = "no hand in view"
+        elif isinstance(captured, (int, float)) and captured > t + p.lookahead:
+            # a frame from the future: the perception's clock is not the cell's, and no age of
+            # its readings can be trusted (a frame of long ago would pass as fresh)
+            why = f"hand reading stamped {captured - t:.2f} s ahead of the cell's clock"
+        else:
+            why = tr.add(captured, hand)
         if not why and t - captured > p.max_hand_age:
             why = f"hand reading {t - captured:.2f} s old"
         if why and not self._unseen_reason and hand is not None:  # once per loss of sight

@@ -126,6 +126,25 @@ def test_a_stale_reading_counts_as_unseen():
     assert "old" in stale.reason or stale.clear
 
 
+def test_a_reading_stamped_ahead_of_the_cells_clock_counts_as_unseen():
+    """Found trying perception plugins: frames stamped on another clock (``time.time()``
+    against the cell's monotonic one, a camera ahead by 5 s) always looked fresh, so a stuck
+    camera's frame of long ago passed the age check."""
+    tool, hand = (0.0, 0.0, 0.3), (1.3, 0.0, 0.3)
+    ahead = SeparationMonitor()
+    for k in range(6):
+        status = ahead.update(k * 0.1, hand, tool, (0.0, 0.0, 0.0), hand_t=k * 0.1 + 5.0)
+    assert not status.hand_seen and status.speed_limit == 0.0  # never seen: held, without a zone
+    assert status.reason == (
+        "unseen hand (hand reading stamped 5.00 s ahead of the cell's clock), at worst 0.00 m "
+        "from the tool, allows 0.00 m/s (resumes at 0.25)"
+    )
+    late_tick = SeparationMonitor()  # a frame captured after the tick began, within a period
+    for k in range(6):
+        status = late_tick.update(k * 0.1, hand, tool, (0.0, 0.0, 0.0), hand_t=k * 0.1 + 0.05)
+    assert status.hand_seen and status.clear and status.separation == pytest.approx(1.3)
+
+
 def test_a_hand_at_rest_in_an_old_frame_is_presumed_able_to_be_moving_by_now():
     """Found by the soak with a fault profile it had not run (``latency:0.1``): a still hand in
     frames 0.1 s old let the tool come on at full speed, the intruder set off unseen, and the
