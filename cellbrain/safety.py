@@ -163,8 +163,10 @@ class SeparationMonitor:
 
     ``update`` takes the perceived hand position (``None`` when not seen) with the time its
     frame was captured (``hand_t``; default ``t``) and the measured tool position and
-    velocity. No tool position (or a non-finite one) holds the arm; an unseen hand is judged
-    at its worst case (see ``SafetyParams``).
+    velocity. No tool position (or a non-finite one) holds the arm; a velocity not reported
+    (or non-finite) is the tool's displacement since the previous update over the time between
+    (held on an update without one); an unseen hand is judged at its worst case (see
+    ``SafetyParams``).
     """
 
     def __init__(self, params: SafetyParams | None = None) -> None:
@@ -185,6 +187,7 @@ class SeparationMonitor:
         self._cell_clear = False
         self._unseen_reason = ""
         self._seen_since: float | None = None  # the hand seen in every reading since then
+        self._last_tool: tuple[float, Vec3] | None = None  # (t, position) at the last update
         self.trips = 0
 
     def clear_cell(self) -> None:
@@ -249,9 +252,22 @@ class SeparationMonitor:
         if tool is None or not finite(tool):
             if hand is not None:  # still tracked, so that its speed is known when the tool is back
                 self.tracker.add(t if hand_t is None else hand_t, hand)
+            self._last_tool = None
             return self._hold(t, "no tool position: the arm does not report where its tool is")
         tool = (float(tool[0]), float(tool[1]), float(tool[2]))
-        velocity = tool_velocity if tool_velocity is not None and finite(tool_velocity) else (0.0, 0.0, 0.0)
+        last, self._last_tool = self._last_tool, (t, tool)
+        if tool_velocity is not None and finite(tool_velocity):
+            velocity: Vec3 = (float(tool_velocity[0]), float(tool_velocity[1]), float(tool_velocity[2]))
+        elif last is not None and t - last[0] > 1e-9:  # not reported: from the tool's positions
+            velocity = (
+                (tool[0] - last[1][0]) / (t - last[0]),
+                (tool[1] - last[1][1]) / (t - last[0]),
+                (tool[2] - last[1][2]) / (t - last[0]),
+            )
+        else:
+            if hand is not None:
+                self.tracker.add(t if hand_t is None else hand_t, hand)
+            return self._hold(t, "no tool velocity: the arm does not report how fast its tool moves")
         where, d, v_h_seen, unseen = self._worst_case(t, hand, hand_t, tool)
         seen = not unseen
         # a hand seen but whose speed is not known yet (first reading, after a gap) is slowed

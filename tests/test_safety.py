@@ -372,6 +372,28 @@ def test_no_tool_position_holds_the_arm():
         assert status.reason == "no tool position: the arm does not report where its tool is"
 
 
+@pytest.mark.parametrize("reported", [None, (math.nan, 0.0, 0.0)])
+def test_a_tool_velocity_not_reported_is_measured_from_the_tools_positions(reported):
+    """Found trying arm plugins: an arm that reported its tool but no velocity (``ArmStatus``'s
+    default) or a non-finite one was taken as at rest, so a tool crossing toward a hand at 1 m/s
+    was never stopped (only its limit applied)."""
+    hand = (1.5, 0.0, 0.3)
+
+    def approach(monitor, velocity):  # the tool comes along x at 1 m/s, the hand is still
+        out = []
+        for k in range(7):
+            out.append(monitor.update(k * 0.1, hand, (0.1 * k, 0.0, 0.3), velocity))
+        return out
+
+    told, measured = approach(SeparationMonitor(), (1.0, 0.0, 0.0)), approach(SeparationMonitor(), reported)
+    first = measured[0]
+    assert (first.clear, first.tripped) == (False, True)
+    assert first.reason == "no tool velocity: the arm does not report how fast its tool moves"
+    assert [s.tool_speed for s in measured[1:]] == pytest.approx([1.0] * 6)
+    assert [s.tool_speed for s in told[1:]] == pytest.approx([1.0] * 6)
+    assert [s.required for s in measured[1:]] == pytest.approx([s.required for s in told[1:]])
+
+
 def test_safety_terms_below_plausible_minimums_are_refused():
     """Regression (item 6): a layout at 1e-9 s switched the monitor off."""
     tiny = SafetyParams(reaction_time=1e-9, stopping_time=1e-9, intrusion=1e-9, uncertainty=1e-9)

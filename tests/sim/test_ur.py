@@ -5,6 +5,7 @@ from __future__ import annotations
 import gc
 import inspect
 import math
+import os
 import re
 import subprocess
 import sys
@@ -197,7 +198,9 @@ def test_run_against_an_unreachable_robot_is_one_line_and_exit_2_in_under_10_s()
 
 # -- ur_rtde's own clients (control, receive, I/O), on the wire, against the controller stand-in --
 
-WIRE_HOST = "127.0.0.7"  # a loopback address of its own: 127.0.0.1:30004 stays closed
+# A loopback address of its own (127.0.0.1:30004 stays closed), one per pytest-xdist worker: the
+# RTDE ports are fixed, so two workers' stand-ins on one address would refuse each other.
+WIRE_HOST = f"127.0.0.{7 + int(os.environ.get('PYTEST_XDIST_WORKER', 'gw0').removeprefix('gw') or 0)}"
 
 
 def wait_until(condition, what: str, limit: float = 10.0) -> None:
@@ -297,7 +300,8 @@ def test_a_dropped_stream_is_seen_by_the_real_client_and_faults_the_cell(wired, 
     cell.tick()
     assert cell.fault is not None
     assert (
-        "RobotConnectionError: the connection to the UR controller at 127.0.0.7 dropped" in cell.fault.message
+        f"RobotConnectionError: the connection to the UR controller at {WIRE_HOST} dropped"
+        in cell.fault.message
     )
     controller.advance(0.1)
     assert controller.arm.stopped  # the stop still went out on the control connection
