@@ -42,6 +42,7 @@ class ArmStatus:
     stopped: bool = False  # the last motion ended by stop(), not by arriving
     tool: Vec3 | None = None
     tool_velocity: Vec3 | None = None
+    time_to_rest: float | None = None  # s until the current motion ends at rest (None: unknown)
 
     @property
     def tool_speed(self) -> float:

@@ -215,7 +215,14 @@ class Cell:
             arm = self.machine.arm
             status = arm.status()
             stage = "safety"
-            safety = self.monitor.update(t, obs.hand, status.tool, status.tool_velocity, hand_t=obs.hand_t)
+            safety = self.monitor.update(
+                t,
+                obs.hand,
+                status.tool,
+                status.tool_velocity,
+                hand_t=obs.hand_t,
+                time_to_rest=status.time_to_rest,
+            )
             stage = "arm"
             if safety.tripped:
                 arm.stop("controlled")

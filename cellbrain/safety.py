@@ -166,7 +166,9 @@ class SeparationMonitor:
     velocity. No tool position (or a non-finite one) holds the arm; a velocity not reported
     (or non-finite) is the tool's displacement since the previous update over the time between
     (held on an update without one); an unseen hand is judged at its worst case (see
-    ``SafetyParams``).
+    ``SafetyParams``). ``time_to_rest`` is when the arm says its motion ends at rest (``None``:
+    it cannot tell): a tool coming to rest within ``braking_time`` of its speed, and no sooner
+    than it could brake, with the separation protective, is not stopped.
     """
 
     def __init__(self, params: SafetyParams | None = None) -> None:
@@ -246,6 +248,7 @@ class SeparationMonitor:
         tool_velocity: Vec3 | None,
         *,
         hand_t: float | None = None,
+        time_to_rest: float | None = None,
     ) -> SafetyStatus:
         """The verdict at time ``t``; ``tripped`` is True when the arm must be stopped now."""
         p = self.params
@@ -318,8 +321,21 @@ class SeparationMonitor:
             and -closing >= v_h
             and d >= required
         )
+        # a tool whose motion ends at rest within the time a stop from its speed may take, with
+        # the separation protective now, is let to end it: a stop would change nothing but the
+        # machine's state (and cost the resume hold). An arm that claims to come to rest sooner
+        # than it could brake from its speed is not believed.
+        ending = (
+            seen
+            and v_h_seen is not None
+            and time_to_rest is not None
+            and speed * p.stopping_time / max(p.stopping_speed, 1e-9)
+            <= time_to_rest
+            <= self.braking_time(speed)
+            and d >= required
+        )
         if not self._stopped:
-            if ((d < trigger and not resting) or over) and not receding:
+            if ((d < trigger and not resting) or over) and not receding and not ending:
                 self._stopped, self._clear_since, self._lost_while_stopped = True, None, not seen
                 self.trips += 1
                 reason = f"{label} {d:.2f} m from the tool, needs {trigger:.2f} m"

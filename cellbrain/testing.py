@@ -264,6 +264,13 @@ def check_arm(
             f"status().tool_velocity is {status.tool_velocity}: report the tool velocity (m/s); "
             "the separation monitor needs it to judge the arm's speed",
         )
+    rest = status.time_to_rest
+    if rest is not None and not (isinstance(rest, (int, float)) and math.isfinite(rest) and rest >= 0):
+        raise _fail(
+            name,
+            f"status().time_to_rest is {rest!r}: give the seconds (>= 0) until the motion ends at "
+            "rest, or None when the arm cannot tell",
+        )
     if pose is None:
         pose = Pose(status.tool[0], status.tool[1], status.tool[2] + 0.1)
     t0 = time.perf_counter()

@@ -465,6 +465,27 @@ def test_no_rule_can_remove_the_interlock(flags, extra):
     assert cell.monitor.trips == 1
 
 
+@pytest.mark.parametrize(
+    ("time_to_rest", "stopped"), [(0.1, False), (0.5, True), (None, True), (0.0, True), (math.nan, True)]
+)
+def test_a_tool_that_comes_to_rest_sooner_than_a_stop_would_is_let_end_its_motion(time_to_rest, stopped):
+    """Under 1 cm of noise most of the default operator's stops were of a tool arriving at the
+    handover (0.30, then 0.12 m/s, at rest the next tick) as the hand reached out 1 m away: a
+    stop changed nothing but the machine's state. The arm says when its motion ends at rest
+    (``ArmStatus.time_to_rest``); within the braking time of its speed, and with the separation
+    protective, it is let end it. A claim to rest sooner than it could brake (0 s at 0.12 m/s) is
+    not believed."""
+    monitor, tool = SeparationMonitor(), (0.0, 0.0, 0.3)
+    for k in range(8):  # a reach at 1 m/s toward a tool at rest: held by its limit, not stopped
+        status = monitor.update(k * 0.1, (1.5 - 0.1 * k, 0.0, 0.3), tool, (0.0, 0.0, 0.0))
+        assert not status.tripped
+    arriving = (0.12, 0.0, 0.0)  # the tool's last step toward the hand, now 0.7 m away
+    status = monitor.update(0.8, (0.7, 0.0, 0.3), tool, arriving, time_to_rest=time_to_rest)
+    assert status.required < status.separation < status.required + 0.4  # protective, inside the trigger
+    assert monitor.braking_time(0.12) == pytest.approx(0.136)
+    assert (status.tripped, status.clear) == (stopped, not stopped)
+
+
 def test_a_slow_tool_brakes_sooner_so_a_reach_stops_it_later():
     """Regression (spurious stops under noise): the stop trigger let the hand close for the
     whole stopping_time while the tool braked, even from 0.12 m/s (a tool coming to rest at

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 import cellbrain
@@ -163,4 +165,24 @@ def test_check_arm_fails_an_arm_that_does_not_report_its_tool(flags):
 
     arm = NoToolArm(Workspace.grid(flags))
     with pytest.raises(ConformanceError, match=r"NoToolArm: status\(\)\.tool is None: report the tool"):
+        check_arm(arm, arm.advance, pose=Pose(0.3, 0.0, 0.55))
+
+
+@pytest.mark.parametrize("rest", [-1.0, math.nan])
+def test_check_arm_fails_an_arm_that_claims_an_impossible_time_to_rest(flags, rest):
+    """The separation monitor lets a tool end a motion that comes to rest sooner than a stop
+    would: an arm that claimed a negative or non-finite time must not pass."""
+    import dataclasses
+
+    from cellbrain.arm import Pose
+    from cellbrain.testing import ConformanceError, FakeArm, check_arm
+    from cellbrain.workspace import Workspace
+
+    class Claims(FakeArm):
+        def status(self):
+            return dataclasses.replace(super().status(), time_to_rest=rest)
+
+    arm = Claims(Workspace.grid(flags))
+    message = rf"Claims: status\(\)\.time_to_rest is {rest!r}: give the seconds \(>= 0\)"
+    with pytest.raises(ConformanceError, match=message):
         check_arm(arm, arm.advance, pose=Pose(0.3, 0.0, 0.55))

@@ -332,7 +332,14 @@ class PybulletArm:
             stopped=self.stopped,
             tool=tool,
             tool_velocity=velocity,
+            time_to_rest=self._time_to_rest(),
         )
+
+    def _time_to_rest(self) -> float:
+        """Seconds until the planned motion ends at rest (0 without one)."""
+        if self.plan is None:
+            return 0.0
+        return max(0.0, float(self.plan.traj.duration) - (self.world.t - self.plan.t0))
 
     def tcp_motion(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """Measured TCP position (m) and linear velocity (m/s) from the physics state."""
