@@ -206,20 +206,22 @@ class SeparationMonitor:
         """True while the monitor holds the arm."""
         return self._stopped
 
+    def _admit(self, t: float, hand: object, hand_t: float | None) -> str:
+        """Give the tracker a hand reading; why it was refused ("" if trusted)."""
+        captured = t if hand_t is None else hand_t
+        if isinstance(captured, (int, float)) and captured > t + self.params.lookahead:
+            # a frame from the future: the perception's clock is not the cell's, and no age of
+            # its readings can be trusted (a frame of long ago would pass as fresh)
+            return f"hand reading stamped {captured - t:.2f} s ahead of the cell's clock"
+        return self.tracker.add(captured, hand)
+
     def _worst_case(
         self, t: float, hand: object, hand_t: float | None, tool: Vec3
     ) -> tuple[Vec3 | None, float, float | None, str]:
         """(where the hand is judged, distance to the tool, its approach speed or None, why unseen)."""
         p, tr = self.params, self.tracker
         captured = t if hand_t is None else hand_t
-        if hand is None:
-            why = "no hand in view"
-        elif isinstance(captured, (int, float)) and captured > t + p.lookahead:
-            # a frame from the future: the perception's clock is not the cell's, and no age of
-            # its readings can be trusted (a frame of long ago would pass as fresh)
-            why = f"hand reading stamped {captured - t:.2f} s ahead of the cell's clock"
-        else:
-            why = tr.add(captured, hand)
+        why = "no hand in view" if hand is None else self._admit(t, hand, hand_t)
         if not why and t - captured > p.max_hand_age:
             why = f"hand reading {t - captured:.2f} s old"
         if why and not self._unseen_reason and hand is not None:  # once per loss of sight
@@ -253,24 +255,18 @@ class SeparationMonitor:
         """The verdict at time ``t``; ``tripped`` is True when the arm must be stopped now."""
         p = self.params
         if tool is None or not finite(tool):
-            if hand is not None:  # still tracked, so that its speed is known when the tool is back
-                self.tracker.add(t if hand_t is None else hand_t, hand)
             self._last_tool = None
-            return self._hold(t, "no tool position: the arm does not report where its tool is")
+            return self._hold(t, "no tool position: the arm does not report where its tool is", hand, hand_t)
         tool = (float(tool[0]), float(tool[1]), float(tool[2]))
         last, self._last_tool = self._last_tool, (t, tool)
         if tool_velocity is not None and finite(tool_velocity):
             velocity: Vec3 = (float(tool_velocity[0]), float(tool_velocity[1]), float(tool_velocity[2]))
         elif last is not None and t - last[0] > 1e-9:  # not reported: from the tool's positions
-            velocity = (
-                (tool[0] - last[1][0]) / (t - last[0]),
-                (tool[1] - last[1][1]) / (t - last[0]),
-                (tool[2] - last[1][2]) / (t - last[0]),
-            )
+            (x0, y0, z0), dt = last[1], t - last[0]
+            velocity = ((tool[0] - x0) / dt, (tool[1] - y0) / dt, (tool[2] - z0) / dt)
         else:
-            if hand is not None:
-                self.tracker.add(t if hand_t is None else hand_t, hand)
-            return self._hold(t, "no tool velocity: the arm does not report how fast its tool moves")
+            reason = "no tool velocity: the arm does not report how fast its tool moves"
+            return self._hold(t, reason, hand, hand_t)
         where, d, v_h_seen, unseen = self._worst_case(t, hand, hand_t, tool)
         seen = not unseen
         # a hand seen but whose speed is not known yet (first reading, after a gap) is slowed
@@ -286,7 +282,8 @@ class SeparationMonitor:
         # a hand coming faster than assumed_hand_speed is looked further ahead: its measured
         # speed lags the true one at the start of a reach (and under noise)
         ahead = p.hand_lookahead if v_trip > p.assumed_hand_speed else 0.0
-        trigger = required + (v_trip + v_r) * p.lookahead + v_trip * (self.braking_time(speed) + ahead)
+        braking = self.braking_time(speed)
+        trigger = required + (v_trip + v_r) * p.lookahead + v_trip * (braking + ahead)
         limit = allowed_speed(p, d, max(v_h, self.assumed_speed(t) if seen else p.assumed_hand_speed))
         if speed > 0.02:  # the limit is on the speed toward the hand: moving away is not slowed
             limit /= max(v_r / speed, 0.3)
@@ -329,9 +326,7 @@ class SeparationMonitor:
             seen
             and v_h_seen is not None
             and time_to_rest is not None
-            and speed * p.stopping_time / max(p.stopping_speed, 1e-9)
-            <= time_to_rest
-            <= self.braking_time(speed)
+            and self._deceleration_time(speed) <= time_to_rest <= braking
             and d >= required
         )
         if not self._stopped:
@@ -375,7 +370,13 @@ class SeparationMonitor:
         ``stopping_speed`` or faster, proportionally less from slower (constant deceleration),
         after speeding up at that rate for one ``lookahead`` (the speed it may have by then)."""
         p = self.params
-        return min(p.stopping_time, p.stopping_time * speed / max(p.stopping_speed, 1e-9) + p.lookahead)
+        return min(p.stopping_time, self._deceleration_time(speed) + p.lookahead)
+
+    def _deceleration_time(self, speed: float) -> float:
+        """How long (s) braking from ``speed`` takes at the deceleration of a stop from
+        ``stopping_speed`` in ``stopping_time`` (the least time a tool can come to rest in)."""
+        p = self.params
+        return p.stopping_time * speed / max(p.stopping_speed, 1e-9)
 
     def resume_separation(self) -> float:
         """After the hand was unseen during a stop: the least separation (m) to move again at,
@@ -385,7 +386,9 @@ class SeparationMonitor:
         v = p.resume_hand_speed
         return p.intrusion + p.uncertainty + v * (p.reaction_time + p.stopping_time + p.lookahead)
 
-    def _hold(self, t: float, reason: str) -> SafetyStatus:
+    def _hold(self, t: float, reason: str, hand: object, hand_t: float | None) -> SafetyStatus:
+        if hand is not None:  # still tracked, so that its speed is known when the arm is back
+            self._admit(t, hand, hand_t)
         tripped = not self._stopped
         if tripped:
             self.trips += 1

@@ -143,6 +143,10 @@ def test_a_reading_stamped_ahead_of_the_cells_clock_counts_as_unseen():
     for k in range(6):
         status = late_tick.update(k * 0.1, hand, tool, (0.0, 0.0, 0.0), hand_t=k * 0.1 + 0.05)
     assert status.hand_seen and status.clear and status.separation == pytest.approx(1.3)
+    held = SeparationMonitor()  # held for want of a tool position, the hand is still tracked ...
+    held.update(0.0, hand, None, None, hand_t=0.0)
+    held.update(0.1, (1.2, 0.0, 0.3), None, None, hand_t=5.1)  # ... but not from another clock
+    assert held.tracker.position == hand
 
 
 def test_a_hand_at_rest_in_an_old_frame_is_presumed_able_to_be_moving_by_now():
