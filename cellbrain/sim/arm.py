@@ -16,9 +16,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..arm import ArmStatus, Pose, StopKind
+from ..logs import get_logger
 from . import kinematics as K
 from .world import SimWorld
 
+log = get_logger("cellbrain.sim.arm")
 MAX_ACCELERATION = 2.0
 MAX_JERK = 15.0
 # A controlled (protective) stop brakes harder, to rest within the safety stopping time.
@@ -229,7 +231,7 @@ class PybulletArm:
 
         ``smooth`` brakes at the planning limits; ``controlled`` at the stop limits.
         """
-        from ruckig import ControlInterface, InputParameter, Result, Synchronization, Trajectory
+        from ruckig import ControlInterface, InputParameter, Result, RuckigError, Synchronization, Trajectory
 
         if self.plan is None:
             return
@@ -245,8 +247,15 @@ class PybulletArm:
             np.full(6, STOP_JERK) if hard else self.max_jerk,
         )
         traj = Trajectory(6)
-        if self.otg.calculate(inp, traj) in (Result.Working, Result.Finished):
+        try:
+            braked = self.otg.calculate(inp, traj) in (Result.Working, Result.Finished)
+        except RuckigError:
+            braked = False
+        if braked:
             self.plan = _Plan(traj, self.world.t, stopping=True)
+        else:  # no braking profile: hold where it is now rather than go on with the motion
+            self.plan, self.dq, self.ddq = None, np.zeros(6), np.zeros(6)
+            log.warning("no braking trajectory: the arm is held where it is", kind=kind)
         self.stopped = True
 
     def limit_speed(self, speed: float | None) -> None:
@@ -367,7 +376,7 @@ class PybulletArm:
         self._keep_under_cap()
 
     def _plan_once(self, q: NDArray[np.float64]) -> None:
-        from ruckig import InputParameter, Result, Trajectory
+        from ruckig import InputParameter, Result, RuckigError, Synchronization, Trajectory
 
         self.target_q = q
         inp = InputParameter(6)
@@ -379,7 +388,14 @@ class PybulletArm:
             self.max_jerk,
         )
         traj = Trajectory(6)
-        result = self.otg.calculate(inp, traj)
+        try:
+            result = self.otg.calculate(inp, traj)
+        except RuckigError:
+            # ruckig 0.19 can fail to bring all joints to one duration ("error in step 2 ...
+            # for t sync") on tiny moves from a moving state: plan each joint's own profile
+            # (rest-to-rest, every limit kept; the joints may arrive a little apart)
+            inp.synchronization = Synchronization.TimeIfNecessary
+            result = self.otg.calculate(inp, traj)
         if result not in (Result.Working, Result.Finished):
             self.error = f"trajectory planning failed ({result})"
             self.plan = None

@@ -69,3 +69,69 @@ def test_no_cap_moves_at_the_nominal_joint_speeds(world, arm):
     arm.limit_speed(None)
     arm.move(ws.slots[-1].pose.above(ws.approach))
     assert np.array_equal(arm.max_velocity, arm.base_velocity)
+
+
+# A state recorded in the soak (seed 2026, erratic operator, `dropout:3/6`, episode 410): a
+# 0.3 mrad move planned while the arm still moved, on which ruckig 0.19 raises "error in step 2
+# in dof: 2 for t sync" under time synchronisation. Floats exact (hex).
+_TINY_MOVE = {
+    "q": ["0x1.bc50f948b02d7p+0", "-0x1.6bcee19af970dp-1", "0x1.c521246bf41dfp-1",
+          "-0x1.beb890bab6e0ap+0", "-0x1.921fa4ce4f5a0p+0", "0x1.518a0e5861672p-3"],
+    "dq": ["-0x1.45cbc6a53e43cp-22", "-0x1.056710d36c942p-6", "-0x1.0e181264ada9ep-6",
+           "0x1.0e181264adaa0p-6", "0x1.aaaef54d1893fp-24", "-0x1.4c8aafb60149fp-22"],
+    "ddq": ["0x0.0p+0", "0x1.0cb7eacb8ac04p-1", "0x1.68100be7911c0p-1",
+            "-0x1.68100be7911c0p-1", "0x0.0p+0", "0x0.0p+0"],
+    "target": ["0x1.bc50f90bc6b1fp+0", "-0x1.6bf082d59123bp-1", "0x1.c4ff5fe8677cdp-1",
+               "-0x1.bea7ae78f0901p+0", "-0x1.921fa4ba52b59p+0", "0x1.518a0c6702940p-3"],
+    "max_velocity": ["0x1.1cfe5f8b8e34dp-1"] * 2 + ["0x1.ab7d8f51554f5p-1"] * 4,
+}  # fmt: skip
+
+
+def _recorded(name: str) -> np.ndarray:
+    return np.array([float.fromhex(x) for x in _TINY_MOVE[name]])
+
+
+@pytest.mark.parametrize("world", ["kinematic"], indirect=True)
+def test_a_move_ruckig_cannot_synchronise_is_planned_joint_by_joint(world, arm):
+    """Regression: ruckig raised on this input and the exception faulted the cell (twice in
+    the 1,000-episode soak)."""
+    from ruckig import InputParameter, Ruckig, RuckigError, Trajectory
+
+    inp = InputParameter(6)
+    inp.current_position, inp.current_velocity = _recorded("q"), _recorded("dq")
+    inp.current_acceleration, inp.target_position = _recorded("ddq"), _recorded("target")
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = _recorded("max_velocity"), [2.0] * 6, [15.0] * 6
+    with pytest.raises(RuckigError):  # the library's own failure, still there
+        Ruckig(6).calculate(inp, Trajectory(6))
+    arm.q, arm.dq, arm.ddq = _recorded("q"), _recorded("dq"), _recorded("ddq")
+    arm.max_velocity = _recorded("max_velocity")
+    arm._plan_once(_recorded("target"))
+    assert arm.error is None and arm.plan is not None
+    end, velocity, _ = arm.plan.traj.at_time(arm.plan.traj.duration)
+    assert np.abs(np.array(end) - _recorded("target")).max() < 1e-9
+    assert np.abs(np.array(velocity)).max() < 1e-9
+
+
+@pytest.mark.parametrize("world", ["kinematic"], indirect=True)
+def test_a_stop_without_a_braking_trajectory_holds_the_arm_where_it_is(world, arm, monkeypatch):
+    """Regression: when ruckig found no braking profile the arm went on with its motion (its
+    old plan kept), and a ``RuckigError`` there left it moving under a faulted cell."""
+    from ruckig import RuckigError
+
+    ws = world.workspace
+    arm.move(ws.slots[-1].pose.above(ws.approach))
+    for _ in range(5):
+        arm.limit_speed(None)
+        step_world(arm, TICK_STEPS)
+    assert math.hypot(*arm.tcp_motion()[1]) > 0.1  # moving
+
+    def fail(*_args):
+        raise RuckigError("[ruckig] error in step 2")
+
+    monkeypatch.setattr(arm, "otg", type("Failing", (), {"calculate": staticmethod(fail)})())
+    arm.stop("controlled")
+    held = arm.tcp_pose()[0].copy()
+    step_world(arm, TICK_STEPS)
+    assert math.hypot(*arm.tcp_motion()[1]) < 1e-9
+    assert np.abs(arm.tcp_pose()[0] - held).max() < 1e-9
+    assert not arm.status().busy
