@@ -74,7 +74,7 @@ class Arm(Protocol):
         """Bring the arm to rest (``smooth`` or ``controlled``)."""
 
     def limit_speed(self, speed: float | None) -> None:
-        """Keep the tool at most ``speed`` m/s from now on (``None``: no limit)."""
+        """Keep the tool at most ``speed`` m/s from now on (``None``: no limit; NaN: as 0)."""
         ...
 
     def status(self) -> ArmStatus:

@@ -303,7 +303,10 @@ class URArm:
         self.stopped = True
 
     def limit_speed(self, speed: float | None) -> None:
-        """Set the speed slider to ``speed / nominal_tool_speed`` (1 without a limit)."""
+        """Set the speed slider to ``speed / nominal_tool_speed`` (1 without a limit; 0 for a
+        limit that is not a number: fail closed)."""
+        if speed is not None and math.isnan(speed):
+            speed = 0.0
         fraction = 1.0 if speed is None else max(0.0, min(1.0, speed / self.nominal_tool_speed))
         if abs(fraction - self._slider) > 1e-3:
             if not self.io.setSpeedSlider(fraction):

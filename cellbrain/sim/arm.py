@@ -270,7 +270,8 @@ class PybulletArm:
         nominal limits), and only as far as the plan stays under the cap.
         """
         fraction = self._fraction()
-        cap = self.cap = math.inf if speed is None else speed
+        # a limit that is not a number is no speed at all (fail closed), not no limit
+        cap = self.cap = math.inf if speed is None else (0.0 if math.isnan(speed) else speed)
         _, velocity = self.tcp_motion()
         current = math.hypot(*velocity)
         if current > 0.9 * cap:

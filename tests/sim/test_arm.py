@@ -135,3 +135,24 @@ def test_a_stop_without_a_braking_trajectory_holds_the_arm_where_it_is(world, ar
     assert math.hypot(*arm.tcp_motion()[1]) < 1e-9
     assert np.abs(arm.tcp_pose()[0] - held).max() < 1e-9
     assert not arm.status().busy
+
+
+@pytest.mark.parametrize("world", ["kinematic"], indirect=True)
+def test_a_speed_limit_that_is_not_a_number_is_a_limit_of_zero(world, arm):
+    """Regression: a NaN cap compared false with every speed and left the arm unlimited."""
+    ws = world.workspace
+
+    def speeds(limit: float | None) -> list[float]:
+        arm.setup()
+        arm.move(ws.slots[-1].pose.above(ws.approach))
+        out = []
+        for _ in range(15):
+            arm.limit_speed(limit)
+            step_world(arm, TICK_STEPS)
+            out.append(math.hypot(*arm.tcp_motion()[1]))
+        return out
+
+    unlimited, nan, zero = speeds(None), speeds(float("nan")), speeds(0.0)
+    assert max(unlimited) > 0.5
+    assert nan == zero
+    assert max(nan) < 0.05

@@ -88,6 +88,19 @@ def test_urarm_calls_only_what_the_standin_provides(world, arm):
     )
 
 
+def test_a_speed_limit_that_is_not_a_number_stops_the_slider(world, arm):
+    """Regression: ``min(1.0, nan)`` is 1.0, so a NaN limit set the slider to full speed."""
+    controller = StandInController(world, arm)
+    ur = URArm("standin", connect=controller.connect, clock=lambda: world.t, check_host=False)
+    ur.setup()
+    ur.limit_speed(0.25)
+    assert controller.slider == 0.25
+    ur.limit_speed(float("nan"))
+    assert controller.slider == 0.0
+    ur.limit_speed(None)
+    assert controller.slider == 1.0
+
+
 @given(
     x=st.floats(-1.2, 1.2),
     y=st.floats(-1.2, 1.2),
