@@ -546,14 +546,9 @@ class StateMachine:
         abort = inp.first(Abort)
         if abort is not None and self.fetching is not None and abort["color"] in ("", self.fetching.color):
             color = self.fetching.color
-            if abort["reason"] == "operator_requested" and self._retargetable():
-                # another colour asked before the grasp, the arm still high above the stock: no
-                # stop; the next fetch replans from the arm's motion (ruckig, from its velocity)
-                self.emit(Aborted(color, str(abort["reason"])))
-                self.fetching, self.current = None, None
-                self.plan.clear()
-                self.enter("idle", f"re-targeting: {color} no longer wanted (operator_requested)")
-                return True
+            # every abort stops the arm first, another colour asked on the way too: a path
+            # re-planned from the arm's motion is no straight line, and dipped from 0.27 m to
+            # 0.04 m over the stock (pushing a neighbouring block off its slot, physics mode)
             self._from_handover = self._near_operator(self.state)
             # brake hard: a long smooth stop drifts off the planned path, down into the stock
             self.halt_arm("controlled")
@@ -561,15 +556,6 @@ class StateMachine:
             self.enter("stop_wrong_guess", abort_cause(color, str(abort["reason"])))
             return True
         return False
-
-    def _retargetable(self) -> bool:
-        """Still on the first leg of a pick (to above the slot, nothing grasped)? Then a new
-        target can be taken without stopping: the path stays above the stock."""
-        f = self.fetching
-        if self.state != "picking_up" or self.holding is not None or f is None:
-            return False
-        above = f.pose.above(self.workspace.approach)
-        return isinstance(self.current, Move) and self.current.pose == above and len(self.plan) == 3
 
     def _near_operator(self, name: str) -> bool:
         """Was the arm at or heading to the handover in state ``name``?"""

@@ -477,20 +477,22 @@ def test_an_abort_reads_the_right_way_round():
     assert abort_cause("red", "wrong_guess") == "red refused by the operator"
 
 
-def test_another_request_on_the_first_leg_retargets_without_a_stop(rig):
+def test_another_request_on_the_first_leg_stops_first_then_serves_it(rig):
+    """Regression: on the first leg of a pick another request re-planned from the arm's motion,
+    without a stop; such a path dipped from 0.27 m to 0.04 m over the stock and, in physics
+    mode, pushed a neighbouring block off its slot (4 lost blocks in the 1,000-episode soak)."""
     rig.tick(fetch("white"))
     assert rig.machine.state == "picking_up"
     rig.tick()  # the arm is on its way to above the white slot
-    stops = sum(1 for cmd in rig.arm.log if cmd[0] == "stop")
     rig.tick(Abort(reason="operator_requested", color="white"))
-    assert rig.machine.state == "idle" and rig.machine.fetching is None
-    assert sum(1 for cmd in rig.arm.log if cmd[0] == "stop") == stops  # no stop was commanded
-    assert rig.arm.status().busy  # still moving: the next fetch replans from its motion
+    assert rig.machine.state == "stop_wrong_guess"
+    assert rig.arm.log[-1] == ("stop", None)
+    assert Aborted("white", "operator_requested") in rig.events
+    rig.until("idle")
     rig.tick(fetch("red"))
     assert rig.machine.state == "picking_up" and rig.machine.fetching.color == "red"
     rig.until("idle")
     assert [e for e in rig.events if isinstance(e, Delivered)] == [Delivered("red#1", "red", "right")]
-    assert Aborted("white", "operator_requested") in rig.events
 
 
 def test_another_request_once_descending_still_stops_first(rig):
