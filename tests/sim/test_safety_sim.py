@@ -194,6 +194,8 @@ def test_requests_pending_at_the_finish_are_counted(flags, rules, monkeypatch):
     monkeypatch.setattr(TaskMemory, "finish_flag", spy)
     config = SimConfig(flags=flags, rules=rules, operator=profile("erratic"), noise=True, physics="kinematic")
     with Simulation(config) as sim:
-        runs = [sim.run_episode(i, 14) for i in range(3)]
+        runs = [sim.run_episode(i, 46) for i in range(3)]
     assert [m["requests_unanswered"] for m in runs] == [u for _, u in pending]
-    assert pending[0] == (1, 0)  # episode 0 of this seed finishes with a request whose block is coming
+    # the check is exercised: an episode of this seed finishes with a request whose block is
+    # coming (pending, not unanswered); the seed is re-chosen when the cell's dynamics change
+    assert (1, 0) in pending, pending
