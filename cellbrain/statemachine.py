@@ -141,6 +141,7 @@ class StateMachine:
         self._deferred: tuple[str, str, list[Step]] | None = None  # what a ``between`` state defers
         self._wait_until = 0.0
         self._standby: Pose | None = None  # where the last Prepare sent the arm
+        self._braking = False  # a stop was sent and no move since
         self._from_handover = False
         self._retreated = False
         self._t = 0.0
@@ -193,7 +194,7 @@ class StateMachine:
             self._suspend(inp)
         getattr(self, self.state)(inp)
         if not self.held(inp):
-            self._issue_next()
+            self._issue_next(inp.arm)
         return self._events
 
     def held(self, inp: TickInput) -> bool:
@@ -267,6 +268,7 @@ class StateMachine:
         """Stop the current motion and forget the plan."""
         self._send("stop", None)
         self.arm.stop(kind)
+        self._braking = True
         self.current = None
         self.plan.clear()
 
@@ -304,12 +306,12 @@ class StateMachine:
     @state(takes_requests=True, to=("picking_up", "idle"))
     def preparing(self, inp: TickInput) -> None:
         """Waiting above the likely next blocks (moving there, or there); a ``Fetch`` starts
-        the pick from wherever the arm is, without stopping it; a new ``Prepare`` moves on."""
+        the pick, a new ``Prepare`` moves on (an arm still moving stops first: ``_issue_next``)."""
         if self.start_fetch(inp):
             return
         pose = self.standby_pose(inp)
         if pose is not None:
-            self.current = None  # re-planned from the arm's motion, no stop
+            self.current = None  # the arm stops first if it is still moving there
             self.plan = deque([Move(pose)])
 
     def start_fetch(self, inp: TickInput) -> bool:
@@ -322,7 +324,7 @@ class StateMachine:
             self.emit(Failed("no block of this colour in stock", fetch["color"]))
             return True
         self.fetching = slot
-        self.current = None  # from preparing: the pick replans from the arm's motion
+        self.current = None  # from preparing: the arm stops first if it still moves
         self.emit(Started(slot.block, slot.color, str(fetch["why"])))
         self.enter("picking_up", f"fetch {fetch['color']} ({fetch['why']})", self.pick_plan(slot))
         return True
@@ -437,7 +439,7 @@ class StateMachine:
         self.fetching = None
         self._retreated = False
         # wait at home, as after a handover: an arm left above the stock hides its slots from a
-        # camera (a fetch from idle replans from wherever the arm is on its way)
+        # camera (a fetch from idle stops it on its way, then plans the pick from rest)
         self.enter("idle", "stopped, not holding a block", [Move(self.workspace.home)])
 
     @state(interrupts=True)
@@ -630,9 +632,20 @@ class StateMachine:
             if self.state == "putting_down":
                 self.emit(Delivered(slot.block, slot.color, self.side))
 
-    def _issue_next(self) -> None:
+    def _issue_next(self, status: ArmStatus) -> None:
         if self.current is not None or not self.plan:
             return
+        if status.busy and isinstance(self.plan[0], Move):
+            # the arm still runs a motion the machine has left (a fetch or a new Prepare while it
+            # heads for a standby pose, a fetch on its way home): a move planned from the arm's
+            # motion is no straight line (it swept down to 0.002 m over the stock), so the arm
+            # stops first and the move is planned from rest
+            if not self._braking:
+                self._send("stop", None)
+                self.arm.stop("controlled")
+                self._braking = True
+            return
+        self._braking = False
         step = self.plan.popleft()
         self.current = step
         if isinstance(step, Move):

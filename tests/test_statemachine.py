@@ -530,13 +530,31 @@ def test_a_prepare_waits_above_the_likely_blocks_and_a_fetch_starts_from_there(r
     assert [e for e in rig.events if isinstance(e, Delivered)] == [Delivered("white#1", "white", "right")]
 
 
-def test_a_new_standby_moves_on_without_a_stop(rig):
+def test_a_new_standby_stops_the_arm_first_then_moves_on_from_rest(rig):
+    """Regression: a new standby (or a fetch) while the arm was still moving re-planned from its
+    motion; such paths are no straight lines (on the UR10e one swept into a block's top)."""
     rig.tick(prepare(red=1.0))
     rig.tick(prepare(red=1.0))
     rig.tick(prepare(white=1.0))
     assert rig.machine.state == "preparing"
-    assert [cmd[0] for cmd in rig.arm.log] == ["move", "move"]  # re-planned, never stopped
+    assert [cmd[0] for cmd in rig.arm.log] == ["move", "stop"]
+    while rig.arm.status().busy:
+        rig.tick(prepare(white=1.0))
+    rig.tick(prepare(white=1.0))
+    assert [cmd[0] for cmd in rig.arm.log] == ["move", "stop", "move"]
     assert rig.arm.log[-1][1] == rig.ws.slot("white#1").pose.above(rig.ws.approach)
+
+
+def test_a_fetch_while_moving_to_a_standby_stops_first_and_still_delivers(rig):
+    rig.tick(prepare(red=1.0))
+    rig.tick(prepare(red=1.0))
+    rig.tick(fetch("white"))
+    assert rig.machine.state == "picking_up"
+    assert [cmd[0] for cmd in rig.arm.log] == ["move", "stop"]
+    rig.until("idle")
+    assert [cmd[0] for cmd in rig.arm.log][2] == "move"
+    assert rig.arm.log[2][1] == rig.ws.slot("white#1").pose.above(rig.ws.approach)
+    assert [e for e in rig.events if isinstance(e, Delivered)] == [Delivered("white#1", "white", "right")]
 
 
 def test_a_machine_whose_idle_predates_preparing_still_works_and_never_prepares(flags):
