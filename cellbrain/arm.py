@@ -56,6 +56,8 @@ class Arm(Protocol):
 
     A new ``move`` while moving replaces the current motion; ``stop`` brings the arm to
     rest (``kind``: see ``StopKind``); a failed command (unreachable pose) sets ``error``.
+    The state machine sends a move only to an arm at rest (one it has left moving it stops
+    first), so ``busy`` must hold until the arm is at rest, while it brakes too.
     The machine knows which block it went for, so ``holding`` is only "closed on something".
     ``limit_speed`` is how the separation monitor slows the arm near a person.
     ``cellbrain.testing.check_arm`` checks an implementation against these promises.

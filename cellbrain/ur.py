@@ -45,6 +45,8 @@ RECEIVE_VARIABLES = (  # what URArm reads from the controller (the receive inter
     "runtime_state",
 )
 CONNECT_TIMEOUT = 3.0  # s: an unreachable controller is reported well within 10 s
+# m/s: a tool faster than this is moving, whatever the async progress says (a stopJ's braking)
+MOVING_SPEED = 0.005
 
 
 class RobotConnectionError(CellRuntimeError):
@@ -332,11 +334,12 @@ class URArm:
             error = "the robot is emergency-stopped"
         elif receive.isProtectiveStopped():
             error = "the robot is in a protective stop"
-        moving = control.getAsyncOperationProgress() >= 0
         gripper = self.gripper.status() if self.gripper is not None else GripperStatus(False, False)
         tool = from_controller(list(receive.getActualTCPPose()), self.base_yaw)
         speed = list(receive.getActualTCPSpeed())
         velocity = turn_about_z((speed[0], speed[1], speed[2]), -self.base_yaw)
+        # busy while braking too: the machine plans its next move only from rest
+        moving = control.getAsyncOperationProgress() >= 0 or math.hypot(*velocity) > MOVING_SPEED
         return ArmStatus(
             busy=moving or gripper.busy,
             holding=gripper.holding,

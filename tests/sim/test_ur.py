@@ -101,6 +101,24 @@ def test_a_speed_limit_that_is_not_a_number_stops_the_slider(world, arm):
     assert controller.slider == 1.0
 
 
+def test_a_tool_still_braking_is_busy_whatever_the_async_progress_says(world, arm, monkeypatch):
+    """The machine plans its next move only from rest; a controller whose ``stopJ`` is no
+    async operation (progress -1 at once) must not report a braking tool as at rest."""
+    controller = StandInController(world, arm)
+    ur = URArm("standin", connect=controller.connect, clock=lambda: world.t, check_host=False)
+    ur.setup()
+    ur.move(Pose(0.3, 0.6, 0.4))
+    for _ in range(30):
+        controller.advance(0.01)
+    ur.stop("controlled")
+    monkeypatch.setattr(StandInControl, "getAsyncOperationProgress", lambda self: -1)
+    controller.advance(0.01)
+    assert ur.status().tool_speed > 0.05 and ur.status().busy
+    while ur.status().tool_speed > 0.005:
+        controller.advance(0.01)
+    assert not ur.status().busy
+
+
 @given(
     x=st.floats(-1.2, 1.2),
     y=st.floats(-1.2, 1.2),
