@@ -317,18 +317,26 @@ class ClipsNetwork:
         self._derived: list[Any] = []  # the Situation and the candidates derived from it
 
         self._symbol = clips.Symbol
+        self._program = list(program(rules, builtin))
+        self._build()
+
+    def _build(self) -> None:
+        import clips
+
         self._env = clips.Environment()
-        for construct in program(rules, builtin):  # build takes one construct at a time
+        for construct in self._program:  # build takes one construct at a time
             self._env.build(construct)
         self._templates = {cls.__name__: self._env.find_template(cls.__name__) for cls in VOCABULARY}
         self._top = 0  # the greatest fact index handed out: a new fact's is greater
 
     def reset(self) -> None:
-        """Empty working memory."""
+        """Empty working memory: a new environment with the same rules. (An environment
+        emptied by CLIPS's own ``reset`` ran slower with every episode: the same 10 episodes at
+        201 simulated s per wall s, then 66 after 160 episodes; rebuilt, they stay at 130-181.)"""
         self._held.clear()
         self._derived.clear()
-        self._env.reset()
-        self._top = 0
+        self._templates = {}
+        self._build()
 
     def declare(self, cls: type[Fact], items: tuple[tuple[str, Any], ...]) -> object | None:
         """Add a fact; its handle, or ``None`` when an equal fact is already there."""
