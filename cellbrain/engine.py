@@ -125,6 +125,7 @@ class Engine:
         self.value_names: set[str] | None = None  # conditions the rules read (None: any)
         self._engine: Network | None = None
         self._built: tuple[str, dict[str, Rule]] = ("", {})  # what self._engine was built from
+        self._fresh = False  # the network is as a reset left it: nothing declared, nothing run
         self._synced: dict[FactKey, tuple[object, FactSpec]] = {}  # key -> (handle, spec)
         self._ticks = 0
         self._last: list[Fact] | None = None
@@ -166,7 +167,9 @@ class Engine:
         ):
             self._engine = self._network(rules)
             self._built = (self.backend, rules)
-        self._engine.reset()
+            self._engine.reset()
+        elif not (self._fresh and not self._synced):  # a network just reset needs no other reset
+            self._engine.reset()
         snapshot = list(self._synced.items())
         self._synced = {}
         self._last = self._last_inputs = None
@@ -175,6 +178,7 @@ class Engine:
             declared = self._engine.declare(*spec)
             if declared is not None:
                 self._synced[key] = (declared, spec)
+        self._fresh = not self._synced
 
     def _network(self, rules: dict[str, Rule]) -> Network:
         """The match network for these rules, of the backend asked for (see ``networks``)."""
@@ -398,6 +402,7 @@ class Engine:
             self.setup()
         engine = self._engine
         assert engine is not None
+        self._fresh = False
         self._ticks += 1
         robot = robot or RobotSnapshot()
         values = self._values(obs, memory)

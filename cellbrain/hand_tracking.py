@@ -273,18 +273,43 @@ def _at(line: list[tuple[float, float]], mean_t: float, t: float) -> Vec3:
 
 def _fit(readings: list[tuple[float, Vec3]]) -> tuple[list[tuple[float, float]], float]:
     """Per axis (value at the mean time, slope) of a least-squares line, and the scatter (m)
-    of the readings about it (0 with two readings)."""
+    of the readings about it (0 with two readings).
+
+    The three axes in one pass each for the means, the slopes and the scatter (the monitor
+    fits several times a tick); every sum adds the same terms in the same order as one
+    ``sum()`` per axis would, so the figures are the same to the last bit.
+    """
     n = len(readings)
-    ts = [t for t, _ in readings]
-    mean_t = sum(ts) / n
-    dts = [t - mean_t for t in ts]  # the same terms, in the same order, as summed before
-    den = sum([d**2 for d in dts]) or 1e-12
-    line, squares = [], 0.0
-    for axis in range(3):
-        xs = [p[axis] for _, p in readings]
-        mean_x = sum(xs) / n
-        k = sum([d * (x - mean_x) for d, x in zip(dts, xs, strict=True)]) / den
-        line.append((mean_x, k))
-        squares += sum([(x - mean_x - k * d) ** 2 for d, x in zip(dts, xs, strict=True)])
+    mean_t: float = 0
+    for t, _ in readings:
+        mean_t += t
+    mean_t /= n
+    dts = [t - mean_t for t, _ in readings]
+    den: float = 0
+    for d in dts:
+        den += d**2
+    den = den or 1e-12
+    sx: float = 0
+    sy: float = 0
+    sz: float = 0
+    for _, (x, y, z) in readings:
+        sx, sy, sz = sx + x, sy + y, sz + z
+    mx, my, mz = sx / n, sy / n, sz / n
+    kx: float = 0
+    ky: float = 0
+    kz: float = 0
+    for d, (_, (x, y, z)) in zip(dts, readings, strict=True):
+        kx, ky, kz = kx + d * (x - mx), ky + d * (y - my), kz + d * (z - mz)
+    kx, ky, kz = kx / den, ky / den, kz / den
+    qx: float = 0
+    qy: float = 0
+    qz: float = 0
+    for d, (_, (x, y, z)) in zip(dts, readings, strict=True):
+        qx += (x - mx - kx * d) ** 2
+        qy += (y - my - ky * d) ** 2
+        qz += (z - mz - kz * d) ** 2
+    squares = 0.0
+    for q in (qx, qy, qz):
+        squares += q
     dof = 3 * (n - 2)
-    return line, math.sqrt(squares / dof) * math.sqrt(3) if dof > 0 else 0.0
+    return [(mx, kx), (my, ky), (mz, kz)], math.sqrt(squares / dof) * math.sqrt(3) if dof > 0 else 0.0

@@ -347,3 +347,25 @@ def test_a_waiting_bayes_policy_prepares_where_the_next_block_is_likely(flags, b
     unsure = SafetyStatus(clear=False, reason="hand unseen")
     assert engine.tick(obs(flags), TaskMemory(), safety=unsure) == []
     assert cellbrain.make_policy("bayes", flags=flags, costs=costs, prepare=False).standby() == {}
+
+
+@pytest.mark.parametrize("backend", ["experta", "clips"])
+def test_a_network_just_reset_is_not_reset_again_and_still_starts_empty(flags, backend, monkeypatch):
+    from cellbrain.clips_network import ClipsNetwork
+    from cellbrain.networks import ExpertaNetwork
+
+    network = {"experta": ExpertaNetwork, "clips": ClipsNetwork}[backend]
+    resets: list[object] = []
+    reset = network.reset
+    monkeypatch.setattr(network, "reset", lambda self: (resets.append(self), reset(self))[1])
+    engine = Engine(cellbrain.make_policy("probability", flags=flags), backend=backend)
+    first = kinds(engine.tick(obs(flags, "red"), TaskMemory()))
+    assert len(resets) == 1
+    engine.restart()  # a new episode: the simulation then sets its cell up, as a user's does
+    engine.setup()
+    assert len(resets) == 2  # the cell's setup found the network as restart left it
+    assert not [f for f in engine.working_memory() if isinstance(f, Hover)]
+    assert kinds(engine.tick(obs(flags, "red"), TaskMemory())) == first
+    engine.setup()  # after a tick, a setup resets the network and declares the engine's facts again
+    assert len(resets) == 3
+    assert [f["color"] for f in engine.working_memory() if isinstance(f, Hover)] == ["red"]
