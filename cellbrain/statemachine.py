@@ -266,11 +266,17 @@ class StateMachine:
 
     def halt_arm(self, kind: StopKind = "smooth") -> None:
         """Stop the current motion and forget the plan."""
-        self._send("stop", None)
-        self.arm.stop(kind)
-        self._braking = True
+        self._stop_arm(kind)
         self.current = None
         self.plan.clear()
+
+    def _stop_arm(self, kind: StopKind | None) -> None:
+        """Send the arm a stop of ``kind`` (``None``: the cell has stopped it already) and
+        remember that it brakes: no move is issued until it is at rest, and no second stop."""
+        self._send("stop", None)
+        if kind is not None:
+            self.arm.stop(kind)
+        self._braking = True
 
     # -- plans --------------------------------------------------------------------------
 
@@ -567,9 +573,8 @@ class StateMachine:
         steps = ([self.current] if self.current is not None else []) + list(self.plan)
         interrupted = self.state
         reason = inp.safety.reason if not inp.safety.clear else f"held: {self._rule_hold}"
-        self._send("stop", None)
-        if not inp.safety.tripped:  # else the cell already stopped the arm for the monitor
-            self.arm.stop("controlled")
+        # the cell stopped the arm already when the monitor tripped
+        self._stop_arm(None if inp.safety.tripped else "controlled")
         self.current = None
         self.plan.clear()
         self._suspended = _Suspended(interrupted, steps)
@@ -641,9 +646,7 @@ class StateMachine:
             # motion is no straight line (it swept down to 0.002 m over the stock), so the arm
             # stops first and the move is planned from rest
             if not self._braking:
-                self._send("stop", None)
-                self.arm.stop("controlled")
-                self._braking = True
+                self._stop_arm("controlled")
             return
         self._braking = False
         step = self.plan.popleft()
