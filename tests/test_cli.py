@@ -47,7 +47,16 @@ def test_validate_reports_every_problem_of_every_file(capsys, write):
         f"{flags}:4:6: flag 'B' needs 2 'red' blocks but the inventory holds 1; add blocks or drop the flag",
     ]
     # the flag file is broken, so the rules can only be checked for their structure
-    assert out.splitlines() == [f"{rules}: ok (1 rules{UNCHECKED})"]
+    assert out.splitlines() == [f"{rules}: ok (1 rule{UNCHECKED})"]
+
+
+def test_validate_counts_in_the_singular_and_the_plural(capsys, write):
+    one = write("one.yaml", "inventory: {red: 1}\nflags:\n  Solo: [red]\n")
+    two = write("two.yaml", "inventory: {red: 2}\nflags:\n  A: [red]\n  B: [red, red]\n")
+    code, out, _ = run(capsys, "validate", str(one))
+    assert code == 0 and out.splitlines() == [f"{one}: ok (1 flag, 1 block)"]
+    code, out, _ = run(capsys, "validate", str(two))
+    assert code == 0 and out.splitlines() == [f"{two}: ok (2 flags, 2 blocks)"]
 
 
 def test_rules_checked_against_flags_given(capsys, write):
@@ -57,7 +66,7 @@ def test_rules_checked_against_flags_given(capsys, write):
     assert err.splitlines() == [f"{rules}:2:34: unknown colour 'grean'; did you mean 'green'?"]
     code, out, err = run(capsys, "validate", str(rules))
     # issue 15, item 9: alone, the colours were skipped silently
-    assert code == 0 and out.strip() == f"{rules}: ok (1 rules{UNCHECKED})"
+    assert code == 0 and out.strip() == f"{rules}: ok (1 rule{UNCHECKED})"
 
 
 @pytest.mark.parametrize(

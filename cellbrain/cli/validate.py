@@ -16,6 +16,11 @@ KINDS = (
 )
 
 
+def counted(n: int, noun: str) -> str:
+    """``1 rule``, ``2 rules``."""
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
 def file_kind(path: Path) -> str:
     """'flags' or 'rules' from the file's top-level keys; a ``ConfigError`` if it cannot tell."""
     from .. import _yaml
@@ -82,7 +87,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
         try:
             fs = load_flags(path)
             flag_sets.append(fs)
-            print(f"{path}: ok ({len(fs.flags)} flags, {sum(fs.inventory.values())} blocks)")
+            blocks = sum(fs.inventory.values())
+            print(f"{path}: ok ({counted(len(fs.flags), 'flag')}, {counted(blocks, 'block')})")
             warn_undrawable(fs)
         except ConfigError as exc:
             problems.extend(exc.problems)
@@ -107,7 +113,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
                 if against
                 else "; colours not checked: give one flag file with it (cellbrain validate FLAGS RULES)"
             )
-            print(f"{path}: ok ({len(rs)} rules{note})")
+            print(f"{path}: ok ({counted(len(rs), 'rule')}{note})")
         except ConfigError as exc:
             problems.extend(exc.problems)
     for p in problems:
