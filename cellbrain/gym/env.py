@@ -16,8 +16,10 @@ same ``reset(seed=)`` and actions give the same observations and rewards.
 
 from __future__ import annotations
 
+import atexit
 import queue
 import threading
+import weakref
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -30,6 +32,16 @@ from ..policies.base import Candidate
 from .observation import Encoding
 
 _STOP = object()  # to the worker: end the episode now
+_RUNNING: weakref.WeakSet[FlagAssemblyEnv] = weakref.WeakSet()  # environments with a worker
+
+
+@atexit.register
+def _close_running() -> None:
+    """At exit, end the episodes still running: a worker left waiting for an action kept its
+    cell alive through the interpreter's shutdown (the ruckig bindings then printed a
+    20-line reference-leak report)."""
+    for env in list(_RUNNING):
+        env.close()
 
 
 class _Seat:
@@ -218,6 +230,7 @@ class FlagAssemblyEnv(gymnasium.Env[dict[str, Any], np.int64]):
             target=self._run, args=(episode_seed,), daemon=True, name="cellbrain-gym"
         )
         self._worker.start()
+        _RUNNING.add(self)
         obs, _, done, truncated = self._next()
         if done or truncated:  # the flag was over before a first decision (it never is: see _Seat)
             raise RuntimeError("the episode ended before its first decision point")
@@ -238,6 +251,7 @@ class FlagAssemblyEnv(gymnasium.Env[dict[str, Any], np.int64]):
         return obs, float(reward), terminated, truncated, info
 
     def close(self) -> None:
+        _RUNNING.discard(self)
         self._stop()
         for sim in self._sims.values():
             sim.close()

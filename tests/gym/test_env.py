@@ -99,6 +99,17 @@ def test_a_reset_in_the_middle_of_an_episode_starts_clean(env) -> None:
     assert (trail, total) == play(env, 2, prior_action)[:2]
 
 
+def test_a_script_that_exits_in_the_middle_of_an_episode_exits_quietly() -> None:
+    script = (
+        "from cellbrain.gym import FlagAssemblyEnv\n"
+        "env = FlagAssemblyEnv()\n"
+        "env.reset(seed=1)\n"
+        "env.step(0)\n"  # never closed, the worker waiting for the next action
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert (done.returncode, done.stderr) == (0, "")
+
+
 def test_a_bad_action_is_refused_with_the_valid_range(env) -> None:
     env.reset(seed=0)
     with pytest.raises(ValueError, match=r"expected an action in 0\.\.14, found 15"):

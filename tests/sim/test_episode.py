@@ -274,6 +274,18 @@ def test_an_unknown_perception_is_named_before_anything_starts(flags, name) -> N
     assert str(info.value).startswith(f"unknown perception {name!r}{hint} (valid: camera, ")
 
 
+def test_the_rules_policy_without_rules_is_refused_before_anything_starts(flags) -> None:
+    sim = Simulation(SimConfig(flags=flags))  # policy "rules", the default (rules may be set later)
+    with pytest.raises(TypeError) as info:
+        sim.setup()
+    assert sim.world.client < 0  # nothing was started
+    assert str(info.value) == (
+        "SimConfig(policy='rules') needs a rule set, and rules is None: pass "
+        "rules=cellbrain.load_rules(FILE, flags=flags) (the packaged rules are "
+        "cellbrain.assets.default_rules_path()), or choose another policy"
+    )
+
+
 def test_an_episode_before_setup_says_to_set_up(flags) -> None:
     from cellbrain.errors import CellRuntimeError
 
