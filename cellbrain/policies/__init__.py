@@ -51,7 +51,11 @@ def _probability(flags: FlagSet | None = None, **options: Any) -> ProbabilityPol
 @register_policy("rules", "the YAML rules (compiled into Experta rules)", "built-in")
 def _rules(flags: FlagSet | None = None, rules: RuleSet | None = None, **options: Any) -> RulePolicy:
     if rules is None:
-        raise TypeError("the rules policy needs rules=")
+        raise TypeError(
+            "the rules policy needs rules=, a rule set: cellbrain.load_rules(FILE, flags=flags) "
+            "(SimConfig(rules=...) in a simulation; the packaged rules are "
+            "cellbrain.default_path('rules')), or choose another policy"
+        )
     return RulePolicy(rules, flags, anticipate_first=options.get("anticipate_first", False))
 
 

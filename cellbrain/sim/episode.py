@@ -123,12 +123,6 @@ class Simulation:
 
     def setup(self) -> None:
         """Check the colours, connect to pybullet, build the scene, check every pose is in reach."""
-        if self.config.policy == "rules" and self.config.rules is None:  # else the first episode fails
-            raise TypeError(
-                "SimConfig(policy='rules') needs a rule set, and rules is None: pass "
-                "rules=cellbrain.load_rules(FILE, flags=flags) (the packaged rules are "
-                "cellbrain.assets.default_rules_path()), or choose another policy"
-            )
         self.check_colours()
         if self.config.policy in LEARNING_POLICIES:
             self.counts = FlagCounts(self.config.store or MEMORY_STORE)

@@ -274,15 +274,14 @@ def test_an_unknown_perception_is_named_before_anything_starts(flags, name) -> N
     assert str(info.value).startswith(f"unknown perception {name!r}{hint} (valid: camera, ")
 
 
-def test_the_rules_policy_without_rules_is_refused_before_anything_starts(flags) -> None:
-    sim = Simulation(SimConfig(flags=flags))  # policy "rules", the default (rules may be set later)
-    with pytest.raises(TypeError) as info:
-        sim.setup()
-    assert sim.world.client < 0  # nothing was started
+def test_the_rules_policy_without_rules_says_what_to_pass(flags) -> None:
+    config = SimConfig(flags=flags, physics="kinematic")  # policy "rules", the default
+    with Simulation(config) as sim, pytest.raises(TypeError) as info:
+        sim.run_episode(0, 1)
     assert str(info.value) == (
-        "SimConfig(policy='rules') needs a rule set, and rules is None: pass "
-        "rules=cellbrain.load_rules(FILE, flags=flags) (the packaged rules are "
-        "cellbrain.assets.default_rules_path()), or choose another policy"
+        "the rules policy needs rules=, a rule set: cellbrain.load_rules(FILE, flags=flags) "
+        "(SimConfig(rules=...) in a simulation; the packaged rules are "
+        "cellbrain.default_path('rules')), or choose another policy"
     )
 
 
