@@ -110,6 +110,22 @@ def test_a_script_that_exits_in_the_middle_of_an_episode_exits_quietly() -> None
     assert (done.returncode, done.stderr) == (0, "")
 
 
+def test_a_vector_environment_gives_each_copy_the_episode_of_its_seed(env) -> None:
+    envs = gymnasium.make_vec("cellbrain/FlagAssembly-v0", num_envs=2, vectorization_mode="sync")
+    try:
+        envs.reset(seed=5)  # copy i is seeded 5 + i
+        returns, done = np.zeros(2), np.zeros(2, dtype=bool)
+        while not done.all():
+            _, reward, terminated, truncated, _ = envs.step(np.zeros(2, dtype=np.int64))
+            returns += np.where(done, 0.0, reward)
+            done |= terminated | truncated
+    finally:
+        envs.close()
+    alone = [play(env, seed, lambda obs: 0)[1] for seed in (5, 6)]
+    assert returns.tolist() == pytest.approx(alone, abs=1e-9)
+    assert returns[0] != returns[1]
+
+
 def test_a_bad_action_is_refused_with_the_valid_range(env) -> None:
     env.reset(seed=0)
     with pytest.raises(ValueError, match=r"expected an action in 0\.\.14, found 15"):
