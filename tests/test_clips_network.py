@@ -333,3 +333,17 @@ def test_simulate_with_clips_and_a_plugins_python_rules_is_bad_input() -> None:
         "cellbrain: error: the clips backend cannot run this cell: Python rules (hurry_when_close) "
         "run on experta only; use backend 'experta' or 'auto'"
     )
+
+
+def test_after_a_quick_rebuild_clips_errors_still_carry_their_message(capfd):
+    """A reset rebuilds the rules with CLIPS's error router off (white box: it must be on again)."""
+    import clips
+
+    from cellbrain.clips_network import ClipsNetwork
+
+    network = ClipsNetwork()
+    network.reset()
+    with pytest.raises(clips.CLIPSError) as info:
+        network._env.build("(defrule broken")
+    assert str(info.value).startswith("[PRNTUTIL2] Syntax Error:")
+    capfd.readouterr()  # CLIPS also printed it
