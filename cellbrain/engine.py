@@ -168,7 +168,7 @@ class Engine:
             self._engine = self._network(rules)
             self._built = (self.backend, rules)
             self._engine.reset()
-        elif not (self._fresh and not self._synced):  # a network just reset needs no other reset
+        elif not self._fresh:  # a network just reset (nothing declared since) needs no other reset
             self._engine.reset()
         snapshot = list(self._synced.items())
         self._synced = {}

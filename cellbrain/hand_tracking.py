@@ -280,15 +280,9 @@ def _fit(readings: list[tuple[float, Vec3]]) -> tuple[list[tuple[float, float]],
     ``sum()`` per axis would, so the figures are the same to the last bit.
     """
     n = len(readings)
-    mean_t: float = 0
-    for t, _ in readings:
-        mean_t += t
-    mean_t /= n
+    mean_t = sum(t for t, _ in readings) / n
     dts = [t - mean_t for t, _ in readings]
-    den: float = 0
-    for d in dts:
-        den += d**2
-    den = den or 1e-12
+    den = sum(d**2 for d in dts) or 1e-12
     sx: float = 0
     sy: float = 0
     sz: float = 0
@@ -308,8 +302,6 @@ def _fit(readings: list[tuple[float, Vec3]]) -> tuple[list[tuple[float, float]],
         qx += (x - mx - kx * d) ** 2
         qy += (y - my - ky * d) ** 2
         qz += (z - mz - kz * d) ** 2
-    squares = 0.0
-    for q in (qx, qy, qz):
-        squares += q
+    squares = 0.0 + qx + qy + qz
     dof = 3 * (n - 2)
     return [(mx, kx), (my, ky), (mz, kz)], math.sqrt(squares / dof) * math.sqrt(3) if dof > 0 else 0.0
