@@ -106,14 +106,16 @@ class _GuardedLoader(yaml.SafeLoader):
         super().__init__(stream)
         self.open_collections = 0
 
-    def compose_node(self, parent: yaml.Node | None, index: Any) -> yaml.Node | None:
+    def compose_node(self, parent: yaml.Node | None, index: Any) -> yaml.Node:
         collection = self.check_event(yaml.MappingStartEvent, yaml.SequenceStartEvent)
         if collection:
             self.open_collections += 1
             if self.open_collections > MAX_DEPTH + 1:
                 raise _TooDeep
         try:
-            return super().compose_node(parent, index)
+            node = super().compose_node(parent, index)  # stubs have typed it Node and Node | None
+            assert node is not None  # PyYAML always composes a node here
+            return node
         finally:
             if collection:
                 self.open_collections -= 1
