@@ -125,12 +125,26 @@ class HandTracker:
         four readings), never below ``noise_floor``."""
         return None if self._noise2 is None else max(self.noise_floor, math.sqrt(self._noise2))
 
-    def velocity(self) -> Vec3 | None:
+    def hidden_speed(self) -> float:
+        """The fastest approach (m/s) whose first frame may hide in the sensor's noise: a step
+        toward the tool within ``noise_factor`` times one axis's noise (``noise`` / sqrt(3)) is
+        not told from noise until a later frame. 0 before the noise is measured."""
+        noise = self.noise
+        if noise is None or len(self._readings) < 2:
+            return 0.0
+        (t0, _), (t1, _) = self._readings[-2], self._readings[-1]
+        return self.noise_factor * noise / math.sqrt(3) / max(t1 - t0, self.min_dt)
+
+    def velocity(self, toward: Vec3 | None = None) -> Vec3 | None:
         """The hand's velocity (m/s); ``None`` from a single reading.
 
         The least-squares slope over the window; but when the hand sets off (see the module
         doc), the newest step's. Readings closer in time than ``min_dt`` give their
-        displacement over ``min_dt``.
+        displacement over ``min_dt``. With ``toward`` (the tool), a newest reading that
+        leaves the line (or the place of a hand at rest) toward it by more than
+        ``noise_factor`` times one axis's noise sets off too: along one direction the noise is
+        sqrt(3) times smaller than in space, so a reach is seen a frame sooner under heavy
+        noise (and a still hand's noise reads as a reach more often).
         """
         readings = list(self._readings)
         if len(readings) < 2:
@@ -145,12 +159,13 @@ class HandTracker:
         noise = self.noise
         ref = noise if noise is not None else scatter
         threshold = self.noise_factor * ref + 1e-6
+        along = threshold / math.sqrt(3)  # the same test along one direction
         rest = self._rest(ref)
         if rest is not None:  # a hand at rest: its place is the mean of the last second's readings
             off_b = math.dist(b, rest)
             if off_b > threshold and math.dist(a, rest) > threshold:
                 return _step(a, b, dt)  # it had set off by the reading before: the newest step
-            if off_b > threshold:  # it sets off
+            if off_b > threshold or _toward(rest, b, toward) > along:  # it sets off
                 return _first_step(rest, b, dt, ref)
             return _slope(readings)
         if len(readings) >= 4:  # the newest two left the line through the ones before them
@@ -161,7 +176,8 @@ class HandTracker:
                 return _step(a, b, dt)
         before_t = _mean_time(before)
         start = _at(line, before_t, t0)  # where the line put the hand at the previous reading
-        if math.dist(b, _at(line, before_t, t1)) > threshold:
+        expected = _at(line, before_t, t1)
+        if math.dist(b, expected) > threshold or _toward(expected, b, toward) > along:
             return _first_step(start, b, dt, ref)
         return _slope(readings)
 
@@ -238,6 +254,16 @@ class HandTracker:
             # a running mean, each step at most 4x it: a reach that turns is not sensor noise
             self._noise2 = scatter**2 if n2 is None else 0.9 * n2 + 0.1 * min(scatter**2, 4 * n2)
         return ""
+
+
+def _toward(a: Vec3, b: Vec3, target: Vec3 | None) -> float:
+    """How far ``b`` lies beyond ``a`` in the direction of ``target`` (m; 0 without one)."""
+    if target is None:
+        return 0.0
+    d = math.dist(a, target)
+    if d < 1e-9:
+        return 0.0
+    return sum((q - p) * (g - p) / d for p, q, g in zip(a, b, target, strict=True))
 
 
 def _step(a: Vec3, b: Vec3, dt: float) -> Vec3:

@@ -40,7 +40,10 @@ class SafetyParams:
     ``SeparationMonitor.clear_cell()``. A hand that is seen may start moving at any moment:
     the speed limit assumes it approaches at least at ``assumed_hand_speed`` (rising to
     ``max_hand_speed`` as the reading ages to ``max_hand_age``: a hand at rest in an old frame
-    may have set off since; ``SeparationMonitor.assumed_speed``), while a stop
+    may have set off since; ``SeparationMonitor.assumed_speed``), or at the fastest speed a
+    reach could hide at in one frame of the sensor's measured noise, if that is faster
+    (``HandTracker.hidden_speed``: a noisy sensor slows the arm; a tool over that limit alone
+    is not stopped, and such a sensor's readings are also tested along the approach), while a stop
     is triggered by its measured speed (from ``velocity_window`` s of readings), looked
     ``hand_lookahead`` s further ahead when it is faster than that. The limit never falls
     below ``creep_speed`` (slower than the 0.05 m/s at which a tool counts as at rest) while
@@ -239,7 +242,9 @@ class SeparationMonitor:
             if tr.suspect is not None and math.dist(tr.suspect, tool) < d:  # maybe another hand
                 return tr.suspect, math.dist(tr.suspect, tool), None, why
             return where, d, None, why
-        v = tr.velocity()
+        # a sensor so noisy that a reach faster than assumed_hand_speed can hide in a frame:
+        # its readings are also tested along the approach (see HandTracker.velocity)
+        v = tr.velocity(toward=tool if tr.hidden_speed() > p.assumed_hand_speed else None)
         return where, d, (approach_speed(v, where, tool) if v is not None else None), ""
 
     def update(
@@ -284,11 +289,12 @@ class SeparationMonitor:
         ahead = p.hand_lookahead if v_trip > p.assumed_hand_speed else 0.0
         braking = self.braking_time(speed)
         trigger = required + (v_trip + v_r) * p.lookahead + v_trip * (braking + ahead)
-        limit = allowed_speed(p, d, max(v_h, self.assumed_speed(t) if seen else p.assumed_hand_speed))
-        if speed > 0.02:  # the limit is on the speed toward the hand: moving away is not slowed
-            limit /= max(v_r / speed, 0.3)
-        if seen:  # creep is a whole speed, whatever its direction: a hand may set off toward it
-            limit = max(p.creep_speed, limit)
+        v_limit = max(v_h, self.assumed_speed(t) if seen else p.assumed_hand_speed)
+        # a reach whose first frame hides in the sensor's noise is slowed for, but a tool over
+        # that limit only (the arm's limiter lags a limit that noise moves) is not stopped
+        hidden = self.tracker.hidden_speed() if seen else 0.0
+        limit = self._limit(d, max(v_limit, hidden), speed, v_r, seen)
+        stop_limit = limit if hidden <= v_limit else self._limit(d, v_limit, speed, v_r, seen)
         label = "hand" if seen else f"unseen hand ({unseen}), at worst"
         self._seen_since = (self._seen_since if self._seen_since is not None else t) if seen else None
         if self._stopped and not seen:
@@ -302,7 +308,7 @@ class SeparationMonitor:
             # again, and the usual resume applies (an arm near a hand that rests would wait forever)
             self._lost_while_stopped = False
         # the arm's speed limiter may lag behind a falling limit: well over it, stop
-        over = seen and v_h_seen is not None and speed > limit * p.overspeed_factor + 0.05
+        over = seen and v_h_seen is not None and speed > stop_limit * p.overspeed_factor + 0.05
         # a tool already slower than creep_speed, with a seen hand still beyond the protective
         # separation, is held by its limit rather than stopped: a stop would change nothing but
         # the machine's state (and cost the resume hold)
@@ -354,6 +360,16 @@ class SeparationMonitor:
             self._clear_since = None
         reason = f"{label} {d:.2f} m from the tool, allows {limit:.2f} m/s (resumes at {p.resume_speed:g})"
         return SafetyStatus(False, reason, d, required, v_h, v_r, False, 0.0, seen)
+
+    def _limit(self, d: float, v_h: float, speed: float, v_r: float, seen: bool) -> float:
+        """The tool speed allowed at separation ``d`` from a hand approaching at ``v_h``."""
+        p = self.params
+        limit = allowed_speed(p, d, v_h)
+        if speed > 0.02:  # the limit is on the speed toward the hand: moving away is not slowed
+            limit /= max(v_r / speed, 0.3)
+        if seen:  # creep is a whole speed, whatever its direction: a hand may set off toward it
+            limit = max(p.creep_speed, limit)
+        return limit
 
     def assumed_speed(self, t: float) -> float:
         """The speed a seen hand is presumed able to approach at, unmeasured, at time ``t``:

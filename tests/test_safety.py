@@ -252,12 +252,22 @@ def test_a_reach_under_noise_is_measured_fast_from_its_first_readings():
     assert sum(s >= 0.5 for s in speeds) >= 0.95 * len(speeds)
 
 
+def test_a_reach_under_heavy_noise_is_measured_along_its_approach():
+    """Regression: under 2 cm of noise per axis a reach's first step (8 cm) hid in the 3-D
+    test's 9 cm, so 0.8 m/s read 0.5 m/s or more from its first two readings in 38 reaches of
+    100 (3 cm: 12), and the intruder violated the separation in 42 of 240 soak episodes
+    (seed 9191). Along the approach the noise is sqrt(3) times smaller."""
+    assert sum(s >= 0.5 for s in onset_speeds(0.02, range(200))) >= 0.75 * 200
+    assert sum(s >= 0.5 for s in onset_speeds(0.03, range(200))) >= 0.45 * 200
+
+
 def test_a_noisy_still_hand_rarely_reads_as_moving():
     """The price of measuring a reach at once: a still hand reads faster than 0.3 m/s in under
-    one reading in two hundred under 1 cm of noise, one in a hundred under 2 cm, none under
-    5 mm. Regression: a still hand was placed by the line through the window's 4-5 readings,
-    whose extrapolation carries 2.5 times the noise's variance: 3.3 and 8.0 in a hundred."""
-    for sigma, most in ((0.005, 0.0), (0.01, 0.005), (0.02, 0.01)):
+    one reading in two hundred under 1 cm of noise, under two in a hundred under 2 cm (where
+    its readings are also tested along the approach), none under 5 mm. Regression: a still
+    hand was placed by the line through the window's 4-5 readings, whose extrapolation
+    carries 2.5 times the noise's variance: 3.3 and 8.0 in a hundred."""
+    for sigma, most in ((0.005, 0.0), (0.01, 0.005), (0.02, 0.02)):
         fast = total = 0
         for seed in range(50):
             rng = random.Random(seed)
@@ -516,3 +526,38 @@ def test_a_slow_tool_brakes_sooner_so_a_reach_stops_it_later():
         slow.required + 1.0 * P.lookahead + 1.0 * (0.12 * P.stopping_time + P.lookahead + P.hand_lookahead)
     )
     assert needs == pytest.approx(0.8860) and needs < slow.separation
+
+
+def _noisy_still_hand(sigma: float, tool=(0.3, 0.0, 0.3), readings: int = 30):
+    rng = random.Random(7)
+    monitor = SeparationMonitor()
+    for k in range(readings):
+        status = monitor.update(k / 10, noisy(rng, 1.3, sigma), tool, (0.0, 0.0, 0.0))
+    return monitor, status
+
+
+@pytest.mark.parametrize(("sigma", "hidden"), [(0.0, False), (0.01, False), (0.02, True), (0.03, True)])
+def test_a_sensor_whose_noise_can_hide_a_reach_slows_the_arm_for_it(sigma, hidden):
+    """Regression: the limit presumed a seen hand able to set off at 0.3 m/s, however noisy its
+    readings; under 2-3 cm a reach of 0.8 m/s hid in a frame's noise at full tool speed. The
+    limit now presumes the fastest reach one frame of the measured noise can hide along the
+    approach (noise_factor x one axis's noise per frame interval), where that is faster."""
+    monitor, status = _noisy_still_hand(sigma)
+    speed = monitor.tracker.hidden_speed()
+    assert (speed > P.assumed_hand_speed) is hidden
+    presumed = max(P.assumed_hand_speed, speed)
+    assert status.speed_limit == pytest.approx(allowed_speed(P, status.separation, presumed))
+    if hidden:  # e.g. 2 cm per axis: 2.5 x 2 cm per 0.1 s, 0.5 m/s
+        assert speed == pytest.approx(2.5 * sigma / 0.1, rel=0.35)
+
+
+def test_a_tool_over_the_limit_of_a_hidden_reach_alone_is_slowed_not_stopped():
+    """The limit for a reach that noise may hide falls and rises with the noise: the arm's
+    limiter lags it, and stopping it over that limit alone would stop every noisy approach."""
+    monitor, status = _noisy_still_hand(0.03, readings=29)
+    d = status.separation
+    fast = allowed_speed(P, d, max(P.assumed_hand_speed, monitor.tracker.hidden_speed())) * 1.5 + 0.05
+    assert allowed_speed(P, d, P.assumed_hand_speed) > fast * 1.2 + 0.05  # under the usual limit
+    coming = monitor.update(2.9, (1.3, 0.0, 0.3), (0.3, 0.0, 0.3), (fast, 0.0, 0.0))
+    assert coming.clear and not coming.tripped, coming.reason
+    assert coming.speed_limit < fast  # slowed

@@ -136,6 +136,7 @@ def test_a_blind_cell_never_comes_near_the_intruder(flags, rules, tmp_path, phys
     [
         "dropout:3/6",
         "noise:0.01",
+        "noise:0.03",
         "flicker:0.3",
         "occlusion:0.4",
         "latency:0.1",
@@ -144,7 +145,8 @@ def test_a_blind_cell_never_comes_near_the_intruder(flags, rules, tmp_path, phys
 def test_the_intruder_causes_no_violation_through_faulty_perception(flags, rules, faults):
     """Regression (items 2, 3): a lost hand was frozen where last seen; noise read as speed
     (under 1 cm of noise: 2 violation ticks in episode 2 of seed 101 until a hand at rest was
-    placed at the mean of its readings rather than on the window's line)."""
+    placed at the mean of its readings rather than on the window's line; under 3 cm: 6, 6 and 4
+    until the monitor slowed for the reach the noise can hide)."""
     from cellbrain.faults import parse_faults
 
     config = SimConfig(
