@@ -62,6 +62,15 @@ def describe(value: Any) -> str:
     return f"the string {value!r}"
 
 
+# byte-order marks of the text encodings a YAML file must not be in (UTF-32's before UTF-16's)
+_WIDE_BOMS = (
+    (b"\xff\xfe\x00\x00", "UTF-32"),
+    (b"\x00\x00\xfe\xff", "UTF-32"),
+    (b"\xff\xfe", "UTF-16"),
+    (b"\xfe\xff", "UTF-16"),
+)
+
+
 def read_text(path: str | Path) -> str:
     """Read a definition file as UTF-8 text; a missing, binary or unreadable file is a ConfigError."""
     p = Path(path)
@@ -73,12 +82,19 @@ def read_text(path: str | Path) -> str:
         raise ConfigError("is a directory, expected a YAML file", path=p) from None
     except OSError as exc:
         raise ConfigError(f"cannot read file: {exc.strerror}", path=p) from None
+    for bom, name in _WIDE_BOMS:
+        if data.startswith(bom):
+            raise ConfigError(f"{name} text, expected UTF-8: save the file as UTF-8", path=p)
     if b"\x00" in data:
         raise ConfigError("binary file, expected YAML text", path=p)
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
-        raise ConfigError(f"not UTF-8 text (byte {exc.start})", path=p) from None
+        line = data.count(b"\n", 0, exc.start) + 1
+        before = data[data.rfind(b"\n", 0, exc.start) + 1 : exc.start]
+        column = len(before.decode("utf-8", "replace")) + 1
+        problem = Problem(str(p), line, column, f"not UTF-8 text (byte {exc.start}); save the file as UTF-8")
+        raise ConfigError([problem]) from None
 
 
 def parse(text: str, path: str | Path) -> Node | None:

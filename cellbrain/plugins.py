@@ -123,7 +123,9 @@ def load_plugin(spec: str | Path) -> Plugin:
     try:
         if path is not None:
             if not path.is_file():
-                raise PluginError(f"{path}: no such plugin file")
+                what = "a folder" if path.is_dir() else "not a regular file"
+                what = what if path.exists() else "no such file"
+                raise PluginError(f"{path}: {what}, expected a plugin's .py file")
             module = _import_file(path)
         else:
             module = importlib.import_module(text)

@@ -107,6 +107,27 @@ def test_binary_and_missing_files(tmp_path):
     latin.write_bytes("a: caf\xe9\n".encode("latin-1"))
     with pytest.raises(ConfigError, match=r"not UTF-8 text \(byte 6\)"):
         _yaml.load(latin)
+
+
+@pytest.mark.parametrize("encoding", ["utf-16", "utf-16-be", "utf-32"])
+def test_a_utf16_or_utf32_file_is_named_for_its_encoding(tmp_path, encoding):
+    """Regression: called a binary file. (The BOM-less big-endian UTF-16 has NULs: binary.)"""
+    path = tmp_path / "w.yaml"
+    bom = {"utf-16-be": "\ufeff"}.get(encoding, "")
+    path.write_bytes((bom + "flags: {}\n").encode(encoding))
+    with pytest.raises(ConfigError) as info:
+        _yaml.load(path)
+    name = encoding[:6].upper()
+    assert str(info.value) == f"{path}:1:1: {name} text, expected UTF-8: save the file as UTF-8"
+
+
+def test_a_byte_that_is_not_utf8_is_placed_at_its_line_and_column(tmp_path):
+    path = tmp_path / "l.yaml"
+    path.write_bytes("flags:\n  Fé: {stripes: [r".encode() + b"\xe9d]}\n")
+    with pytest.raises(ConfigError) as info:
+        _yaml.load(path)
+    # line 2, after "  Fé: {stripes: [r" (18 characters, 19 bytes)
+    assert str(info.value) == f"{path}:2:19: not UTF-8 text (byte 26); save the file as UTF-8"
     with pytest.raises(ConfigError, match="file not found"):
         _yaml.load(tmp_path / "missing.yaml")
     with pytest.raises(ConfigError, match="is a directory"):

@@ -90,6 +90,22 @@ def test_report_of_nothing_is_an_error(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.parametrize("name", ["results", "results.parquet"])
+def test_report_of_a_folder_says_it_is_a_folder(tmp_path, capsys, name):
+    """Regression: a folder given as the results was reported as not existing."""
+    from cellbrain.cli import main
+
+    (tmp_path / name).mkdir()
+    assert main(["report", str(tmp_path / name), "--out", str(tmp_path / "o")]) == 2
+    what = "results file" if name.endswith(".parquet") else "results store"
+    hint = "" if name.endswith(".parquet") else " (give a sweep's --out)"
+    assert (
+        capsys.readouterr().err
+        == f"cellbrain: error: {what} {tmp_path / name} is a folder, not a file{hint}\n"
+    )
+    assert not (tmp_path / "o").exists()
+
+
 def test_report_of_another_database_is_an_error_and_writes_nothing_there(tmp_path):
     import sqlite3
 
