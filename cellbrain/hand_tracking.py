@@ -125,15 +125,16 @@ class HandTracker:
         four readings), never below ``noise_floor``."""
         return None if self._noise2 is None else max(self.noise_floor, math.sqrt(self._noise2))
 
-    def hidden_speed(self) -> float:
-        """The fastest approach (m/s) whose first frame may hide in the sensor's noise: a step
-        toward the tool within ``noise_factor`` times one axis's noise (``noise`` / sqrt(3)) is
-        not told from noise until a later frame. 0 before the noise is measured."""
+    def hidden_speed(self, period: float = 0.0) -> float:
+        """The fastest approach (m/s) that may hide in the sensor's noise for longer than
+        ``period`` (s, the monitor's sampling period; or the time between readings, if longer):
+        a step toward the tool within ``noise_factor`` times one axis's noise (``noise`` /
+        sqrt(3)) is not told from noise. 0 before the noise is measured."""
         noise = self.noise
         if noise is None or len(self._readings) < 2:
             return 0.0
         (t0, _), (t1, _) = self._readings[-2], self._readings[-1]
-        return self.noise_factor * noise / math.sqrt(3) / max(t1 - t0, self.min_dt)
+        return self.noise_factor * noise / math.sqrt(3) / max(t1 - t0, period, self.min_dt)
 
     def velocity(self, toward: Vec3 | None = None) -> Vec3 | None:
         """The hand's velocity (m/s); ``None`` from a single reading.

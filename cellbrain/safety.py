@@ -244,7 +244,7 @@ class SeparationMonitor:
             return where, d, None, why
         # a sensor so noisy that a reach faster than assumed_hand_speed can hide in a frame:
         # its readings are also tested along the approach (see HandTracker.velocity)
-        v = tr.velocity(toward=tool if tr.hidden_speed() > p.assumed_hand_speed else None)
+        v = tr.velocity(toward=tool if tr.hidden_speed(p.lookahead) > p.assumed_hand_speed else None)
         return where, d, (approach_speed(v, where, tool) if v is not None else None), ""
 
     def update(
@@ -292,7 +292,7 @@ class SeparationMonitor:
         v_limit = max(v_h, self.assumed_speed(t) if seen else p.assumed_hand_speed)
         # a reach whose first frame hides in the sensor's noise is slowed for, but a tool over
         # that limit only (the arm's limiter lags a limit that noise moves) is not stopped
-        hidden = self.tracker.hidden_speed() if seen else 0.0
+        hidden = self.tracker.hidden_speed(p.lookahead) if seen else 0.0
         limit = self._limit(d, max(v_limit, hidden), speed, v_r, seen)
         stop_limit = limit if hidden <= v_limit else self._limit(d, v_limit, speed, v_r, seen)
         label = "hand" if seen else f"unseen hand ({unseen}), at worst"

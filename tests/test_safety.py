@@ -528,22 +528,26 @@ def test_a_slow_tool_brakes_sooner_so_a_reach_stops_it_later():
     assert needs == pytest.approx(0.8860) and needs < slow.separation
 
 
-def _noisy_still_hand(sigma: float, tool=(0.3, 0.0, 0.3), readings: int = 30):
+def _noisy_still_hand(sigma: float, tool=(0.3, 0.0, 0.3), readings: int = 30, hz: int = 10):
     rng = random.Random(7)
     monitor = SeparationMonitor()
     for k in range(readings):
-        status = monitor.update(k / 10, noisy(rng, 1.3, sigma), tool, (0.0, 0.0, 0.0))
+        status = monitor.update(k / hz, noisy(rng, 1.3, sigma), tool, (0.0, 0.0, 0.0))
     return monitor, status
 
 
-@pytest.mark.parametrize(("sigma", "hidden"), [(0.0, False), (0.01, False), (0.02, True), (0.03, True)])
-def test_a_sensor_whose_noise_can_hide_a_reach_slows_the_arm_for_it(sigma, hidden):
+@pytest.mark.parametrize(
+    ("sigma", "hz", "hidden"),
+    [(0.0, 10, False), (0.01, 10, False), (0.01, 30, False), (0.02, 10, True), (0.03, 10, True)],
+)
+def test_a_sensor_whose_noise_can_hide_a_reach_slows_the_arm_for_it(sigma, hz, hidden):
     """Regression: the limit presumed a seen hand able to set off at 0.3 m/s, however noisy its
     readings; under 2-3 cm a reach of 0.8 m/s hid in a frame's noise at full tool speed. The
-    limit now presumes the fastest reach one frame of the measured noise can hide along the
-    approach (noise_factor x one axis's noise per frame interval), where that is faster."""
-    monitor, status = _noisy_still_hand(sigma)
-    speed = monitor.tracker.hidden_speed()
+    limit now presumes the fastest reach the measured noise can hide along the approach for
+    longer than the monitor's period (noise_factor x one axis's noise per period), where that is
+    faster. A faster camera hides a reach no longer: 1 cm at 30 Hz is as 1 cm at 10 Hz."""
+    monitor, status = _noisy_still_hand(sigma, readings=3 * hz, hz=hz)
+    speed = monitor.tracker.hidden_speed(P.lookahead)
     assert (speed > P.assumed_hand_speed) is hidden
     presumed = max(P.assumed_hand_speed, speed)
     assert status.speed_limit == pytest.approx(allowed_speed(P, status.separation, presumed))
@@ -556,7 +560,9 @@ def test_a_tool_over_the_limit_of_a_hidden_reach_alone_is_slowed_not_stopped():
     limiter lags it, and stopping it over that limit alone would stop every noisy approach."""
     monitor, status = _noisy_still_hand(0.03, readings=29)
     d = status.separation
-    fast = allowed_speed(P, d, max(P.assumed_hand_speed, monitor.tracker.hidden_speed())) * 1.5 + 0.05
+    fast = (
+        allowed_speed(P, d, max(P.assumed_hand_speed, monitor.tracker.hidden_speed(P.lookahead))) * 1.5 + 0.05
+    )
     assert allowed_speed(P, d, P.assumed_hand_speed) > fast * 1.2 + 0.05  # under the usual limit
     coming = monitor.update(2.9, (1.3, 0.0, 0.3), (0.3, 0.0, 0.3), (fast, 0.0, 0.0))
     assert coming.clear and not coming.tripped, coming.reason
