@@ -41,9 +41,10 @@ class SafetyParams:
     the speed limit assumes it approaches at least at ``assumed_hand_speed`` (rising to
     ``max_hand_speed`` as the reading ages to ``max_hand_age``: a hand at rest in an old frame
     may have set off since; ``SeparationMonitor.assumed_speed``), or at the fastest speed a
-    reach could hide at in one frame of the sensor's measured noise, if that is faster
-    (``HandTracker.hidden_speed``: a noisy sensor slows the arm; a tool over that limit alone
-    is not stopped, and such a sensor's readings are also tested along the approach), while a stop
+    reach could stay hidden at in the sensor's measured noise for longer than a ``lookahead``,
+    if that is faster (``HandTracker.hidden_speed``: a noisy sensor slows the arm; a tool over
+    that limit alone is not stopped, and such a sensor's readings are also tested along the
+    approach), while a stop
     is triggered by its measured speed (from ``velocity_window`` s of readings), looked
     ``hand_lookahead`` s further ahead when it is faster than that. The limit never falls
     below ``creep_speed`` (slower than the 0.05 m/s at which a tool counts as at rest) while
@@ -242,7 +243,7 @@ class SeparationMonitor:
             if tr.suspect is not None and math.dist(tr.suspect, tool) < d:  # maybe another hand
                 return tr.suspect, math.dist(tr.suspect, tool), None, why
             return where, d, None, why
-        # a sensor so noisy that a reach faster than assumed_hand_speed can hide in a frame:
+        # a sensor so noisy that a reach faster than assumed_hand_speed can hide in its noise:
         # its readings are also tested along the approach (see HandTracker.velocity)
         v = tr.velocity(toward=tool if tr.hidden_speed(p.lookahead) > p.assumed_hand_speed else None)
         return where, d, (approach_speed(v, where, tool) if v is not None else None), ""
@@ -290,7 +291,7 @@ class SeparationMonitor:
         braking = self.braking_time(speed)
         trigger = required + (v_trip + v_r) * p.lookahead + v_trip * (braking + ahead)
         v_limit = max(v_h, self.assumed_speed(t) if seen else p.assumed_hand_speed)
-        # a reach whose first frame hides in the sensor's noise is slowed for, but a tool over
+        # a reach that may hide in the sensor's noise is slowed for, but a tool over
         # that limit only (the arm's limiter lags a limit that noise moves) is not stopped
         hidden = self.tracker.hidden_speed(p.lookahead) if seen else 0.0
         limit = self._limit(d, max(v_limit, hidden), speed, v_r, seen)
