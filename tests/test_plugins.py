@@ -152,3 +152,36 @@ def test_a_simulation_takes_back_the_plugins_it_activated(flags):
     activate([plugin])  # held elsewhere too: a simulation's close leaves it
     Simulation(SimConfig(flags=flags, policy="reactive", plugins=[plugin], physics="kinematic")).close()
     assert name in POLICIES
+
+
+def test_a_policy_factory_returning_half_a_policy_is_refused_where_it_is_defined(tmp_path):
+    """Regression: a plugin policy without ``anticipates_first`` (and ``name``) ran, and the
+    first tick faulted: "engine: AttributeError: 'Half' object has no attribute
+    'anticipates_first' (engine.py:328)", exit 1. Now the factory's file and line, exit 2."""
+    path = tmp_path / "half_policy.py"
+    path.write_text(
+        "class Half:\n"
+        "    def candidates(self, *, delivered=(), rejected=(), stock=None, **context):\n"
+        "        return []\n\n\n"
+        "def half(flags=None, rules=None, **context):\n"
+        "    return Half()\n\n\n"
+        "policies = {'half': half}\n"
+    )
+    argv = [
+        "simulate",
+        "--physics",
+        "kinematic",
+        "--episodes",
+        "1",
+        "--plugin",
+        str(path),
+        "--policy",
+        "half",
+    ]
+    proc = subprocess.run([sys.executable, "-m", "cellbrain", *argv], capture_output=True, text=True)
+    assert (proc.returncode, proc.stdout) == (2, "")
+    assert proc.stderr == (
+        f"cellbrain: error: {path}:6: policy 'half': its factory returned a Half without a str 'name' "
+        "and a bool 'anticipates_first' (may it propose a flag's first stripe?); give it those "
+        "(see cellbrain.Policy)\n"
+    )
