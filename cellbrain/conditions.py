@@ -21,6 +21,8 @@ The built-in keys (``delivered``, ``rejected``, ``grasped``, ``min_confidence``,
 
 from __future__ import annotations
 
+import math
+import numbers
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -62,6 +64,34 @@ class Condition:
     def builtin(self) -> bool:
         """True for the keys cellbrain defines itself."""
         return bool(self.kind)
+
+    def accept(self, value: Any) -> Any:
+        """``value`` as the rules see it: of ``type`` (numpy scalars converted), ``None`` when
+        unknown (``None``, or a float NaN, which no rule backend compares alike); a value of
+        another type is a ``TypeError`` naming this condition and where its function is."""
+        if value is None or self.kind:
+            return value
+        if self.type is bool:
+            ok = isinstance(value, bool) or getattr(getattr(value, "dtype", None), "kind", "") == "b"
+            converted: Any = bool(value) if ok else None
+        elif self.type is str:
+            ok, converted = isinstance(value, str), value
+        else:
+            wanted = numbers.Integral if self.type is int else numbers.Real
+            ok = isinstance(value, wanted) and not isinstance(value, bool)
+            converted = self.type(value) if ok else None
+            if ok and self.type is float and math.isnan(converted):
+                return None
+        if not ok:
+            code = getattr(self.value, "__code__", None)
+            where = f" ({code.co_filename}:{code.co_firstlineno})" if code is not None else ""
+            found = type(value).__name__
+            article = "an" if found[0] in "aeiou" else "a"
+            raise TypeError(
+                f"condition {self.name!r}{where}: value() must return a {self.type.__name__} or None, "
+                f"found {value!r:.60} ({article} {found})"
+            )
+        return converted
 
 
 @dataclass(frozen=True)

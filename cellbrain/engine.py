@@ -257,7 +257,7 @@ class Engine:
         for cond in self.conditions if self.conditions is not None else CONDITIONS.extras():
             if CONDITIONS.sources.get(cond.name) == "cellbrain" and not self._reads(cond.name):
                 continue  # cellbrain's own extra keys (``waited``) cost a tick only for rules reading them
-            value = cond.value(obs, memory)
+            value = cond.accept(cond.value(obs, memory))
             if value is not None:
                 values[cond.name] = value
         return values

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import jsonschema
+import numpy as np
 import pytest
 import yaml
 from hypothesis import given
@@ -55,6 +56,55 @@ def test_a_registered_float_condition_is_parsed_and_matched(flags, fatigue):
     assert engine.tick(obs(flags, 0.5), memory) == []
     assert engine.tick(obs(flags), memory) == []  # unknown value: no rule matches
     assert any(isinstance(f, Value) for f in engine.working_memory()) is False
+
+
+@pytest.mark.parametrize("backend", ["clips", "experta"])
+def test_a_nan_value_is_unknown_on_both_backends(flags, fatigue, backend):
+    """Regression: NaN matched {min: 0.7} on the clips backend (CLIPS compares it as larger than
+    anything) but no rule on experta's; a float condition's NaN is now unknown on both."""
+    rules = parse_rules(RULES, "r.yaml", flags=flags)
+    engine = Engine(cellbrain.make_policy("rules", flags=flags, rules=rules), backend=backend)
+    memory = TaskMemory(delivered=["red"])
+    assert engine.tick(obs(flags, float("nan")), memory) == []
+    assert [d["color"] for d in engine.tick(obs(flags, float("inf")), memory)] == ["white"]
+
+
+@pytest.mark.parametrize(
+    ("kind", "value", "expected"),
+    [
+        (float, 1, 1.0),
+        (float, np.float32(0.5), 0.5),
+        (int, np.int64(3), 3),
+        (bool, np.bool_(True), True),
+        (str, "left", "left"),
+        (float, float("nan"), None),
+        (int, None, None),
+    ],
+)
+def test_a_value_of_the_conditions_type_is_taken_converted(kind, value, expected):
+    cond = cellbrain.Condition("thing", lambda obs, memory: value, kind)
+    got = cond.accept(value)
+    assert got == expected and type(got) is type(expected)
+
+
+@pytest.mark.parametrize(
+    ("kind", "value", "found"),
+    [(float, "0.5", "'0.5' (a str)"), (float, True, "True (a bool)"), (int, 2.5, "2.5 (a float)"),
+     (bool, 1, "1 (an int)"), (str, ["left"], "['left'] (a list)")],
+)  # fmt: skip
+def test_a_value_of_another_type_names_the_condition_and_its_function(kind, value, found):
+    """Regression: a float condition returning a str, a list or a bool matched nothing, silently."""
+
+    def thing(obs, memory):
+        return value
+
+    cond = cellbrain.Condition("thing", thing, kind)
+    with pytest.raises(TypeError) as info:
+        cond.accept(value)
+    where = f"{__file__}:{thing.__code__.co_firstlineno}"
+    assert str(info.value) == (
+        f"condition 'thing' ({where}): value() must return a {kind.__name__} or None, found {found}"
+    )
 
 
 def test_a_table_policy_gets_the_value_as_context(flags, fatigue):
