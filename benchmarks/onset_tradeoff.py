@@ -96,10 +96,13 @@ def still_stops(rng: np.random.Generator, sigma: float, onset: bool, readings: i
 
 
 def measure(sigma: float, trials: int, seed: int, onset: bool) -> dict[str, float]:
-    rng = np.random.default_rng(seed)
-    late = sum(reach_trial(rng, sigma, onset) for _ in range(trials))
+    # a random stream per trial: a trial that ends sooner (another monitor, another setting)
+    # leaves every other trial's draws as they were, so two monitors meet the same reaches
+    late = sum(reach_trial(np.random.default_rng([seed, i]), sigma, onset) for i in range(trials))
     readings = 10 * trials
-    stops = sum(still_stops(rng, sigma, onset, 600) for _ in range(readings // 600 + 1))
+    runs = readings // 600 + 1
+    streams = (np.random.default_rng([seed, trials + j]) for j in range(runs))
+    stops = sum(still_stops(rng, sigma, onset, 600) for rng in streams)
     return {
         "late_reaches": late,
         "late_reach_fraction": round(late / trials, 4),
