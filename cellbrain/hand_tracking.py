@@ -143,10 +143,9 @@ class HandTracker:
         doc), the newest step's. Readings closer in time than ``min_dt`` give their
         displacement over ``min_dt``. With ``toward`` (the tool), a newest reading that
         leaves the line (or the place of a hand at rest) toward it by more than
-        ``noise_factor`` times one axis's noise is also taken as setting off, when that reads
-        the hand coming faster: along one direction the noise is sqrt(3) times smaller than in
-        space, so a reach is seen a frame sooner under heavy noise (and a still hand's noise
-        reads as a reach more often).
+        ``noise_factor`` times one axis's noise sets off too: along one direction the noise is
+        sqrt(3) times smaller than in space, so a reach is seen a frame sooner under heavy
+        noise (and a still hand's noise reads as a reach more often).
         """
         readings = list(self._readings)
         if len(readings) < 2:
@@ -155,40 +154,19 @@ class HandTracker:
         dt = max(t1 - t0, self.min_dt)
         if len(readings) < 3:
             return _step(a, b, dt)
+        before = readings[:-1]
         # add() fitted the readings before the newest already (for the noise); reuse that fit
-        line, scatter = self._before_fit if self._before_fit is not None else _fit(readings[:-1])
+        line, scatter = self._before_fit if self._before_fit is not None else _fit(before)
         noise = self.noise
         ref = noise if noise is not None else scatter
         threshold = self.noise_factor * ref + 1e-6
+        along = threshold / math.sqrt(3)  # the same test along one direction
         rest = self._rest(ref)
-        before_t = _mean_time(readings[:-1])
-        # where the hand was expected now, and where it was at the previous reading
-        expected = rest if rest is not None else _at(line, before_t, t1)
-        start = rest if rest is not None else _at(line, before_t, t0)
-        v = self._onset_or_slope(readings, rest, expected, start, threshold, ref, dt)
-        if toward is not None and _toward(expected, b, toward) > threshold / math.sqrt(3):
-            step = _first_step(start, b, dt, ref)
-            if _closing(step, b, toward) > _closing(v, b, toward):
-                return step
-        return v
-
-    def _onset_or_slope(
-        self,
-        readings: list[tuple[float, Vec3]],
-        rest: Vec3 | None,
-        expected: Vec3,
-        start: Vec3,
-        threshold: float,
-        ref: float,
-        dt: float,
-    ) -> Vec3:
-        """``velocity`` without the test along the approach (see the module doc)."""
-        (t0, a), (t1, b) = readings[-2], readings[-1]
         if rest is not None:  # a hand at rest: its place is the mean of the last second's readings
             off_b = math.dist(b, rest)
             if off_b > threshold and math.dist(a, rest) > threshold:
                 return _step(a, b, dt)  # it had set off by the reading before: the newest step
-            if off_b > threshold:  # it sets off
+            if off_b > threshold or _toward(rest, b, toward) > along:  # it sets off
                 return _first_step(rest, b, dt, ref)
             return _slope(readings)
         if len(readings) >= 4:  # the newest two left the line through the ones before them
@@ -197,7 +175,10 @@ class HandTracker:
             off_a, off_b = math.dist(a, _at(base, base_t, t0)), math.dist(b, _at(base, base_t, t1))
             if threshold < off_a < off_b:
                 return _step(a, b, dt)
-        if math.dist(b, expected) > threshold:
+        before_t = _mean_time(before)
+        start = _at(line, before_t, t0)  # where the line put the hand at the previous reading
+        expected = _at(line, before_t, t1)
+        if math.dist(b, expected) > threshold or _toward(expected, b, toward) > along:
             return _first_step(start, b, dt, ref)
         return _slope(readings)
 
@@ -284,14 +265,6 @@ def _toward(a: Vec3, b: Vec3, target: Vec3 | None) -> float:
     if d < 1e-9:
         return 0.0
     return sum((q - p) * (g - p) / d for p, q, g in zip(a, b, target, strict=True))
-
-
-def _closing(v: Vec3, at: Vec3, target: Vec3) -> float:
-    """The part of velocity ``v`` (of a point at ``at``) directed at ``target`` (m/s)."""
-    d = math.dist(at, target)
-    if d < 1e-9:
-        return math.hypot(*v)
-    return sum(c * (g - p) / d for c, p, g in zip(v, at, target, strict=True))
 
 
 def _step(a: Vec3, b: Vec3, dt: float) -> Vec3:
