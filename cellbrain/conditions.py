@@ -27,7 +27,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from .errors import UnknownNameError
+from .errors import UnknownNameError, defined_at, described
 
 if TYPE_CHECKING:
     from .memory import TaskMemory
@@ -83,13 +83,10 @@ class Condition:
             if ok and self.type is float and math.isnan(converted):
                 return None
         if not ok:
-            code = getattr(self.value, "__code__", None)
-            where = f" ({code.co_filename}:{code.co_firstlineno})" if code is not None else ""
-            found = type(value).__name__
-            article = "an" if found[0] in "aeiou" else "a"
+            where = defined_at(self.value)
             raise TypeError(
-                f"condition {self.name!r}{where}: value() must return a {self.type.__name__} or None, "
-                f"found {value!r:.60} ({article} {found})"
+                f"condition {self.name!r}{f' ({where})' if where else ''}: value() must return a "
+                f"{self.type.__name__} or None, found {described(value)}"
             )
         return converted
 

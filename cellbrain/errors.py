@@ -88,6 +88,18 @@ def shown(value: object, limit: int = 40) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
+def described(value: object) -> str:
+    """``shown(value)`` and its type: ``'far' (a str)``, ``1 (an int)``."""
+    kind = type(value).__name__
+    return f"{shown(value)} ({'an' if kind[0] in 'aeiou' else 'a'} {kind})"
+
+
+def defined_at(function: object) -> str:
+    """``file.py:LINE`` where a Python function was defined ("" for other callables)."""
+    code = getattr(function, "__code__", None)
+    return f"{code.co_filename}:{code.co_firstlineno}" if code is not None else ""
+
+
 def unknown_message(kind: str, name: str, valid: Iterable[str]) -> str:
     """``unknown policy 'probabilty'; did you mean 'probability'? (valid: ...)``."""
     valid = sorted(valid)

@@ -328,13 +328,12 @@ def check_policy(policy: Any, flags: Any) -> None:
     import math
 
     from .flags import FlagSet
-    from .policies.base import Candidate
+    from .policies.base import Candidate, missing_parts
 
     name = type(policy).__name__
-    if not isinstance(getattr(policy, "name", None), str):
-        raise _fail(name, "needs a str attribute 'name'")
-    if not isinstance(getattr(policy, "anticipates_first", None), bool):
-        raise _fail(name, "needs a bool attribute 'anticipates_first'")
+    missing = missing_parts(policy)
+    if missing:
+        raise _fail(name, f"needs {' and '.join(missing)}")
     colors = set(flags.inventory) if isinstance(flags, FlagSet) else None
     stock = dict(flags.inventory) if isinstance(flags, FlagSet) else {}
     situations = [(), *((c,) for c in sorted(colors or ()))][:6]

@@ -5,11 +5,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any, TypeVar
 
-from ..errors import PluginError
+from ..errors import PluginError, defined_at
 from ..flags import FlagSet
 from ..registry import Registry
 from ..rules import RuleSet
-from .base import Candidate, Policy, eligible, rank
+from .base import Candidate, Policy, eligible, missing_parts, rank
 from .probability import ProbabilityPolicy, ProbabilityTable
 from .rulebased import RulePolicy, compile_rule, compile_rules
 from .simple import OraclePolicy, ReactivePolicy
@@ -114,34 +114,14 @@ def make_policy(name: str, **kwargs: Any) -> Policy:
         return agent
     factory = POLICIES.get(name)
     policy: Policy = factory(**kwargs)
-    missing = _missing_parts(policy)
+    missing = missing_parts(policy)
     if missing:
+        where = defined_at(factory)
         raise PluginError(
-            f"{_where(factory)}policy {name!r}: its factory returned a {type(policy).__name__} "
+            f"{where + ': ' if where else ''}policy {name!r}: its factory returned a {type(policy).__name__} "
             f"without {' and '.join(missing)}; give it those (see cellbrain.Policy)"
         )
     return policy
-
-
-def _where(factory: Any) -> str:
-    """``file:line: `` of a factory's definition, or nothing when Python cannot tell."""
-    try:
-        code = factory.__code__
-    except AttributeError:
-        return ""
-    return f"{code.co_filename}:{code.co_firstlineno}: "
-
-
-def _missing_parts(policy: Any) -> list[str]:
-    """What of the ``Policy`` protocol ``policy`` lacks (empty when it has it all)."""
-    out = []
-    if not isinstance(getattr(policy, "name", None), str):
-        out.append("a str 'name'")
-    if not isinstance(getattr(policy, "anticipates_first", None), bool):
-        out.append("a bool 'anticipates_first' (may it propose a flag's first stripe?)")
-    if not callable(getattr(policy, "candidates", None)):
-        out.append("a candidates(*, delivered, rejected, stock, **context) method")
-    return out
 
 
 __all__ = [

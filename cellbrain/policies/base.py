@@ -7,7 +7,7 @@ from collections.abc import Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
-from ..errors import shown
+from ..errors import described
 
 
 @dataclass(frozen=True, order=True)
@@ -30,22 +30,29 @@ def checked(policy: str, answer: object) -> list[Candidate]:
     otherwise (a cell then stops the arm and faults)."""
     expected = f"policy {policy!r}: candidates() must return a list of Candidate(color, score), best first"
     if isinstance(answer, (str, bytes, Mapping)) or not isinstance(answer, Iterable):
-        raise TypeError(f"{expected}; found {_described(answer)}")
+        raise TypeError(f"{expected}; found {described(answer)}")
     out = list(answer)
     for c in out:
         if not isinstance(c, Candidate):
-            raise TypeError(f"{expected}; found {_described(c)} among them")
+            raise TypeError(f"{expected}; found {described(c)} among them")
         if not isinstance(c.color, str):
-            raise TypeError(f"{expected}; found a Candidate whose color is {_described(c.color)}")
+            raise TypeError(f"{expected}; found a Candidate whose color is {described(c.color)}")
         if isinstance(c.score, bool) or not isinstance(c.score, (int, float)) or math.isnan(c.score):
-            found = f"a Candidate for {c.color!r} whose score is {_described(c.score)}"
+            found = f"a Candidate for {c.color!r} whose score is {described(c.score)}"
             raise TypeError(f"{expected}; found {found}")
     return out
 
 
-def _described(value: object) -> str:
-    kind = type(value).__name__
-    return f"{shown(value)} ({'an' if kind[0] in 'aeiou' else 'a'} {kind})"
+def missing_parts(policy: object) -> list[str]:
+    """What of the ``Policy`` protocol ``policy`` lacks (empty when it has it all)."""
+    out = []
+    if not isinstance(getattr(policy, "name", None), str):
+        out.append("a str 'name'")
+    if not isinstance(getattr(policy, "anticipates_first", None), bool):
+        out.append("a bool 'anticipates_first' (may it propose a flag's first stripe?)")
+    if not callable(getattr(policy, "candidates", None)):
+        out.append("a candidates(*, delivered, rejected, stock, **context) method")
+    return out
 
 
 def eligible(
