@@ -79,7 +79,7 @@ def read_text(path: str | Path) -> str:
     except FileNotFoundError:
         raise ConfigError("file not found", path=p) from None
     except IsADirectoryError:
-        raise ConfigError("is a directory, expected a YAML file", path=p) from None
+        raise ConfigError("is a folder, expected a YAML file", path=p) from None
     except OSError as exc:
         raise ConfigError(f"cannot read file: {exc.strerror}", path=p) from None
     for bom, name in _WIDE_BOMS:

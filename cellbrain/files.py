@@ -1,4 +1,5 @@
-"""Writing files so that a failure never leaves a half-written or lost file."""
+"""Files the commands read and write: paths checked before any work is done, and writes that
+never leave a half-written or lost file."""
 
 from __future__ import annotations
 
@@ -36,6 +37,14 @@ def blocking_file(path: Path) -> Path | None:
         if parent.exists():
             return None if parent.is_dir() else parent
     return None
+
+
+def why_not_readable(path: Path) -> str:
+    """Why ``path``, not a regular file, cannot be read as one: "does not exist", "is a folder,
+    not a file" or "is not a regular file" (a device, a FIFO)."""
+    if path.is_dir():
+        return "is a folder, not a file"
+    return "is not a regular file" if path.exists() else "does not exist"
 
 
 def check_output_file(path: str | Path, what: str, *, folder_exists: bool = False) -> Path:

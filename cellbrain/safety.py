@@ -221,8 +221,9 @@ class SeparationMonitor:
 
     def _worst_case(
         self, t: float, hand: object, hand_t: float | None, tool: Vec3
-    ) -> tuple[Vec3 | None, float, float | None, str]:
-        """(where the hand is judged, distance to the tool, its approach speed or None, why unseen)."""
+    ) -> tuple[Vec3 | None, float, float | None, str, float]:
+        """(where the hand is judged, distance to the tool, its approach speed or None, why unseen,
+        the fastest reach the sensor's noise may hide: ``HandTracker.hidden_speed``, 0 if unseen)."""
         p, tr = self.params, self.tracker
         captured = t if hand_t is None else hand_t
         why = "no hand in view" if hand is None else self._admit(t, hand, hand_t)
@@ -234,19 +235,20 @@ class SeparationMonitor:
         where = tr.position
         if where is None:  # never seen
             if p.zone is not None:
-                return None, p.zone.edge_distance(tool), None, why or "no hand seen yet"
-            return None, (math.inf if self._cell_clear else 0.0), None, why or "no hand seen yet"
+                return None, p.zone.edge_distance(tool), None, why or "no hand seen yet", 0.0
+            return None, (math.inf if self._cell_clear else 0.0), None, why or "no hand seen yet", 0.0
         assert tr.captured is not None
         slack = p.max_hand_speed * max(0.0, t - tr.captured)
         d = max(0.0, math.dist(where, tool) - slack)
         if why:
             if tr.suspect is not None and math.dist(tr.suspect, tool) < d:  # maybe another hand
-                return tr.suspect, math.dist(tr.suspect, tool), None, why
-            return where, d, None, why
+                return tr.suspect, math.dist(tr.suspect, tool), None, why, 0.0
+            return where, d, None, why, 0.0
         # a sensor so noisy that a reach faster than assumed_hand_speed can hide in its noise:
         # its readings are also tested along the approach (see HandTracker.velocity)
-        v = tr.velocity(toward=tool if tr.hidden_speed(p.lookahead) > p.assumed_hand_speed else None)
-        return where, d, (approach_speed(v, where, tool) if v is not None else None), ""
+        hidden = tr.hidden_speed(p.lookahead)
+        v = tr.velocity(toward=tool if hidden > p.assumed_hand_speed else None)
+        return where, d, (approach_speed(v, where, tool) if v is not None else None), "", hidden
 
     def update(
         self,
@@ -273,7 +275,7 @@ class SeparationMonitor:
         else:
             reason = "no tool velocity: the arm does not report how fast its tool moves"
             return self._hold(t, reason, hand, hand_t)
-        where, d, v_h_seen, unseen = self._worst_case(t, hand, hand_t, tool)
+        where, d, v_h_seen, unseen, hidden = self._worst_case(t, hand, hand_t, tool)
         seen = not unseen
         # a hand seen but whose speed is not known yet (first reading, after a gap) is slowed
         # for as if it came at max_hand_speed; the stop waits for a measured speed
@@ -293,7 +295,6 @@ class SeparationMonitor:
         v_limit = max(v_h, self.assumed_speed(t) if seen else p.assumed_hand_speed)
         # a reach that may hide in the sensor's noise is slowed for, but a tool over
         # that limit only (the arm's limiter lags a limit that noise moves) is not stopped
-        hidden = self.tracker.hidden_speed(p.lookahead) if seen else 0.0
         limit = self._limit(d, max(v_limit, hidden), speed, v_r, seen)
         stop_limit = limit if hidden <= v_limit else self._limit(d, v_limit, speed, v_r, seen)
         label = "hand" if seen else f"unseen hand ({unseen}), at worst"

@@ -130,7 +130,7 @@ def test_a_byte_that_is_not_utf8_is_placed_at_its_line_and_column(tmp_path):
     assert str(info.value) == f"{path}:2:19: not UTF-8 text (byte 26); save the file as UTF-8"
     with pytest.raises(ConfigError, match="file not found"):
         _yaml.load(tmp_path / "missing.yaml")
-    with pytest.raises(ConfigError, match="is a directory"):
+    with pytest.raises(ConfigError, match="is a folder, expected a YAML file"):
         _yaml.load(tmp_path)
 
 

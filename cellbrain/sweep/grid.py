@@ -13,6 +13,7 @@ from typing import Any
 
 from ..counts import MEMORY_STORE
 from ..errors import CellbrainError
+from ..files import why_not_readable
 
 
 def _digest(path: str | None) -> str:
@@ -138,17 +139,13 @@ class Grid:
         if self.physics not in PHYSICS_MODES:
             raise CellbrainError(f"--physics must be one of {', '.join(PHYSICS_MODES)}, not {self.physics!r}")
         for path in self.flags:
-            if path and not Path(path).exists():
-                raise CellbrainError(f"flag file {path} does not exist")
             if path and not Path(path).is_file():
-                raise CellbrainError(f"flag file {path} is not a file")
+                raise CellbrainError(f"flag file {path} {why_not_readable(Path(path))}")
             flags = load_flags(path) if path else None
             if self.rules and flags is not None:
                 load_rules(self.rules, flags=flags)
-        if self.rules and not Path(self.rules).exists():
-            raise CellbrainError(f"rule file {self.rules} does not exist")
         if self.rules and not Path(self.rules).is_file():
-            raise CellbrainError(f"rule file {self.rules} is not a file")
+            raise CellbrainError(f"rule file {self.rules} {why_not_readable(Path(self.rules))}")
 
 
 def sim_config(run: Run) -> Any:

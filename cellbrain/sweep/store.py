@@ -10,6 +10,7 @@ from typing import Any
 
 from ..database import Database
 from ..errors import CellbrainError
+from ..files import why_not_readable
 from .grid import Run
 
 TABLE = "sweep_results"
@@ -170,26 +171,19 @@ def export_parquet(rows: list[dict[str, Any]], path: Path) -> None:
     tmp.replace(path)
 
 
-def _not_a_file(path: Path) -> str:
-    """Why ``path`` (not a regular file) cannot be read as results."""
-    if path.is_dir():
-        return "is a folder, not a file"
-    return "is not a regular file" if path.exists() else "does not exist"
-
-
 def read_results(spec: str) -> list[dict[str, Any]]:
     """Rows of a results store (URL or SQLite path) or of an exported Parquet file."""
     path = Path(spec)
     if spec.endswith(".parquet"):
         if not path.is_file():
-            raise CellbrainError(f"results file {spec} {_not_a_file(path)}")
+            raise CellbrainError(f"results file {spec} {why_not_readable(path)}")
         _, pq = parquet_modules("reading .parquet")
         try:
             return list(pq.read_table(path).to_pylist())
         except Exception as exc:  # pyarrow raises its own error types
             raise CellbrainError(f"{spec}: not a readable Parquet file ({exc})") from None
     if "://" not in spec and not path.is_file():
-        raise CellbrainError(f"results store {spec} {_not_a_file(path)} (give a sweep's --out)")
+        raise CellbrainError(f"results store {spec} {why_not_readable(path)} (give a sweep's --out)")
     store = ResultStore(spec)
     try:
         if not store.setup(create=False):

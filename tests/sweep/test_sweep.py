@@ -169,7 +169,7 @@ HINT = "expected a URL such as sqlite:///cell.db or postgresql://user@host/dbnam
             "(valid: careful, default, erratic, hasty, human, intruder, starts_flags)",
         ),
         (["--flags", "nowhere.yaml"], "cellbrain: error: flag file nowhere.yaml does not exist"),
-        (["--flags", "/"], "cellbrain: error: flag file / is not a file"),
+        (["--flags", "/"], "cellbrain: error: flag file / is a folder, not a file"),
         (["--policies", ","], "cellbrain: error: --policies ',': no name given; give at least one"),
         (
             ["--operators", " ", "--operators", ","],
