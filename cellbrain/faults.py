@@ -8,7 +8,7 @@ A spec is a comma-separated list of faults, each ``kind:value``:
 | ``flicker:P`` | 0..1 | each frame loses the hand with probability P |
 | ``occlusion:R`` | m | the hand is not seen while within R m of the tool (the arm hides it) |
 | ``noise:SIGMA`` | m | Gaussian noise of SIGMA per axis on the hand position |
-| ``latency:S`` | s | every frame is S s old (the hand as it was, with its capture time) |
+| ``latency:S`` | s | every frame is S s old (the hand as it was, with its capture time; interpolated) |
 | ``crash:STAGE@T`` | stage, s | from T s on, ``perception`` or ``policy`` raises ``InjectedFault`` |
 | ``arm@T`` | s | from T s on, every arm command raises ``InjectedFault`` (a lost connection) |
 | ``hang:perception@T`` | s | from T s on, ``observe`` never returns (``cellbrain run`` only: its watchdog) |
@@ -170,10 +170,7 @@ class FaultyPerception:
             return obs
         hand, hand_t = obs.hand, obs.hand_t if obs.hand_t is not None else t
         if spec.latency:
-            self._past.append((hand_t, hand))
-            while len(self._past) > 1 and self._past[1][0] <= t - spec.latency + 1e-9:
-                self._past.popleft()
-            hand_t, hand = self._past[0]
+            hand_t, hand = self._delayed(t - spec.latency, hand_t, hand)
         if hand is not None and spec.noise:
             n = self.rng.normal(0.0, spec.noise, 3)
             hand = (hand[0] + float(n[0]), hand[1] + float(n[1]), hand[2] + float(n[2]))
@@ -190,6 +187,26 @@ class FaultyPerception:
             self.hidden += 1
             hand = None
         return obs.model_copy(update={"hand": hand, "hand_t": hand_t if hand is not None else None})
+
+    def _delayed(self, captured: float, now_t: float, now: Vec3 | None) -> tuple[float, Vec3 | None]:
+        """The hand as it was at ``captured`` (and that time), from the source's readings so far.
+
+        Between two readings that both saw the hand it is interpolated (the hand moved between
+        them at the speed their difference gives), so a latency shorter than the time between
+        readings is that latency, not the previous reading's age; with no reading that old yet,
+        the oldest; next to a reading that did not see the hand, the older reading as it was."""
+        past = self._past
+        past.append((now_t, now))
+        while len(past) > 1 and past[1][0] <= captured + 1e-9:
+            past.popleft()
+        t0, a = past[0]
+        if len(past) < 2 or t0 > captured - 1e-9 or a is None:
+            return t0, a
+        t1, b = past[1]
+        if b is None or t1 - t0 <= 1e-9:
+            return t0, a
+        f = (captured - t0) / (t1 - t0)
+        return captured, (a[0] + (b[0] - a[0]) * f, a[1] + (b[1] - a[1]) * f, a[2] + (b[2] - a[2]) * f)
 
 
 class FaultyPolicy:

@@ -489,3 +489,44 @@ def test_crash_policy_faults_a_rule_compiled_policy_too(flags, rules, policy):
     assert cell.fault.stage == "engine" and cell.fault.error == "InjectedFault"
     if policy == "rules":
         assert cell.fault.t == pytest.approx(1.0)  # its crash rule fires on the first tick from T
+
+
+class MovingHand:
+    """A hand moving along x at 1 m/s, seen in every frame except at the times in ``unseen``."""
+
+    def __init__(self, unseen=()):
+        self.unseen = unseen
+
+    def observe(self, t):
+        hand = None if any(abs(t - u) < 1e-9 for u in self.unseen) else (t, 0.0, 0.3)
+        return Observation(t=t, hand=hand, hand_t=t if hand is not None else None)
+
+
+def _delayed_frames(latency, source, ticks=5, dt=0.1):
+    import numpy as np
+
+    from cellbrain.faults import FaultyPerception, parse_faults
+
+    perception = FaultyPerception(source, parse_faults(f"latency:{latency}"), np.random.default_rng(0))
+    return [perception.observe(k * dt) for k in range(ticks)]
+
+
+def test_a_latency_shorter_than_the_time_between_frames_is_that_latency():
+    """Regression (stop 45): frames came at the tick (0.1 s) and a latency of 0.033 or 0.05 s
+    gave the previous frame, 0.1 s old, so a 30 ms camera was simulated as a 100 ms one (the
+    default operator's mean makespan 230 s for both, 123 s and 174 s now)."""
+    frames = _delayed_frames(0.05, MovingHand())
+    assert frames[3].hand_t == pytest.approx(0.25) and frames[3].hand == pytest.approx((0.25, 0.0, 0.3))
+    assert (frames[0].hand_t, frames[0].hand) == (0.0, (0.0, 0.0, 0.3))  # nothing older yet
+
+
+def test_a_latency_of_whole_frames_gives_those_frames_as_they_were():
+    frames = _delayed_frames(0.1, MovingHand())
+    assert [f.hand_t for f in frames] == [0.0, 0.0, 0.1, 0.2, 0.30000000000000004]
+    assert all(f.hand == (f.hand_t, 0.0, 0.3) for f in frames)  # the readings themselves
+
+
+def test_a_delayed_frame_next_to_one_without_the_hand_is_not_interpolated():
+    frames = _delayed_frames(0.05, MovingHand(unseen=(0.3,)), ticks=5)
+    assert (frames[3].hand_t, frames[3].hand) == (0.2, (0.2, 0.0, 0.3))  # 0.3 saw no hand
+    assert frames[4].hand is None  # the hand as it was at 0.35: after the frame that missed it
