@@ -2,8 +2,9 @@
 every fault profile.
 
 Usage: ``python benchmarks/soak.py [--episodes N] [--workers W] [--seed S] [--physics MODE]
-[--faults NAME|SPEC ...] [--json]``. ``--faults`` takes names of ``FAULT_PROFILES`` or specs of
-``simulate --faults`` (repeatable; default: every profile, ``none`` included). Episodes are spread
+[--faults NAME|SPEC ...] [--operators A,B] [--json]``. ``--faults`` takes names of
+``FAULT_PROFILES`` or specs of ``simulate --faults`` (repeatable; default: every profile, ``none``
+included); ``--operators`` a comma-separated choice of ``PROFILES`` (default: all). Episodes are spread
 round-robin over the grid (operator profiles x policies x fault profiles) and run in W
 processes. Prints ``{"episodes", "completed", "lost_blocks", "requests_unanswered",
 "separation_violations", "faults", "faults_at_rest", "failures": {reason: count}, ...}`` (a
@@ -29,7 +30,8 @@ from concurrent.futures import ProcessPoolExecutor
 from itertools import product
 from typing import Any
 
-PROFILES = ("default", "hasty", "careful", "erratic", "intruder")
+# `human`: the default operator's timings with minimum-jerk reaches (peaks of up to 2 m/s)
+PROFILES = ("default", "human", "hasty", "careful", "erratic", "intruder")
 POLICIES = ("reactive", "probability", "rules", "oracle")
 FAULT_PROFILES = {
     "none": "",
@@ -39,7 +41,8 @@ FAULT_PROFILES = {
     "occlusion_near_arm": "occlusion:0.4",
     "noise_1cm": "noise:0.01",
     "stale_frames": "latency:0.25",
-    "late_frames": "latency:0.1",  # a camera's usual delay
+    "late_frames": "latency:0.1",  # a slow camera pipeline
+    "camera_frames": "latency:0.033",  # a 30 Hz camera's frame time
     "light_flicker": "flicker:0.1",
     "perception_crash": "crash:perception@8",
     "policy_crash": "crash:policy@8",
@@ -103,8 +106,19 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument(
         "--faults", action="append", metavar="NAME|SPEC", help="a fault profile's name or a spec"
     )
+    parser.add_argument(
+        "--operators", default=",".join(PROFILES), help="operator profiles, comma-separated (default: all)"
+    )
     parser.add_argument("--json", action="store_true", help="print the JSON document only")
     args = parser.parse_args(argv)
+    operators = tuple(o for o in args.operators.split(",") if o)
+    unknown = [o for o in operators if o not in PROFILES]
+    if unknown or not operators:
+        parser.exit(
+            2,
+            f"soak.py: error: --operators: expected some of {', '.join(PROFILES)}, "
+            f"found {args.operators!r}\n",
+        )
     from cellbrain.errors import CellbrainError
     from cellbrain.faults import parse_faults
 
@@ -115,7 +129,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             parse_faults(spec)
     except CellbrainError as exc:
         parser.exit(2, f"soak.py: error: {exc}\n")
-    grid = list(product(PROFILES, POLICIES, faults))
+    grid = list(product(operators, POLICIES, faults))
     per_cell: dict[int, list[int]] = {c: [] for c in range(len(grid))}
     for i in range(args.episodes):
         per_cell[i % len(grid)].append(i)
@@ -138,6 +152,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     by_profile = {
         p: {
             "episodes": sum(r["operator"] == p for r in results),
+            "separation_violations": sum(r["separation_violations"] for r in results if r["operator"] == p),
             "mean_safety_stops": round(
                 sum(r["safety_stops"] for r in results if r["operator"] == p)
                 / max(1, sum(r["operator"] == p for r in results)),
@@ -149,7 +164,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                 2,
             ),
         }
-        for p in PROFILES
+        for p in operators
     }
     by_fault = {name: _counts([r for r in results if r["faults"] == name]) for name in faults}
     base = by_fault.get("none", {}).get("mean_makespan_s")
