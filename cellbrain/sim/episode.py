@@ -24,7 +24,7 @@ from ..engine import Engine
 from ..errors import CellRuntimeError, UnknownNameError
 from ..faults import FaultyArm, FaultyPerception, faulty_policy
 from ..flags import Flag
-from ..layout import load_layout
+from ..layout import Layout, load_layout
 from ..logs import get_logger
 from ..plugins import activate, deactivate
 from ..safety import SafetyParams, SeparationMonitor, approach_speed, protective_separation
@@ -43,6 +43,7 @@ log = get_logger("cellbrain.sim")
 TICK = 0.1
 STEPS = int(PHYSICS_HZ * TICK)
 MOVING_SPEED = 0.05  # m/s: a tool slower than this is at rest (separation metrics)
+NOT_SET_UP = "the simulation is not set up: call setup() first (or use `with Simulation(config) as sim:`)"
 JUDGE = SafetyParams()  # the standard's terms: the judge of separation never reads the layout
 
 
@@ -90,27 +91,25 @@ class Simulation:
     """Runs episodes of the flag cell. ``setup()`` connects to pybullet; ``close()`` disconnects."""
 
     def __init__(self, config: SimConfig) -> None:
+        """Check the configuration's names and types; no file is read and nothing is built
+        before ``setup()``."""
         known = (*PERCEPTIONS, *config.perception_factories())
         if config.perception not in known:
             raise UnknownNameError("perception", config.perception, known)
-        activate(config.plugins)
-        self._activated = True
-        self.config = config
-        self.layout = config.layout or load_layout()
-        extra = {k: v for p in config.plugins for k, v in p.palette.items()}
-        if extra:  # colours a plugin names (its parts, tools, ...)
-            self.layout = dataclasses.replace(self.layout, palette={**self.layout.palette, **extra})
         if config.operator is not None and not isinstance(config.operator, Profile):
             raise TypeError(
                 f"SimConfig(operator=...) takes an operator Profile, e.g. cellbrain.sim.profile('hasty'); "
                 f"found {config.operator!r}"
             )
-        self.profile = config.operator or profile("default")
         if config.physics not in PHYSICS_MODES:
             raise UnknownNameError("physics mode", config.physics, PHYSICS_MODES)
-        self.world = SimWorld(self.layout, config.flags, gui=config.gui, physics=config.physics)
-        arm_class = KinematicArm if config.physics == "kinematic" else PybulletArm
-        self.arm = arm_class(self.world, speed_scale=config.speed_scale)
+        activate(config.plugins)
+        self._activated = True
+        self.config = config
+        self._layout: Layout | None = None
+        self._profile: Profile | None = config.operator
+        self._world: SimWorld | None = None
+        self._arm: PybulletArm | KinematicArm | None = None
         self.on_tick: list[Callable[[Episode, Any], None]] = []
         self.perception_lock: threading.Lock | None = None  # see cellbrain.watchdog
         # (episode index, cameras) -> a FrameWriter: camera episodes record their frames
@@ -119,16 +118,59 @@ class Simulation:
         self._engine: Engine | None = None
         self.counts: FlagCounts | None = None
         self.learned_from: int | None = None  # flags in the store when the run began (learned policy)
-        self._check_operator_flags()
+
+    @property
+    def layout(self) -> Layout:
+        """The cell layout: the configuration's, or the packaged one (read when first asked
+        for), with the colours the plugins name."""
+        if self._layout is None:
+            layout = self.config.layout or load_layout()
+            extra = {k: v for p in self.config.plugins for k, v in p.palette.items()}
+            if extra:  # colours a plugin names (its parts, tools, ...)
+                layout = dataclasses.replace(layout, palette={**layout.palette, **extra})
+            self._layout = layout
+        return self._layout
+
+    @property
+    def profile(self) -> Profile:
+        """The simulated operator: the configuration's, or the packaged ``default``."""
+        if self._profile is None:
+            self._profile = profile("default")
+        return self._profile
+
+    @profile.setter
+    def profile(self, value: Profile) -> None:
+        self._profile = value
+
+    @property
+    def world(self) -> SimWorld:
+        """The simulated cell (built by ``setup()``)."""
+        if self._world is None:
+            raise CellRuntimeError(NOT_SET_UP)
+        return self._world
+
+    @property
+    def arm(self) -> PybulletArm | KinematicArm:
+        """The simulated UR10e (built by ``setup()``)."""
+        if self._arm is None:
+            raise CellRuntimeError(NOT_SET_UP)
+        return self._arm
 
     def setup(self) -> None:
-        """Check the colours, connect to pybullet, build the scene, check every pose is in reach."""
+        """Read the layout and the operator profile, check the colours and the operator's
+        flags, connect to pybullet, build the scene, check every pose is in reach."""
+        cfg = self.config
+        self._check_operator_flags()
         self.check_colours()
-        if self.config.policy in LEARNING_POLICIES:
-            self.counts = FlagCounts(self.config.store or MEMORY_STORE)
+        if self._world is None:
+            self._world = SimWorld(self.layout, cfg.flags, gui=cfg.gui, physics=cfg.physics)
+            arm_class = KinematicArm if cfg.physics == "kinematic" else PybulletArm
+            self._arm = arm_class(self._world, speed_scale=cfg.speed_scale)
+        if cfg.policy in LEARNING_POLICIES:
+            self.counts = FlagCounts(cfg.store or MEMORY_STORE)
             self.counts.setup()
-            key = flag_set_id(self.config.flags)
-            self.learned_from = sum(self.counts.counts(self.config.operator_id, key).values())
+            key = flag_set_id(cfg.flags)
+            self.learned_from = sum(self.counts.counts(cfg.operator_id, key).values())
         self.world.setup()
         self.arm.setup()
         self.check_reach()
@@ -207,7 +249,8 @@ class Simulation:
         if self._activated:
             deactivate(self.config.plugins)
             self._activated = False
-        self.world.close()
+        if self._world is not None:
+            self._world.close()
         if self.counts is not None:
             self.counts.close()
 
@@ -232,10 +275,8 @@ class Simulation:
 
     def start(self, index: int, seed: int, target: str | None = None) -> Episode:
         """Reset the scene and build the cell and operator of one episode."""
-        if self.world.client < 0:
-            raise CellRuntimeError(
-                "the simulation is not set up: call setup() first (or use `with Simulation(config) as sim:`)"
-            )
+        if self._world is None or self._world.client < 0:
+            raise CellRuntimeError(NOT_SET_UP)
         for what, value in (("seed", seed), ("episode index", index)):
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
                 raise ValueError(f"the {what} must be a whole number, 0 or more; found {value!r}")

@@ -296,6 +296,28 @@ def test_an_episode_before_setup_says_to_set_up(flags) -> None:
     )
 
 
+def test_a_simulation_reads_no_file_until_setup(flags, monkeypatch) -> None:
+    """Regression (stop 45): the constructor read the packaged layout and operator files and
+    built the scene; it now only checks names and types, and ``setup()`` does the rest."""
+    import cellbrain.sim.episode as episode
+    from cellbrain.errors import CellRuntimeError
+
+    read: list[str] = []
+    real_layout, real_profile = episode.load_layout, episode.profile
+    monkeypatch.setattr(episode, "load_layout", lambda *a: read.append("layout") or real_layout(*a))
+    monkeypatch.setattr(episode, "profile", lambda *a: read.append("profile") or real_profile(*a))
+    sim = Simulation(SimConfig(flags=flags, policy="reactive", physics="kinematic"))
+    assert read == []
+    with pytest.raises(CellRuntimeError, match="not set up"):
+        sim.world  # noqa: B018 - the property is the test
+    with sim:
+        assert read == ["layout"] and sim.world.client >= 0
+        sim.run_episode(0, 0)
+        assert read == ["layout", "profile"]
+    sim.close()  # closing twice, or a simulation never set up, is harmless
+    Simulation(SimConfig(flags=flags, policy="reactive", physics="kinematic")).close()
+
+
 @pytest.mark.parametrize(
     ("index", "seed", "what"), [(0, -1, "seed -1"), (0, 1.5, "seed 1.5"), (-2, 0, "episode index -2")]
 )
