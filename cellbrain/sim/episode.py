@@ -91,8 +91,8 @@ class Simulation:
     """Runs episodes of the flag cell. ``setup()`` connects to pybullet; ``close()`` disconnects."""
 
     def __init__(self, config: SimConfig) -> None:
-        """Check the configuration's names and types; no file is read and nothing is built
-        before ``setup()``."""
+        """Check the configuration's names, types and operator flags; no file is read (but to
+        place a problem) and nothing is built before ``setup()``."""
         known = (*PERCEPTIONS, *config.perception_factories())
         if config.perception not in known:
             raise UnknownNameError("perception", config.perception, known)
@@ -118,6 +118,7 @@ class Simulation:
         self._engine: Engine | None = None
         self.counts: FlagCounts | None = None
         self.learned_from: int | None = None  # flags in the store when the run began (learned policy)
+        self._check_operator_flags()
 
     @property
     def layout(self) -> Layout:
@@ -157,10 +158,9 @@ class Simulation:
         return self._arm
 
     def setup(self) -> None:
-        """Read the layout and the operator profile, check the colours and the operator's
-        flags, connect to pybullet, build the scene, check every pose is in reach."""
+        """Read the layout, check the colours, connect to pybullet, build the scene, check every
+        pose is in reach."""
         cfg = self.config
-        self._check_operator_flags()
         self.check_colours()
         if self._world is None:
             self._world = SimWorld(self.layout, cfg.flags, gui=cfg.gui, physics=cfg.physics)
@@ -176,21 +176,26 @@ class Simulation:
         self.check_reach()
 
     def _check_operator_flags(self) -> None:
-        """The operator's own flag file may only weigh flags the robot's flag set has."""
+        """The operator's own flag file may only weigh flags the robot's flag set has (its file
+        is read only to place the problems, if there are any)."""
         own = self.config.operator_flags
         if own is None:
             return
-        problems = Problems(own.source)
-        node = section_node(own.source, "flags")
+        wrong = []
         for name, flag in own.flags.items():
             mine = self.config.flags.flags.get(name)
             if mine is None or tuple(mine.stripes) != tuple(flag.stripes):
-                what = "is not in" if mine is None else "has other stripes than in"
-                problems.add(
-                    node.key_pos.get(name, (1, 1)) if node is not None else (1, 1),
-                    f"flag {name!r} {what} {self.config.flags.source}; the operator's flags must be "
-                    "the robot's flags with other weights",
-                )
+                wrong.append((name, "is not in" if mine is None else "has other stripes than in"))
+        if not wrong:
+            return
+        problems = Problems(own.source)
+        node = section_node(own.source, "flags")
+        for name, what in wrong:
+            problems.add(
+                node.key_pos.get(name, (1, 1)) if node is not None else (1, 1),
+                f"flag {name!r} {what} {self.config.flags.source}; the operator's flags must be "
+                "the robot's flags with other weights",
+            )
         problems.raise_if_any()
 
     def check_colours(self) -> None:
