@@ -36,6 +36,8 @@ PROBABILITIES = (
 )
 INTRUDE_RANGE = 1.1  # m: the operator reaches into the arm's path when the tool comes this close
 INTRUDE_SHORT = 0.2  # m: the hand stops this far short of the tool
+GRIP_BELOW = 0.06  # m: a carried block's centre is this far below the hand
+CARRY_CLEARANCE = 0.01  # m: a carried block passes this far above the blocks on the table
 
 
 @dataclass(frozen=True)
@@ -254,7 +256,7 @@ class Operator:
         self.world.move_body(self.world.body, self.body)
         if self.carrying is not None:
             self.world.move_body(
-                self.world.blocks[self.carrying].body, (self.hand[0], self.hand[1], self.hand[2] - 0.06)
+                self.world.blocks[self.carrying].body, (self.hand[0], self.hand[1], self.hand[2] - GRIP_BELOW)
             )
 
     def _decide(self, t: float, dt: float = 0.1) -> None:
@@ -354,12 +356,17 @@ class Operator:
         x, y = self.world.layout.handover[side]
         i = len(self.placed)
         fx, fy, fz = self.world.layout.flag_position(i, len(self.flag.stripes))
+        # lifted, then carried over the stripes already placed (a block on the table is
+        # block_size tall) and lowered onto its place: a bowed reach cannot sweep it through them
+        size = self.world.layout.block_size
+        carry = size + CARRY_CLEARANCE + size / 2 + GRIP_BELOW
         steps += [
             ("reach", (x, y, 0.09)),
             ("wait", self.draw(self.profile.grip_time)),
             ("take", name),
-            ("reach", (fx, fy, 0.12)),
-            ("reach", (fx, fy, fz + 0.06)),
+            ("reach", (x, y, carry)),
+            ("reach", (fx, fy, carry)),
+            ("reach", (fx, fy, fz + GRIP_BELOW)),
             ("wait", self.draw(self.profile.grip_time)),
             ("place", (name, (fx, fy, fz))),
             ("reach", None),

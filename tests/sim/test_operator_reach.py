@@ -37,3 +37,32 @@ def test_reach_durations_vary_around_the_profiles_mean_speed():
     durations = [Reach.plan((0, 0, 0), (0.4, 0, 0), human, rng).duration for _ in range(400)]
     assert np.median(durations) == pytest.approx(0.4 / human.hand_speed, rel=0.05)
     assert np.std(np.log(durations)) == pytest.approx(human.reach_variability, rel=0.15)
+
+
+def test_a_carried_block_passes_over_the_stripes_already_on_the_flag(flags, rules):
+    """Regression (stop 45): the operator carried a block 3.5 cm above the table (its hand at
+    0.12 m), lower than the 5 cm stripes already placed, so a bowed human reach swept it through
+    one (physics soak, seed 9494, episode 85: 'dark_blue#1 moved off the flag'). Checked here
+    on the kinematic cell, tick by tick, over human and straight-line operators."""
+    from cellbrain.sim import SimConfig, Simulation
+
+    clashes: list[tuple[float, str, str]] = []
+
+    def watch(ep, record):
+        op, world = ep.operator, sim.world
+        if op.carrying is None:
+            return
+        size = world.layout.block_size
+        cx, cy, cz = world.position(world.blocks[op.carrying].body)
+        for name in op.on_flag:
+            x, y, z = world.position(world.blocks[name].body)
+            if abs(cx - x) < size and abs(cy - y) < size and cz - size / 2 < z + size / 2:
+                clashes.append((round(world.t, 2), op.carrying, name))
+
+    for who in ("human", "default"):
+        config = SimConfig(flags=flags, rules=rules, operator=profile(who), physics="kinematic")
+        with Simulation(config) as sim:
+            sim.on_tick.append(watch)
+            done = [sim.run_episode(i, 45)["completed"] for i in range(6)]
+        assert all(done)
+    assert clashes == []
