@@ -211,8 +211,10 @@ class HandTracker:
 
     def check(self, captured: float, hand: object) -> str:
         """Why a reading would be refused ("" if it would be trusted)."""
-        if not finite(hand) or not math.isfinite(captured):
+        if not finite(hand):
             return "non-finite hand position"
+        if not math.isfinite(captured):
+            return f"non-finite capture time ({captured!r}) of the hand reading"
         p: Vec3 = tuple(float(v) for v in hand)  # type: ignore[assignment, attr-defined]
         if self.zone is not None and not self.zone.contains(p):
             return "hand outside the monitored zone"

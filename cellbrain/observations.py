@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any, Literal, Protocol, runtime_checkable
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, NonNegativeInt, ValidationError
 
 from .errors import shown
 
@@ -45,7 +45,7 @@ class Observation(BaseModel):
 
     model_config = ConfigDict(frozen=True)
     t: float = 0.0
-    stock: dict[str, int] = Field(default_factory=dict)
+    stock: dict[str, NonNegativeInt] = Field(default_factory=dict)
     uncertain: tuple[str, ...] = ()
     intent: str | None = None  # the signal block the hand is heading to (``cellbrain.intent``)
     intent_evidence: dict[str, float] = Field(default_factory=dict)  # P(goal | the reach so far)

@@ -108,6 +108,8 @@ def test_an_exception_in_a_rule_stops_the_arm_and_faults_the_cell(flags):
             {"hand_t": "now"},
             "hand_t: Input should be a valid number, unable to parse string as a number (found 'now')",
         ),
+        # a count below zero left the cell idle, silently, until max_time
+        ({"stock": {"red": -1}}, "stock.red: Input should be greater than or equal to 0 (found -1)"),
     ],
 )
 def test_an_observation_built_without_checks_is_checked_and_a_wrong_one_stops_the_arm(flags, update, wrong):

@@ -76,6 +76,23 @@ def test_a_hand_never_seen_holds_the_arm_without_a_zone(hand):
     assert not monitor.update(5.0, hand, (0.5, 0.0, 0.3), (0.0, 0.0, 0.0)).clear  # and keeps holding
 
 
+@pytest.mark.parametrize(
+    ("hand", "hand_t", "why"),
+    [
+        ((math.nan, 0.0, 0.3), None, "non-finite hand position"),
+        ((0.9, 0.0, 0.3), math.nan, "non-finite capture time (nan) of the hand reading"),
+        ((0.9, 0.0, 0.3), -math.inf, "non-finite capture time (-inf) of the hand reading"),
+    ],
+)
+def test_a_reading_with_a_non_finite_position_or_time_is_refused_and_says_which(hand, hand_t, why):
+    """A frame stamped NaN was refused as a "non-finite hand position", though the hand was finite."""
+    monitor = SeparationMonitor()
+    tool = (0.2, 0.0, 0.3)
+    assert monitor.update(0.0, (0.9, 0.0, 0.3), tool, (0.0, 0.0, 0.0), hand_t=0.0).hand_seen
+    status = monitor.update(0.1, hand, tool, (0.0, 0.0, 0.0), hand_t=hand_t)
+    assert not status.hand_seen and monitor.tracker.check(0.1 if hand_t is None else hand_t, hand) == why
+
+
 def test_a_hand_never_seen_is_presumed_at_the_zone_edge():
     zone = Zone((-1.0, -1.0, -0.5), (2.0, 1.5, 2.0))
     params = SafetyParams(zone=zone)
