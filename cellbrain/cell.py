@@ -11,7 +11,7 @@ from ._experta import Fact, Rule
 from .arm import Arm
 from .engine import Engine
 from .errors import raised_at
-from .flags import FlagSet
+from .flags import WRONG_BLOCK, FlagSet
 from .logs import get_logger
 from .memory import TaskMemory
 from .observations import Observation, PerceptionSource, checked
@@ -123,6 +123,8 @@ class Cell:
         self.records: deque[TickRecord] = deque(maxlen=history)
         self.keep_records = True
         self.fault: Fault | None = None
+        self._stock_colours: tuple[Workspace, frozenset[str]] | None = None
+        self._warned_hovers: set[str] = set()
 
     @classmethod
     def build(
@@ -210,7 +212,7 @@ class Cell:
         safety = FAULT_SAFETY
         before = len(self.machine.transitions)
         try:
-            obs = checked(self.perception.observe(t))
+            obs = self._with_stock_colours(checked(self.perception.observe(t)))
             stage = "arm"
             arm = self.machine.arm
             status = arm.status()
@@ -259,6 +261,25 @@ class Cell:
         if self.keep_records:
             self.records.append(record)
         return record
+
+    def _with_stock_colours(self, obs: Observation) -> Observation:
+        """``obs`` with every colour of the stock slots in its ``stock`` (0 where perception
+        reported none: the rules read a colour not reported as none left). A hover over a colour
+        the cell has no slot for is perception's mistake: the built-in rules take no request from
+        it (a ``Stock`` fact names the colours they serve); it is logged once a colour."""
+        ws = self.machine.workspace
+        if self._stock_colours is None or self._stock_colours[0] is not ws:
+            self._stock_colours = (ws, frozenset(ws.colours))
+        colours = self._stock_colours[1]
+        for hover in obs.hovers:
+            c = hover.color
+            if c not in colours and c != WRONG_BLOCK and c not in obs.stock and c not in self._warned_hovers:
+                self._warned_hovers.add(c)
+                log.warning("hover over a colour not in stock ignored", t=round(obs.t, 3), color=c)
+        if colours.issubset(obs.stock):
+            return obs
+        stock = dict.fromkeys(sorted(colours - obs.stock.keys()), 0) | obs.stock
+        return obs.model_copy(update={"stock": stock})
 
     def _faulted_tick(self, t: float) -> TickRecord:
         """In ``fault``: keep the arm at rest, decide nothing."""

@@ -147,12 +147,12 @@ BUILTIN_RULES: dict[str, str] = {
   => (assert (Abort (reason "wrong_guess") (color ?color))))""",
     "request_other_while_busy": f"""
 (defrule request_other_while_busy (declare (salience 850))
-  (Hover (color ?asked)) (Robot (abortable TRUE) (fetching ?color))
+  (Hover (color ?asked)) (Stock (color ?asked)) (Robot (abortable TRUE) (fetching ?color))
   (test (and (neq ?asked ?color) (neq ?asked {W}))) (Tick)
   => (assert (Abort (reason "operator_requested") (color ?color))))""",
     "note_request": f"""
 (defrule note_request (declare (salience 800))
-  (Hover (color ?color&~{W})) (Tick)
+  (Hover (color ?color&~{W})) (Stock (color ?color)) (Tick)
   => (assert (Ask (color ?color))))""",
     # fetch_asked and fetch_request: every option is declared with experta's key, then the
     # greatest is fetched (see the module's doc)
@@ -162,7 +162,8 @@ BUILTIN_RULES: dict[str, str] = {
     + FETCH_OPTION.format(level=61, chooser="fetch_asked_choose", salience=605),
     "adopt_held_block": """
 (defrule adopt_held_block (declare (salience 700))
-  (InHand (color ?color)) (Task (delivered "[]")) (Robot (takes_requests TRUE)) (Tick)
+  (InHand (color ?color)) (Stock (color ?color)) (Task (delivered "[]")) (Robot (takes_requests TRUE))
+  (Tick)
   => (assert (Accept (color ?color) (why "operator picked it up"))))""",
     "fetch_request": """
 (defrule fetch_request (declare (salience 600))

@@ -46,6 +46,7 @@ def wrong_guess(engine: Any, color: str) -> None:
 
 @Rule(
     Hover(color=MATCH.asked),
+    Stock(color=MATCH.asked),
     Robot(abortable=True, fetching=MATCH.color),
     TEST(lambda asked, color: asked not in (color, WRONG_BLOCK)),
     Tick(),
@@ -55,9 +56,12 @@ def request_other_while_busy(engine: Any, asked: str, color: str) -> None:
     engine.declare(Abort(reason="operator_requested", color=color))
 
 
-@Rule(Hover(color=_colour_request & MATCH.color), Tick(), salience=80)
+@Rule(Hover(color=_colour_request & MATCH.color), Stock(color=MATCH.color), Tick(), salience=80)
 def note_request(engine: Any, color: str) -> None:
-    """A hover asks for its colour in every state; it waits as a request until it can be served."""
+    """A hover asks for its colour in every state; it waits as a request until it can be served.
+
+    Only a colour the stock knows (a ``Stock`` fact, any count) is a request: a hover over
+    anything else is perception's mistake, and must not abort a fetch or supersede a request."""
     engine.declare(Ask(color=color))
 
 
@@ -75,7 +79,14 @@ def fetch_asked(engine: Any, color: str) -> None:
     engine.declare(Fetch(color=color, why="requested"))
 
 
-@Rule(InHand(color=MATCH.color), Task(delivered=()), Robot(takes_requests=True), Tick(), salience=70)
+@Rule(
+    InHand(color=MATCH.color),
+    Stock(color=MATCH.color),
+    Task(delivered=()),
+    Robot(takes_requests=True),
+    Tick(),
+    salience=70,
+)
 def adopt_held_block(engine: Any, color: str) -> None:
     engine.declare(Accept(color=color, why="operator picked it up"))
 

@@ -30,6 +30,11 @@ class Workspace:
     home: Pose
     approach: float = 0.08  # metres above a grasp or put-down pose
 
+    @property
+    def colours(self) -> tuple[str, ...]:
+        """The colours of the stock slots, each once, in slot order."""
+        return tuple(dict.fromkeys(s.color for s in self.slots))
+
     def slot(self, block: str) -> Slot:
         """The stock slot of ``block``."""
         for s in self.slots:

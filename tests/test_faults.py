@@ -291,6 +291,43 @@ def test_a_request_made_while_the_gripper_opens_is_kept_for_the_next_stripe(flag
     assert [(r.color, r.outcome) for r in cell.memory.history] == [("red", "served"), ("white", "served")]
 
 
+@pytest.mark.parametrize("backend", ["clips", "experta"])
+def test_a_hover_over_a_colour_the_cell_has_no_stock_of_is_not_a_request(flags, backend, caplog):
+    """A plugin perception's hover over "purple" (no slot, not the refusal colour) aborted the
+    fetch under way, recorded its colour as refused and superseded the operator's request."""
+    cell, arm, op = _cell(flags)
+    cell.engine = cellbrain.Engine(cell.engine.policy, backend=backend)
+    cell.setup()
+    op.hovers = ["red"]
+    _run(cell, arm, 400, until=lambda: cell.machine.state == "picking_up")
+    _run(cell, arm, 5)
+    op.hovers = ["purple"]
+    events = _run(cell, arm, 600, until=lambda: bool(cell.memory.delivered))
+    assert [(type(e).__name__, e.color) for e in events if isinstance(e, (Aborted, Delivered))] == [
+        ("Delivered", "red")
+    ]
+    assert cell.memory.rejected == [] and [(r.color, r.outcome) for r in cell.memory.history] == [
+        ("red", "served")
+    ]
+    warned = [r.getMessage() for r in caplog.records if "not in stock" in r.getMessage()]
+    assert len(warned) == 1 and "color='purple'" in warned[0]
+
+
+def test_a_stock_colour_perception_does_not_report_is_none_left(flags):
+    """A colour missing from ``Observation.stock`` is given to the rules as 0 (a request for it
+    is declined, as for a colour reported at 0), so that only stock colours are requests."""
+    cell, _arm, op = _cell(flags)
+    observe = op.observe
+    op.observe = lambda t: observe(t).model_copy(  # type: ignore[method-assign]
+        update={"stock": {c: n for c, n in flags.inventory.items() if c != "white"}}
+    )
+    op.hovers = ["white"]
+    records = [cell.tick() for _ in range(2)]  # asked in the first tick, declined in the next
+    assert records[0].observation.stock["white"] == 0
+    decided = [(type(d).__name__, d["color"]) for r in records for d in r.decisions]
+    assert ("Ask", "white") in decided and ("Decline", "white") in decided
+
+
 @pytest.mark.parametrize("order", [("red", "white"), ("white", "red")])
 def test_two_hovers_in_one_observation_are_both_served(flags, order):
     """Regression (item 9): both requests ended superseded, neither served."""
