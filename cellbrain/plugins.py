@@ -39,6 +39,7 @@ from typing import Any
 from ._experta import Rule
 from .conditions import CONDITIONS, Condition
 from .errors import PluginError
+from .files import why_not_readable
 
 GROUP = "cellbrain.plugins"
 NAMES = ("rules", "machine", "policies", "conditions", "perception")
@@ -123,9 +124,7 @@ def load_plugin(spec: str | Path) -> Plugin:
     try:
         if path is not None:
             if not path.is_file():
-                what = "a folder" if path.is_dir() else "not a regular file"
-                what = what if path.exists() else "no such file"
-                raise PluginError(f"{path}: {what}, expected a plugin's .py file")
+                raise PluginError(f"plugin file {path} {why_not_readable(path)} (give a plugin's .py file)")
             module = _import_file(path)
         else:
             module = importlib.import_module(text)

@@ -72,7 +72,9 @@ def test_a_broken_plugin_is_one_line_naming_file_and_line(tmp_path, text, messag
 
 
 def test_missing_plugins_are_named():
-    with pytest.raises(PluginError, match=r"^nope\.py: no such file, expected a plugin's \.py file$"):
+    with pytest.raises(
+        PluginError, match=r"^plugin file nope\.py does not exist \(give a plugin's \.py file\)$"
+    ):
         load_plugin("nope.py")
     with pytest.raises(
         PluginError, match=r"^no plugin module named 'nope_xyz' \(give a file path ending in \.py\)$"
@@ -84,10 +86,10 @@ def test_a_folder_or_device_given_as_a_plugin_is_named_for_what_it_is(tmp_path):
     """Regression: both were reported as "no such plugin file"."""
     with pytest.raises(PluginError) as folder:
         load_plugin(str(tmp_path))
-    assert str(folder.value) == f"{tmp_path}: a folder, expected a plugin's .py file"
+    assert str(folder.value) == f"plugin file {tmp_path} is a folder, not a file (give a plugin's .py file)"
     with pytest.raises(PluginError) as device:
         load_plugin("/dev/null")
-    assert str(device.value) == "/dev/null: not a regular file, expected a plugin's .py file"
+    assert str(device.value) == "plugin file /dev/null is not a regular file (give a plugin's .py file)"
 
 
 def test_installed_plugins_come_from_the_entry_point_group(tmp_path, monkeypatch, clean_registries):
