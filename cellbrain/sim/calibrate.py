@@ -25,6 +25,7 @@ from ..layout import Layout
 from ..vision import colors, lab
 from ..vision.colour_model import SKIN, TABLE_BAND, apply_gains, denoise, table_gains
 from ..vision.description import ColourCalibration
+from .config import check_colours
 from .render import Realism, SceneRenderer
 from .world import SimWorld
 
@@ -94,7 +95,9 @@ def sample_colours(
 
 
 def calibrate_layout(layout: Layout, flags: FlagSet, method: str = "lab") -> Calibration:
-    """Colours for the palette as rendered; ``ConfigError`` naming each pair that overlaps."""
+    """Colours for the palette as rendered; ``ConfigError`` naming each pair that overlaps (or
+    each inventory colour the layout cannot draw, at its place in the flag file)."""
+    check_colours(flags, layout)
     typical, spread, table = sample_colours(layout, flags, LIGHTS if method == "lab" else 0)
     if method == "hsv":
         hsv_px = {k: _hsv(v) for k, v in typical.items()}

@@ -47,6 +47,23 @@ def colour_hint(color: str, known: Sequence[str], layout: str) -> str:
     return f"{message}; or give it an RGB in the palette of {layout}"
 
 
+def check_colours(flags: FlagSet, layout: Layout) -> None:
+    """Every inventory colour must be a named colour or in the layout's palette: ``ConfigError``
+    naming each one that is not, at its place in the flag file."""
+    from .._validate import Problems
+
+    known = layout.block_colours()
+    unknown = [c for c in flags.inventory if c not in known]
+    if not unknown:
+        return
+    problems = Problems(flags.source)
+    inventory = section_node(flags.source, "inventory")
+    for color in unknown:
+        where = inventory.key_pos.get(color, (1, 1)) if inventory is not None else (1, 1)
+        problems.add(where, colour_hint(color, known, layout.source))
+    problems.raise_if_any()
+
+
 def simulation_rules(
     flags: FlagSet, *, flags_file: str | None, rules_file: str | None, policy: str
 ) -> RuleSet | None:

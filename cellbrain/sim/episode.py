@@ -31,7 +31,7 @@ from ..safety import SafetyParams, SeparationMonitor, approach_speed, protective
 from ..statemachine import StateMachine
 from ..watchdog import LockedPerception
 from .arm import PybulletArm, step_world
-from .config import LEARNING_POLICIES, PERCEPTIONS, SimConfig, colour_hint, section_node
+from .config import LEARNING_POLICIES, PERCEPTIONS, SimConfig, check_colours, section_node
 from .config import simulation_rules as simulation_rules  # its home before sim/config.py
 from .kinematic_arm import KinematicArm
 from .metrics import fluency, intervals_from_samples
@@ -200,17 +200,7 @@ class Simulation:
 
     def check_colours(self) -> None:
         """Every inventory colour must be a named colour or in the layout's palette (ConfigError)."""
-        flags = self.config.flags
-        known = self.layout.block_colours()
-        unknown = [c for c in flags.inventory if c not in known]
-        if not unknown:
-            return
-        problems = Problems(flags.source)
-        inventory = section_node(flags.source, "inventory")
-        for color in unknown:
-            where = inventory.key_pos.get(color, (1, 1)) if inventory is not None else (1, 1)
-            problems.add(where, colour_hint(color, known, self.layout.source))
-        problems.raise_if_any()
+        check_colours(self.config.flags, self.layout)
 
     def check_reach(self) -> None:
         """Every stock slot and handover pose must have an IK solution (ConfigError if not)."""

@@ -465,6 +465,39 @@ def test_calibrate_cli_writes_ranges_and_keeps_the_rest(tmp_path):
     assert set(load_layout(layout).perception.lab) == set(load_layout().perception.lab)
 
 
+def test_calibrate_names_every_colour_the_layout_cannot_draw_in_the_flag_file(tmp_path):
+    """It stopped at the first, without the flag file's place: ``cellbrain: error: unknown
+    colour 'zorgon' (valid: ..., violet, ...)``, offering the refusal colour as a block colour."""
+    import subprocess
+    import sys
+
+    flags = tmp_path / "flags.yaml"
+    flags.write_text("inventory: {zorgon: 2, red: 1, crimson: 1}\nflags:\n  Z: [zorgon, red, crimson]\n")
+    out = tmp_path / "cell.yaml"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cellbrain",
+            "perception",
+            "calibrate",
+            "--flags",
+            str(flags),
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 2 and not out.exists()
+    lines = proc.stderr.splitlines()
+    assert [line.split(" (valid: ")[0] for line in lines] == [
+        f"{flags}:1:13: unknown colour 'zorgon'",
+        f"{flags}:1:32: unknown colour 'crimson'",
+    ]
+    assert all("violet" not in line and "give" in line for line in lines)
+
+
 def test_calibrate_cli_fails_clearly_for_inseparable_colours(tmp_path):
     import subprocess
     import sys
