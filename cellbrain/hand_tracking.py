@@ -125,16 +125,20 @@ class HandTracker:
         four readings), never below ``noise_floor``."""
         return None if self._noise2 is None else max(self.noise_floor, math.sqrt(self._noise2))
 
-    def hidden_speed(self, period: float = 0.0) -> float:
+    def hidden_speed(self, period: float = 0.0, age: float = 0.0) -> float:
         """The fastest approach (m/s) that may hide in the sensor's noise for longer than
-        ``period`` (s, the monitor's sampling period; or the time between readings, if longer):
-        a step toward the tool within ``noise_factor`` times one axis's noise (``noise`` /
-        sqrt(3)) is not told from noise. 0 before the noise is measured."""
+        ``period`` (s, the monitor's sampling period; or the time between readings, if longer)
+        less ``age`` (s, how old the newest reading is: a reach that a frame of age ``age``
+        shows only ``age`` after its capture has that much less time to show before the monitor
+        looks again): a step toward the tool within ``noise_factor`` times one axis's noise
+        (``noise`` / sqrt(3)) is not told from noise. 0 before the noise is measured; at most
+        ``max_hand_speed``."""
         noise = self.noise
         if noise is None or len(self._readings) < 2:
             return 0.0
         (t0, _), (t1, _) = self._readings[-2], self._readings[-1]
-        return self.noise_factor * noise / math.sqrt(3) / max(t1 - t0, period, self.min_dt)
+        window = max(max(t1 - t0, period) - max(0.0, age), self.min_dt)
+        return min(self.max_hand_speed, self.noise_factor * noise / math.sqrt(3) / window)
 
     def velocity(self, toward: Vec3 | None = None) -> Vec3 | None:
         """The hand's velocity (m/s); ``None`` from a single reading.

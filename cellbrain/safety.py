@@ -44,7 +44,8 @@ class SafetyParams:
     reach could stay hidden at in the sensor's measured noise for longer than a ``lookahead``,
     if that is faster (``HandTracker.hidden_speed``: a noisy sensor slows the arm; a tool over
     that limit alone is not stopped, and such a sensor's readings are also tested along the
-    approach), while a stop
+    approach, as they are while the tool closes on the hand when a reach could hide for the
+    period less the frame's age), while a stop
     is triggered by its measured speed (from ``velocity_window`` s of readings), looked
     ``hand_lookahead`` s further ahead when it is faster than that. The limit never falls
     below ``creep_speed`` (slower than the 0.05 m/s at which a tool counts as at rest) while
@@ -220,10 +221,11 @@ class SeparationMonitor:
         return self.tracker.add(captured, hand)
 
     def _worst_case(
-        self, t: float, hand: object, hand_t: float | None, tool: Vec3
+        self, t: float, hand: object, hand_t: float | None, tool: Vec3, velocity: Vec3
     ) -> tuple[Vec3 | None, float, float | None, str, float]:
         """(where the hand is judged, distance to the tool, its approach speed or None, why unseen,
-        the fastest reach the sensor's noise may hide: ``HandTracker.hidden_speed``, 0 if unseen)."""
+        the fastest reach the sensor's noise may hide: ``HandTracker.hidden_speed``, 0 if unseen);
+        ``velocity`` is the tool's."""
         p, tr = self.params, self.tracker
         captured = t if hand_t is None else hand_t
         why = "no hand in view" if hand is None else self._admit(t, hand, hand_t)
@@ -245,9 +247,14 @@ class SeparationMonitor:
                 return tr.suspect, math.dist(tr.suspect, tool), None, why, 0.0
             return where, d, None, why, 0.0
         # a sensor so noisy that a reach faster than assumed_hand_speed can hide in its noise:
-        # its readings are also tested along the approach (see HandTracker.velocity)
+        # its readings are also tested along the approach (see HandTracker.velocity); so are
+        # they while the tool closes on the hand if such a reach can hide for the period less
+        # the frame's age (a frame shows a reach only that long after its capture)
         hidden = tr.hidden_speed(p.lookahead)
-        v = tr.velocity(toward=tool if hidden > p.assumed_hand_speed else None)
+        aged = tr.hidden_speed(p.lookahead, t - captured)
+        closing = closing_speed(velocity, tool, where) > p.creep_speed
+        along = hidden > p.assumed_hand_speed or (closing and aged > p.assumed_hand_speed)
+        v = tr.velocity(toward=tool if along else None)
         return where, d, (approach_speed(v, where, tool) if v is not None else None), "", hidden
 
     def update(
@@ -275,7 +282,7 @@ class SeparationMonitor:
         else:
             reason = "no tool velocity: the arm does not report how fast its tool moves"
             return self._hold(t, reason, hand, hand_t)
-        where, d, v_h_seen, unseen, hidden = self._worst_case(t, hand, hand_t, tool)
+        where, d, v_h_seen, unseen, hidden = self._worst_case(t, hand, hand_t, tool, velocity)
         seen = not unseen
         # a hand seen but whose speed is not known yet (first reading, after a gap) is slowed
         # for as if it came at max_hand_speed; the stop waits for a measured speed

@@ -572,6 +572,32 @@ def test_a_sensor_whose_noise_can_hide_a_reach_slows_the_arm_for_it(sigma, hz, h
         assert speed == pytest.approx(2.5 * sigma / 0.1, rel=0.35)
 
 
+@pytest.mark.parametrize(
+    ("age", "tool_speed", "seen"),
+    [(0.033, 0.8, True), (0.033, 0.0, False), (0.0, 0.8, False), (0.1, 0.8, True)],
+)
+def test_a_frames_age_leaves_a_reach_less_time_to_show_through_the_noise(age, tool_speed, seen):
+    """Regression: with 1 cm of noise and frames 33 ms old (a 30 Hz camera), the intruder's reach
+    into an approaching tool was seen a frame late (22 violations in 40 episodes, seed 1616): its
+    first frame showed the reach for 67 ms of the 100 ms between frames, 3.5-4 cm, inside the
+    3-D noise test (2.5 x 1.7 cm). A reach that may hide for the period less the frame's age is
+    now tested along the approach (2.5 x 1 cm) while the tool closes on the hand; a tool at rest
+    and fresh frames are judged as before (no stop more for a still hand's noise)."""
+    rng = random.Random(11)
+    monitor = SeparationMonitor()
+    tool = (0.5, 0.0, 0.3)
+    velocity = (tool_speed, 0.0, 0.0)
+    for k in range(30):  # a still hand 0.8 m from the tool, 1 cm of noise per axis
+        t = k / 10
+        monitor.update(t, noisy(rng, 1.3, 0.01), tool, velocity, hand_t=t - age)
+    status = monitor.update(3.0, (1.3 - 0.035, 0.0, 0.3), tool, velocity, hand_t=3.0 - age)
+    assert status.hand_seen and (status.hand_speed > P.assumed_hand_speed) is seen
+    assert monitor.tracker.hidden_speed(P.lookahead) < P.assumed_hand_speed  # 1 cm alone hides no reach
+    assert monitor.tracker.hidden_speed(P.lookahead, age) == pytest.approx(
+        min(P.max_hand_speed, 2.5 * 0.01 / max(0.1 - age, 0.05)), rel=0.35
+    )
+
+
 def test_a_tool_over_the_limit_of_a_hidden_reach_alone_is_slowed_not_stopped():
     """The limit for a reach that noise may hide falls and rises with the noise: the arm's
     limiter lags it, and stopping it over that limit alone would stop every noisy approach."""
