@@ -43,6 +43,7 @@ FAULT_PROFILES = {
     "stale_frames": "latency:0.25",
     "late_frames": "latency:0.1",  # a slow camera pipeline
     "camera_frames": "latency:0.033",  # a 30 Hz camera's frame time
+    "noisy_camera": "noise:0.01,latency:0.033",  # a 30 Hz camera's frame time with 1 cm of noise
     "light_flicker": "flicker:0.1",
     "perception_crash": "crash:perception@8",
     "policy_crash": "crash:policy@8",
