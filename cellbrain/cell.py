@@ -123,7 +123,6 @@ class Cell:
         self.records: deque[TickRecord] = deque(maxlen=history)
         self.keep_records = True
         self.fault: Fault | None = None
-        self._stock_colours: tuple[Workspace, frozenset[str]] | None = None
         self._warned_hovers: set[str] = set()
 
     @classmethod
@@ -267,10 +266,7 @@ class Cell:
         reported none: the rules read a colour not reported as none left). A hover over a colour
         the cell has no slot for is perception's mistake: the built-in rules take no request from
         it (a ``Stock`` fact names the colours they serve); it is logged once a colour."""
-        ws = self.machine.workspace
-        if self._stock_colours is None or self._stock_colours[0] is not ws:
-            self._stock_colours = (ws, frozenset(ws.colours))
-        colours = self._stock_colours[1]
+        colours = self.machine.workspace.colours
         for hover in obs.hovers:
             c = hover.color
             if c not in colours and c != WRONG_BLOCK and c not in obs.stock and c not in self._warned_hovers:

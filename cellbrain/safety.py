@@ -251,9 +251,10 @@ class SeparationMonitor:
         # they while the tool closes on the hand if such a reach can hide for the period less
         # the frame's age (a frame shows a reach only that long after its capture)
         hidden = tr.hidden_speed(p.lookahead)
-        aged = tr.hidden_speed(p.lookahead, t - captured)
-        closing = closing_speed(velocity, tool, where) > p.creep_speed
-        along = hidden > p.assumed_hand_speed or (closing and aged > p.assumed_hand_speed)
+        along = hidden > p.assumed_hand_speed or (
+            tr.hidden_speed(p.lookahead, t - captured) > p.assumed_hand_speed
+            and closing_speed(velocity, tool, where) > p.creep_speed
+        )
         v = tr.velocity(toward=tool if along else None)
         return where, d, (approach_speed(v, where, tool) if v is not None else None), "", hidden
 

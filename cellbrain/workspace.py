@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 
 from .arm import Pose
 from .errors import CellRuntimeError
@@ -30,10 +31,10 @@ class Workspace:
     home: Pose
     approach: float = 0.08  # metres above a grasp or put-down pose
 
-    @property
-    def colours(self) -> tuple[str, ...]:
-        """The colours of the stock slots, each once, in slot order."""
-        return tuple(dict.fromkeys(s.color for s in self.slots))
+    @cached_property
+    def colours(self) -> frozenset[str]:
+        """The colours of the stock slots."""
+        return frozenset(s.color for s in self.slots)
 
     def slot(self, block: str) -> Slot:
         """The stock slot of ``block``."""
