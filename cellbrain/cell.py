@@ -123,7 +123,7 @@ class Cell:
         self.records: deque[TickRecord] = deque(maxlen=history)
         self.keep_records = True
         self.fault: Fault | None = None
-        self._warned_hovers: set[str] = set()
+        self._warned: set[tuple[str, str]] = set()
 
     @classmethod
     def build(
@@ -262,20 +262,27 @@ class Cell:
         return record
 
     def _with_stock_colours(self, obs: Observation) -> Observation:
-        """``obs`` with every colour of the stock slots in its ``stock`` (0 where perception
-        reported none: the rules read a colour not reported as none left). A hover over a colour
-        the cell has no slot for is perception's mistake: the built-in rules take no request from
-        it (a ``Stock`` fact names the colours they serve); it is logged once a colour."""
+        """``obs`` with exactly the stock slots' colours in its ``stock`` (0 where perception
+        reported none: the rules read a colour not reported as none left). Stock of a colour the
+        cell has no slot for, and a hover over one, are perception's mistakes: the cell cannot
+        fetch it, so the rules see neither as stock and the built-in rules take no request from
+        it (a ``Stock`` fact names the colours they serve); each is logged once a colour."""
         colours = self.machine.workspace.colours
+        for c in sorted(obs.stock.keys() - colours):
+            self._warn_once("stock of a colour the cell has no slot for ignored", obs.t, c)
         for hover in obs.hovers:
-            c = hover.color
-            if c not in colours and c != WRONG_BLOCK and c not in obs.stock and c not in self._warned_hovers:
-                self._warned_hovers.add(c)
-                log.warning("hover over a colour not in stock ignored", t=round(obs.t, 3), color=c)
-        if colours.issubset(obs.stock):
+            if hover.color not in colours and hover.color != WRONG_BLOCK:
+                self._warn_once("hover over a colour not in stock ignored", obs.t, hover.color)
+        if obs.stock.keys() == colours:
             return obs
-        stock = dict.fromkeys(sorted(colours - obs.stock.keys()), 0) | obs.stock
+        known = {c: n for c, n in obs.stock.items() if c in colours}
+        stock = dict.fromkeys(sorted(colours - known.keys()), 0) | known
         return obs.model_copy(update={"stock": stock})
+
+    def _warn_once(self, message: str, t: float, color: str) -> None:
+        if (message, color) not in self._warned:
+            self._warned.add((message, color))
+            log.warning(message, t=round(t, 3), color=color)
 
     def _faulted_tick(self, t: float) -> TickRecord:
         """In ``fault``: keep the arm at rest, decide nothing."""

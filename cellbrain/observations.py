@@ -2,13 +2,30 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal, Protocol, runtime_checkable
+from typing import Annotated, Any, Literal, Protocol, runtime_checkable
 
-from pydantic import BaseModel, ConfigDict, Field, NonNegativeInt, ValidationError
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, NonNegativeInt, ValidationError
+from pydantic_core import PydanticCustomError
 
 from .errors import shown
 
 Side = Literal["left", "right"]
+
+
+def _no_truth_value(expected: str) -> BeforeValidator:
+    """Refuse a bool (Python's or numpy's) where ``expected`` is: pydantic would coerce it to 1,
+    and a hand at ``(True, False, True)`` is a perception's bug, not a place."""
+
+    def check(value: Any) -> Any:
+        if isinstance(value, bool) or getattr(getattr(value, "dtype", None), "kind", "") == "b":
+            raise PydanticCustomError("bool_number", f"Input should be {expected}, not a truth value")
+        return value
+
+    return BeforeValidator(check)
+
+
+Number = Annotated[float, _no_truth_value("a number")]
+Count = Annotated[NonNegativeInt, _no_truth_value("a whole number")]
 
 
 class HoverEvent(BaseModel):
@@ -45,7 +62,7 @@ class Observation(BaseModel):
 
     model_config = ConfigDict(frozen=True)
     t: float = 0.0
-    stock: dict[str, NonNegativeInt] = Field(default_factory=dict)
+    stock: dict[str, Count] = Field(default_factory=dict)
     uncertain: tuple[str, ...] = ()
     intent: str | None = None  # the signal block the hand is heading to (``cellbrain.intent``)
     intent_evidence: dict[str, float] = Field(default_factory=dict)  # P(goal | the reach so far)
@@ -54,8 +71,8 @@ class Observation(BaseModel):
     user_side: Side | None = None
     grasped: GraspedObject | None = None
     in_hand: str | None = None
-    hand: tuple[float, float, float] | None = None
-    hand_t: float | None = None
+    hand: tuple[Number, Number, Number] | None = None
+    hand_t: Number | None = None
     extras: dict[str, Any] = Field(default_factory=dict)
 
 

@@ -304,7 +304,7 @@ def check_arm(
 
 def check_perception(source: Any, times: tuple[float, ...] = (0.0, 0.1, 0.2)) -> None:
     """Check a perception source: ``observe(t)`` gives valid ``Observation``s at ``t``."""
-    from .observations import Observation
+    from .observations import Observation, checked
 
     name = type(source).__name__
     if not callable(getattr(source, "observe", None)):
@@ -316,8 +316,10 @@ def check_perception(source: Any, times: tuple[float, ...] = (0.0, 0.1, 0.2)) ->
             raise _fail(name, f"observe() must return cellbrain.Observation, found {type(obs).__name__}")
         if obs.t != t:
             raise _fail(name, f"observe({t}) returned an observation at t={obs.t}; report the time asked")
-        if any(not isinstance(n, int) or n < 0 for n in obs.stock.values()):
-            raise _fail(name, f"stock counts must be whole numbers >= 0, found {obs.stock}")
+        try:  # every field, also of one built with model_copy(update=...), which skips the checks
+            checked(obs)
+        except TypeError as exc:
+            raise _fail(name, str(exc)) from None
         seqs += [h.seq for h in obs.hovers]
     if len(seqs) != len(set(seqs)) or seqs != sorted(seqs):
         raise _fail(name, f"hover seq numbers must increase and never repeat, found {seqs}")

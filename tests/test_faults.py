@@ -110,6 +110,17 @@ def test_an_exception_in_a_rule_stops_the_arm_and_faults_the_cell(flags):
         ),
         # a count below zero left the cell idle, silently, until max_time
         ({"stock": {"red": -1}}, "stock.red: Input should be greater than or equal to 0 (found -1)"),
+        # truth values were coerced: a hand at (True, False, True) was taken as a place, (1, 0, 1)
+        (
+            {"hand": (True, False, 0.3)},
+            "hand.0: Input should be a number, not a truth value (found True); "
+            "hand.1: Input should be a number, not a truth value (found False)",
+        ),
+        ({"hand_t": True}, "hand_t: Input should be a number, not a truth value (found True)"),
+        (
+            {"stock": {"red": True}},
+            "stock.red: Input should be a whole number, not a truth value (found True)",
+        ),
     ],
 )
 def test_an_observation_built_without_checks_is_checked_and_a_wrong_one_stops_the_arm(flags, update, wrong):
@@ -126,6 +137,17 @@ def test_an_observation_built_without_checks_is_checked_and_a_wrong_one_stops_th
         f"fault at t={record.t:.1f} s: perception: TypeError: observe() returned an Observation with "
         f"{wrong} (observations.py:{_line_of_checked()})"
     )
+
+
+def test_a_numpy_truth_value_is_no_number_either(flags):
+    import numpy as np
+
+    cell, _arm, op = _cell(flags)
+    observe = op.observe
+    op.observe = lambda t: observe(t).model_copy(update={"hand": (np.bool_(True), 0.0, 0.3)})  # type: ignore[method-assign]
+    record = cell.tick()
+    assert record.state == "fault" and cell.fault is not None
+    assert "hand.0: Input should be a number, not a truth value (found np.True_)" in cell.fault.message
 
 
 def test_an_observation_with_values_that_convert_is_taken_as_converted(flags):
@@ -311,6 +333,32 @@ def test_a_hover_over_a_colour_the_cell_has_no_stock_of_is_not_a_request(flags, 
     ]
     warned = [r.getMessage() for r in caplog.records if "not in stock" in r.getMessage()]
     assert len(warned) == 1 and "color='purple'" in warned[0]
+
+
+@pytest.mark.parametrize("backend", ["experta", "clips"])
+def test_stock_of_a_colour_the_cell_has_no_slot_for_is_not_stock(flags, backend, caplog):
+    """A plugin perception that also reported stock of "purple" (no slot) made a hover over it a
+    request: the fetch under way was aborted for it, and the purple fetch then failed."""
+    cell, arm, op = _cell(flags)
+    cell.engine = cellbrain.Engine(cell.engine.policy, backend=backend)
+    cell.setup()
+    observe = op.observe
+    op.observe = lambda t: (  # type: ignore[method-assign]
+        lambda obs: obs.model_copy(update={"stock": {"purple": 2} | obs.stock})
+    )(observe(t))
+    op.hovers = ["red"]
+    _run(cell, arm, 400, until=lambda: cell.machine.state == "picking_up")
+    op.hovers = ["purple"]
+    record = cell.tick()
+    assert "purple" not in record.observation.stock
+    assert record.observation.stock.keys() == cell.machine.workspace.colours
+    events = list(record.events) + _run(cell, arm, 600, until=lambda: bool(cell.memory.delivered))
+    happened = [(type(e).__name__, e.color) for e in events if isinstance(e, (Aborted, Delivered, Failed))]
+    assert happened == [("Delivered", "red")]
+    assert [(r.color, r.outcome) for r in cell.memory.history] == [("red", "served")]
+    warned = sorted(r.getMessage() for r in caplog.records if "ignored" in r.getMessage())
+    assert len(warned) == 2 and all("color='purple'" in w for w in warned)
+    assert "stock of a colour the cell has no slot for ignored" in warned[1]
 
 
 def test_a_stock_colour_perception_does_not_report_is_none_left(flags):

@@ -95,11 +95,24 @@ class Late:
         return Observation(t=t + 1)
 
 
+class Truthy:
+    """Builds its observation with ``model_copy``, which skips pydantic's checks."""
+
+    def observe(self, t):
+        return Observation(t=t).model_copy(update={"stock": {"red": True}, "hand": (0.5, "x", 0.3)})
+
+
 @pytest.mark.parametrize(
     ("source", "message"),
     [
         (Repeating(), "Repeating: hover seq numbers must increase and never repeat, found [1, 1, 1]"),
         (Late(), "Late: observe(0.0) returned an observation at t=1.0; report the time asked"),
+        (
+            Truthy(),
+            "Truthy: observe() returned an Observation with stock.red: Input should be a whole number, "
+            "not a truth value (found True); hand.1: Input should be a valid number, unable to parse "
+            "string as a number (found 'x')",
+        ),
     ],
 )
 def test_check_perception_names_the_broken_promise(source, message):
