@@ -226,8 +226,12 @@ def cmd_run(args: argparse.Namespace) -> int:
             "--perception camera with --arm ur needs --source opencv:N|realsense|VIDEO (and --camera FILE)"
         )
     if args.source and not (args.arm == "ur" and args.perception == "camera"):
+        why = "the rehearsal renders its frames" if args.arm == "sim" else "give --perception camera too"
+        raise CellbrainError(f"--source applies to --arm ur --perception camera ({why})")
+    if args.camera and not args.source:
         raise CellbrainError(
-            "--source applies to --arm ur --perception camera (the rehearsal renders its frames)"
+            "--camera describes the --source camera (--arm ur --perception camera --source ...); "
+            "the rehearsal's cameras are the layout's (--layout FILE)"
         )
     if args.watch:
         watched_files(args)  # a missing file is bad input before anything starts

@@ -115,6 +115,16 @@ def test_sigterm_exits_143():
             ["--source", "opencv:0"],
             "cellbrain: error: --source applies to --arm ur --perception camera (the rehearsal renders its frames)",
         ),
+        (
+            ["--arm", "ur", "--host", "h", "--source", "opencv:0"],
+            "cellbrain: error: --source applies to --arm ur --perception camera (give --perception camera too)",
+        ),
+        # a camera file without --source was ignored: the rehearsal ran on the layout's cameras
+        (
+            ["--camera", "top.yaml"],
+            "cellbrain: error: --camera describes the --source camera (--arm ur --perception camera "
+            "--source ...); the rehearsal's cameras are the layout's (--layout FILE)",
+        ),
         (["--rules", "nowhere.yaml", "--watch"], "cellbrain: error: --watch: nowhere.yaml: no such file"),
     ],
 )
