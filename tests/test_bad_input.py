@@ -372,3 +372,69 @@ def test_the_cli_never_prints_a_traceback_for_a_bad_flag_file(tmp_path):
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert proc.stderr.strip() == f"{path}:1:76: nesting deeper than 64 levels"
     assert cellbrain.CellbrainError  # the root error stays public
+
+
+@pytest.mark.parametrize(
+    ("display", "message"),
+    [
+        (
+            None,
+            "cellbrain: error: --gui needs a display and DISPLAY is not set: run without --gui, under "
+            "xvfb-run, or record the episode (--record DIR)",
+        ),
+        (
+            ":4242",
+            "cellbrain: error: --gui cannot open the X display ':4242': run without --gui, under "
+            "xvfb-run, or record the episode (--record DIR)",
+        ),
+    ],
+)
+@pytest.mark.parametrize("command", ["simulate", "run"])
+def test_gui_without_a_display_is_one_line_not_a_silent_exit(capsys, monkeypatch, display, message, command):
+    """pybullet's window without an X display ended the process: exit 1, nothing said."""
+    if not sys.platform.startswith("linux"):
+        pytest.skip("the X display is Linux's")
+    if display is None:
+        monkeypatch.delenv("DISPLAY", raising=False)
+    else:
+        monkeypatch.setenv("DISPLAY", display)
+    assert (
+        main(
+            [
+                command,
+                "--gui",
+                "--physics",
+                "kinematic",
+                "--duration" if command == "run" else "--episodes",
+                "1",
+            ]
+        )
+        == 2
+    )
+    assert capsys.readouterr().err.splitlines() == [message]
+
+
+def test_a_simulated_world_without_a_display_says_why_instead_of_exiting(monkeypatch, flags):
+    from cellbrain.errors import CellRuntimeError
+    from cellbrain.layout import load_layout
+    from cellbrain.sim.world import SimWorld
+
+    if not sys.platform.startswith("linux"):
+        pytest.skip("the X display is Linux's")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    world = SimWorld(load_layout(None), flags, gui=True)
+    with pytest.raises(CellRuntimeError) as err:
+        world.setup()
+    assert str(err.value) == (
+        "--gui needs a display and DISPLAY is not set: run without --gui, under xvfb-run, "
+        "or record the episode (--record DIR)"
+    )
+
+
+@pytest.mark.parametrize("policy", ["reactive", "rules", "oracle"])
+def test_prior_strength_is_refused_where_no_policy_reads_it(capsys, policy):
+    """It was ignored by every policy but learned, expected and bayes."""
+    assert main(["simulate", "--policy", policy, "--prior-strength", "3"]) == 2
+    assert capsys.readouterr().err == (
+        "cellbrain: error: --prior-strength applies to --policy learned, expected or bayes\n"
+    )

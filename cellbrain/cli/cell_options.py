@@ -123,9 +123,9 @@ def add_cell_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--prior-strength",
         type=positive_float,
-        default=10.0,
         metavar="N",
-        help="learned policy: the flag file's weights count as N built flags (default 10)",
+        help="learned, expected and bayes policies: the flag file's weights count as N built flags "
+        "(default 10)",
     )
     p.add_argument(
         "--operator-flags",
@@ -144,8 +144,11 @@ def sim_config(args: argparse.Namespace, plugins: list[Any]) -> Any:
     from ..sim import SimConfig, load_layout, profile
     from ..sim.config import LEARNING_POLICIES, simulation_rules
     from ..sim.render import check_realism
+    from ..sim.world import gui_unavailable
 
     check_realism(args.realism, [args.perception])
+    if args.gui and (why := gui_unavailable()) is not None:
+        raise CellbrainError(why)
     flags = load_flags(args.flags or default_flags_path())
     rules = simulation_rules(flags, flags_file=args.flags, rules_file=args.rules, policy=args.policy)
     if args.flags and not args.rules and args.policy == "rules":
@@ -154,6 +157,8 @@ def sim_config(args: argparse.Namespace, plugins: list[Any]) -> Any:
         flags.flag(args.target)  # unknown flag: one-line error with a suggestion
     if (args.store or args.operator_id) and args.policy not in LEARNING_POLICIES:
         raise CellbrainError("--store and --operator-id apply to --policy learned, expected or bayes")
+    if args.prior_strength is not None and args.policy not in LEARNING_POLICIES:
+        raise CellbrainError("--prior-strength applies to --policy learned, expected or bayes")
     if args.costs and args.policy != "bayes":
         raise CellbrainError("--costs applies to --policy bayes")
     costs = Costs.load(args.costs) if args.costs else None
@@ -176,7 +181,7 @@ def sim_config(args: argparse.Namespace, plugins: list[Any]) -> Any:
         plugins=plugins,
         store=args.store,
         operator_id=args.operator_id or "default",
-        prior_strength=args.prior_strength,
+        prior_strength=10.0 if args.prior_strength is None else args.prior_strength,
         operator_flags=operator_flags,
         physics=args.physics,
         faults=parse_faults(args.faults) if args.faults else None,

@@ -73,6 +73,32 @@ class Block:
     body: int = -1
 
 
+def gui_unavailable() -> str | None:
+    """Why pybullet's window cannot open here, or ``None``. Without an X display pybullet's GUI
+    ends the whole process (exit 1, its message on the C stdout the world diverts), so the
+    display is opened (and closed) first, as pybullet would open it."""
+    if not sys.platform.startswith("linux"):
+        return None
+    fix = "run without --gui, under xvfb-run, or record the episode (--record DIR)"
+    display = os.environ.get("DISPLAY")
+    if not display:
+        return f"--gui needs a display and DISPLAY is not set: {fix}"
+    import ctypes.util
+
+    try:
+        x11 = ctypes.CDLL(ctypes.util.find_library("X11") or "libX11.so.6")
+    except OSError:
+        return f"--gui needs libX11, which is not installed: {fix}"
+    x11.XOpenDisplay.restype = ctypes.c_void_p
+    x11.XOpenDisplay.argtypes = [ctypes.c_char_p]
+    x11.XCloseDisplay.argtypes = [ctypes.c_void_p]
+    handle = x11.XOpenDisplay(display.encode())
+    if not handle:
+        return f"--gui cannot open the X display {display!r}: {fix}"
+    x11.XCloseDisplay(handle)
+    return None
+
+
 class SimWorld:
     """Builds and steps the scene. Construct offline; ``setup()`` connects to pybullet.
 
@@ -113,6 +139,8 @@ class SimWorld:
         return self.t
 
     def setup(self) -> None:
+        if self.gui and (why := gui_unavailable()) is not None:
+            raise CellRuntimeError(why)
         p = self.p = import_pybullet()
         if self.gui:
             self._divert_c_stdout()
