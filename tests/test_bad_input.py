@@ -438,3 +438,22 @@ def test_prior_strength_is_refused_where_no_policy_reads_it(capsys, policy):
     assert capsys.readouterr().err == (
         "cellbrain: error: --prior-strength applies to --policy learned, expected or bayes\n"
     )
+
+
+def test_a_commit_threshold_without_the_stream_is_refused(capsys, tmp_path):
+    """`grasp predict --threshold P` without `--stream` judged frames only: P was ignored."""
+    argv = [
+        "grasp",
+        "predict",
+        "--model",
+        str(tmp_path / "m.pt"),
+        "--data",
+        str(tmp_path),
+        "--threshold",
+        "0.9",
+    ]
+    assert main(argv) == 2
+    assert (
+        capsys.readouterr().err
+        == "cellbrain: error: --threshold is the stream's commit threshold; give --stream too\n"
+    )

@@ -239,6 +239,8 @@ def cmd_grasp_predict(args: argparse.Namespace) -> int:
     from ..grasp.inference import probabilities
     from ..grasp.store import load_model
 
+    if args.threshold is not None and not args.stream:
+        raise CellbrainError("--threshold is the stream's commit threshold; give --stream too")
     model, classes, card = load_model(args.model)
     ds = _grasp_data(args.data, 0, args.layout, classes)
     if args.json or args.stream:
@@ -380,7 +382,7 @@ def add_parser(sub: Any) -> None:
         "--threshold",
         type=bounded_float(0.0, 1.0, "a probability"),
         metavar="P",
-        help="the stream's commit threshold (default: the model card's, else 0.8)",
+        help="with --stream: the commit threshold (default: the model card's, else 0.8)",
     )
     g.set_defaults(func=cmd_grasp_predict)
     g = gsub.add_parser("enroll", help="adapt a model to one operator from a few seconds per object")

@@ -111,6 +111,7 @@ class Grid:
 
     def validate(self) -> None:
         """Load every file and check every name (all problems before anything runs)."""
+        from ..assets import default_flags_path
         from ..flags import load_flags
         from ..plugins import activate, load_plugin
         from ..policies import POLICIES
@@ -141,11 +142,12 @@ class Grid:
         for path in self.flags:
             if path and not Path(path).is_file():
                 raise CellbrainError(f"flag file {path} {why_not_readable(Path(path))}")
-            flags = load_flags(path) if path else None
-            if self.rules and flags is not None:
-                load_rules(self.rules, flags=flags)
         if self.rules and not Path(self.rules).is_file():
             raise CellbrainError(f"rule file {self.rules} {why_not_readable(Path(self.rules))}")
+        for path in self.flags:
+            flags = load_flags(path or default_flags_path())
+            if self.rules:  # against each flag set it runs with (the packaged one too)
+                load_rules(self.rules, flags=flags)
 
 
 def sim_config(run: Run) -> Any:

@@ -209,6 +209,29 @@ def test_sweep_bad_input_is_one_line_and_runs_nothing(tmp_path, extra, message):
         assert not db.exists()  # checked before the store is even created
 
 
+def test_a_rule_file_wrong_for_the_packaged_flags_is_refused_before_any_run(tmp_path):
+    """Without --flags the rule file was never checked: every run failed, into the store."""
+    rules = tmp_path / "rules.yaml"
+    rules.write_text("rules:\n- name: first\n  when: {delivered: []}\n  then: {fetch: purpel}\n")
+    db = tmp_path / "sweep.db"
+    proc = _cellbrain(
+        "sweep",
+        "--physics",
+        "kinematic",
+        "--seeds",
+        "1",
+        "--workers",
+        "0",
+        "--out",
+        str(db),
+        "--rules",
+        str(rules),
+    )
+    assert (proc.returncode, proc.stdout) == (2, "")
+    assert proc.stderr.startswith(f"{rules}:4:") and proc.stderr.count("\n") == 1
+    assert "'purpel'" in proc.stderr and not db.exists()
+
+
 def test_missing_ray_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)
     with pytest.raises(CellbrainError) as err:
