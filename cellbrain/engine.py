@@ -38,7 +38,7 @@ from .memory import TaskMemory
 from .networks import BackendError, ExpertaNetwork, Network, check_backend, clips_network
 from .observations import Observation
 from .orchestration import BUILTIN_RULES
-from .policies.base import Policy, RuleCompiledPolicy, checked, eligible
+from .policies.base import Candidate, Policy, RuleCompiledPolicy, checked, eligible
 from .safety import CLEAR, SafetyStatus
 
 log = get_logger("cellbrain.engine")
@@ -346,6 +346,7 @@ class Engine:
                         delivered=delivered, rejected=rejected, stock=stock, **context
                     )
                     ranked = checked(self.policy.name, answer)
+                    self._warn_unknown_colours(ranked, stock)
                     standby = getattr(self.policy, "standby", None)
                     self._policy_standby = (
                         dict(standby(delivered=delivered, rejected=rejected, stock=stock, **context))
@@ -369,6 +370,20 @@ class Engine:
         else:
             self._policy_standby = {}  # no anticipation now: nowhere to prepare for
         return specs
+
+    def _warn_unknown_colours(self, ranked: list[Candidate], stock: dict[str, int]) -> None:
+        """A candidate colour the stock does not know (a typo, another flag set's colour) can
+        never be fetched: the policy then anticipates nothing, which looks like ``reactive``.
+        Said once a colour, as a warning."""
+        for c in ranked:
+            if stock and c.color not in stock and f"candidate:{c.color}" not in self._warned:
+                self._warned.add(f"candidate:{c.color}")
+                log.warning(
+                    "policy proposed a colour the stock does not have (ignored)",
+                    policy=self.policy.name if self.policy is not None else "",
+                    color=c.color,
+                    stock=", ".join(sorted(stock)),
+                )
 
     def _sync(self, specs: list[FactSpec]) -> bool:
         """Make working memory hold exactly these facts; True if anything changed.

@@ -369,3 +369,31 @@ def test_a_network_just_reset_is_not_reset_again_and_still_starts_empty(flags, b
     engine.setup()  # after a tick, a setup resets the network and declares the engine's facts again
     assert len(resets) == 3
     assert [f["color"] for f in engine.working_memory() if isinstance(f, Hover)] == ["red"]
+
+
+class Typo:
+    """Proposes a colour no stock has ("dark-blue" for "dark_blue"), then a real one."""
+
+    name = "typo"
+    anticipates_first = True
+
+    def __init__(self) -> None:
+        self.calls = 0
+
+    def candidates(self, *, delivered=(), rejected=(), stock=None, **context):
+        self.calls += 1
+        return [cellbrain.Candidate("dark-blue", 0.9), cellbrain.Candidate("red", 0.1 * self.calls)]
+
+
+@pytest.mark.parametrize("backend", ["experta", "clips"])
+def test_a_policy_colour_the_stock_does_not_have_is_ignored_and_said_once(flags, caplog, backend):
+    """The policy looked like reactive (nothing anticipated), and nothing said why."""
+    engine = Engine(Typo(), backend=backend)
+    first = engine.tick(obs(flags), TaskMemory())
+    engine.tick(obs(flags), TaskMemory(delivered=["red"]))  # the situation changed: asked again
+    assert [(type(d).__name__, d["color"]) for d in first] == [("Fetch", "red")]
+    warned = [r.getMessage() for r in caplog.records if "stock does not have" in r.getMessage()]
+    assert warned == [
+        "policy proposed a colour the stock does not have (ignored) color='dark-blue' policy='typo' "
+        "stock='dark_blue, green, light_blue, orange, red, white, yellow'"
+    ]
