@@ -457,3 +457,12 @@ def test_a_commit_threshold_without_the_stream_is_refused(capsys, tmp_path):
         capsys.readouterr().err
         == "cellbrain: error: --threshold is the stream's commit threshold; give --stream too\n"
     )
+
+
+def test_hand_dropouts_of_the_oracle_are_refused_for_the_camera(capsys):
+    """`--noise --perception camera` ran as if --noise were not given."""
+    assert main(["simulate", "--noise", "--perception", "camera"]) == 2
+    assert capsys.readouterr().err == (
+        "cellbrain: error: --noise drops the oracle's hand readings; --perception camera finds the hand "
+        "in the rendered frames: give it --realism lighting,noise,occlusion instead\n"
+    )

@@ -144,11 +144,18 @@ def sim_config(args: argparse.Namespace, plugins: list[Any]) -> Any:
     from ..sim import SimConfig, load_layout, profile
     from ..sim.config import LEARNING_POLICIES, simulation_rules
     from ..sim.render import check_realism
-    from ..sim.world import gui_unavailable
 
     check_realism(args.realism, [args.perception])
-    if args.gui and (why := gui_unavailable()) is not None:
-        raise CellbrainError(why)
+    if args.noise and args.perception == "camera":
+        raise CellbrainError(
+            "--noise drops the oracle's hand readings; --perception camera finds the hand in the "
+            "rendered frames: give it --realism lighting,noise,occlusion instead"
+        )
+    if args.gui:
+        from ..sim.world import gui_unavailable
+
+        if (why := gui_unavailable()) is not None:
+            raise CellbrainError(why)
     flags = load_flags(args.flags or default_flags_path())
     rules = simulation_rules(flags, flags_file=args.flags, rules_file=args.rules, policy=args.policy)
     if args.flags and not args.rules and args.policy == "rules":

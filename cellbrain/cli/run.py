@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -126,11 +127,13 @@ def _live(args: argparse.Namespace, config: Any, budget: float) -> Any:
     import numpy as np
 
     from ..cell import Cell
+    from ..counts import MEMORY_STORE, FlagCounts
     from ..engine import Engine
     from ..live import LiveCell, NoPerception, WallClock
     from ..plugins import activate
     from ..policies import make_policy
     from ..safety import SeparationMonitor
+    from ..sim.config import LEARNING_POLICIES
     from ..ur import URArm
 
     activate(config.plugins)
@@ -153,9 +156,23 @@ def _live(args: argparse.Namespace, config: Any, budget: float) -> Any:
         from ..errors import UnknownNameError
 
         raise UnknownNameError("perception for --arm ur", config.perception, ("none", *factories))
+    options: dict[str, Any] = {"costs": config.costs} if config.costs is not None else {}
+    counts = None
+    if config.policy in LEARNING_POLICIES:  # they read, and add to, the flags built so far
+        counts = FlagCounts(config.store or MEMORY_STORE)
+        counts.setup()  # an unreachable store is bad input before the robot is connected
+        options |= {
+            "store": counts,
+            "operator_id": config.operator_id,
+            "prior_strength": config.prior_strength,
+        }
     arm = URArm(args.host)
-    arm.setup()
-    options = {"costs": config.costs} if config.costs is not None else {}
+    try:
+        arm.setup()
+    except BaseException:
+        if counts is not None:
+            counts.close()
+        raise
     policy = make_policy(config.policy, flags=config.flags, rules=config.rules, **options)
     cell = Cell(
         engine=Engine(policy, extra_rules=config.extra_rules(), backend=config.engine),
@@ -171,8 +188,16 @@ def _live(args: argparse.Namespace, config: Any, budget: float) -> Any:
         policy_options=options,
         budget=budget,
         timeout=args.perception_timeout,
-        on_close=arm.close,
+        on_close=arm.close if counts is None else partial(_close_both, arm, counts),
     )
+
+
+def _close_both(arm: Any, counts: Any) -> None:
+    """Disconnect the robot, then the flag-count store."""
+    try:
+        arm.close()
+    finally:
+        counts.close()
 
 
 def _table(doc: dict[str, Any]) -> str:
@@ -198,6 +223,21 @@ def _announce(name: str) -> None:
     os.write(sys.stderr.fileno(), text.encode())
 
 
+def rehearsal_options(args: argparse.Namespace) -> list[str]:
+    """The options given that only the simulated cell reads (``--arm ur`` would ignore them)."""
+    given = {
+        "--operator": args.operator != "default",
+        "--operator-flags": bool(args.operator_flags),
+        "--target": args.target is not None,
+        "--noise": args.noise,
+        "--faults": bool(args.faults),
+        "--realism": bool(args.realism),
+        "--physics": args.physics != "physics",
+        "--gui": args.gui,
+    }
+    return [option for option, on in given.items() if on]
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     """``cellbrain run`` (see ``add_parser``)."""
     from ..progress import Progress
@@ -209,6 +249,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise CellbrainError("--arm ur needs --host H, the address of the robot's controller")
     if args.arm == "sim" and args.host:
         raise CellbrainError("--host applies to --arm ur")
+    if args.arm == "ur" and (rehearsal := rehearsal_options(args)):
+        raise CellbrainError(
+            f"{', '.join(rehearsal)} {'shapes' if len(rehearsal) == 1 else 'shape'} the simulated cell "
+            "(--arm sim); with --arm ur the robot, the person and the camera are real: drop "
+            f"{'it' if len(rehearsal) == 1 else 'them'}"
+        )
     if args.arm == "sim" and args.rate > PHYSICS_RATE:
         raise CellbrainError(
             f"--rate {args.rate:g}: the rehearsal's physics runs at {PHYSICS_RATE} Hz; "

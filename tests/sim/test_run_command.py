@@ -119,6 +119,28 @@ def test_sigterm_exits_143():
             ["--arm", "ur", "--host", "h", "--source", "opencv:0"],
             "cellbrain: error: --source applies to --arm ur --perception camera (give --perception camera too)",
         ),
+        # the simulated cell's own options were ignored with a real robot
+        (
+            ["--arm", "ur", "--host", "h", "--operator", "hasty"],
+            "cellbrain: error: --operator shapes the simulated cell (--arm sim); with --arm ur the robot, "
+            "the person and the camera are real: drop it",
+        ),
+        (
+            [
+                "--arm",
+                "ur",
+                "--host",
+                "h",
+                "--faults",
+                "noise:0.01",
+                "--physics",
+                "kinematic",
+                "--target",
+                "Peru",
+            ],
+            "cellbrain: error: --target, --faults, --physics shape the simulated cell (--arm sim); with "
+            "--arm ur the robot, the person and the camera are real: drop them",
+        ),
         # a camera file without --source was ignored: the rehearsal ran on the layout's cameras
         (
             ["--camera", "top.yaml"],
