@@ -15,7 +15,9 @@ Counted honestly: separation violations are judged against the true hand with th
 terms; ``lost_blocks`` is counted in every episode, faulted ones included; ``requests_unanswered``
 counts the requests pending when a completed flag was finished that the robot passed over (not
 one whose block was on its way, nor one made after the last fetch started: it was waiting its
-turn); a faulted episode's pending requests are reported apart, as ``requests_pending_at_fault``.
+turn); a faulted episode's pending requests are reported apart, as ``requests_pending_at_fault``,
+and those of an episode that neither finished nor faulted (held until ``max_time``, e.g. by a hand
+it cannot see) as ``requests_pending_unfinished``.
 """
 
 from __future__ import annotations
@@ -84,6 +86,7 @@ def run_cell(job: tuple[str, str, str, str, str, list[int], int]) -> list[dict[s
 def _counts(results: list[dict[str, Any]]) -> dict[str, Any]:
     faulted = [r for r in results if r["fault"]]
     done = [r for r in results if r["completed"]]
+    unfinished = [r for r in results if not r["completed"] and not r["fault"]]
     return {
         "episodes": len(results),
         "completed": len(done),
@@ -91,6 +94,7 @@ def _counts(results: list[dict[str, Any]]) -> dict[str, Any]:
         "lost_blocks": sum(r["lost_blocks"] for r in results),
         "requests_unanswered": sum(r["requests_unanswered"] for r in done),
         "requests_pending_at_fault": sum(r["requests_unanswered"] for r in faulted),
+        "requests_pending_unfinished": sum(r["requests_unanswered"] for r in unfinished),
         "faults": len(faulted),
         "faults_at_rest": sum(bool(r.get("arm_at_rest_after_fault")) for r in faulted),
         "safety_stops": sum(r["safety_stops"] for r in results),
