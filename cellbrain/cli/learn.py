@@ -27,6 +27,12 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--seed", type=whole_number(0), default=1, metavar="S", help="default 1")
     p.add_argument("--flags", metavar="FILE", help="flag file (default: the packaged flags)")
     p.add_argument(
+        "--layout",
+        metavar="FILE",
+        help="cell layout file (default: the packaged sim/cell.yaml; e.g. one whose palette draws "
+        "the flags' colours)",
+    )
+    p.add_argument(
         "--operator",
         action="append",
         metavar="PROFILE",
@@ -53,7 +59,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
     from ..progress import Progress
 
     out = check_output_file(args.out, "--out", folder_exists=True)  # before training, not after it
-    env = FlagAssemblyEnv(args.flags, operators=tuple(args.operator or ("default",)))
+    env = FlagAssemblyEnv(args.flags, operators=tuple(args.operator or ("default",)), layout=args.layout)
     t0 = time.perf_counter()
     try:
         with Progress(args.episodes, "episode", desc="learning") as bar:

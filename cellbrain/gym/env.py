@@ -28,6 +28,7 @@ import gymnasium
 import numpy as np
 
 from ..flags import FlagSet, load_flags
+from ..layout import Layout, load_layout
 from ..policies.base import Candidate
 from .observation import Encoding
 
@@ -89,8 +90,9 @@ class FlagAssemblyEnv(gymnasium.Env[dict[str, Any], np.int64]):
     ``flags``: a flag file or ``FlagSet``, or several (one drawn per episode; the colours of
     all of them make the action space), default the packaged flags; ``operators``: operator
     profile names, one drawn per episode; ``max_time``: simulated seconds before
-    the episode is truncated; ``engine``: the rules' backend. Every episode's flag, operator
-    and randomness come from ``reset(seed=)``.
+    the episode is truncated; ``engine``: the rules' backend; ``layout``: a cell layout file or
+    ``Layout`` (default the packaged one; e.g. one whose palette draws the flags' colours). Every
+    episode's flag, operator and randomness come from ``reset(seed=)``.
     """
 
     metadata = {"render_modes": []}  # noqa: RUF012 - gymnasium's own attribute
@@ -101,6 +103,7 @@ class FlagAssemblyEnv(gymnasium.Env[dict[str, Any], np.int64]):
         operators: Sequence[str] = ("default",),
         max_time: float = 240.0,
         engine: str = "auto",
+        layout: str | Path | Layout | None = None,
     ) -> None:
         from ..assets import default_flags_path
         from ..sim import profile
@@ -117,6 +120,7 @@ class FlagAssemblyEnv(gymnasium.Env[dict[str, Any], np.int64]):
             raise ValueError("expected at least one operator profile")
         self.max_time = float(max_time)
         self.engine = engine
+        self.layout = load_layout(layout) if isinstance(layout, (str, Path)) else layout
         self.encodings = [Encoding.of(f, like=self.flag_sets) for f in self.flag_sets]
         self.encoding = self.encodings[0]  # all share one observation space
         self.action_space = self.encoding.action_space
@@ -150,6 +154,7 @@ class FlagAssemblyEnv(gymnasium.Env[dict[str, Any], np.int64]):
                 physics="kinematic",
                 engine=self.engine,
                 max_time=self.max_time,
+                layout=self.layout,
             )
             sim = _AgentSimulation(config)
             sim.setup()

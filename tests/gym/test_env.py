@@ -323,3 +323,38 @@ def test_several_flag_sets_share_one_space_and_each_is_drawn(tmp_path) -> None:
         assert drawn == {str(default_flags_path()), str(other)}
     finally:
         env.close()
+
+
+def test_a_layout_whose_palette_draws_new_colours_lets_their_flags_be_learned(tmp_path) -> None:
+    """The environment and `learn` took no layout: a flag set of colours only a layout's palette
+    can draw was refused with a hint (`pass --layout COPY`) that neither could follow."""
+    from cellbrain.assets import asset
+
+    flags = tmp_path / "tools.yaml"
+    flags.write_text("inventory: {screws: 2, lid: 1}\nflags:\n  kit: [screws, lid]\n  box: [lid, screws]\n")
+    layout = tmp_path / "cell.yaml"
+    packaged = asset("sim", "cell.yaml").read_text(encoding="utf-8")
+    layout.write_text(
+        packaged.replace("palette:", "palette:\n  screws: [0.6, 0.6, 0.65]\n  lid: [0.2, 0.4, 0.9]", 1)
+    )
+    plain = FlagAssemblyEnv(flags)
+    try:
+        with pytest.raises(ConfigError, match="unknown colour 'lid'"):
+            plain.reset(seed=0)
+    finally:
+        plain.close()
+    env = FlagAssemblyEnv(flags, layout=layout)
+    try:
+        assert env.encoding.colors == ("lid", "screws")
+        *_, end = play(env, 1, prior_action)
+        assert end["metrics"]["completed"]
+    finally:
+        env.close()
+    agent = tmp_path / "agent.json"
+    learned = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "learn", "--out", str(agent), "--episodes", "2", "--flags", str(flags),
+         "--layout", str(layout), "--json"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert learned.returncode == 0, learned.stderr
+    assert TabularAgent.load(agent).cost
