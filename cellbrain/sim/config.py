@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,6 +46,12 @@ def colour_hint(color: str, known: Sequence[str], layout: str) -> str:
             "palette and pass --layout COPY"
         )
     return f"{message}; or give it an RGB in the palette of {layout}"
+
+
+def with_plugin_palettes(layout: Layout, plugins: Sequence[Plugin]) -> Layout:
+    """``layout`` with the colours the plugins name (their parts, tools, ...) in its palette."""
+    extra = {k: v for p in plugins for k, v in p.palette.items()}
+    return dataclasses.replace(layout, palette={**layout.palette, **extra}) if extra else layout
 
 
 def check_colours(flags: FlagSet, layout: Layout) -> None:
@@ -122,4 +129,12 @@ class SimConfig:
         return out
 
 
-__all__ = ["LEARNING_POLICIES", "PERCEPTIONS", "SimConfig", "colour_hint", "section_node", "simulation_rules"]
+__all__ = [
+    "LEARNING_POLICIES",
+    "PERCEPTIONS",
+    "SimConfig",
+    "colour_hint",
+    "section_node",
+    "simulation_rules",
+    "with_plugin_palettes",
+]

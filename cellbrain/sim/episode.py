@@ -31,7 +31,14 @@ from ..safety import SafetyParams, SeparationMonitor, approach_speed, protective
 from ..statemachine import StateMachine
 from ..watchdog import LockedPerception
 from .arm import PybulletArm, step_world
-from .config import LEARNING_POLICIES, PERCEPTIONS, SimConfig, check_colours, section_node
+from .config import (
+    LEARNING_POLICIES,
+    PERCEPTIONS,
+    SimConfig,
+    check_colours,
+    section_node,
+    with_plugin_palettes,
+)
 from .config import simulation_rules as simulation_rules  # its home before sim/config.py
 from .kinematic_arm import KinematicArm
 from .metrics import fluency, intervals_from_samples
@@ -125,11 +132,7 @@ class Simulation:
         """The cell layout: the configuration's, or the packaged one (read when first asked
         for), with the colours the plugins name."""
         if self._layout is None:
-            layout = self.config.layout or load_layout()
-            extra = {k: v for p in self.config.plugins for k, v in p.palette.items()}
-            if extra:  # colours a plugin names (its parts, tools, ...)
-                layout = dataclasses.replace(layout, palette={**layout.palette, **extra})
-            self._layout = layout
+            self._layout = with_plugin_palettes(self.config.layout or load_layout(), self.config.plugins)
         return self._layout
 
     @property

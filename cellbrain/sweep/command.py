@@ -64,6 +64,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         realism=args.realism or "",
         plugins=[_absolute(p) for p in args.plugin or ()],
         faults=args.faults or "",
+        layout=_absolute(args.layout) if args.layout else "",
     )
     grid.validate()
     if args.dry_run:
@@ -172,6 +173,7 @@ def add_parsers(sub: Any, whole_number: Callable[..., Callable[[str], int]]) -> 
         "--physics", choices=PHYSICS_CHOICES, default="physics", help="physics (default) or kinematic"
     )
     s.add_argument("--rules", metavar="R", help="rule file (default: packaged, or generated from --flags)")
+    s.add_argument("--layout", metavar="FILE", help="cell layout file (default: the packaged sim/cell.yaml)")
     s.add_argument("--max-time", type=MAX_TIME, default=240.0, metavar="S")
     s.add_argument("--noise", action="store_true", help="hand detection dropouts")
     s.add_argument("--realism", metavar="OPTS", help="camera perception: lighting,noise,occlusion")

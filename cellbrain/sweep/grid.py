@@ -38,7 +38,8 @@ class Run:
     realism: str = ""
     plugins: tuple[str, ...] = ()
     faults: str = ""  # a --faults spec
-    digests: tuple[str, ...] = field(default=(), compare=False)  # of flags, rules, plugin files
+    digests: tuple[str, ...] = field(default=(), compare=False)  # of flags, rules, plugin files, layout
+    layout: str = ""  # a cell layout file, or "" for the packaged one
 
     def config(self) -> dict[str, Any]:
         """The run's configuration (file contents by digest, and the cellbrain version that runs
@@ -46,6 +47,8 @@ class Run:
         from .. import __version__
 
         doc = asdict(self)
+        if not self.layout:  # the packaged layout: the keys of runs stored before it was an option
+            del doc["layout"]
         doc["plugins"] = list(self.plugins)
         doc["digests"] = list(self.digests)
         doc["cellbrain"] = __version__
@@ -84,10 +87,13 @@ class Grid:
     realism: str = ""
     plugins: Sequence[str] = ()
     faults: str = ""
+    layout: str = ""
 
     def runs(self) -> Iterator[Run]:
         plugins = tuple(self.plugins)
         common = (_digest(self.rules or None), *(_digest(p) if p.endswith(".py") else p for p in plugins))
+        if self.layout:
+            common += (_digest(self.layout),)
         digests = {f: (_digest(f or None), *common) for f in self.flags}
         for policy, operator, flags, perception, seed, episode in product(
             self.policies, self.operators, self.flags, self.perceptions, self.seeds, range(self.episodes)
@@ -107,17 +113,19 @@ class Grid:
                 plugins=plugins,
                 faults=self.faults,
                 digests=digests[flags],
+                layout=self.layout,
             )
 
     def validate(self) -> None:
         """Load every file and check every name (all problems before anything runs)."""
         from ..assets import default_flags_path
         from ..flags import load_flags
+        from ..layout import load_layout
         from ..plugins import activate, load_plugin
         from ..policies import POLICIES
         from ..rules import load_rules
         from ..sim import profile
-        from ..sim.config import PERCEPTIONS
+        from ..sim.config import PERCEPTIONS, check_colours, with_plugin_palettes
         from ..sim.world import PHYSICS_MODES
 
         plugins = activate([load_plugin(p) for p in self.plugins])
@@ -144,8 +152,10 @@ class Grid:
                 raise CellbrainError(f"flag file {path} {why_not_readable(Path(path))}")
         if self.rules and not Path(self.rules).is_file():
             raise CellbrainError(f"rule file {self.rules} {why_not_readable(Path(self.rules))}")
+        layout = with_plugin_palettes(load_layout(self.layout or None), plugins)
         for path in self.flags:
             flags = load_flags(path or default_flags_path())
+            check_colours(flags, layout)  # a colour the cell cannot draw fails every run of it
             if self.rules:  # against each flag set it runs with (the packaged one too)
                 load_rules(self.rules, flags=flags)
 
@@ -160,7 +170,7 @@ def sim_config(run: Run) -> Any:
     from ..faults import parse_faults
     from ..flags import load_flags
     from ..plugins import activate, load_plugin
-    from ..sim import SimConfig, profile
+    from ..sim import SimConfig, load_layout, profile
     from ..sim.config import simulation_rules
 
     plugins = activate([load_plugin(p) for p in run.plugins])
@@ -171,6 +181,7 @@ def sim_config(run: Run) -> Any:
         rules=rules,
         policy=run.policy,
         perception=run.perception,
+        layout=load_layout(run.layout) if run.layout else None,
         operator=profile(run.operator),
         noise=run.noise,
         max_time=run.max_time,

@@ -232,6 +232,45 @@ def test_a_rule_file_wrong_for_the_packaged_flags_is_refused_before_any_run(tmp_
     assert "'purpel'" in proc.stderr and not db.exists()
 
 
+def test_colours_the_cell_cannot_draw_are_refused_before_any_run_and_a_layout_draws_them(tmp_path):
+    """Every run of such a flag set failed into the store (exit 1), and sweep took no --layout."""
+    from cellbrain.assets import asset
+
+    flags = tmp_path / "tools.yaml"
+    flags.write_text("inventory: {screws: 2, lid: 1}\nflags:\n  kit: [screws, lid]\n")
+    db = tmp_path / "sweep.db"
+    args = [
+        "sweep",
+        "--physics",
+        "kinematic",
+        "--seeds",
+        "1",
+        "--workers",
+        "0",
+        "--out",
+        str(db),
+        "--flags",
+        str(flags),
+    ]
+    refused = _cellbrain(*args)
+    assert (refused.returncode, refused.stdout) == (2, "") and not db.exists()
+    assert [line.split(": ")[1] for line in refused.stderr.splitlines()] == [
+        "unknown colour 'screws' (valid",
+        "unknown colour 'lid' (valid",
+    ]
+    assert refused.stderr.startswith(f"{flags}:1:13: ")
+    layout = tmp_path / "cell.yaml"
+    packaged = asset("sim", "cell.yaml").read_text(encoding="utf-8")
+    layout.write_text(
+        packaged.replace("palette:", "palette:\n  screws: [0.6, 0.6, 0.65]\n  lid: [0.2, 0.4, 0.9]", 1)
+    )
+    ran = _cellbrain(*args, "--layout", str(layout), "--json")
+    assert ran.returncode == 0, ran.stderr
+    assert json.loads(ran.stdout) == {"ran": 1, "skipped": 0, "failed": 0, "rows": 1}
+    plain, drawn = (next(iter(Grid(flags=[str(flags)], layout=lay).runs())) for lay in ("", str(layout)))
+    assert plain.key != drawn.key  # another layout is another run, never taken for a stored one
+
+
 def test_missing_ray_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)
     with pytest.raises(CellbrainError) as err:
