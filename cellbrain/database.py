@@ -55,7 +55,11 @@ class Database:
             blocker = blocking_file(Path(str(name)).expanduser())
             if blocker is not None:
                 raise CellbrainError(f"store {self.shown}: {blocker} is a file, not a folder")
-            folder.mkdir(parents=True, exist_ok=True)
+            try:
+                folder.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                why = exc.strerror or exc
+                raise CellbrainError(f"store {self.shown}: cannot create {folder} ({why})") from None
         try:
             kwargs: dict[str, Any] = {"connect_args": {"timeout": 60}} if self.backend == "sqlite" else {}
             self.engine = sa.create_engine(self.parsed, **kwargs)

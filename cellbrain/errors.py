@@ -73,6 +73,10 @@ class ArmError(CellRuntimeError):
     """The arm backend could not do what it was asked (unreachable target, lost block)."""
 
 
+class OutputError(CellbrainError, OSError):
+    """A file could not be written; the file that was there, if any, is as it was."""
+
+
 def suggest(name: str, valid: Iterable[str]) -> str | None:
     """The closest valid name to ``name``, if one is close enough (none for a value that is
     not a string: ``None`` where a name was expected)."""

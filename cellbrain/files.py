@@ -11,7 +11,22 @@ from pathlib import Path
 def write_atomic(path: Path, data: str | bytes) -> None:
     """Write ``data`` (text as UTF-8) to ``path`` via a temporary file renamed over it, so a
     failure leaves the old file intact. A path that is already something other than a regular
-    file (``/dev/null``, ``/dev/stdout``, a FIFO) is written into, never replaced."""
+    file (``/dev/null``, ``/dev/stdout``, a FIFO) is written into, never replaced.
+
+    ``cellbrain.errors.OutputError`` (an ``OSError``; one line: "cannot write PATH: why") when
+    the file cannot be written, e.g. into a folder that cannot be made."""
+    try:
+        _write_atomic(path, data)
+    except OSError as exc:
+        from .errors import OutputError
+
+        if isinstance(exc, OutputError):
+            raise
+        where = f" ({exc.filename})" if exc.filename and str(exc.filename) != str(path) else ""
+        raise OutputError(f"cannot write {path}: {exc.strerror or exc}{where}") from exc
+
+
+def _write_atomic(path: Path, data: str | bytes) -> None:
     raw = data.encode("utf-8") if isinstance(data, str) else data
     if path.exists() and not path.is_file():
         with open(path, "wb") as f:
@@ -65,6 +80,8 @@ def check_output_file(path: str | Path, what: str, *, folder_exists: bool = Fals
     target = p if p.exists() else existing
     if target is not None and not os.access(target, os.W_OK):
         raise CellbrainError(f"{what} {p}: {target} is not writable")
+    if not p.exists() and existing is not None and (why := cannot_create_in(existing)):
+        raise CellbrainError(f"{what} {p}: nothing can be created in {existing} ({why})")
     if folder_exists and not p.parent.is_dir():
         raise CellbrainError(f"cannot write {p}: the folder {p.parent} does not exist; create it first")
     return p
@@ -83,4 +100,16 @@ def check_output_dir(path: str | Path, what: str) -> Path:
     existing = next((a for a in (p, *p.parents) if a.exists()), None)
     if existing is not None and not os.access(existing, os.W_OK | os.X_OK):
         raise CellbrainError(f"{what} {p}: {existing} is not writable")
+    if existing is not None and (why := cannot_create_in(existing)):
+        raise CellbrainError(f"{what} {p}: nothing can be created in {existing} ({why})")
     return p
+
+
+def cannot_create_in(folder: Path) -> str | None:
+    """Why nothing can be created in ``folder``, or ``None``: tried with an empty folder, made and
+    removed at once. ``os.access`` says yes to root everywhere, ``/proc`` and ``/sys`` included."""
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".cellbrain-probe-", dir=folder))
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    return None
