@@ -313,3 +313,23 @@ def test_simulate_without_a_store_learns_in_memory_and_repeats_itself(capsys, tm
     assert first[0] == 0
     assert first == second  # byte-identical: the first run taught the second nothing
     assert not (tmp_path / "data").exists()  # the user's default store was not written
+
+
+def test_a_reader_that_went_away_ends_the_command_without_a_traceback():
+    """`cellbrain ... --json | head -1` printed a BrokenPipeError traceback once head had gone."""
+    import os
+    import subprocess
+    import sys
+
+    read, write = os.pipe()
+    os.close(read)  # the reader is gone before the first byte
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-m", "cellbrain", "schema", "rules"],
+            stdout=write,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+    finally:
+        os.close(write)
+    assert (proc.returncode, proc.stderr) == (1, "")

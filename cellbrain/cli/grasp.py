@@ -285,7 +285,7 @@ def cmd_grasp_enroll(args: argparse.Namespace) -> int:
         "enrolment": {
             "method": METHOD,
             "operator": plan.operator,
-            "session": plan.session,
+            "session": ds.session_name(plan.session),
             "seconds_per_object": plan.seconds,
             "frames": len(plan.enrol),
             "seed": args.seed,
@@ -298,7 +298,7 @@ def cmd_grasp_enroll(args: argparse.Namespace) -> int:
         after = scores(y, probabilities(adapted, ds, plan.test).argmax(axis=1), len(classes))
         sessions = sorted(set(ds.sessions[plan.test].tolist()))
         card["enrolment"]["other_sessions"] = {
-            "sessions": sessions,
+            "sessions": [ds.session_name(n) for n in sessions] if ds.session_names else sessions,
             "frames": len(plan.test),
             "accuracy_before": before["accuracy"],
             "accuracy_after": after["accuracy"],
@@ -311,7 +311,8 @@ def cmd_grasp_enroll(args: argparse.Namespace) -> int:
     elif "accuracy_after" in doc:
         print(
             f"enrolled {plan.operator} from {len(plan.enrol)} frames ({args.seconds:g} s per object, "
-            f"session {plan.session}): accuracy on sessions {', '.join(map(str, doc['sessions']))} "
+            f"session {ds.session_name(plan.session)}): accuracy on sessions "
+            f"{', '.join(map(str, doc['sessions']))} "
             f"{doc['accuracy_before']:.3f} -> {doc['accuracy_after']:.3f}; wrote {args.out}"
         )
     else:
@@ -392,7 +393,9 @@ def add_parser(sub: Any) -> None:
     g.add_argument("--out", required=True, metavar="NEW.pt")
     g.add_argument("--operator", metavar="NAME", help="the operator to enrol (needed if DIR holds several)")
     g.add_argument(
-        "--session", type=whole_number(0), metavar="N", help="session to enrol from (default: the first)"
+        "--session",
+        metavar="S",
+        help="session to enrol from, as its files name it (3, rt1, 2024-04-09; default: the first)",
     )
     g.add_argument(
         "--seconds", type=positive_float, default=10.0, metavar="S", help="seconds per object (default 10)"

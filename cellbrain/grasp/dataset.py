@@ -43,7 +43,9 @@ class GraspDataset:
 
     ``users`` index ``user_names``; ``file_ids`` index ``files`` and ``times`` (s) order the
     frames of one recording, so a recording can be replayed as a stream. ``world`` holds
-    MediaPipe's metric world landmarks (N, 21, 3) when the source had them.
+    MediaPipe's metric world landmarks (N, 21, 3) when the source had them. ``session_names``
+    maps a session number to the token its files were named with (``rt1``, ``2024-04-09``)
+    where that is not the number itself.
     """
 
     x: Array
@@ -57,6 +59,7 @@ class GraspDataset:
     file_ids: NDArray[np.int64] | None = None
     times: NDArray[np.float64] | None = None
     world: Array | None = None
+    session_names: dict[int, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         n = len(self.labels)
@@ -85,7 +88,19 @@ class GraspDataset:
             self.file_ids[mask],
             self.times[mask],
             None if self.world is None else self.world[mask],
+            dict(self.session_names),
         )
+
+    def session_name(self, number: int) -> str:
+        """How session ``number`` was named in the file names (the number itself by default)."""
+        return self.session_names.get(number, str(number))
+
+    def session_number(self, name: str) -> int | None:
+        """The number of the session named ``name`` (``"rt1"``, or ``"3"`` for session 3)."""
+        named = {v: k for k, v in self.session_names.items()}
+        if name in named:
+            return named[name]
+        return int(name) if name.isdigit() and int(name) not in self.session_names else None
 
     def user(self, name: str) -> NDArray[np.bool_]:
         """Mask of the frames of the operator called ``name``."""

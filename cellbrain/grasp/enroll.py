@@ -44,7 +44,7 @@ def first_seconds(ds: GraspDataset, seconds: float) -> NDArray[np.bool_]:
 def choose(
     ds: GraspDataset,
     operator: str | None,
-    session: int | None,
+    session: int | str | None,
     seconds: float,
     *,
     source: str | Path = "<input>",
@@ -66,22 +66,26 @@ def choose(
         )
     own = ds.user(operator)
     sessions = sorted(set(ds.sessions[own].tolist()))
-    session = sessions[0] if session is None else session
-    if session not in sessions:
+    if session is None:
+        number: int | None = sessions[0]
+    else:
+        number = ds.session_number(session) if isinstance(session, str) else session
+    if number is None or number not in sessions:
         raise ConfigError(
-            f"operator {operator} has no session {session}; found {', '.join(map(str, sessions))}",
+            f"operator {operator} has no session {session}; found "
+            f"{', '.join(ds.session_name(s) for s in sessions)}",
             path=source,
         )
-    chosen = own & (ds.sessions == session) & first_seconds(ds, seconds)
+    chosen = own & (ds.sessions == number) & first_seconds(ds, seconds)
     missing = [c for i, c in enumerate(ds.classes) if not np.any(chosen & (ds.labels == i))]
     if missing:
         raise ConfigError(
-            f"session {session} of {operator} has no frames of {', '.join(missing)}; "
+            f"session {ds.session_name(number)} of {operator} has no frames of {', '.join(missing)}; "
             "enrolment needs every object",
             path=source,
         )
     return Enrolment(
-        operator, session, seconds, np.flatnonzero(chosen), np.flatnonzero(own & (ds.sessions != session))
+        operator, number, seconds, np.flatnonzero(chosen), np.flatnonzero(own & (ds.sessions != number))
     )
 
 

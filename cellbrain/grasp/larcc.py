@@ -124,6 +124,7 @@ def load(root: Path, classes: tuple[str, ...], *, raw: bool) -> GraspDataset:
         table[:, 3].astype(np.int64),
         table[:, 4],
         np.stack(worlds) if raw and len(worlds) == len(xs) else None,
+        {n: token for token, n in numbers.items() if token != str(n)},
     )
 
 

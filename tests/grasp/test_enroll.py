@@ -97,6 +97,24 @@ def test_choose_needs_an_operator_and_every_object(two_operators):
     assert len(plan.enrol) < len(np.flatnonzero(ds.user("user2") & (ds.sessions == 1)))
 
 
+def test_a_session_is_chosen_by_the_token_its_files_are_named_with(tmp_path):
+    """Files may be named with any session token (`rt1`, a date), but `--session` took a number
+    only, and the error listed numbers no file was named with."""
+    frames = json.dumps([{"points": [[0.1 * i, 0.2 + 0.01 * k, 0.0] for i in range(21)]} for k in range(40)])
+    for obj in CLASSES:
+        for token in ("2024-04-09", "rt1"):
+            (tmp_path / f"{obj}_ana_{token}.json").write_text(frames)
+    ds = load_dataset(tmp_path, layout="larcc")
+    assert ds.session_names == {1: "2024-04-09", 2: "rt1"}
+    plan = choose(ds, None, "rt1", 1.0)
+    assert plan.session == 2 and set(ds.sessions[plan.enrol]) == {2} and set(ds.sessions[plan.test]) == {1}
+    assert choose(ds, None, "2024-04-09", 1.0).session == choose(ds, None, None, 1.0).session == 1
+    with pytest.raises(ConfigError) as info:
+        choose(ds, None, "rt2", 1.0, source=tmp_path)
+    assert str(info.value) == f"{tmp_path}:1:1: operator ana has no session rt2; found 2024-04-09, rt1"
+    assert ds.subset(ds.sessions == 2).session_names == ds.session_names
+
+
 def test_enrolment_learns_the_operators_way_and_leaves_the_base_alone(two_operators):
     _, ds = two_operators
     # a base model that learnt user1 with bottle and cube swapped: wrong for them on user2
