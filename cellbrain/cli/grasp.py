@@ -60,12 +60,13 @@ def cmd_grasp_synth(args: argparse.Namespace) -> int:
 
 def cmd_grasp_evaluate(args: argparse.Namespace) -> int:
     _need_torch()
-    from ..grasp.evaluate import evaluate, plot, splits, table
+    from ..grasp.evaluate import check_protocol, evaluate, plot, splits, table
     from ..progress import Progress
 
     if args.plot:
         check_output_dir(args.plot, "--plot")  # before the models are trained, not after
     ds = _grasp_data(args.data, args.seed, args.layout)
+    check_protocol(ds, args.protocol, args.data)
     curves: dict[str, list[tuple[float, float]]] = {}
     total = args.runs * sum(1 for _ in splits(ds, args.protocol, 0))
     with Progress(total, "model", enabled=not args.json) as bar:

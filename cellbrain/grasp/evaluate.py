@@ -17,6 +17,27 @@ PROTOCOLS = ("full", "session", "user", "louo")
 Split = tuple[str, NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]
 
 
+def check_protocol(ds: GraspDataset, protocol: str, source: str | Path = "<input>") -> None:
+    """``ConfigError`` (placed at ``source``) if ``ds`` cannot be split by ``protocol``: holding a
+    session or an operator out needs two of them."""
+    from ..errors import ConfigError
+
+    if protocol == "session" and len(sessions := np.unique(ds.sessions)) < 2:
+        held = ", ".join(ds.session_name(int(s)) for s in sessions)
+        raise ConfigError(
+            "--protocol session holds one session out and needs two or more; "
+            f"the data has only session {held}",
+            path=source,
+        )
+    if protocol == "louo" and len(users := np.unique(ds.users)) < 2:
+        held = ", ".join(ds.user_names[int(u)] for u in users)
+        raise ConfigError(
+            "--protocol louo holds each operator out in turn and needs two or more; "
+            f"the data has only operator {held}",
+            path=source,
+        )
+
+
 def splits(ds: GraspDataset, protocol: str, run: int) -> Iterator[Split]:
     """(name, train, val, test) index sets for one run of a protocol.
 

@@ -186,3 +186,28 @@ def test_the_calibration_twin_trains_as_long_as_the_model(tmp_path, monkeypatch,
     assert calls == [(2, 1), (2, 1)]  # the model, then its calibration twin
     card = json.loads(out.with_suffix(".json").read_text())
     assert card["calibration"]["temperature"] > 0
+
+
+@pytest.mark.parametrize(
+    ("protocol", "message"),
+    [
+        (
+            "louo",
+            "--protocol louo holds each operator out in turn and needs two or more; the data has only operator user1",
+        ),
+        (
+            "session",
+            "--protocol session holds one session out and needs two or more; the data has only session 1",
+        ),
+    ],
+)
+def test_a_protocol_the_data_cannot_be_split_by_is_one_line(tmp_path, protocol, message):
+    """One operator's one session: `grasp evaluate --protocol louo|session` trained on nothing and
+    ended in a torch RuntimeError (cannot reshape a tensor of 0 elements)."""
+    write_dataset(tmp_path, generate(users=1, sessions=1, frames=20, seed=2))
+    done = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "grasp", "evaluate", "--arch", "mlp", "--protocol", protocol,
+         "--data", str(tmp_path), "--max-epochs", "1"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert (done.returncode, done.stdout, done.stderr) == (2, "", f"{tmp_path}:1:1: {message}\n")
