@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Any, Literal, Protocol, runtime_checkable
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, NonNegativeInt, ValidationError
@@ -12,13 +13,21 @@ from .errors import shown
 Side = Literal["left", "right"]
 
 
-def _no_truth_value(expected: str) -> BeforeValidator:
+def _no_truth_value(expected: str, *, finite: bool = False) -> BeforeValidator:
     """Refuse a bool (Python's or numpy's) where ``expected`` is: pydantic would coerce it to 1,
-    and a hand at ``(True, False, True)`` is a perception's bug, not a place."""
+    and a hand at ``(True, False, True)`` is a perception's bug, not a place. ``finite``: refuse
+    NaN and infinities too (before any bound is compared with them)."""
 
     def check(value: Any) -> Any:
         if isinstance(value, bool) or getattr(getattr(value, "dtype", None), "kind", "") == "b":
             raise PydanticCustomError("bool_number", f"Input should be {expected}, not a truth value")
+        if finite:
+            try:
+                number = float(value)
+            except (TypeError, ValueError, OverflowError):
+                return value  # pydantic says what it is instead
+            if not math.isfinite(number):
+                raise PydanticCustomError("finite_number", "Input should be a finite number")
         return value
 
     return BeforeValidator(check)
@@ -26,6 +35,7 @@ def _no_truth_value(expected: str) -> BeforeValidator:
 
 Number = Annotated[float, _no_truth_value("a number")]
 Count = Annotated[NonNegativeInt, _no_truth_value("a whole number")]
+Probability = Annotated[float, _no_truth_value("a probability", finite=True), Field(ge=0.0, le=1.0)]
 
 
 class HoverEvent(BaseModel):
@@ -45,7 +55,7 @@ class GraspedObject(BaseModel):
 
     model_config = ConfigDict(frozen=True)
     object: str
-    confidence: float = Field(ge=0.0, le=1.0)
+    confidence: Probability
     unsure: bool = False
 
 
@@ -65,8 +75,8 @@ class Observation(BaseModel):
     stock: dict[str, Count] = Field(default_factory=dict)
     uncertain: tuple[str, ...] = ()
     intent: str | None = None  # the signal block the hand is heading to (``cellbrain.intent``)
-    intent_evidence: dict[str, float] = Field(default_factory=dict)  # P(goal | the reach so far)
-    intent_progress: float | None = None  # fraction of the reach done toward the likeliest goal
+    intent_evidence: dict[str, Probability] = Field(default_factory=dict)  # P(goal | the reach so far)
+    intent_progress: Probability | None = None  # fraction of the reach done toward the likeliest goal
     hovers: tuple[HoverEvent, ...] = ()
     user_side: Side | None = None
     grasped: GraspedObject | None = None

@@ -121,6 +121,12 @@ def test_an_exception_in_a_rule_stops_the_arm_and_faults_the_cell(flags):
             {"stock": {"red": True}},
             "stock.red: Input should be a whole number, not a truth value (found True)",
         ),
+        # a reach's evidence of NaN went on to the policy (a NaN score) instead of faulting perception
+        (
+            {"intent_evidence": {"red": math.nan}},
+            "intent_evidence.red: Input should be a finite number (found nan)",
+        ),
+        ({"intent_progress": 1.5}, "intent_progress: Input should be less than or equal to 1 (found 1.5)"),
     ],
 )
 def test_an_observation_built_without_checks_is_checked_and_a_wrong_one_stops_the_arm(flags, update, wrong):
