@@ -210,6 +210,11 @@ def _table(doc: dict[str, Any]) -> str:
         f"period jitter (ms): median {jitter['median']}, p99 {jitter['p99']}",
         f"flags completed {doc['flags_completed']}, protective stops {doc['stops']}, faults {doc['faults']}",
         f"reloads applied {doc['reloads']['applied']}, rejected {doc['reloads']['rejected']}",
+        *(
+            [f"separation violations {doc['separation_violations']} (the simulated operator's true hand)"]
+            if "separation_violations" in doc
+            else []
+        ),
         f"ended by: {doc['exit_reason']}" + (f" ({doc['fault']})" if doc.get("fault") else ""),
     ]
     return "\n".join(lines)

@@ -52,6 +52,8 @@ class Rehearsal:
         self._index = 0
         self._past_stops = 0
         self._past_stale = 0
+        self._past_violations = 0  # judged against the true hand, as simulate judges them
+        self._past_margin: float | None = None
         self._failure: str | None = None
         self._carry = 0.0  # physics steps owed to the wall clock (see _steps)
         self._decisions: deque[dict[str, Any]] = deque(maxlen=DECISIONS_KEPT)  # of finished flags
@@ -95,6 +97,8 @@ class Rehearsal:
             self.flags_completed += 1
             self._past_stops += self._stops(ep)
             self._past_stale += self.watchdog.stale_ticks if self.watchdog else 0
+            self._past_violations += ep.separation_violations
+            self._past_margin = _least(self._past_margin, ep.min_separation_margin)
             self._decisions.extend({**d, "flag": ep.flag.name} for d in ep.decisions)
             self._index += 1
             self._start()
@@ -135,15 +139,22 @@ class Rehearsal:
         return ep.fault if ep is not None and ep.fault is not None else self._failure
 
     def report(self) -> dict[str, Any]:
-        """The perception watchdog's counts, how long the flag under way has run, and the last
-        ``DECISIONS_KEPT`` decisions (each with its flag; times are from that flag's start)."""
+        """The perception watchdog's counts, the separation judged against the simulated
+        operator's true hand (violation ticks and the least margin, m, as `simulate` reports
+        them), how long the flag under way has run, and the last ``DECISIONS_KEPT`` decisions
+        (each with its flag; times are from that flag's start)."""
         ep = self.episode
         stale = self._past_stale + (self.watchdog.stale_ticks if self.watchdog else 0)
         decisions = deque(self._decisions, maxlen=DECISIONS_KEPT)
+        violations, margin = self._past_violations, self._past_margin
         if ep is not None:
             decisions.extend({**d, "flag": ep.flag.name} for d in ep.decisions)
+            violations += ep.separation_violations
+            margin = _least(margin, ep.min_separation_margin)
         return {
             "perception_stale_ticks": stale,
+            "separation_violations": violations,
+            "min_separation_margin_m": round(margin, 3) if margin is not None else None,
             "flag_under_way_s": round(self.sim.world.t, 3),
             "decisions": list(decisions),
         }
@@ -153,6 +164,11 @@ class Rehearsal:
     def swap(self, new: Definition) -> None:
         """Take new flags, rules and plugins (``cellbrain.reload.ReloadTarget``)."""
         self.sim.swap(new, self.episode)
+
+
+def _least(a: float | None, b: float | None) -> float | None:
+    """The smaller of two margins, either of which may not be known yet."""
+    return b if a is None else a if b is None else min(a, b)
 
 
 __all__ = ["Rehearsal"]

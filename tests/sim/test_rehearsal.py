@@ -172,3 +172,33 @@ def test_the_world_keeps_the_walls_pace_at_a_rate_that_does_not_divide_the_physi
     for _ in range(50):
         r.tick(0.01)  # 100 Hz: 2.4 physics steps a tick
     assert r.sim.world.t - t0 == pytest.approx(0.5, abs=1 / 240)
+
+
+class FarHand:
+    """A perception that reports the hand 2 m away whatever it does: the monitor is misled."""
+
+    def __init__(self, world, operator, oracle, rng):
+        self.oracle = oracle
+
+    def observe(self, t):
+        return self.oracle.observe(t).model_copy(update={"hand": (2.0, 0.0, 0.3), "hand_t": t})
+
+
+def test_the_rehearsal_reports_the_separation_judged_against_the_true_hand(rehearsal):
+    """`run --arm sim` said nothing of the separation that simulate judges: a rehearsal with a
+    perception that misplaces the hand looked as clean as one that sees it."""
+    from cellbrain.plugins import Plugin
+    from cellbrain.sim import profile
+
+    honest = rehearsal(operator=profile("intruder"))
+    misled = rehearsal(
+        operator=profile("intruder"),
+        perception="far",
+        plugins=[Plugin("far", "<test>", perception={"far": FarHand})],
+    )
+    for _ in range(300):
+        honest.tick(0.1)
+        misled.tick(0.1)
+    clean, judged = honest.report(), misled.report()
+    assert clean["separation_violations"] == 0 and clean["min_separation_margin_m"] > 0
+    assert judged["separation_violations"] > 0 and judged["min_separation_margin_m"] < 0
