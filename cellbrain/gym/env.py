@@ -119,6 +119,8 @@ class FlagAssemblyEnv(gymnasium.Env[dict[str, Any], np.int64]):
         if not self.profiles:
             raise ValueError("expected at least one operator profile")
         self.max_time = float(max_time)
+        if not self.max_time > 0 or self.max_time == float("inf"):
+            raise ValueError(f"max_time must be a number of seconds above 0, found {max_time!r}")
         self.engine = engine
         self.layout = load_layout(layout) if isinstance(layout, (str, Path)) else layout
         self.encodings = [Encoding.of(f, like=self.flag_sets) for f in self.flag_sets]

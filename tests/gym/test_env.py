@@ -358,3 +358,11 @@ def test_a_layout_whose_palette_draws_new_colours_lets_their_flags_be_learned(tm
     )  # fmt: skip
     assert learned.returncode == 0, learned.stderr
     assert TabularAgent.load(agent).cost
+
+
+@pytest.mark.parametrize("max_time", [0, -1.0, float("nan"), float("inf")])
+def test_a_max_time_that_is_no_duration_is_refused_when_built(max_time) -> None:
+    """It was taken, and the first reset said "the episode ended before its first decision point"."""
+    with pytest.raises(ValueError) as err:
+        FlagAssemblyEnv(max_time=max_time)
+    assert str(err.value) == f"max_time must be a number of seconds above 0, found {max_time!r}"
