@@ -157,6 +157,8 @@ def _live(args: argparse.Namespace, config: Any, budget: float) -> Any:
 
         raise UnknownNameError("perception for --arm ur", config.perception, ("none", *factories))
     options: dict[str, Any] = {"costs": config.costs} if config.costs is not None else {}
+    if config.policy == "oracle":
+        options["target"] = args.target  # told, as a lab tells its operator which flag to build
     counts = None
     if config.policy in LEARNING_POLICIES:  # they read, and add to, the flags built so far
         counts = FlagCounts(config.store or MEMORY_STORE)
@@ -233,7 +235,7 @@ def rehearsal_options(args: argparse.Namespace) -> list[str]:
     given = {
         "--operator": args.operator != "default",
         "--operator-flags": bool(args.operator_flags),
-        "--target": args.target is not None,
+        "--target": args.target is not None and args.policy != "oracle",  # the oracle's flag
         "--noise": args.noise,
         "--faults": bool(args.faults),
         "--realism": bool(args.realism),
@@ -254,6 +256,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise CellbrainError("--arm ur needs --host H, the address of the robot's controller")
     if args.arm == "sim" and args.host:
         raise CellbrainError("--host applies to --arm ur")
+    if args.arm == "ur" and args.policy == "oracle" and args.target is None:
+        raise CellbrainError(
+            "--policy oracle knows the flag being built: with --arm ur name it with --target FLAG "
+            "(the flag the operator builds), or choose another policy"
+        )
     if args.arm == "ur" and (rehearsal := rehearsal_options(args)):
         raise CellbrainError(
             f"{', '.join(rehearsal)} {'shapes' if len(rehearsal) == 1 else 'shape'} the simulated cell "

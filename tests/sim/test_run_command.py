@@ -119,6 +119,11 @@ def test_sigterm_exits_143():
             ["--arm", "ur", "--host", "h", "--source", "opencv:0"],
             "cellbrain: error: --source applies to --arm ur --perception camera (give --perception camera too)",
         ),
+        (
+            ["--arm", "ur", "--host", "h", "--policy", "oracle"],
+            "cellbrain: error: --policy oracle knows the flag being built: with --arm ur name it with "
+            "--target FLAG (the flag the operator builds), or choose another policy",
+        ),
         # the simulated cell's own options were ignored with a real robot
         (
             ["--arm", "ur", "--host", "h", "--operator", "hasty"],

@@ -361,9 +361,8 @@ def test_a_frozen_stream_is_a_controller_that_stopped_answering(wired):
             ur.status()
 
 
-def test_run_arm_ur_through_the_real_clients_ends_its_duration_and_stops_the_arm(flags):
-    """`cellbrain run --arm ur` end to end: a robot at rest behind the controller stand-in."""
-    import json
+def run_against_a_robot_at_rest(*extra: str, duration: str = "2") -> tuple[subprocess.CompletedProcess, list]:
+    """`cellbrain run --arm ur ... --json` against the controller stand-in, its robot at rest."""
     import threading
 
     from cellbrain.sim.ur_server import RobotState, URServer
@@ -383,7 +382,7 @@ def test_run_arm_ur_through_the_real_clients_ends_its_duration_and_stops_the_arm
                 server.publish(state)
 
         threading.Thread(target=robot_at_rest, daemon=True).start()
-        argv = ["run", "--arm", "ur", "--host", WIRE_HOST, "--duration", "2", "--json"]
+        argv = ["run", "--arm", "ur", "--host", WIRE_HOST, "--duration", duration, "--json", *extra]
         proc = subprocess.run(
             [sys.executable, "-m", "cellbrain", *argv],
             capture_output=True,
@@ -391,11 +390,55 @@ def test_run_arm_ur_through_the_real_clients_ends_its_duration_and_stops_the_arm
             timeout=120,
         )
         done.set()
+    return proc, commands
+
+
+def test_run_arm_ur_through_the_real_clients_ends_its_duration_and_stops_the_arm(flags):
+    """`cellbrain run --arm ur` end to end: a robot at rest behind the controller stand-in."""
+    import json
+
+    proc, commands = run_against_a_robot_at_rest()
     assert proc.returncode == 0, proc.stderr
     doc = json.loads(proc.stdout)
     assert (doc["ticks"], doc["faults"], doc["exit_reason"]) == (20, 0, "duration")
     assert doc["arm_at_rest"] is True
     assert ("stop", 8.0, 1) in commands  # the final controlled stop went through stopJ
+
+
+SEEING = """
+import cellbrain
+
+class Table:
+    \"\"\"Full stock, the operator on the right, the hand far off: what a camera would report.\"\"\"
+
+    def __init__(self, world, operator, oracle, rng):
+        self.flags = cellbrain.load_flags(cellbrain.assets.default_flags_path())
+
+    def observe(self, t):
+        return cellbrain.Observation(
+            t=t, stock=dict(self.flags.inventory), user_side="right", hand=(3.0, 0.0, 0.5), hand_t=t
+        )
+
+perception = {"table": Table}
+"""
+
+
+def test_the_oracle_anticipates_the_flag_a_real_cell_names_with_target(tmp_path):
+    """With --arm ur the oracle was given no flag and anticipated nothing, silently; --target
+    names the flag the operator builds (a lab's scripted experiment)."""
+    import json
+
+    plugin = tmp_path / "table.py"
+    plugin.write_text(SEEING)
+    args = ("--policy", "oracle", "--target", "Mali", "--plugin", str(plugin), "--perception", "table")
+    proc, _ = run_against_a_robot_at_rest(*args, duration="1")
+    assert proc.returncode == 0, proc.stderr
+    decisions = json.loads(proc.stdout)["decisions"]
+    assert (decisions[0]["kind"], decisions[0]["color"], decisions[0]["why"]) == (
+        "fetch",
+        "green",
+        "anticipated by oracle",
+    )
 
 
 def test_without_ur_rtde_the_ur_arm_says_how_to_install_it(monkeypatch):
