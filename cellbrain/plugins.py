@@ -227,8 +227,9 @@ def activate(plugins: Iterable[Plugin]) -> list[Plugin]:
                 raise PluginError(f"{plugin.source}: {exc}") from None
         for name, factory in plugin.policies.items():
             if name in POLICIES and POLICY_SOURCES.get(name) == plugin.source:
-                continue
-            if name in POLICIES:
+                # the same file again: its latest version wins (a hot reload), as for conditions
+                POLICIES.unregister(name)
+            elif name in POLICIES:
                 raise PluginError(
                     f"{plugin.source}: policy {name!r} is already registered (by {POLICY_SOURCES.get(name)})"
                 )

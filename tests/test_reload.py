@@ -202,3 +202,45 @@ def test_a_live_cell_refuses_another_inventory_as_the_rehearsal_does(flags, writ
     with pytest.raises(CellRuntimeError, match=r"flags.yaml: the inventory changed \(.*red 2.*-> .*red 3"):
         live.swap(Definition(changed, load_rules(path, flags=changed)))
     assert cell.engine.policy is policy and live.flags is flags
+
+
+PLUGIN_POLICY = """
+import cellbrain
+
+class Fixed:
+    name = "fixed"
+    anticipates_first = True
+
+    def candidates(self, *, delivered=(), rejected=(), stock=None, **context):
+        return [cellbrain.Candidate("{color}", 1.0)]
+
+def fixed(flags=None, rules=None, **context):
+    "always the same colour"
+    return Fixed()
+
+policies = {{"fixed": fixed}}
+"""
+
+
+def test_a_reloaded_plugin_policy_is_the_new_one_while_another_activation_holds_the_old(flags, write):
+    """`simulate --watch` said "reload applied" for an edited plugin policy and went on with the
+    old one: the simulation held an activation of the file too, so the new version's policy was
+    taken for one already registered."""
+    from cellbrain.plugins import activate
+
+    rules_path = write("rules.yaml", AFTER_RED_GREEN)
+    plugin = write("fixed.py", PLUGIN_POLICY.format(color="white"))
+    first = load_plugin(str(plugin))
+    activate([first])  # the command's activation
+    activate([first])  # and the simulation's
+    cell, _, _ = rules_cell(flags, rules_path)
+    reload = reloader(cell, flags, rules_path, plugins=(str(plugin),))
+    reload.current = Definition(flags, load_rules(rules_path, flags=flags), (first,))
+    plugin.write_text(PLUGIN_POLICY.format(color="green"), encoding="utf-8")
+    assert reload.apply([str(plugin)]) is True
+    (answer,) = cellbrain.make_policy("fixed", flags=flags).candidates()
+    assert answer.color == "green"
+    plugin.write_text("import nothing_here_at_all\n", encoding="utf-8")
+    assert reload.apply([str(plugin)]) is False  # rejected: the version it runs stays registered
+    (answer,) = cellbrain.make_policy("fixed", flags=flags).candidates()
+    assert answer.color == "green"
