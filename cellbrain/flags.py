@@ -127,10 +127,20 @@ def _flags(
     if not isinstance(node.value, dict) or not node.value:
         problems.add(node, f"expected 'flags' as a mapping name -> stripes, found {node.type_name()}")
         return flags
+    seen: dict[tuple[str, ...], str] = {}  # stripes -> the first flag that has them
     for name, spec in node.value.items():
         flag = _flag(name, spec, inventory, names, problems)
-        if flag is not None:
-            flags[name] = flag
+        if flag is None:
+            continue
+        twin = seen.setdefault(flag.stripes, name)
+        if twin != name:  # the cell tells flags apart by their stripes only
+            problems.add(
+                spec,
+                f"flag {name!r} has the same stripes as {twin!r} ({', '.join(flag.stripes)}); the cell "
+                "cannot tell them apart: keep one (with the weights added)",
+            )
+            continue
+        flags[name] = flag
     return flags
 
 

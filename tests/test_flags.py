@@ -195,7 +195,8 @@ def flag_sets(draw: st.DrawFn) -> FlagSet:
             usable[0]
         ]
         weight = draw(st.sampled_from([1.0, 0.5, 2.0, 3.25]))
-        flags[name] = Flag(name, tuple(stripes), weight)
+        if all(f.stripes != tuple(stripes) for f in flags.values()):  # flags differ by their stripes
+            flags[name] = Flag(name, tuple(stripes), weight)
     return FlagSet(inventory, flags)
 
 
@@ -227,3 +228,17 @@ def test_arbitrary_structures_raise_only_config_error(value):
 
     with contextlib.suppress(cellbrain.ConfigError):
         parse_flags(yaml.safe_dump({"inventory": value, "flags": value}), "x.yaml")
+
+
+def test_two_flags_with_the_same_stripes_are_refused(write):
+    """The cell tells flags apart by their stripes only: the learned policy never counted
+    either, and a live cell named every such flag after the first."""
+    path = write(
+        "twins.yaml", "inventory: {red: 2, white: 1}\nflags:\n  A: [red, white]\n  B: [red, white]\n"
+    )
+    with pytest.raises(cellbrain.ConfigError) as err:
+        cellbrain.load_flags(path)
+    assert str(err.value) == (
+        f"{path}:4:6: flag 'B' has the same stripes as 'A' (red, white); the cell cannot tell them "
+        "apart: keep one (with the weights added)"
+    )
