@@ -220,6 +220,7 @@ def activate(plugins: Iterable[Plugin]) -> list[Plugin]:
     plugins = list(plugins)
     for plugin in plugins:
         _ACTIVE[plugin.source] += 1
+        _forget_stale(plugin)
         for cond in plugin.conditions:
             try:
                 CONDITIONS.register(cond, plugin.source)
@@ -237,6 +238,20 @@ def activate(plugins: Iterable[Plugin]) -> list[Plugin]:
             POLICY_SOURCES[name] = plugin.source
             POLICY_HELP[name] = (factory.__doc__ or "").strip().splitlines()[0] if factory.__doc__ else ""
     return plugins
+
+
+def _forget_stale(plugin: Plugin) -> None:
+    """Forget what an earlier version of ``plugin``'s file registered and this one no longer
+    defines (a hot reload that dropped a policy or condition must not keep the old one)."""
+    from .policies import POLICIES, POLICY_HELP, POLICY_SOURCES
+
+    for name in [n for n, src in POLICY_SOURCES.items() if src == plugin.source and n not in plugin.policies]:
+        POLICIES.unregister(name)
+        POLICY_SOURCES.pop(name, None)
+        POLICY_HELP.pop(name, None)
+    kept = {c.name for c in plugin.conditions}
+    for name in [n for n, src in CONDITIONS.sources.items() if src == plugin.source and n not in kept]:
+        CONDITIONS.unregister(name)
 
 
 def deactivate(plugins: Iterable[Plugin]) -> None:

@@ -244,3 +244,36 @@ def test_a_reloaded_plugin_policy_is_the_new_one_while_another_activation_holds_
     assert reload.apply([str(plugin)]) is False  # rejected: the version it runs stays registered
     (answer,) = cellbrain.make_policy("fixed", flags=flags).candidates()
     assert answer.color == "green"
+
+
+def test_a_reload_that_drops_the_policy_in_use_is_rejected_and_the_old_one_kept(flags, write):
+    """The old version's registration outlived the new version that no longer defines it, so a
+    reload without the cell's policy was applied (and ran the policy the file no longer has)."""
+    from cellbrain.plugins import activate
+    from cellbrain.policies import POLICIES
+
+    rules_path = write("rules.yaml", AFTER_RED_GREEN)
+    plugin = write("fixed.py", PLUGIN_POLICY.format(color="white"))
+    first = load_plugin(str(plugin))
+    activate([first])
+    activate([first])
+    cell, _, _ = rules_cell(flags, rules_path)
+
+    class FixedTarget(CellTarget):
+        def swap(self, new: Definition) -> None:
+            def build() -> object:
+                return cellbrain.make_policy("fixed", flags=new.flags)
+
+            swap_into(self.cell, new, old_flags=new.flags, policy_name="fixed", build_policy=build)
+
+    reload = HotReload(
+        FixedTarget(cell),
+        current=Definition(flags, load_rules(rules_path, flags=flags), (first,)),
+        load=lambda p: Definition(flags, load_rules(rules_path, flags=flags), tuple(p)),
+        plugin_files=(str(plugin),),
+    )
+    plugin.write_text("policies = {}\n", encoding="utf-8")
+    assert reload.apply([str(plugin)]) is False
+    assert reload.stats.last_error.startswith("unknown policy 'fixed'")
+    (answer,) = cellbrain.make_policy("fixed", flags=flags).candidates()
+    assert answer.color == "white" and "fixed" in POLICIES
