@@ -266,12 +266,9 @@ def test_a_reload_that_drops_the_policy_in_use_is_rejected_and_the_old_one_kept(
 
             swap_into(self.cell, new, old_flags=new.flags, policy_name="fixed", build_policy=build)
 
-    reload = HotReload(
-        FixedTarget(cell),
-        current=Definition(flags, load_rules(rules_path, flags=flags), (first,)),
-        load=lambda p: Definition(flags, load_rules(rules_path, flags=flags), tuple(p)),
-        plugin_files=(str(plugin),),
-    )
+    reload = reloader(cell, flags, rules_path, plugins=(str(plugin),))
+    reload.target = FixedTarget(cell)
+    reload.current = Definition(flags, load_rules(rules_path, flags=flags), (first,))
     plugin.write_text("policies = {}\n", encoding="utf-8")
     assert reload.apply([str(plugin)]) is False
     assert reload.stats.last_error.startswith("unknown policy 'fixed'")

@@ -209,24 +209,15 @@ def test_sweep_bad_input_is_one_line_and_runs_nothing(tmp_path, extra, message):
         assert not db.exists()  # checked before the store is even created
 
 
+ONE_RUN = ("sweep", "--physics", "kinematic", "--seeds", "1", "--workers", "0")  # in this process
+
+
 def test_a_rule_file_wrong_for_the_packaged_flags_is_refused_before_any_run(tmp_path):
     """Without --flags the rule file was never checked: every run failed, into the store."""
     rules = tmp_path / "rules.yaml"
     rules.write_text("rules:\n- name: first\n  when: {delivered: []}\n  then: {fetch: purpel}\n")
     db = tmp_path / "sweep.db"
-    proc = _cellbrain(
-        "sweep",
-        "--physics",
-        "kinematic",
-        "--seeds",
-        "1",
-        "--workers",
-        "0",
-        "--out",
-        str(db),
-        "--rules",
-        str(rules),
-    )
+    proc = _cellbrain(*ONE_RUN, "--out", str(db), "--rules", str(rules))
     assert (proc.returncode, proc.stdout) == (2, "")
     assert proc.stderr.startswith(f"{rules}:4:") and proc.stderr.count("\n") == 1
     assert "'purpel'" in proc.stderr and not db.exists()
@@ -239,19 +230,7 @@ def test_colours_the_cell_cannot_draw_are_refused_before_any_run_and_a_layout_dr
     flags = tmp_path / "tools.yaml"
     flags.write_text("inventory: {screws: 2, lid: 1}\nflags:\n  kit: [screws, lid]\n")
     db = tmp_path / "sweep.db"
-    args = [
-        "sweep",
-        "--physics",
-        "kinematic",
-        "--seeds",
-        "1",
-        "--workers",
-        "0",
-        "--out",
-        str(db),
-        "--flags",
-        str(flags),
-    ]
+    args = [*ONE_RUN, "--out", str(db), "--flags", str(flags)]
     refused = _cellbrain(*args)
     assert (refused.returncode, refused.stdout) == (2, "") and not db.exists()
     assert [line.split(": ")[1] for line in refused.stderr.splitlines()] == [
