@@ -22,6 +22,8 @@ def main(argv: list[str] | None = None) -> Path:
     ap.add_argument("--max-time", type=float, default=240.0)
     ap.add_argument("--every", type=int, default=5, help="ticks per frame")
     args = ap.parse_args(argv)
+    if not args.out.endswith(".gif"):
+        ap.error(f"the animation is written as a GIF: give a path ending in .gif, not {args.out!r}")
     from PIL import Image
 
     flags = cellbrain.load_flags(default_flags_path())

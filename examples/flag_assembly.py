@@ -8,7 +8,6 @@ policy closes.
 
 from __future__ import annotations
 
-import sys
 from typing import Any
 
 import cellbrain
@@ -41,5 +40,10 @@ def main(seeds: range = range(3), episodes: int = 2) -> dict[str, dict[str, Any]
 
 
 if __name__ == "__main__":
-    n = int(sys.argv[1]) if len(sys.argv) > 1 else 3
-    main(range(n))
+    import argparse
+
+    from cellbrain.arguments import whole_number
+
+    ap = argparse.ArgumentParser(description="Compare the anticipation policies over the same seeds.")
+    ap.add_argument("seeds", nargs="?", type=whole_number(1, most=100), default=3, help="1-100, default 3")
+    main(range(ap.parse_args().seeds))

@@ -7,7 +7,6 @@ run it in the cell as a policy beside the probability table.
 from __future__ import annotations
 
 import statistics
-import sys
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -43,4 +42,10 @@ def main(episodes: int = 40, seeds: range = range(1000, 1005)) -> dict[str, Any]
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 40)
+    import argparse
+
+    from cellbrain.arguments import whole_number
+
+    ap = argparse.ArgumentParser(description="Learn an operator's flags, then anticipate them.")
+    ap.add_argument("episodes", nargs="?", type=whole_number(1, most=10_000), default=40, help="default 40")
+    main(ap.parse_args().episodes)

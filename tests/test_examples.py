@@ -1,7 +1,11 @@
 from __future__ import annotations
 
 import importlib.util
+import subprocess
+import sys
 from pathlib import Path
+
+import pytest
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -89,3 +93,31 @@ def test_learn_anticipation(capsys):
     assert out["agent"]["completed"] == out["probability"]["completed"] == 2
     assert out["agent"]["mean_makespan_s"] > 0
     assert "agent" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("name", "argv", "message"),
+    [
+        (
+            "flag_assembly",
+            ["abc"],
+            "flag_assembly.py: error: argument seeds: expected a whole number, found 'abc'",
+        ),
+        (
+            "learn_anticipation",
+            ["0"],
+            "learn_anticipation.py: error: argument episodes: expected at least 1, found 0",
+        ),
+        (
+            "cell_gif",
+            ["cell.png"],
+            "cell_gif.py: error: the animation is written as a GIF: give a path ending in .gif, not 'cell.png'",
+        ),
+    ],
+)
+def test_an_example_given_a_bad_argument_says_so_in_one_line(name, argv, message):
+    """They ended in a ValueError traceback (cell_gif's after rendering the whole episode)."""
+    done = subprocess.run(
+        [sys.executable, str(EXAMPLES / f"{name}.py"), *argv], capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 2 and done.stderr.splitlines()[-1] == message
