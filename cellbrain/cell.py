@@ -261,6 +261,13 @@ class Cell:
             self.records.append(record)
         return record
 
+    def count_completed_flag(self) -> None:
+        """Tell a learning policy (one with ``completed(stripes)``, e.g. ``learned``) that the
+        stripes delivered so far are a finished flag; call it before ``memory.finish_flag()``."""
+        learn = getattr(self.engine.policy, "completed", None)
+        if callable(learn):
+            learn(tuple(self.memory.delivered))
+
     def _with_stock_colours(self, obs: Observation) -> Observation:
         """``obs`` with exactly the stock slots' colours in its ``stock`` (0 where perception
         reported none: the rules read a colour not reported as none left). Stock of a colour the
@@ -268,13 +275,13 @@ class Cell:
         fetch it, so the rules see neither as stock and the built-in rules take no request from
         it (a ``Stock`` fact names the colours they serve); each is logged once a colour."""
         colours = self.machine.workspace.colours
-        for c in sorted(obs.stock.keys() - colours):
-            self._warn_once("stock of a colour the cell has no slot for ignored", obs.t, c)
         for hover in obs.hovers:
             if hover.color not in colours and hover.color != WRONG_BLOCK:
                 self._warn_once("hover over a colour not in stock ignored", obs.t, hover.color)
-        if obs.stock.keys() == colours:
+        if obs.stock.keys() == colours:  # most ticks: nothing more to do
             return obs
+        for c in sorted(obs.stock.keys() - colours):
+            self._warn_once("stock of a colour the cell has no slot for ignored", obs.t, c)
         known = {c: n for c, n in obs.stock.items() if c in colours}
         stock = dict.fromkeys(sorted(colours - known.keys()), 0) | known
         return obs.model_copy(update={"stock": stock})

@@ -105,9 +105,7 @@ class LiveCell:
         if name is not None:
             self.flags_completed += 1
             log.info("flag completed", flag=name, flags_completed=self.flags_completed)
-            learn = getattr(self.cell.engine.policy, "completed", None)
-            if callable(learn):  # the learning policies count the flag (and store it)
-                learn(tuple(memory.delivered))
+            self.cell.count_completed_flag()  # the learning policies count it (and store it)
             memory.finish_flag()
             self.cell.new_flag(restocked=True)
 

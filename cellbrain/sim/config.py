@@ -133,6 +133,7 @@ __all__ = [
     "LEARNING_POLICIES",
     "PERCEPTIONS",
     "SimConfig",
+    "check_colours",
     "colour_hint",
     "section_node",
     "simulation_rules",

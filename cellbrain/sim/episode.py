@@ -497,9 +497,7 @@ class Simulation:
         if ep.operator.done and ep.finished_at is None:
             ep.finished_at = ep.operator.placed_times[-1]
             ep.cell.memory.t = self.world.t
-            learn = getattr(ep.cell.engine.policy, "completed", None)
-            if callable(learn):
-                learn(tuple(ep.cell.memory.delivered))  # before finish_flag clears it
+            ep.cell.count_completed_flag()  # before finish_flag clears what was delivered
             ep.unanswered = len(ep.cell.memory.unanswered())  # before finish_flag closes them
             ep.cell.memory.finish_flag()
 
