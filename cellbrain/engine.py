@@ -38,7 +38,7 @@ from .memory import TaskMemory
 from .networks import BackendError, ExpertaNetwork, Network, check_backend, clips_network
 from .observations import Observation
 from .orchestration import BUILTIN_RULES
-from .policies.base import Candidate, Policy, RuleCompiledPolicy, checked, eligible
+from .policies.base import Policy, RuleCompiledPolicy, checked, checked_standby, eligible
 from .safety import CLEAR, SafetyStatus
 
 log = get_logger("cellbrain.engine")
@@ -346,13 +346,17 @@ class Engine:
                         delivered=delivered, rejected=rejected, stock=stock, **context
                     )
                     ranked = checked(self.policy.name, answer)
-                    self._warn_unknown_colours(ranked, stock)
+                    self._warn_unknown_colours([c.color for c in ranked], stock)
                     standby = getattr(self.policy, "standby", None)
                     self._policy_standby = (
-                        dict(standby(delivered=delivered, rejected=rejected, stock=stock, **context))
+                        checked_standby(
+                            self.policy.name,
+                            standby(delivered=delivered, rejected=rejected, stock=stock, **context),
+                        )
                         if standby is not None and not ranked
                         else {}
                     )
+                    self._warn_unknown_colours(self._policy_standby, stock)
                     self._policy_key = key
                     self._policy_best = [
                         (
@@ -371,17 +375,17 @@ class Engine:
             self._policy_standby = {}  # no anticipation now: nowhere to prepare for
         return specs
 
-    def _warn_unknown_colours(self, ranked: list[Candidate], stock: dict[str, int]) -> None:
-        """A candidate colour the stock does not know (a typo, another flag set's colour) can
-        never be fetched: the policy then anticipates nothing, which looks like ``reactive``.
-        Said once a colour, as a warning."""
-        for c in ranked:
-            if stock and c.color not in stock and f"candidate:{c.color}" not in self._warned:
-                self._warned.add(f"candidate:{c.color}")
+    def _warn_unknown_colours(self, colors: Iterable[str], stock: dict[str, int]) -> None:
+        """A candidate (or standby) colour the stock does not know (a typo, another flag set's
+        colour) can never be fetched: the policy then anticipates nothing, which looks like
+        ``reactive``. Said once a colour, as a warning."""
+        for color in colors:
+            if stock and color not in stock and f"candidate:{color}" not in self._warned:
+                self._warned.add(f"candidate:{color}")
                 log.warning(
                     "policy proposed a colour the stock does not have (ignored)",
                     policy=self.policy.name if self.policy is not None else "",
-                    color=c.color,
+                    color=color,
                     stock=", ".join(sorted(stock)),
                 )
 

@@ -13,6 +13,7 @@ Safety is handled here, before any state method runs: while the monitor (or a ru
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -345,7 +346,7 @@ class StateMachine:
             return None
         pairs = zip(prepare["colors"], prepare["weights"], strict=True)
         slots = [(self.ledger.choose(c), float(w)) for c, w in pairs]
-        kept = [(slot, w) for slot, w in slots if slot is not None and w > 0]
+        kept = [(slot, w) for slot, w in slots if slot is not None and w > 0 and math.isfinite(w)]
         total = sum(w for _, w in kept)
         if not kept or total <= 0:
             return None

@@ -326,11 +326,12 @@ def check_perception(source: Any, times: tuple[float, ...] = (0.0, 0.1, 0.2)) ->
 
 
 def check_policy(policy: Any, flags: Any) -> None:
-    """Check a policy: ``name``, ``anticipates_first``, ``candidates(...)`` ranked and repeatable."""
+    """Check a policy: ``name``, ``anticipates_first``, ``candidates(...)`` ranked and
+    repeatable, and a ``standby(...)`` (if it has one) of finite weights."""
     import math
 
     from .flags import FlagSet
-    from .policies.base import Candidate, missing_parts
+    from .policies.base import Candidate, checked, checked_standby, missing_parts
 
     name = type(policy).__name__
     missing = missing_parts(policy)
@@ -347,14 +348,24 @@ def check_policy(policy: Any, flags: Any) -> None:
             raise _fail(name, f"candidates() must take keyword context (**context): {exc}") from None
         if not isinstance(out, list) or not all(isinstance(c, Candidate) for c in out):
             raise _fail(name, "candidates() must return a list of cellbrain.Candidate")
+        try:
+            out = checked(policy.name, out)
+        except TypeError as exc:
+            raise _fail(name, str(exc)) from None
         scores = [c.score for c in out]
         if any(not math.isfinite(s) for s in scores) or scores != sorted(scores, reverse=True):
             raise _fail(name, f"candidates() must be best first with finite scores, found {scores}")
         if colors is not None and any(c.color not in colors for c in out):
             unknown = sorted({c.color for c in out} - colors)
             raise _fail(name, f"candidates() proposed colours not in the inventory: {unknown}")
-        if policy.candidates(**args) != out:
+        if checked(policy.name, policy.candidates(**args)) != out:
             raise _fail(name, "candidates() gave different answers for the same situation")
+        standby = getattr(policy, "standby", None)
+        if callable(standby):
+            try:
+                checked_standby(policy.name, standby(**args))
+            except TypeError as exc:
+                raise _fail(name, str(exc)) from None
 
 
 def check_machine(machine: type, flags: Any, *, ticks: int = 2000) -> None:

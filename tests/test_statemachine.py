@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import pytest
@@ -528,6 +529,18 @@ def test_a_prepare_waits_above_the_likely_blocks_and_a_fetch_starts_from_there(r
     assert rig.machine.state == "picking_up"
     rig.until("idle")
     assert [e for e in rig.events if isinstance(e, Delivered)] == [Delivered("white#1", "white", "right")]
+
+
+def test_a_prepare_weight_that_is_not_finite_counts_for_nothing(rig):
+    """Regression: a weight of infinity (a plugin rule may declare any Prepare) made the mean
+    inf / inf: the arm was sent to x = y = NaN."""
+    red, white = rig.ws.slot("red#1").pose, rig.ws.slot("white#1").pose
+    rig.tick(prepare(red=math.inf, white=1.0))
+    moves = [cmd for cmd in rig.arm.log if cmd[0] == "move"]
+    assert moves == [("move", white.above(rig.ws.approach))]
+    assert red != white
+    rig.tick(prepare(red=math.nan))
+    assert [cmd for cmd in rig.arm.log if cmd[0] == "move"] == moves  # nothing to wait nearer
 
 
 def test_a_new_standby_stops_the_arm_first_then_moves_on_from_rest(rig):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 import cellbrain
@@ -137,11 +138,43 @@ class Strict:
         return []
 
 
+class Nowhere:
+    """Proposes nothing and waits at a weight of NaN."""
+
+    name = "nowhere"
+    anticipates_first = False
+
+    def candidates(self, *, delivered=(), rejected=(), stock=None, **context):
+        return []
+
+    def standby(self, **context):
+        return {"red": float("nan")}
+
+
+class Numpy(Nowhere):
+    """Scores and waits in numpy's numbers: both are numbers."""
+
+    def candidates(self, *, delivered=(), rejected=(), stock=None, **context):
+        return [cellbrain.Candidate("red", np.float32(0.9)), cellbrain.Candidate("white", np.float64(0.1))]
+
+    def standby(self, **context):
+        return {"red": np.float32(1.0)}
+
+
+def test_check_policy_takes_numpy_numbers(flags):
+    check_policy(Numpy(), flags)
+
+
 @pytest.mark.parametrize(
     ("policy", "message"),
     [
         (Worst(), "Worst: candidates() must be best first with finite scores, found [0.1, 0.9]"),
         (Strict(), "Strict: candidates() must take keyword context (**context): "),
+        (
+            Nowhere(),
+            "Nowhere: policy 'nowhere': standby() must return a mapping colour -> weight "
+            "(a finite number >= 0); found nan (a float) for 'red'",
+        ),
     ],
 )
 def test_check_policy_names_the_broken_promise(flags, policy, message):

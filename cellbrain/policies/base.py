@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
@@ -32,15 +33,39 @@ def checked(policy: str, answer: object) -> list[Candidate]:
     if isinstance(answer, (str, bytes, Mapping)) or not isinstance(answer, Iterable):
         raise TypeError(f"{expected}; found {described(answer)}")
     out = list(answer)
-    for c in out:
+    for i, c in enumerate(out):
         if not isinstance(c, Candidate):
             raise TypeError(f"{expected}; found {described(c)} among them")
         if not isinstance(c.color, str):
             raise TypeError(f"{expected}; found a Candidate whose color is {described(c.color)}")
-        if isinstance(c.score, bool) or not isinstance(c.score, (int, float)) or math.isnan(c.score):
+        if not is_number(c.score) or math.isnan(c.score):
             found = f"a Candidate for {c.color!r} whose score is {described(c.score)}"
             raise TypeError(f"{expected}; found {found}")
+        if type(c.score) not in (int, float):  # numpy's and other real numbers: a float from here on
+            out[i] = Candidate(c.color, float(c.score), c.source)
     return out
+
+
+def checked_standby(policy: str, answer: object) -> dict[str, float]:
+    """A policy's ``standby()`` answer as a dict colour -> weight, each weight a finite number
+    of at least 0; ``TypeError`` naming the policy and what it returned otherwise (a cell then
+    stops the arm and faults: a weight of NaN or infinity would send the arm to no place)."""
+    expected = f"policy {policy!r}: standby() must return a mapping colour -> weight (a finite number >= 0)"
+    if not isinstance(answer, Mapping):
+        raise TypeError(f"{expected}; found {described(answer)}")
+    out: dict[str, float] = {}
+    for color, weight in answer.items():
+        if not isinstance(color, str):
+            raise TypeError(f"{expected}; found the colour {described(color)}")
+        if not is_number(weight) or not math.isfinite(weight) or weight < 0:
+            raise TypeError(f"{expected}; found {described(weight)} for {color!r}")
+        out[color] = weight if type(weight) in (int, float) else float(weight)
+    return out
+
+
+def is_number(value: object) -> bool:
+    """A real number that is not a truth value (numpy's numbers are; ``True`` is not)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
 def missing_parts(policy: object) -> list[str]:
