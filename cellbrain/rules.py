@@ -72,6 +72,13 @@ class RuleSet:
     def __len__(self) -> int:
         return len(self.rules)
 
+    def first_stripe_signals(self) -> list[RuleSpec]:
+        """The rules that match only at a flag's first stripe (``delivered: []``) on a signal
+        besides the task (``grasped``, ``user_side``, ``holding`` or a registered condition):
+        written for a first stripe the robot anticipates, which a policy does only when told
+        (``anticipate_first``); the operator asks for it otherwise."""
+        return [r for r in self.rules if r.when.delivered == () and _reads_signal(r.when)]
+
     def to_yaml(self) -> str:
         """These rules in the rules YAML format."""
         return yaml.safe_dump(
@@ -80,6 +87,11 @@ class RuleSet:
             default_flow_style=None,
             width=100,
         )
+
+
+def _reads_signal(when: When) -> bool:
+    """Does a rule read something besides the task (delivered, rejected)?"""
+    return bool(when.extra) or any(v is not None for v in (when.grasped, when.user_side, when.holding))
 
 
 def _yaml_value(v: Any) -> Any:

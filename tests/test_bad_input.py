@@ -440,6 +440,15 @@ def test_prior_strength_is_refused_where_no_policy_reads_it(capsys, policy):
     )
 
 
+@pytest.mark.parametrize("policy", ["reactive", "oracle", "expected", "bayes"])
+def test_anticipate_first_is_refused_where_the_policy_decides_it_itself(capsys, policy):
+    assert main(["simulate", "--policy", policy, "--anticipate-first"]) == 2
+    assert capsys.readouterr().err == (
+        "cellbrain: error: --anticipate-first applies to --policy probability, rules or learned "
+        f"(--policy {policy} decides that itself)\n"
+    )
+
+
 def test_a_commit_threshold_without_the_stream_is_refused(capsys, tmp_path):
     """`grasp predict --threshold P` without `--stream` judged frames only: P was ignored."""
     argv = [

@@ -315,6 +315,34 @@ def test_simulate_without_a_store_learns_in_memory_and_repeats_itself(capsys, tm
     assert not (tmp_path / "data").exists()  # the user's default store was not written
 
 
+def test_a_first_stripe_rule_fires_only_with_anticipate_first_and_is_noted_without(capsys, write):
+    """Regression: a rule for a flag's first stripe (`delivered: []`) on a signal never fired in
+    `simulate` and said nothing; the CLI had no way to let it fire."""
+    rules = write(
+        "r.yaml",
+        "rules:\n"
+        "  - name: start-right-red\n"
+        "    when: {delivered: [], user_side: right}\n"
+        "    then: {fetch: red}\n"
+        "  - name: red-white\n"
+        "    when: {delivered: [red]}\n"
+        "    then: {fetch: white}\n",
+    )
+    argv = ["simulate", "--physics", "kinematic", "--rules", str(rules), "--target", "Peru", "--json"]
+    code, out, err = run(capsys, *argv)
+    assert code == 0
+    assert err == (
+        f"cellbrain: note: rule 'start-right-red' ({rules}:2) is for a flag's first stripe, which the "
+        "operator asks for: it fires only with --anticipate-first\n"
+    )
+    first = json.loads(out)["episodes"][0]["decisions"][0]
+    assert (first["color"], first["why"]) == ("red", "requested")
+    code, out, err = run(capsys, *argv, "--anticipate-first")
+    assert (code, err) == (0, "")
+    first = json.loads(out)["episodes"][0]["decisions"][0]
+    assert (first["color"], first["why"]) == ("red", "anticipated by rule:start-right-red")
+
+
 def test_a_reader_that_went_away_ends_the_command_without_a_traceback():
     """`cellbrain ... --json | head -1` printed a BrokenPipeError traceback once head had gone."""
     import os

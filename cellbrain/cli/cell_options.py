@@ -128,6 +128,12 @@ def add_cell_options(p: argparse.ArgumentParser) -> None:
         "(default 10)",
     )
     p.add_argument(
+        "--anticipate-first",
+        action="store_true",
+        help="probability, rules and learned policies: fetch a flag's first stripe too (default: "
+        "the operator asks for it, as in the thesis)",
+    )
+    p.add_argument(
         "--operator-flags",
         metavar="FILE",
         help="the simulated operator draws its flags from this file's weights",
@@ -142,7 +148,7 @@ def sim_config(args: argparse.Namespace, plugins: list[Any]) -> Any:
     from ..policies import GYM_PREFIX, POLICIES, make_policy
     from ..policies.costs import Costs
     from ..sim import SimConfig, load_layout, profile
-    from ..sim.config import LEARNING_POLICIES, simulation_rules
+    from ..sim.config import FIRST_STRIPE_POLICIES, LEARNING_POLICIES, simulation_rules
     from ..sim.render import check_realism
 
     check_realism(args.realism, [args.perception])
@@ -166,6 +172,18 @@ def sim_config(args: argparse.Namespace, plugins: list[Any]) -> Any:
         raise CellbrainError("--store and --operator-id apply to --policy learned, expected or bayes")
     if args.prior_strength is not None and args.policy not in LEARNING_POLICIES:
         raise CellbrainError("--prior-strength applies to --policy learned, expected or bayes")
+    if args.anticipate_first and args.policy not in FIRST_STRIPE_POLICIES:
+        raise CellbrainError(
+            f"--anticipate-first applies to --policy {', '.join(FIRST_STRIPE_POLICIES[:-1])} or "
+            f"{FIRST_STRIPE_POLICIES[-1]} (--policy {args.policy} decides that itself)"
+        )
+    if args.policy == "rules" and rules is not None and not args.anticipate_first:
+        for rule in rules.first_stripe_signals():
+            print(
+                f"cellbrain: note: rule {rule.name!r} ({rules.source}:{rule.line}) is for a flag's "
+                "first stripe, which the operator asks for: it fires only with --anticipate-first",
+                file=sys.stderr,
+            )
     if args.costs and args.policy != "bayes":
         raise CellbrainError("--costs applies to --policy bayes")
     costs = Costs.load(args.costs) if args.costs else None
@@ -189,6 +207,7 @@ def sim_config(args: argparse.Namespace, plugins: list[Any]) -> Any:
         store=args.store,
         operator_id=args.operator_id or "default",
         prior_strength=10.0 if args.prior_strength is None else args.prior_strength,
+        anticipate_first=args.anticipate_first,
         operator_flags=operator_flags,
         physics=args.physics,
         faults=parse_faults(args.faults) if args.faults else None,

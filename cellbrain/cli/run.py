@@ -159,6 +159,8 @@ def _live(args: argparse.Namespace, config: Any, budget: float) -> Any:
     options: dict[str, Any] = {"costs": config.costs} if config.costs is not None else {}
     if config.policy == "oracle":
         options["target"] = args.target  # told, as a lab tells its operator which flag to build
+    if config.anticipate_first:
+        options["anticipate_first"] = True
     counts = None
     if config.policy in LEARNING_POLICIES:  # they read, and add to, the flags built so far
         counts = FlagCounts(config.store or MEMORY_STORE)

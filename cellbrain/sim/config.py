@@ -21,6 +21,7 @@ from .operator import Profile
 
 PERCEPTIONS = ("oracle", "camera")
 LEARNING_POLICIES = ("learned", "expected", "bayes")  # policies that read and write the flag-count store
+FIRST_STRIPE_POLICIES = ("probability", "rules", "learned")  # told whether to anticipate a first stripe
 
 
 def section_node(source: str, key: str) -> _yaml.Node | None:
@@ -106,6 +107,7 @@ class SimConfig:
     store: str | None = None  # learned policy: SQLAlchemy URL of the flag counts (None: in memory, this run)
     operator_id: str = "default"  # learned policy: whose counts
     prior_strength: float = 10.0  # learned policy: the flag file's weights count as this many flags
+    anticipate_first: bool = False  # probability, rules and learned policies: fetch a flag's first stripe too
     operator_flags: FlagSet | None = None  # the simulated operator draws its flags from these weights
     physics: str = "physics"  # or "kinematic": the arm follows its trajectories exactly, no dynamics
     faults: FaultSpec | None = None  # injected faults (``cellbrain.faults``)
@@ -130,6 +132,7 @@ class SimConfig:
 
 
 __all__ = [
+    "FIRST_STRIPE_POLICIES",
     "LEARNING_POLICIES",
     "PERCEPTIONS",
     "SimConfig",

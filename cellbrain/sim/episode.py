@@ -376,6 +376,8 @@ class Simulation:
             prior_strength=cfg.prior_strength,
             timing=self._timing(),
             costs=cfg.costs,
+            # only when asked: every other run calls the factory as before
+            **({"anticipate_first": True} if cfg.anticipate_first else {}),
         )
         if cfg.faults is not None and cfg.faults.crashes("policy"):
             policy = faulty_policy(policy, cfg.faults, self.world)
