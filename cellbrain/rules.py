@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -87,6 +88,26 @@ class RuleSet:
             default_flow_style=None,
             width=100,
         )
+
+
+def never_matching(rules: RuleSet, flags: FlagSet) -> list[tuple[RuleSpec, str]]:
+    """The rules that cannot match or cannot fetch in a cell stocked with ``flags``' inventory,
+    each with why: a ``delivered`` list that takes more blocks of a colour than the inventory
+    holds, or a ``fetch`` of a colour whose every block ``delivered`` already took."""
+    out = []
+    for rule in rules.rules:
+        used = Counter(rule.when.delivered or ())
+        short = sorted(c for c, n in used.items() if n > flags.inventory.get(c, 0))
+        if short:
+            c = short[0]
+            held = flags.inventory.get(c, 0)
+            why = f"'delivered' takes {used[c]} {c!r} blocks and the inventory holds {held}"
+        elif rule.fetch and used[rule.fetch] >= flags.inventory.get(rule.fetch, 0):
+            why = f"it fetches {rule.fetch!r} once 'delivered' has taken every {rule.fetch!r} block"
+        else:
+            continue
+        out.append((rule, why))
+    return out
 
 
 def _reads_signal(when: When) -> bool:

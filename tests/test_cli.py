@@ -69,6 +69,28 @@ def test_rules_checked_against_flags_given(capsys, write):
     assert code == 0 and out.strip() == f"{rules}: ok (1 rule{UNCHECKED})"
 
 
+def test_validate_warns_of_rules_the_inventory_never_lets_fetch(capsys, write):
+    """Such rules were "ok": 3 red blocks delivered from an inventory of 2 never happens."""
+    rules = write(
+        "r.yaml",
+        "rules:\n"
+        "  - {name: three-reds, when: {delivered: [red, red, red]}, then: {fetch: white}}\n"
+        "  - {name: third-red, when: {delivered: [red, red]}, then: {fetch: red}}\n"
+        "  - {name: second-red, when: {delivered: [red]}, then: {fetch: red}}\n"
+        "  - {name: any, when: {}, then: {fetch: white}}\n",
+    )
+    code, out, err = run(capsys, "validate", FLAGS, str(rules))
+    assert code == 0 and out.splitlines()[-1] == f"{rules}: ok (4 rules against {FLAGS})"
+    assert err.splitlines() == [
+        f"{rules}:2: warning: rule 'three-reds' never fetches: 'delivered' takes 3 'red' blocks and the "
+        "inventory holds 2",
+        f"{rules}:3: warning: rule 'third-red' never fetches: it fetches 'red' once 'delivered' has taken "
+        "every 'red' block",
+    ]
+    code, _, err = run(capsys, "validate", FLAGS, RULES)
+    assert (code, err) == (0, "")  # the generated rules fetch only what a flag can take
+
+
 @pytest.mark.parametrize(
     ("text", "message"),
     [

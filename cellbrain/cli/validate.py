@@ -57,7 +57,7 @@ def warn_undrawable(flags: Any) -> None:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     from ..flags import load_flags
-    from ..rules import load_rules
+    from ..rules import load_rules, never_matching
 
     load_plugins(args)
     problems: list[Problem] = []
@@ -114,6 +114,12 @@ def cmd_validate(args: argparse.Namespace) -> int:
                 else "; colours not checked: give one flag file with it (cellbrain validate FLAGS RULES)"
             )
             print(f"{path}: ok ({counted(len(rs), 'rule')}{note})")
+            if against is not None:
+                for rule, why in never_matching(rs, against):
+                    print(
+                        f"{path}:{rule.line}: warning: rule {rule.name!r} never fetches: {why}",
+                        file=sys.stderr,
+                    )
         except ConfigError as exc:
             problems.extend(exc.problems)
     for p in problems:
