@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -10,7 +11,7 @@ from typing import Any, Protocol
 from ._experta import Fact, Rule
 from .arm import Arm
 from .engine import Engine
-from .errors import raised_at
+from .errors import CellRuntimeError, raised_at
 from .flags import WRONG_BLOCK, FlagSet
 from .logs import get_logger
 from .memory import TaskMemory
@@ -25,10 +26,11 @@ FAULT_SAFETY = SafetyStatus(clear=False, reason="fault")  # a tick that failed b
 
 
 class Clock(Protocol):
-    """Anything with ``now()`` in seconds (simulated or wall time)."""
+    """Anything with ``now()`` in seconds (simulated time, or a monotonic clock such as
+    ``time.monotonic``). A reading that is not finite or goes back faults the cell."""
 
     def now(self) -> float:
-        """The current time in seconds."""
+        """The current time in seconds, never less than the last reading."""
 
 
 class ManualClock:
@@ -51,7 +53,7 @@ class Fault:
     """What stopped the cell: when, in which stage, and the error."""
 
     t: float
-    stage: str  # perception | arm | safety | engine | machine | memory
+    stage: str  # clock | perception | arm | safety | engine | machine | memory
     error: str  # the exception's type ("" when the machine reported the fault itself)
     detail: str
 
@@ -124,6 +126,7 @@ class Cell:
         self.keep_records = True
         self.fault: Fault | None = None
         self._warned: set[tuple[str, str]] = set()
+        self._last_t: float | None = None  # the clock's reading at the last tick
 
     @classmethod
     def build(
@@ -204,13 +207,15 @@ class Cell:
         t = self.clock.now()
         if self.fault is not None:
             return self._faulted_tick(t)
-        stage = "perception"
+        stage = "clock"
         obs: Observation | None = None
         decisions: list[Fact] = []
         events: list[Event] = []
         safety = FAULT_SAFETY
         before = len(self.machine.transitions)
         try:
+            self._check_time(t)
+            stage = "perception"
             obs = self._with_stock_colours(checked(self.perception.observe(t)))
             stage = "arm"
             arm = self.machine.arm
@@ -290,6 +295,21 @@ class Cell:
         if (message, color) not in self._warned:
             self._warned.add((message, color))
             log.warning(message, t=round(t, 3), color=color)
+
+    def _check_time(self, t: object) -> None:
+        """The clock's reading must be a finite number of seconds, never before the last tick's:
+        every age, wait and unseen time is a difference of these (a clock set back, as NTP sets
+        a wall clock, makes a hand unseen for a while look just seen)."""
+        if not isinstance(t, (int, float)) or isinstance(t, bool) or not math.isfinite(t):
+            raise CellRuntimeError(
+                f"the clock read {t!r}; a Clock's now() must be a finite number of seconds"
+            )
+        if self._last_t is not None and t < self._last_t:
+            raise CellRuntimeError(
+                f"the clock went back from {self._last_t:.3f} s to {t:.3f} s; a Clock must never go "
+                "back (time.monotonic, not time.time)"
+            )
+        self._last_t = t
 
     def _faulted_tick(self, t: float) -> TickRecord:
         """In ``fault``: keep the arm at rest, decide nothing."""

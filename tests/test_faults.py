@@ -334,6 +334,43 @@ def test_a_perception_crash_stops_the_arm_with_a_one_line_message(flags):
     assert arm.stopping and arm.stop_kinds == ["controlled"]
 
 
+@pytest.mark.parametrize(
+    ("jump", "detail"),
+    [
+        (
+            -1.0,
+            "the clock went back from 1.500 s to 0.500 s; a Clock must never go back (time.monotonic, not time.time)",
+        ),
+        (math.nan, "the clock read nan; a Clock's now() must be a finite number of seconds"),
+        (math.inf, "the clock read inf; a Clock's now() must be a finite number of seconds"),
+    ],
+)
+def test_a_clock_that_goes_back_or_is_not_finite_stops_the_arm(flags, jump, detail):
+    """Regression: a clock set back (a wall clock under NTP) made the unseen hand's time
+    negative; the cell ticked on with the arm moving and the monitor's verdict clear."""
+    cell, arm, op = _cell(flags)
+    op.hovers = ["red"]
+    _run(cell, arm, 15, until=lambda: arm.velocity != (0.0, 0.0, 0.0) and cell.clock.now() >= 1.5)
+    assert cell.clock.now() == pytest.approx(1.5) and arm.velocity != (0.0, 0.0, 0.0)
+    cell.clock.t = 1.5  # exactly, for the message
+    cell.tick()
+    cell.clock.advance(jump)
+    record = cell.tick()
+    assert record.state == "fault" and not record.safety.clear
+    assert re.fullmatch(
+        rf"fault at t=\S+ s: clock: CellRuntimeError: {re.escape(detail)} \(cell\.py:\d+\)",
+        cell.fault.message,
+    ), cell.fault.message
+    assert arm.stopping and arm.stop_kinds == ["controlled"]
+
+
+def test_a_clock_that_stands_still_is_no_fault(flags):
+    cell, _, _ = _cell(flags)
+    for _ in range(3):
+        cell.tick()
+    assert cell.fault is None and cell.machine.state != "fault"
+
+
 def test_only_an_explicit_reset_leaves_fault(flags):
     cell, arm, op = _cell(flags)
     op.broken = RuntimeError("camera unplugged")
