@@ -103,9 +103,14 @@ def parse_faults(spec: str | None) -> FaultSpec:
     from .errors import suggest
 
     out: dict[str, Any] = {}
+    given: dict[str, str] = {}  # fault kind -> its item: a second one would replace the first
     for item in (s.strip() for s in spec.split(",")):
         if not item:
             continue
+        kind = "arm" if item.startswith("arm@") else item.partition(":")[0]
+        if kind in given:
+            raise CellbrainError(f"--faults: {item!r} repeats {given[kind]!r}: give each fault once")
+        given[kind] = item
         if item.startswith("arm@"):
             out["arm_fails_at"] = _number(item[4:], "the time", item)
             continue

@@ -186,6 +186,13 @@ def test_arguments_out_of_bounds_are_one_line(capsys, argv, message):
         ("dropout:2/1", "--faults: 'dropout:2/1': expected LOST as a number in [0, 1], found '2'"),
         ("nois:0.1", "--faults: unknown fault 'nois' in 'nois:0.1'; did you mean 'noise'?"),
         ("crash:engine@3", "--faults: 'crash:engine@3': expected crash:STAGE@T with STAGE one of"),
+        # a second fault of a kind replaced the first without a word
+        ("noise:0.01,noise:0.02", "--faults: 'noise:0.02' repeats 'noise:0.01': give each fault once"),
+        (
+            "crash:perception@5,crash:policy@9",
+            "--faults: 'crash:policy@9' repeats 'crash:perception@5': give each fault once",
+        ),
+        ("arm@3, arm@4", "--faults: 'arm@4' repeats 'arm@3': give each fault once"),
     ],
 )
 def test_a_fault_spec_error_exits_2(capsys, spec, message):

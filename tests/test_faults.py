@@ -371,6 +371,30 @@ def test_a_clock_that_stands_still_is_no_fault(flags):
     assert cell.fault is None and cell.machine.state != "fault"
 
 
+def test_a_reset_after_a_fault_while_holding_returns_the_block_then_serves_the_request(flags):
+    """The path a real cell takes after a fault mid-delivery (untested until now): the block the
+    gripper still holds goes back to its own slot first, then the request still pending is served."""
+    cell, arm, op = _cell(flags)
+    op.hovers = ["red"]
+    _run(cell, arm, 400, until=lambda: cell.machine.state == "moving_closer")
+    held = cell.machine.holding
+    assert held is not None and arm.status().holding
+    op.broken = RuntimeError("camera unplugged")
+    _run(cell, arm, 3)
+    assert cell.machine.state == "fault"
+    op.broken = None
+    cell.reset()
+    assert cell.machine.state == "stop_wrong_guess"
+    events = _run(cell, arm, 400, until=lambda: cell.machine.state == "idle")
+    assert [type(e).__name__ for e in events] == ["Returned"]
+    assert arm.blocks[held.block] == held.pose and cell.machine.holding is None
+    assert cell.machine.ledger.counts() == dict(flags.inventory)
+    assert cell.memory.requests == ["red"]
+    events = _run(cell, arm, 600, until=lambda: not cell.memory.requests)
+    assert [type(e).__name__ for e in events][-1] == "Delivered"
+    assert [(h.color, h.outcome) for h in cell.memory.history] == [("red", "served")]
+
+
 def test_only_an_explicit_reset_leaves_fault(flags):
     cell, arm, op = _cell(flags)
     op.broken = RuntimeError("camera unplugged")
