@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 LINTED := cellbrain tests examples benchmarks
 
-.PHONY: install test test-all lint demo bench docs clean
+.PHONY: install compile test test-all lint demo bench docs clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -16,7 +16,12 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip check
 	touch $(STAMP)
 
-install: $(STAMP)
+# An editable install leaves the package uncompiled, and with PYTHONDONTWRITEBYTECODE set (as on
+# this machine) every `cellbrain` process then compiles it again: ~0.25 s of a 1 s start-up.
+compile: $(STAMP)
+	$(BIN)/python -m compileall -q cellbrain
+
+install: compile
 
 lint: install
 	$(BIN)/ruff check $(LINTED)
