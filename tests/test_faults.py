@@ -191,6 +191,29 @@ class _Answers:
         return self.answer
 
 
+class _Standby(_Answers):
+    """A policy that proposes nothing and answers ``standby()`` with what it is given."""
+
+    name = "waiter"
+
+    def candidates(self, **context):
+        return []
+
+    def standby(self, **context):
+        return self.answer
+
+
+def _policy_cell(flags, policy):
+    """A set-up cell over the fake arm with this policy; (cell, arm)."""
+    ws = Workspace.grid(flags)
+    arm = FakeArm(ws)
+    cell = Cell.build(
+        flags=flags, policy=policy, arm=arm, perception=Operator(flags), clock=ManualClock(), workspace=ws
+    )
+    cell.setup()
+    return cell, arm
+
+
 @pytest.mark.parametrize(
     ("answer", "found"),
     [
@@ -203,36 +226,18 @@ class _Answers:
     ],
 )
 def test_a_policy_answer_that_is_not_candidates_faults_with_what_it_returned(flags, answer, found):
-    ws = Workspace.grid(flags)
-    arm = FakeArm(ws)
-    op = Operator(flags)
-    cell = Cell.build(
-        flags=flags, policy=_Answers(answer), arm=arm, perception=op, clock=ManualClock(), workspace=ws
-    )
-    cell.setup()
+    cell, _ = _policy_cell(flags, _Answers(answer))
+    expected = "policy 'junk': candidates() must return a list of Candidate(color, score), best first"
+    _assert_policy_fault(cell, f"{expected}; found {found}")
+
+
+def _assert_policy_fault(cell, message):
+    """The first tick faults the cell at the engine with the policy's ``TypeError`` ``message``."""
     record = cell.tick()
     assert record.state == "fault" and cell.fault is not None
-    expected = "policy 'junk': candidates() must return a list of Candidate(color, score), best first"
     assert re.fullmatch(
-        rf"fault at t=0\.0 s: engine: TypeError: {re.escape(expected)}; found {re.escape(found)} \(base\.py:\d+\)",
-        cell.fault.message,
+        rf"fault at t=0\.0 s: engine: TypeError: {re.escape(message)} \(base\.py:\d+\)", cell.fault.message
     ), cell.fault.message
-
-
-class _Standby:
-    """A policy that proposes nothing and answers ``standby()`` with what it is given."""
-
-    name = "waiter"
-    anticipates_first = True
-
-    def __init__(self, answer):
-        self.answer = answer
-
-    def candidates(self, **context):
-        return []
-
-    def standby(self, **context):
-        return self.answer
 
 
 @pytest.mark.parametrize(
@@ -251,71 +256,27 @@ class _Standby:
 def test_a_standby_that_is_not_finite_weights_faults_with_what_it_returned(flags, answer, found):
     """Regression: an infinite weight sent the arm to a pose of NaN, and None or a string
     faulted with Python's own words (``'NoneType' object is not iterable``)."""
-    ws = Workspace.grid(flags)
-    arm = FakeArm(ws)
-    cell = Cell.build(
-        flags=flags,
-        policy=_Standby(answer),
-        arm=arm,
-        perception=Operator(flags),
-        clock=ManualClock(),
-        workspace=ws,
-    )
-    cell.setup()
-    record = cell.tick()
-    assert record.state == "fault" and cell.fault is not None
+    cell, arm = _policy_cell(flags, _Standby(answer))
     expected = "policy 'waiter': standby() must return a mapping colour -> weight (a finite number >= 0)"
-    assert re.fullmatch(
-        rf"fault at t=0\.0 s: engine: TypeError: {re.escape(expected)}; found {re.escape(found)} \(base\.py:\d+\)",
-        cell.fault.message,
-    ), cell.fault.message
+    _assert_policy_fault(cell, f"{expected}; found {found}")
     assert not any(cmd[0] == "move" for cmd in arm.log)
 
 
 def test_numpy_numbers_are_scores_and_weights(flags):
     """Regression: a score of ``np.float32`` (what a numpy or torch model gives) faulted the
     cell as "not a number"; it is one, and so is a numpy weight."""
-    ws = Workspace.grid(flags)
-    arm = FakeArm(ws)
     answer = [cellbrain.Candidate("white", np.float32(2.0)), cellbrain.Candidate("red", np.int64(1))]
-    cell = Cell.build(
-        flags=flags,
-        policy=_Answers(answer),
-        arm=arm,
-        perception=Operator(flags),
-        clock=ManualClock(),
-        workspace=ws,
-    )
-    cell.setup()
+    cell, _ = _policy_cell(flags, _Answers(answer))
     cell.tick()
     assert cell.fault is None and cell.machine.state == "picking_up"
     assert cell.machine.fetching is not None and cell.machine.fetching.color == "white"
-    waiter = Cell.build(
-        flags=flags,
-        policy=_Standby({"red": np.float32(0.5)}),
-        arm=FakeArm(ws),
-        perception=Operator(flags),
-        clock=ManualClock(),
-        workspace=ws,
-    )
-    waiter.setup()
+    waiter, _ = _policy_cell(flags, _Standby({"red": np.float32(0.5)}))
     waiter.tick()
     assert waiter.fault is None and waiter.machine.state == "preparing"
 
 
 def test_a_policy_may_answer_with_a_tuple_of_candidates(flags):
-    ws = Workspace.grid(flags)
-    arm = FakeArm(ws)
-    answer = (cellbrain.Candidate("red", 1.0),)
-    cell = Cell.build(
-        flags=flags,
-        policy=_Answers(answer),
-        arm=arm,
-        perception=Operator(flags),
-        clock=ManualClock(),
-        workspace=ws,
-    )
-    cell.setup()
+    cell, _ = _policy_cell(flags, _Answers((cellbrain.Candidate("red", 1.0),)))
     cell.tick()
     assert cell.fault is None
 
