@@ -653,8 +653,12 @@ class StateMachine:
         step = self.plan.popleft()
         self.current = step
         if isinstance(step, Move):
-            self._send("move", step.pose)
-            self.arm.move(step.pose)
+            pose = step.pose
+            if not all(math.isfinite(v) for v in (pose.x, pose.y, pose.z, pose.yaw)):
+                # a machine's own arithmetic (a plugin's state) went wrong: no arm gets such a pose
+                raise CellRuntimeError(f"{self.state}: a move to a pose that is not finite, {pose}")
+            self._send("move", pose)
+            self.arm.move(pose)
         elif isinstance(step, Grasp):
             self._send("grasp", None)
             self.arm.grasp()

@@ -10,12 +10,14 @@ import pytest
 
 import cellbrain
 from cellbrain._experta import Rule
+from cellbrain.arm import Pose
 from cellbrain.cell import Cell, ManualClock
 from cellbrain.errors import MachineDefinitionError
 from cellbrain.facts import Abort, Fetch, Robot, Tick
 from cellbrain.observations import HoverEvent, Observation
 from cellbrain.safety import CLEAR, SafetyStatus
-from cellbrain.statemachine import Aborted, Delivered, Failed, Release, StateMachine, TickInput
+from cellbrain.statemachine import Aborted, Delivered, Failed, Move, Release, StateMachine, TickInput
+from cellbrain.states import state
 from cellbrain.testing import FakeArm, ScriptedOperator
 from cellbrain.workspace import Workspace
 
@@ -354,6 +356,32 @@ def test_a_reset_after_a_fault_while_holding_returns_the_block_then_serves_the_r
     events = _run(cell, arm, 600, until=lambda: not cell.memory.requests)
     assert [type(e).__name__ for e in events][-1] == "Delivered"
     assert [(h.color, h.outcome) for h in cell.memory.history] == [("red", "served")]
+
+
+class _Astray(StateMachine):
+    """Waits above a place its own arithmetic got wrong (NaN)."""
+
+    def idle(self, inp):
+        super().idle(inp)
+        if self.state == "idle" and self.plan_done and not inp.arm.busy:
+            self.enter("hovering", "waiting nowhere", [Move(Pose(math.nan, 0.5, 0.3))])
+
+    @state(takes_requests=True, to=("picking_up",), reached_from=("idle",))
+    def hovering(self, inp):
+        self.start_fetch(inp)
+
+
+def test_a_machine_move_to_a_pose_that_is_not_finite_faults_and_no_arm_gets_it(flags):
+    """Regression: the machine sent any pose its states planned to the arm (a real controller
+    given NaN coordinates is not to be trusted to refuse them)."""
+    cell, arm, _ = _cell(flags, machine=_Astray)
+    assert cell.tick().state == "fault"
+    assert re.fullmatch(
+        r"fault at t=0\.0 s: machine: CellRuntimeError: hovering: a move to a pose that is not finite, "
+        r"Pose\(x=nan, y=0\.5, z=0\.3, yaw=0\.0\) \(statemachine\.py:\d+\)",
+        cell.fault.message,
+    ), cell.fault.message
+    assert not any(cmd[0] == "move" for cmd in arm.log)
 
 
 def test_only_an_explicit_reset_leaves_fault(flags):

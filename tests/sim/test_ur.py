@@ -292,6 +292,15 @@ def test_an_unreachable_pose_is_refused_by_the_controllers_ik(wired):
     assert ur.status().error == "no inverse kinematics solution for Pose(x=3.0, y=0.0, z=0.2, yaw=0.0)"
 
 
+def test_a_pose_that_is_not_finite_is_never_sent_to_the_controller(wired):
+    _, ur, step, _ = wired
+    ur.move(Pose(math.nan, 0.5, 0.3))
+    step(0.1)
+    status = ur.status()
+    assert status.error == "refused a pose that is not finite: Pose(x=nan, y=0.5, z=0.3, yaw=0.0)"
+    assert not status.busy
+
+
 def test_check_arm_passes_over_the_wire(wired):
     _, ur, step, _ = wired
     check_arm(ur, step)
