@@ -663,6 +663,10 @@ class StateMachine:
             self._send("grasp", None)
             self.arm.grasp()
         elif isinstance(step, Wait):
+            if not (isinstance(step.seconds, (int, float)) and 0 <= step.seconds < math.inf):
+                raise CellRuntimeError(
+                    f"{self.state}: a wait of {step.seconds!r} s; expected a finite time >= 0"
+                )
             self._wait_until = self._t + step.seconds
         else:
             self._send("release", None)

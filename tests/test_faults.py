@@ -16,7 +16,7 @@ from cellbrain.errors import MachineDefinitionError
 from cellbrain.facts import Abort, Fetch, Robot, Tick
 from cellbrain.observations import HoverEvent, Observation
 from cellbrain.safety import CLEAR, SafetyStatus
-from cellbrain.statemachine import Aborted, Delivered, Failed, Move, Release, StateMachine, TickInput
+from cellbrain.statemachine import Aborted, Delivered, Failed, Move, Release, StateMachine, TickInput, Wait
 from cellbrain.states import state
 from cellbrain.testing import FakeArm, ScriptedOperator
 from cellbrain.workspace import Workspace
@@ -369,6 +369,34 @@ class _Astray(StateMachine):
     @state(takes_requests=True, to=("picking_up",), reached_from=("idle",))
     def hovering(self, inp):
         self.start_fetch(inp)
+
+
+class _Pausing(StateMachine):
+    """Pauses for a time its own arithmetic got wrong."""
+
+    pause = math.nan
+
+    def idle(self, inp):
+        super().idle(inp)
+        if self.state == "idle" and self.plan_done and not inp.arm.busy:
+            self.enter("hovering", "pausing", [Wait(self.pause)])
+
+    @state(takes_requests=True, to=("picking_up",), reached_from=("idle",))
+    def hovering(self, inp):
+        self.start_fetch(inp)
+
+
+@pytest.mark.parametrize("pause", [math.nan, -1.0, math.inf])
+def test_a_machine_wait_that_is_not_a_finite_time_faults(flags, pause):
+    """Regression: a wait of NaN s never ended (the machine hung in the state), one of -1 s
+    ended at once; neither said anything."""
+    machine = type("Pausing", (_Pausing,), {"pause": pause})
+    cell, _, _ = _cell(flags, machine=machine)
+    assert cell.tick().state == "fault"
+    assert cell.fault.message.startswith(
+        f"fault at t=0.0 s: machine: CellRuntimeError: hovering: a wait of {pause!r} s; expected a finite "
+        "time >= 0 (statemachine.py:"
+    ), cell.fault.message
 
 
 def test_a_machine_move_to_a_pose_that_is_not_finite_faults_and_no_arm_gets_it(flags):
