@@ -248,8 +248,18 @@ class FlagAssemblyEnv(gymnasium.Env[dict[str, Any], np.int64]):
     def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
         if self._worker is None:
             raise RuntimeError("call reset() before step(), and again after an episode ends")
-        if not self.action_space.contains(np.int64(action)):
-            raise ValueError(f"expected an action in 0..{2 * len(self.encoding.colors)}, found {action!r}")
+        whole = isinstance(action, (int, np.integer)) or (
+            isinstance(action, np.ndarray) and action.shape == () and np.issubdtype(action.dtype, np.integer)
+        )
+        if (
+            isinstance(action, (bool, np.bool_))
+            or not whole
+            or not self.action_space.contains(np.int64(action))
+        ):
+            found = f"{action!r} ({type(action).__name__})"
+            raise ValueError(
+                f"expected an action in 0..{2 * len(self.encoding.colors)} (a whole number), found {found}"
+            )
         self._to_worker.put(int(action))
         obs, reward, terminated, truncated = self._next()
         info: dict[str, Any] = {"t": self._t}

@@ -126,10 +126,28 @@ def test_a_vector_environment_gives_each_copy_the_episode_of_its_seed(env) -> No
     assert returns[0] != returns[1]
 
 
-def test_a_bad_action_is_refused_with_the_valid_range(env) -> None:
+@pytest.mark.parametrize(
+    ("action", "found"),
+    [
+        (15, "15 (int)"),
+        (-1, "-1 (int)"),
+        (1.5, "1.5 (float)"),  # was taken as action 1
+        ("red", "'red' (str)"),  # was int()'s "invalid literal for int() with base 10"
+        (None, "None (NoneType)"),
+        (True, "True (bool)"),
+    ],
+)
+def test_a_bad_action_is_refused_with_the_valid_range(env, action, found) -> None:
     env.reset(seed=0)
-    with pytest.raises(ValueError, match=r"expected an action in 0\.\.14, found 15"):
-        env.step(15)
+    with pytest.raises(ValueError) as err:
+        env.step(action)
+    assert str(err.value) == f"expected an action in 0..14 (a whole number), found {found}"
+
+
+def test_numpy_whole_numbers_are_actions(env) -> None:
+    env.reset(seed=0)
+    for action in (np.int64(0), np.array(0), np.uint8(0)):
+        env.step(action)
 
 
 def test_waiting_prepared_for_the_colour_asked_next_is_faster_than_waiting_at_home(env) -> None:
