@@ -23,11 +23,14 @@ import numpy as np
 
 from .. import _yaml
 from .._validate import Problems
+from ..counts import flag_set_id
 from ..files import write_atomic
 from ..flags import FlagSet
+from ..logs import get_logger
 from ..policies.base import Candidate
 from .observation import Encoding, state_key
 
+log = get_logger("cellbrain.gym")
 FORMAT = "cellbrain-gym-agent"
 VERSION = 2
 VERSIONS = (1, 2)  # the versions read: 1 is 2 without prepare actions
@@ -63,6 +66,7 @@ class TabularAgent:
     spread: dict[str, list[float]] = field(default_factory=dict)  # sum of squared deviations
     min_visits: int = 3
     prepare: bool = False  # also chooses among the prepare actions (actions C+1..2C)
+    flag_sets: tuple[str, ...] = ()  # ``flag_set_id``s of the flag sets it learned on (): not known)
 
     @property
     def actions(self) -> int:
@@ -110,6 +114,7 @@ class TabularAgent:
             "colors": list(self.colors),
             "prepare": self.prepare,
             "min_visits": self.min_visits,
+            **({"flag_sets": list(self.flag_sets)} if self.flag_sets else {}),
             "states": {
                 k: {
                     "seconds": [round(c, 4) for c in self.cost[k]],
@@ -134,7 +139,7 @@ class TabularAgent:
             problems.fail(root or (1, 1), "expected a JSON object with 'format', 'colors' and 'states'")
         problems.check_keys(
             root,
-            ("format", "version", "colors", "prepare", "min_visits", "states"),
+            ("format", "version", "colors", "prepare", "min_visits", "flag_sets", "states"),
             "the agent file",
             ("format", "colors", "states"),
         )
@@ -167,6 +172,12 @@ class TabularAgent:
                 )
             else:
                 agent.min_visits = m
+        if "flag_sets" in v:
+            ids = v["flag_sets"].value
+            if not isinstance(ids, list) or not all(isinstance(i.value, str) for i in ids):
+                problems.add(v["flag_sets"], "expected 'flag_sets' as a list of flag-set ids (text)")
+            else:
+                agent.flag_sets = tuple(i.value for i in ids)
         states = v["states"]
         if not isinstance(states.value, dict):
             problems.fail(states, "expected 'states' as an object state -> {seconds, visits}")
@@ -230,6 +241,13 @@ class AgentPolicy:
             raise ValueError(
                 f"the agent learned on other colours: {exc}; train it on this flag set"
             ) from None
+        if agent.flag_sets and flag_set_id(flags) not in agent.flag_sets:
+            log.warning(
+                "the agent learned on other flags: its choices fit their odds, not these; "
+                "train it on this flag set (cellbrain learn --flags FILE)",
+                agent=name,
+                flags=flags.source,
+            )
 
     def candidates(
         self,
@@ -302,6 +320,8 @@ def train_tabular(
             agent.update(key, action, remaining)
         if on_episode is not None:
             on_episode(i)
+    learned_on = getattr(getattr(env, "unwrapped", env), "flag_sets", ())
+    agent.flag_sets = tuple(sorted({*agent.flag_sets, *(flag_set_id(f) for f in learned_on)}))
     return agent
 
 

@@ -14,7 +14,9 @@ from gymnasium.utils.env_checker import check_env
 import cellbrain
 import cellbrain.gym
 from cellbrain.assets import default_flags_path
+from cellbrain.counts import flag_set_id
 from cellbrain.errors import ConfigError
+from cellbrain.flags import parse_flags
 from cellbrain.gym import (
     ENV_ID,
     AgentPolicy,
@@ -24,7 +26,7 @@ from cellbrain.gym import (
     state_key,
     train_tabular,
 )
-from cellbrain.gym.agent import legal_actions, prior_action
+from cellbrain.gym.agent import legal_actions, load_agent_policy, prior_action
 
 FLAGS = cellbrain.load_flags(default_flags_path())
 
@@ -260,6 +262,29 @@ def test_learn_writes_an_agent_that_simulate_runs_as_a_policy(tmp_path) -> None:
     assert done.returncode == 0, done.stderr
     episode = json.loads(done.stdout)["episodes"][0]
     assert episode["completed"] and episode["policy"] == f"gym:{path}"
+    assert TabularAgent.load(path).flag_sets == (flag_set_id(cellbrain.load_flags(default_flags_path())),)
+    assert "learned on other flags" not in done.stderr
+
+
+def test_an_agent_on_flags_it_did_not_learn_on_is_warned_of(tmp_path, caplog) -> None:
+    """Regression: an agent learned on the packaged flags ran on any flag set of its colours
+    without a word, though its choices were learned for other flags' odds."""
+    agent = TabularAgent(("red", "white"), flag_sets=("0123456789abcdef",))
+    path = tmp_path / "agent.json"
+    agent.save(path)
+    assert TabularAgent.load(path).flag_sets == agent.flag_sets
+    flags = parse_flags("inventory: {red: 2, white: 1}\nflags: {Peru: [red, white, red]}\n")
+    with caplog.at_level("WARNING", logger="cellbrain.gym"):
+        load_agent_policy(path, flags)
+    warned = [r.getMessage() for r in caplog.records if "learned on other flags" in r.getMessage()]
+    assert len(warned) == 1
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="cellbrain.gym"):
+        TabularAgent(("red", "white"), flag_sets=(flag_set_id(flags),)).save(path)
+        load_agent_policy(path, flags)
+        TabularAgent(("red", "white")).save(path)  # an agent file from before: not known, not warned
+        load_agent_policy(path, flags)
+    assert not [r for r in caplog.records if "learned on other flags" in r.getMessage()]
 
 
 def test_learn_refuses_a_folder_that_is_not_there_before_training(tmp_path) -> None:
