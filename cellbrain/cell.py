@@ -226,7 +226,9 @@ class Cell:
                 obs.hand,
                 status.tool,
                 status.tool_velocity,
-                hand_t=obs.hand_t,
+                # a hand is as old as its frame, or else as the observation (never the tick's time:
+                # a source handing out an old observation would make its hand look fresh)
+                hand_t=obs.hand_t if obs.hand_t is not None else obs.t,
                 time_to_rest=status.time_to_rest,
             )
             stage = "arm"

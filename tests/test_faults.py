@@ -412,6 +412,39 @@ def test_a_machine_move_to_a_pose_that_is_not_finite_faults_and_no_arm_gets_it(f
     assert not any(cmd[0] == "move" for cmd in arm.log)
 
 
+class _Frozen:
+    """A source whose camera thread died: it hands out its first observation for ever."""
+
+    def __init__(self, flags):
+        self.flags, self.obs = flags, None
+
+    def observe(self, t):
+        if self.obs is None:
+            hover = HoverEvent(color="white", seq=1)
+            stock = dict(self.flags.inventory)
+            self.obs = Observation(
+                t=t, stock=stock, hovers=(hover,), user_side="right", hand=(1.5, -0.3, 0.3)
+            )
+        return self.obs
+
+
+def test_an_observation_handed_out_again_is_as_old_as_it_was_made(flags):
+    """Regression: without a ``hand_t`` the hand was taken as captured at the tick's time, so a
+    source that kept handing out one old observation showed a fresh hand for ever, and the arm
+    ran on at the speed it allowed."""
+    cell, arm = _policy_cell(flags, cellbrain.make_policy("reactive", flags=flags))
+    cell.perception = _Frozen(flags)
+    records = []
+    for _ in range(20):
+        records.append(cell.tick())
+        arm.advance(0.1)
+        cell.clock.advance(0.1)
+    assert records[0].safety.hand_seen and records[0].state == "picking_up"
+    last = records[-1].safety
+    assert not last.hand_seen and not last.clear
+    assert last.reason.startswith("unseen hand (hand reading 1.90 s old)"), last.reason
+
+
 def test_only_an_explicit_reset_leaves_fault(flags):
     cell, arm, op = _cell(flags)
     op.broken = RuntimeError("camera unplugged")
