@@ -217,6 +217,14 @@ class Cell:
             self._check_time(t)
             stage = "perception"
             obs = self._with_stock_colours(checked(self.perception.observe(t)))
+            if obs.t != t and obs.hand_t is None and ("observation time", "") not in self._warned:
+                self._warned.add(("observation time", ""))
+                log.warning(
+                    "perception reported an observation of another time than asked: its hand counts "
+                    "as that old (report the time asked, and hand_t for the frame's capture)",
+                    asked=round(t, 3),
+                    reported=round(obs.t, 3),
+                )
             stage = "arm"
             arm = self.machine.arm
             status = arm.status()

@@ -428,7 +428,7 @@ class _Frozen:
         return self.obs
 
 
-def test_an_observation_handed_out_again_is_as_old_as_it_was_made(flags):
+def test_an_observation_handed_out_again_is_as_old_as_it_was_made(flags, caplog):
     """Regression: without a ``hand_t`` the hand was taken as captured at the tick's time, so a
     source that kept handing out one old observation showed a fresh hand for ever, and the arm
     ran on at the speed it allowed."""
@@ -443,6 +443,8 @@ def test_an_observation_handed_out_again_is_as_old_as_it_was_made(flags):
     last = records[-1].safety
     assert not last.hand_seen and not last.clear
     assert last.reason.startswith("unseen hand (hand reading 1.90 s old)"), last.reason
+    said = [r.getMessage() for r in caplog.records if "another time than asked" in r.getMessage()]
+    assert len(said) == 1  # once, not every tick
 
 
 def test_only_an_explicit_reset_leaves_fault(flags):
