@@ -11,7 +11,7 @@ from typing import Any, Protocol
 from ._experta import Fact, Rule
 from .arm import Arm
 from .engine import Engine
-from .errors import CellRuntimeError, raised_at
+from .errors import CellRuntimeError, PolicyError, raised_at
 from .flags import WRONG_BLOCK, FlagSet
 from .logs import get_logger
 from .memory import TaskMemory
@@ -53,7 +53,7 @@ class Fault:
     """What stopped the cell: when, in which stage, and the error."""
 
     t: float
-    stage: str  # clock | perception | arm | safety | engine | machine | memory
+    stage: str  # clock | perception | arm | safety | engine | policy | machine | memory
     error: str  # the exception's type ("" when the machine reported the fault itself)
     detail: str
 
@@ -198,8 +198,8 @@ class Cell:
     def tick(self) -> TickRecord:
         """Observe, judge safety, decide, act, record, once.
 
-        An exception in any stage (perception, the monitor, the engine and its policy and
-        rules, the machine, the arm) commands a controlled stop and puts the cell in
+        An exception in any stage (perception, the monitor, the engine and its rules, the
+        policy, the machine, the arm) commands a controlled stop and puts the cell in
         ``fault`` (``self.fault`` says where and why); a faulted cell only keeps the arm
         stopped until ``reset()``. ``KeyboardInterrupt`` and ``SystemExit`` stop the arm too,
         then propagate.
@@ -258,6 +258,8 @@ class Cell:
                 log.info(type(event).__name__.lower(), t=round(t, 3), **vars(event))
             if self.machine.state == "fault" and self.fault is None:
                 self.fault = Fault(t, "machine", "", self.machine.cause)
+        except PolicyError as exc:  # raised inside the engine's tick, by the policy it asked
+            self._stop_for_fault(t, "policy", exc.__cause__ or exc)
         except Exception as exc:
             self._stop_for_fault(t, stage, exc)
         except BaseException:

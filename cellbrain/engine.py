@@ -7,6 +7,7 @@ from typing import Any
 
 from ._experta import Fact, Rule, build_engine, freeze
 from .conditions import CONDITIONS, Condition
+from .errors import PolicyError
 from .events import RobotSnapshot
 from .facts import (
     Accepted,
@@ -38,7 +39,7 @@ from .memory import TaskMemory
 from .networks import BackendError, ExpertaNetwork, Network, check_backend, clips_network
 from .observations import Observation
 from .orchestration import BUILTIN_RULES
-from .policies.base import Policy, RuleCompiledPolicy, checked, checked_standby, eligible
+from .policies.base import Candidate, Policy, RuleCompiledPolicy, checked, checked_standby, eligible
 from .safety import CLEAR, SafetyStatus
 
 log = get_logger("cellbrain.engine")
@@ -342,20 +343,14 @@ class Engine:
                 rejected = tuple(memory.rejected)
                 key = (delivered, rejected, tuple(sorted(stock.items())), tuple(sorted(context.items())))
                 if key != self._policy_key:  # re-derive only when the situation changed
-                    answer = self.policy.candidates(
-                        delivered=delivered, rejected=rejected, stock=stock, **context
-                    )
-                    ranked = checked(self.policy.name, answer)
-                    self._warn_unknown_colours([c.color for c in ranked], stock)
-                    standby = getattr(self.policy, "standby", None)
-                    self._policy_standby = (
-                        checked_standby(
-                            self.policy.name,
-                            standby(delivered=delivered, rejected=rejected, stock=stock, **context),
+                    try:
+                        ranked, self._policy_standby = self._ask_policy(
+                            self.policy, delivered=delivered, rejected=rejected, stock=stock, **context
                         )
-                        if standby is not None and not ranked
-                        else {}
-                    )
+                    except Exception as exc:
+                        what = f"{type(exc).__name__}: {exc}"
+                        raise PolicyError(f"policy {self.policy.name!r}: {what}") from exc
+                    self._warn_unknown_colours([c.color for c in ranked], stock)
                     self._warn_unknown_colours(self._policy_standby, stock)
                     self._policy_key = key
                     self._policy_best = [
@@ -374,6 +369,15 @@ class Engine:
         else:
             self._policy_standby = {}  # no anticipation now: nowhere to prepare for
         return specs
+
+    @staticmethod
+    def _ask_policy(policy: Policy, **context: Any) -> tuple[list[Candidate], dict[str, float]]:
+        """The policy's checked ranking and, when it ranks nothing, its checked standby weights."""
+        ranked = checked(policy.name, policy.candidates(**context))
+        standby = getattr(policy, "standby", None)
+        if standby is None or ranked:
+            return ranked, {}
+        return ranked, checked_standby(policy.name, standby(**context))
 
     def _warn_unknown_colours(self, colors: Iterable[str], stock: dict[str, int]) -> None:
         """A candidate (or standby) colour the stock does not know (a typo, another flag set's

@@ -69,6 +69,12 @@ class CellRuntimeError(CellbrainError, RuntimeError):
     """Something went wrong while a cell was running (not a definition problem)."""
 
 
+class PolicyError(CellRuntimeError):
+    """A policy failed inside a tick: its ``candidates()`` or ``standby()`` raised, or answered
+    out of contract. ``__cause__`` is the policy's own exception; a cell's fault names the stage
+    ``policy`` and that exception (``fault at t=3.9 s: policy: ZeroDivisionError: ...``)."""
+
+
 class ArmError(CellRuntimeError):
     """The arm backend could not do what it was asked (unreachable target, lost block)."""
 

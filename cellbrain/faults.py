@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from .arm import ArmStatus, Pose, StopKind
-from .errors import CellbrainError
+from .errors import CellbrainError, PolicyError
 from .observations import Observation
 
 Vec3 = tuple[float, float, float]
@@ -90,9 +90,8 @@ def _number(text: str, what: str, item: str, *, low: float = 0.0, high: float = 
     except ValueError:
         value = math.nan
     if not (math.isfinite(value) and low <= value <= high):
-        raise CellbrainError(
-            f"--faults: {item!r}: expected {what} as a number in [{low:g}, {high:g}], found {text!r}"
-        )
+        where = f"in [{low:g}, {high:g}]" if math.isfinite(high) else f"of at least {low:g} (finite)"
+        raise CellbrainError(f"--faults: {item!r}: expected {what} as a number {where}, found {text!r}")
     return value
 
 
@@ -246,7 +245,10 @@ class FaultyRulePolicy(FaultyPolicy):
 
         @Rule(Tick(t=P(lambda t: t >= at)), salience=1000)  # type: ignore[untyped-decorator]
         def injected_policy_crash(engine: Any) -> None:
-            raise InjectedFault("policy crashed (injected)")
+            try:  # one of the policy's own rules failing: the fault names the policy
+                raise InjectedFault("policy crashed (injected)")
+            except InjectedFault as exc:
+                raise PolicyError(f"policy {policy.name!r}: InjectedFault: {exc}") from exc
 
         self._crash_rule = injected_policy_crash
 

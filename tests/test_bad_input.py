@@ -193,6 +193,11 @@ def test_arguments_out_of_bounds_are_one_line(capsys, argv, message):
             "--faults: 'crash:policy@9' repeats 'crash:perception@5': give each fault once",
         ),
         ("arm@3, arm@4", "--faults: 'arm@4' repeats 'arm@3': give each fault once"),
+        # the bounds said "in [0, inf]" and refused inf
+        (
+            "crash:perception@inf",
+            "--faults: 'crash:perception@inf': expected the time as a number of at least 0 (finite), found 'inf'",
+        ),
     ],
 )
 def test_a_fault_spec_error_exits_2(capsys, spec, message):

@@ -233,12 +233,34 @@ def test_a_policy_answer_that_is_not_candidates_faults_with_what_it_returned(fla
     _assert_policy_fault(cell, f"{expected}; found {found}")
 
 
+class _Raises(_Answers):
+    """A policy whose candidates() raises."""
+
+    name = "fragile"
+
+    def candidates(self, **context):
+        return 1 / 0
+
+
+def test_a_policy_that_raises_faults_the_cell_at_the_policy_not_the_engine(flags):
+    """Regression: a policy's exception was reported as the engine's ("engine: ZeroDivisionError"),
+    which sent the reader to the rules; the fault names the policy stage and the policy's line."""
+    cell, arm = _policy_cell(flags, _Raises(None))
+    record = cell.tick()
+    assert record.state == "fault" and cell.fault is not None and cell.fault.stage == "policy"
+    assert re.fullmatch(
+        r"fault at t=0\.0 s: policy: ZeroDivisionError: division by zero \(test_faults\.py:\d+\)",
+        cell.fault.message,
+    ), cell.fault.message
+    assert arm.stop_kinds[-1] == "controlled"
+
+
 def _assert_policy_fault(cell, message):
-    """The first tick faults the cell at the engine with the policy's ``TypeError`` ``message``."""
+    """The first tick faults the cell at the policy with its ``TypeError`` ``message``."""
     record = cell.tick()
     assert record.state == "fault" and cell.fault is not None
     assert re.fullmatch(
-        rf"fault at t=0\.0 s: engine: TypeError: {re.escape(message)} \(base\.py:\d+\)", cell.fault.message
+        rf"fault at t=0\.0 s: policy: TypeError: {re.escape(message)} \(base\.py:\d+\)", cell.fault.message
     ), cell.fault.message
 
 
@@ -777,7 +799,7 @@ def test_crash_policy_faults_a_rule_compiled_policy_too(flags, rules, policy):
     op.hovers = ["red"]  # a request, then a delivery: the probability policy is asked on the way
     _run(cell, arm, n=200, until=lambda: cell.fault is not None)
     assert cell.fault is not None
-    assert cell.fault.stage == "engine" and cell.fault.error == "InjectedFault"
+    assert cell.fault.stage == "policy" and cell.fault.error == "InjectedFault"
     if policy == "rules":
         assert cell.fault.t == pytest.approx(1.0)  # its crash rule fires on the first tick from T
 
