@@ -10,6 +10,7 @@ RealSense reports its own intrinsics and takes only its pose from there.
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -46,6 +47,9 @@ class OpenCVSource:
     def _open(self) -> Any:
         import cv2
 
+        # FFmpeg's own log (read when OpenCV first uses it) printed "[mov,mp4,...] moov atom not
+        # found" above our one line for a broken file; set the variable yourself to see it
+        os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
         level = cv2.utils.logging.getLogLevel()
         cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)  # its warnings: our one line
         try:

@@ -120,6 +120,21 @@ def test_a_camera_that_is_not_there_is_one_line_on_stderr():
     )
 
 
+def test_a_video_file_that_is_not_one_is_one_line_on_stderr(tmp_path):
+    # FFmpeg's own log ("[mov,mp4,m4a,3gp,3g2,mj2 @ 0x...] moov atom not found") came first
+    broken = tmp_path / "broken.mp4"
+    broken.write_bytes(bytes(range(256)) * 4)
+    proc = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "perception", "run", "--source", str(broken), "--json"],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr == (
+        f"cellbrain: error: cannot open video {broken} with OpenCV: not found or not a format it reads\n"
+    )
+
+
 @pytest.mark.parametrize(
     ("spec", "message"),
     [
