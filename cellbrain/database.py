@@ -66,9 +66,13 @@ class Database:
         except NoSuchModuleError:
             raise CellbrainError(f"no database driver for {self.shown}; {SCHEME_HINT}") from None
         except (ImportError, ModuleNotFoundError) as exc:
-            raise CellbrainError(
-                f"the driver for {self.shown} is not installed ({exc.name}): "
+            fix = (
                 "pip install 'cellbrain[postgres]'"
+                if str(exc.name).split(".")[0] == "psycopg"  # the extra's driver, the default one
+                else f"install the Python package that provides {exc.name!r} (the driver SQLAlchemy uses)"
+            )
+            raise CellbrainError(
+                f"the driver for {self.shown} is not installed ({exc.name}): {fix}"
             ) from None
         try:
             with self.engine.connect():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import subprocess
 import sys
@@ -73,6 +74,21 @@ def test_two_writers_at_once_lose_no_count(tmp_path):
         ("::nope", "malformed store URL '::nope'; expected a URL such as sqlite:///cell.db"),
         ("nosuchdb://x/y", "no database driver for nosuchdb://x/y; expected a URL such as"),
         ("postgresql://me:secret@127.0.0.1:1/x", "store postgresql://me:***@127.0.0.1:1/x is unreachable: "),
+        # the hint was the postgres extra's, which installs neither driver
+        pytest.param(
+            "mysql://me:secret@x/y",
+            "the driver for mysql://me:***@x/y is not installed (MySQLdb): install the Python package "
+            "that provides 'MySQLdb' (the driver SQLAlchemy uses)",
+            marks=pytest.mark.skipif(importlib.util.find_spec("MySQLdb") is not None, reason="MySQLdb here"),
+        ),
+        pytest.param(
+            "postgresql+psycopg2://x/y",
+            "the driver for postgresql+psycopg2://x/y is not installed (psycopg2): install the Python "
+            "package that provides 'psycopg2' (the driver SQLAlchemy uses)",
+            marks=pytest.mark.skipif(
+                importlib.util.find_spec("psycopg2") is not None, reason="psycopg2 here"
+            ),
+        ),
     ],
 )
 def test_bad_store_urls_are_one_line(url, message):
