@@ -161,6 +161,11 @@ class FaultyPerception:
     def __getattr__(self, name: str) -> Any:  # report(), detections, ... of the source
         return getattr(self.source, name)
 
+    def release_hang(self) -> None:
+        """Let a hung ``observe`` return (it then raises): at shutdown, so that its thread ends
+        instead of holding the cell through the interpreter's exit."""
+        self.hung.set()
+
     def observe(self, t: float) -> Observation:
         """The source's observation, with the faults applied."""
         spec = self.spec

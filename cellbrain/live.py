@@ -91,9 +91,16 @@ class LiveCell:
         self.cell.perception = self.watchdog
 
     def close(self) -> None:
-        """Stop and disconnect the arm (``on_close``)."""
-        if self.on_close is not None:
-            self.on_close()
+        """Give up a late perception call, disconnect the arm (``on_close``), then release the
+        perception source (its ``close()``, if it has one: a camera device, a video)."""
+        self.watchdog.close()
+        try:
+            if self.on_close is not None:
+                self.on_close()
+        finally:
+            close = getattr(self.watchdog.source, "close", None)
+            if callable(close):
+                close()
 
     def tick(self, elapsed: float) -> None:
         """One cell tick; a completed flag starts the next."""

@@ -116,6 +116,18 @@ class PerceptionWatchdog:
             return self._stale(t)
         return obs
 
+    def close(self, wait: float = 1.0) -> None:
+        """Give up on a call still under way: a source that can be released from a hang
+        (``release_hang()``, the injected ``hang:perception@T``) is, and its thread is given
+        ``wait`` s to end; a source hung for real is left to its daemon thread."""
+        call, self._call = self._call, None
+        if call is None or call.done.is_set():
+            return
+        release = getattr(self.source, "release_hang", None)
+        if callable(release):
+            release()
+            call.done.wait(wait)
+
     def _stale(self, t: float) -> Observation:
         """The last observation with the hand unknown and its stock uncertain."""
         self.stale_ticks += 1

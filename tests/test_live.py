@@ -35,3 +35,29 @@ def test_a_learning_policy_counts_the_flags_a_live_cell_completes(flags, tmp_pat
     assert store.counts("ana", flag_set_id(flags)) == {"Peru": 1}
     assert policy.counts == {"Peru": 1}  # and the table the next flag is anticipated from
     store.close()
+
+
+class _Camera(ScriptedOperator):
+    """A perception source with a device to release."""
+
+    closed = 0
+
+    def close(self) -> None:
+        self.closed += 1
+
+
+def test_closing_a_live_cell_releases_its_perception_source_after_the_arm(flags):
+    """Regression: `run --arm ur --perception camera` never released the camera (``close()`` of
+    the source was never called); it is now, after the arm is disconnected."""
+    ws = Workspace.grid(flags)
+    arm = FakeArm(ws)
+    camera = _Camera(arm, ws, flags.flag("Peru"))
+    cell = Cell.build(flags=flags, policy=None, arm=arm, perception=camera, clock=ManualClock(), workspace=ws)
+    order: list[str] = []
+    live = LiveCell(
+        cell, flags=flags, policy="reactive", on_close=lambda: order.append(f"arm {camera.closed}")
+    )
+    live.setup()
+    live.tick(0.1)
+    live.close()
+    assert order == ["arm 0"] and camera.closed == 1

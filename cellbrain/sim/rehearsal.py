@@ -67,7 +67,9 @@ class Rehearsal:
         self._start()
 
     def close(self) -> None:
-        """Disconnect (the lock is given back first)."""
+        """Disconnect (a late perception call is given up and the lock given back first)."""
+        if self.watchdog is not None:
+            self.watchdog.close()
         if self.lock.locked():
             self.lock.release()
         self.sim.close()

@@ -560,3 +560,9 @@ class CameraPerception:
     def report(self) -> dict[str, float]:
         """Where the time went (``Timing.report``)."""
         return self.timing.report()
+
+    def close(self) -> None:
+        """Release the frame source (a camera device, a video file)."""
+        close = getattr(self.source, "close", None)
+        if callable(close):
+            close()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import threading
 from pathlib import Path
 
 import pytest
@@ -104,7 +105,15 @@ def test_a_hung_perception_makes_the_hand_unknown_and_the_arm_is_held(rehearsal)
     assert r.report()["perception_stale_ticks"] >= 90
     assert r.fault() is None  # not a fault: the monitor holds the arm while the hand is unknown
     assert max(held[-60:]) < 0.05  # unseen for seconds: the arm is at rest
-    r.episode.perception.hung.set()  # let the hung call end before the world is closed
+    hung = _perception_calls()
+    assert hung  # the call that never returned
+    r.close()  # gives it up: the injected hang is released and its thread ends
+    assert len(_perception_calls()) == len(hung) - 1
+
+
+def _perception_calls() -> list[threading.Thread]:
+    """The watchdogs' perception threads still running."""
+    return [t for t in threading.enumerate() if t.name == "cellbrain-perception" and t.is_alive()]
 
 
 def test_swap_builds_the_policy_before_changing_anything(rehearsal, flags):

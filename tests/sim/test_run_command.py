@@ -78,6 +78,25 @@ def test_a_duration_runs_its_ticks_and_prints_the_summary():
     assert doc["tick_ms"]["max"] <= 1000 * doc["wall_s"]
 
 
+def test_a_hung_perception_ends_with_the_run_and_leaves_no_leak_report():
+    """Regression: the injected hang's thread held the simulated world through the interpreter's
+    exit, and ruckig's bindings printed a 20-line reference-leak report after the summary."""
+    proc = subprocess.run(
+        [
+            *CELLBRAIN,
+            *("run", "--arm", "sim", "--physics", "kinematic", "--duration", "1.5"),
+            *("--faults", "hang:perception@0.5", "--json"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads(proc.stdout)
+    assert doc["perception_stale_ticks"] >= 9 and doc["arm_at_rest"] is True
+    assert "leaked" not in proc.stderr and "nanobind" not in proc.stderr, proc.stderr
+
+
 def test_ctrl_c_while_the_arm_moves_stops_it_and_exits_130_with_the_summary():
     p = Process("--log-level", "info", "run", "--arm", "sim", "--json")
     p.wait_for("cellbrain.cell: started")  # the arm has begun a fetch
