@@ -22,8 +22,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import ConfigError, Problem
+from ..errors import ConfigError, Problem, suggest
+from ..logs import get_logger
 from .dataset import FRAME_RATE, LEFT_POSE, RIGHT_POSE, GraspDataset, normalise
+
+log = get_logger("cellbrain.grasp")
 
 _DECODER = json.JSONDecoder()
 _WS = " \t\n\r"
@@ -64,15 +67,14 @@ def load(root: Path, classes: tuple[str, ...], *, raw: bool) -> GraspDataset:
     named: list[tuple[Path, str, str, str]] = []
     for path in files:
         parts = path.stem.rsplit("_", 2)
+        if len(parts) == 3:
+            parts[0] = parts[0].lower()  # Bottle_ana_1.json is a bottle too
         if len(parts) != 3 or parts[0] not in classes or not parts[1] or not parts[2]:
-            problems.append(
-                Problem(
-                    str(path),
-                    1,
-                    1,
-                    f"file name must be <object>_<user>_<session>.json with object in {', '.join(classes)}",
-                )
-            )
+            expected = f"file name must be <object>_<user>_<session>.json with object in {', '.join(classes)}"
+            if len(parts) == 3 and parts[0] not in classes:
+                hint = suggest(parts[0], classes)
+                expected += f"; found object {parts[0]!r}" + (f" (did you mean {hint!r}?)" if hint else "")
+            problems.append(Problem(str(path), 1, 1, expected))
             continue
         named.append((path, parts[0], parts[1], parts[2]))
     user_names = tuple(sorted({u for _, _, u, _ in named}))
@@ -83,6 +85,7 @@ def load(root: Path, classes: tuple[str, ...], *, raw: bool) -> GraspDataset:
     skipped: Counter[str] = Counter()
     for fid, (path, obj, user, session) in enumerate(named):
         text = _read(path)
+        before = len(xs)
         try:
             for index, (pos, frame) in enumerate(_elements(path, text)):
                 try:
@@ -100,6 +103,9 @@ def load(root: Path, classes: tuple[str, ...], *, raw: bool) -> GraspDataset:
                 rows.append((classes.index(obj), user_names.index(user), numbers[session], fid, t))
         except ConfigError as exc:
             problems.extend(exc.problems)
+            continue
+        if len(xs) == before:  # said, or the file's object and session would vanish unseen
+            log.warning("no frame with a right hand in this file: it is left out", file=str(path))
     if problems:
         raise ConfigError(problems)
     if not xs:  # every file is named: the one place to look is each file

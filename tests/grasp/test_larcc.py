@@ -145,13 +145,41 @@ def test_file_names_and_empty_folders(tmp_path):
     (tmp_path / "lamp_ana_1.json").write_text("[]")
     with pytest.raises(ConfigError) as info:
         load_dataset(tmp_path)
-    assert [p.message for p in info.value.problems] == [
+    expected = (
         "file name must be <object>_<user>_<session>.json with object in bottle, cube, phone, screwdriver"
-    ] * 2
+    )
+    assert [p.message for p in info.value.problems] == [expected, f"{expected}; found object 'lamp'"]
     with pytest.raises(ConfigError, match="unknown dataset layout 'csv'; expected one of auto, thesis"):
         load_dataset(tmp_path, layout="csv")
     with pytest.raises(ConfigError, match="dataset folder not found"):
         load_dataset(tmp_path / "nowhere")
+
+
+def test_an_object_is_read_in_any_case_and_a_near_miss_is_suggested(tmp_path):
+    rng = np.random.default_rng(1)
+    frames = [{"points": normalise(np.array(hand((0.5, 0.5), rng))).tolist()} for _ in range(2)]
+    (tmp_path / "Bottle_ana_1.json").write_text(json.dumps(frames))
+    assert [load_dataset(tmp_path).classes[c] for c in load_dataset(tmp_path).labels] == ["bottle"] * 2
+    (tmp_path / "phones_ana_2.json").write_text(json.dumps(frames))
+    with pytest.raises(ConfigError) as info:
+        load_dataset(tmp_path)
+    assert str(info.value) == (
+        f"{tmp_path / 'phones_ana_2.json'}:1:1: file name must be <object>_<user>_<session>.json with "
+        "object in bottle, cube, phone, screwdriver; found object 'phones' (did you mean 'phone'?)"
+    )
+
+
+def test_a_recording_without_a_right_hand_beside_others_is_left_out_and_said(tmp_path, caplog):
+    """Regression: it vanished from `grasp predict`'s files without a word."""
+    rng = np.random.default_rng(2)
+    frames = [{"points": normalise(np.array(hand((0.5, 0.5), rng))).tolist()} for _ in range(2)]
+    (tmp_path / "cube_ana_1.json").write_text(json.dumps(frames))
+    (tmp_path / "cube_ana_2.json").write_text("[]")
+    ds = load_dataset(tmp_path)
+    assert len(ds) == 2 and set(ds.file_ids.tolist()) == {0}  # the frames of the first file only
+    said = [r.getMessage() for r in caplog.records if r.name == "cellbrain.grasp"]
+    assert len(said) == 1 and "no frame with a right hand in this file: it is left out" in said[0]
+    assert "cube_ana_2.json" in said[0]
 
 
 def test_a_recording_without_a_right_hand_is_named_at_its_place(tmp_path):
