@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from cellbrain.assets import default_flags_path, default_rules_path
-from cellbrain.cli import main
+from cellbrain.cli import build_parser, main
 
 FLAGS = str(default_flags_path())
 RULES = str(default_rules_path())
@@ -176,6 +176,55 @@ def test_bad_arguments_exit_2_on_one_line(capsys):
         "cellbrain schema: error: argument format: invalid choice: 'nope' (choose from 'flags', 'rules') "
         "(see cellbrain schema --help)"
     ]
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        # the command's own parser answers, with the closest of its options (it was cellbrain's,
+        # "unrecognized arguments: --polcy rules (see cellbrain --help)")
+        (
+            ["simulate", "--polcy", "rules"],
+            "cellbrain simulate: error: unrecognized arguments: --polcy rules; did you mean --policy? "
+            "(see cellbrain simulate --help)",
+        ),
+        (
+            ["grasp", "train", "--out", "m.pt", "--archh=mlp"],
+            "cellbrain grasp train: error: unrecognized arguments: --archh=mlp; did you mean --arch? "
+            "(see cellbrain grasp train --help)",
+        ),
+        (
+            ["simulate", "--zzz"],
+            "cellbrain simulate: error: unrecognized arguments: --zzz (see cellbrain simulate --help)",
+        ),
+        (
+            ["simulat"],
+            "cellbrain: error: argument command: invalid choice: 'simulat' (choose from 'validate', 'rules', "
+            "'policies', 'simulate', 'run', 'learn', 'costs', 'sweep', 'report', 'perception', 'grasp', "
+            "'schema'); did you mean 'simulate'? (see cellbrain --help)",
+        ),
+        (
+            ["simulate", "--log-level", "inf"],
+            "cellbrain simulate: error: argument --log-level: invalid choice: 'inf' (choose from 'debug', "
+            "'info', 'warning', 'error'); did you mean 'info'? (see cellbrain simulate --help)",
+        ),
+    ],
+)
+def test_an_unknown_option_or_command_is_told_the_closest_one(capsys, argv, message):
+    code, _, err = run(capsys, *argv)
+    assert code == 2 and err.splitlines() == [message]
+
+
+@pytest.mark.parametrize("where", ["before", "after"])
+def test_cellbrains_own_options_may_follow_the_command(where):
+    """Regression: `cellbrain validate F --log-level info` was "unrecognized arguments"."""
+    own = ["--log-level", "error", "--log-json"]
+    argv = [*own, "validate", FLAGS] if where == "before" else ["validate", FLAGS, *own]
+    args = build_parser().parse_args(argv)
+    assert (args.log_level, args.log_json, args.command) == ("error", True, "validate")
+    plain = build_parser().parse_args(["validate", FLAGS])
+    assert (plain.log_level, plain.log_json) == ("warning", False)  # a command leaves the defaults be
+    assert not any(k.startswith("_cellbrain") for k in vars(args))
 
 
 def test_version(capsys):

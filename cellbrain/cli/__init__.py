@@ -10,10 +10,10 @@ from collections.abc import Callable, Sequence
 from .. import __version__
 from ..arguments import whole_number
 from ..errors import CellbrainError, ConfigError
-from ..logs import LEVELS, configure
+from ..logs import configure
 from . import costs, grasp, learn, perception, policies, rules, run, schema, simulate, validate
 from .cell_options import add_cell_options
-from .parsing import EXIT_BAD_INPUT, OneLineParser
+from .parsing import EXIT_BAD_INPUT, CommandParser, OneLineParser, add_global_options
 
 Command = Callable[[argparse.Namespace], int]
 
@@ -24,9 +24,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="cellbrain", description="Run a human-robot collaborative cell from a rule engine."
     )
     parser.add_argument("--version", action="version", version=f"cellbrain {__version__}")
-    parser.add_argument("--log-level", choices=LEVELS, default="warning", help="log level (default: warning)")
-    parser.add_argument("--log-json", action="store_true", help="log JSON lines instead of key=value")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
+    add_global_options(parser, defaults=True)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=CommandParser)
     validate.add_parser(sub)
     rules.add_parser(sub)
     policies.add_parser(sub)
@@ -37,7 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
     from ..sweep.command import add_parsers as add_sweep_parsers
 
     add_sweep_parsers(sub, whole_number)
-    perception.add_parser(sub, OneLineParser)
+    perception.add_parser(sub, CommandParser)
     grasp.add_parser(sub)
     schema.add_parser(sub)
     return parser

@@ -13,7 +13,7 @@ from ..arguments import SEED, bounded_float, whole_number
 from ..errors import CellbrainError
 from ..files import check_output_dir, check_output_file, write_atomic
 from .cell_options import positive_float
-from .parsing import OneLineParser, positive_int
+from .parsing import CommandParser, positive_int
 
 
 def _grasp_data(spec: str, seed: int, layout: str = "auto", classes: tuple[str, ...] | None = None) -> Any:
@@ -324,7 +324,7 @@ def cmd_grasp_enroll(args: argparse.Namespace) -> int:
 def add_parser(sub: Any) -> None:
     """Add the command to the subparsers ``sub``."""
     gr = sub.add_parser("grasp", help="grasp recognition from hand keypoints")
-    gsub = gr.add_subparsers(dest="grasp_command", required=True, parser_class=OneLineParser)
+    gsub = gr.add_subparsers(dest="grasp_command", required=True, parser_class=CommandParser)
     g = gsub.add_parser("synth", help="write a synthetic keypoint dataset in the thesis layout")
     g.add_argument("--out", required=True, metavar="DIR")
     g.add_argument("--users", type=whole_number(1, most=100), default=3, help="1 to 100")

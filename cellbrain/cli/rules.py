@@ -9,7 +9,7 @@ from typing import Any
 
 from ..errors import ConfigError
 from ..files import check_output_file, write_atomic
-from .parsing import OneLineParser
+from .parsing import CommandParser
 
 
 def cmd_rules_generate(args: argparse.Namespace) -> int:
@@ -34,7 +34,7 @@ def cmd_rules_generate(args: argparse.Namespace) -> int:
 def add_parser(sub: Any) -> None:
     """Add the command to the subparsers ``sub``."""
     rules = sub.add_parser("rules", help="work with rule files")
-    rsub = rules.add_subparsers(dest="rules_command", required=True, parser_class=OneLineParser)
+    rsub = rules.add_subparsers(dest="rules_command", required=True, parser_class=CommandParser)
     g = rsub.add_parser("generate", help="write rules that rank like the probability table")
     g.add_argument("flags", metavar="FLAGS")
     g.add_argument("-o", "--output", metavar="OUT", help="write here (atomically) instead of stdout")
