@@ -115,7 +115,15 @@ def test_a_model_with_nan_weights_is_refused(tmp_path):
         ),
         (
             {"state_dict": 3},
-            "weights do not fit the mlp architecture: Expected state_dict to be dict-like, got <class 'int'>.",
+            "weights do not fit the mlp architecture of 4 classes: Expected state_dict to be dict-like, "
+            "got <class 'int'>.",
+        ),
+        # torch's header line alone ("Error(s) in loading state_dict for GraspMLP:") said nothing
+        (
+            {"classes": ["a", "b"]},
+            "weights do not fit the mlp architecture of 2 classes: size mismatch for net.6.weight: copying a "
+            "param with shape torch.Size([4, 128]) from checkpoint, the shape in current model is "
+            "torch.Size([2, 128]). (and 1 more)",
         ),
         ({"temperature": True}, "temperature must be a positive number, found True"),
         ({"temperature": float("nan")}, "temperature must be a positive number, found nan"),

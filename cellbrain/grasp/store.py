@@ -77,9 +77,8 @@ def load_model(path: str | Path) -> tuple[Any, tuple[str, ...], dict[str, Any]]:
     try:
         model.load_state_dict(blob["state_dict"])
     except (RuntimeError, KeyError, TypeError) as exc:
-        raise ConfigError(
-            f"weights do not fit the {blob['arch']} architecture: {str(exc).splitlines()[0]}", path=path
-        ) from None
+        fit = f"the {blob['arch']} architecture of {len(classes)} classes"
+        raise ConfigError(f"weights do not fit {fit}: {_first_problem(exc)}", path=path) from None
     if not all(bool(torch.isfinite(v).all()) for v in model.state_dict().values() if v.is_floating_point()):
         raise ConfigError("weights contain NaN or infinity: the model cannot predict; retrain it", path=path)
     temperature = blob.get("temperature", 1.0)
@@ -102,3 +101,12 @@ def load_model(path: str | Path) -> tuple[Any, tuple[str, ...], dict[str, Any]]:
         if not isinstance(card, dict):
             raise ConfigError("model card must be a JSON object", path=card_path(path))
     return model, classes, card
+
+
+def _first_problem(exc: BaseException) -> str:
+    """torch's first complaint on one line: its message is a header ("Error(s) in loading
+    state_dict for GraspMLP:") and then one tab-indented line per problem."""
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    details = lines[1:] if len(lines) > 1 and lines[0].endswith(":") else lines
+    more = f" (and {len(details) - 1} more)" if len(details) > 1 else ""
+    return (details[0] if details else type(exc).__name__) + more
