@@ -106,7 +106,11 @@ def parse(text: str, path: str | Path) -> Node | None:
         root = _compose_checked(text, name)  # a problem: found and worded by the two passes below
     if root is None:
         return None
-    return _Builder(name).build(root)
+    builder = _Builder(name)
+    tree = builder.build(root)
+    if builder.duplicates:  # every one at once, not one per run
+        raise ConfigError(builder.duplicates)
+    return tree
 
 
 class _TooDeep(Exception):
@@ -179,6 +183,7 @@ class _Builder:
     def __init__(self, path: str) -> None:
         self.path = path
         self.count = 0
+        self.duplicates: list[Problem] = []  # duplicate keys: each said, the first one kept
 
     def fail(self, node: yaml.Node, message: str) -> ConfigError:
         mark = node.start_mark
@@ -205,10 +210,16 @@ class _Builder:
                 key = str(key_node.value)
                 if key in out.value:
                     first = out.key_pos[key]
-                    raise self.fail(
-                        key_node,
-                        f"duplicate key {key!r} (first defined at line {first[0]}); remove or rename one",
+                    mark = key_node.start_mark
+                    self.duplicates.append(
+                        Problem(
+                            self.path,
+                            mark.line + 1,
+                            mark.column + 1,
+                            f"duplicate key {key!r} (first defined at line {first[0]}); remove or rename one",
+                        )
                     )
+                    continue
                 out.key_pos[key] = (key_node.start_mark.line + 1, key_node.start_mark.column + 1)
                 out.value[key] = self.build(value_node, depth + 1)
             return out

@@ -57,6 +57,16 @@ def test_duplicate_key_is_an_error():
     ]
 
 
+def test_every_duplicate_key_is_said_at_once():
+    """Regression: the first one stopped the reading, so a file with three took three runs."""
+    text = "a: 1\nb: {x: 1, x: 2}\na: 3\nb: 4\n"
+    assert messages(text) == [
+        "f.yaml:2:11: duplicate key 'x' (first defined at line 2); remove or rename one",
+        "f.yaml:3:1: duplicate key 'a' (first defined at line 1); remove or rename one",
+        "f.yaml:4:1: duplicate key 'b' (first defined at line 2); remove or rename one",
+    ]
+
+
 def test_python_tags_are_refused():
     assert messages("a: !!python/object/apply:os.system ['echo hi']\n") == [
         "f.yaml:1:4: YAML tag 'tag:yaml.org,2002:python/object/apply:os.system' is not allowed; "
