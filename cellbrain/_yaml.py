@@ -15,6 +15,7 @@ from typing import Any
 import yaml
 
 from .errors import ConfigError, Problem
+from .files import utf8_text
 
 MAX_VALUES = 100_000
 MAX_DEPTH = 64
@@ -87,14 +88,7 @@ def read_text(path: str | Path) -> str:
             raise ConfigError(f"{name} text, expected UTF-8: save the file as UTF-8", path=p)
     if b"\x00" in data:
         raise ConfigError("binary file, expected YAML text", path=p)
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        line = data.count(b"\n", 0, exc.start) + 1
-        before = data[data.rfind(b"\n", 0, exc.start) + 1 : exc.start]
-        column = len(before.decode("utf-8", "replace")) + 1
-        problem = Problem(str(p), line, column, f"not UTF-8 text (byte {exc.start}); save the file as UTF-8")
-        raise ConfigError([problem]) from None
+    return utf8_text(data, p, encoding="utf-8-sig", fix="save the file as UTF-8")
 
 
 def parse(text: str, path: str | Path) -> Node | None:

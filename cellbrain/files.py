@@ -8,6 +8,21 @@ import tempfile
 from pathlib import Path
 
 
+def utf8_text(data: bytes, path: str | Path, *, encoding: str = "utf-8", fix: str = "") -> str:
+    """``data`` decoded, or a one-line ``ConfigError`` at the line and column of the first byte
+    that is not UTF-8 (``fix``, if given, is said after it)."""
+    try:
+        return data.decode(encoding)
+    except UnicodeDecodeError as exc:
+        from .errors import ConfigError, Problem
+
+        line = data.count(b"\n", 0, exc.start) + 1
+        before = data[data.rfind(b"\n", 0, exc.start) + 1 : exc.start]
+        column = len(before.decode("utf-8", "replace")) + 1
+        message = f"not UTF-8 text (byte {exc.start})" + (f"; {fix}" if fix else "")
+        raise ConfigError([Problem(str(path), line, column, message)]) from None
+
+
 def write_atomic(path: Path, data: str | bytes) -> None:
     """Write ``data`` (text as UTF-8) to ``path`` via a temporary file renamed over it, so a
     failure leaves the old file intact. A path that is already something other than a regular

@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ConfigError, Problem
+from ..files import utf8_text
 
 OBJECTS = ("bottle", "cube", "phone", "screwdriver")
 NAME = re.compile(r"(?P<object>[a-z_]+)_user(?P<user>\d+)_session(?P<session>\d+)\.csv\Z")
@@ -249,10 +250,7 @@ def load_thesis(root: Path, classes: tuple[str, ...]) -> GraspDataset:
 
 
 def _lines(path: Path) -> list[str]:
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"not UTF-8 text (byte {exc.start})", path=path) from None
+    text = utf8_text(path.read_bytes(), path)
     lines = text.split("\n")
     if lines and lines[-1] == "":
         lines.pop()

@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ConfigError, Problem, suggest
+from ..files import utf8_text
 from ..logs import get_logger
 from .dataset import FRAME_RATE, LEFT_POSE, RIGHT_POSE, GraspDataset, normalise
 
@@ -135,10 +136,7 @@ def load(root: Path, classes: tuple[str, ...], *, raw: bool) -> GraspDataset:
 
 
 def _read(path: Path) -> str:
-    try:
-        return path.read_bytes().decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"not UTF-8 text (byte {exc.start})", path=path) from None
+    return utf8_text(path.read_bytes(), path)
 
 
 def _line_col(text: str, pos: int) -> tuple[int, int]:

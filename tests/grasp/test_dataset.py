@@ -110,6 +110,8 @@ def test_writer_and_loader_round_trip(tmp_path):
         ),
         ("cube_user1_session1.csv", "[0.1 0.2 0.3]\r\n", ":1:1: expected 0, 21 or 42 points, found 1"),
         ("cube_user1_session1.csv", "hello\r\n", ":1:1: expected points like [ 0.46  0.59 -0.01]"),
+        # it was placed at 1:1 whatever the line
+        ("cube_user1_session1.csv", "\r\n[0.1 \udcff", ":2:6: not UTF-8 text (byte 7)"),
         (
             "mug_user1_session1.csv",
             "\r\n",
@@ -120,7 +122,7 @@ def test_writer_and_loader_round_trip(tmp_path):
 def test_malformed_files_give_file_and_line(tmp_path, name, text, message):
     d = tmp_path / "hands_keypoints"
     d.mkdir()
-    (d / name).write_bytes(text.encode())
+    (d / name).write_bytes(text.encode(errors="surrogateescape"))
     with pytest.raises(ConfigError) as info:
         load_dataset(tmp_path)
     assert str(info.value.problems[0]) == f"{d / name}{message}"

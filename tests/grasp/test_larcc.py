@@ -182,6 +182,13 @@ def test_a_recording_without_a_right_hand_beside_others_is_left_out_and_said(tmp
     assert "cube_ana_2.json" in said[0]
 
 
+def test_a_recording_that_is_not_utf8_is_refused_at_the_byte(tmp_path):
+    (tmp_path / "cube_ana_1.json").write_bytes(b'[\n  {"points": \xff}]')
+    with pytest.raises(ConfigError) as info:
+        load_dataset(tmp_path)
+    assert str(info.value) == f"{tmp_path / 'cube_ana_1.json'}:2:14: not UTF-8 text (byte 15)"
+
+
 def test_a_recording_without_a_right_hand_is_named_at_its_place(tmp_path):
     """Found by the property test below: an empty recording was reported at the folder, not the file."""
     (tmp_path / "cube_ana_1.json").write_text("[]")
