@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import CellbrainError, ConfigError, Problem
+from ..files import utf8_text
 from ..observations import Observation
 from .camera import PinholeCamera
 from .description import dump_cameras, load_cameras
@@ -156,7 +157,7 @@ class RecordedFrames:
             index = self.folder / INDEX_FILE
             if not index.is_file():
                 raise CellbrainError(f"{self.folder}: no {INDEX_FILE} (the list of captures)")
-            self._lines = enumerate(index.read_text(encoding="utf-8").splitlines(), start=1)
+            self._lines = enumerate(utf8_text(index.read_bytes(), index).splitlines(), start=1)
         for line_no, line in self._lines:
             if line.strip():
                 return self._capture(line_no, line, cameras)

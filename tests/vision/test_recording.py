@@ -93,6 +93,21 @@ def test_a_broken_index_line_is_reported_at_its_place(tmp_path):
     assert str(info.value) == f"{tmp_path / 'frames.jsonl'}:2:1: camera 'side' is not in cameras.yaml"
 
 
+def test_an_index_that_is_not_utf8_is_refused_at_its_place(tmp_path):
+    """Regression: a UnicodeDecodeError traceback (`perception run --source DIR`)."""
+    cameras = dict(load_layout().cameras)
+    writer = FrameWriter(tmp_path, cameras)
+    writer.write(Scripted(cameras, 1).read())
+    writer.close()
+    index = tmp_path / "frames.jsonl"
+    with index.open("ab") as f:
+        f.write(b'{"seq": \xff}\n')
+    size = len(index.read_bytes())
+    with pytest.raises(ConfigError) as info:
+        RecordedFrames(tmp_path).read()
+    assert str(info.value) == f"{index}:2:9: not UTF-8 text (byte {size - 3})"
+
+
 def test_a_frame_of_the_wrong_size_is_refused(tmp_path):
     import cv2
 
