@@ -99,6 +99,26 @@ def test_a_model_with_nan_weights_is_refused(tmp_path):
 
 
 @pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("{broken", "synth.json:1:2: invalid JSON: Expecting property name enclosed in double quotes"),
+        ("[1]", "synth.json:1:1: expected a JSON object (how `grasp synth` made the folder), found [1]"),
+    ],
+)
+def test_a_broken_synth_manifest_is_refused_before_training(tmp_path, capsys, text, message):
+    """Regression: a JSONDecodeError traceback *after* training, and the model was lost."""
+    pytest.importorskip("torch")
+    data = tmp_path / "syn"
+    assert main(["grasp", "synth", "--users", "1", "--out", str(data)]) == 0
+    capsys.readouterr()
+    (data / "synth.json").write_text(text)
+    out = tmp_path / "m.pt"
+    code, err = _run(capsys, "grasp", "train", "--data", str(data), "--out", str(out))
+    assert code == 2 and _one_line(err) == f"{data}/{message}"
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
     ("change", "message"),
     [
         ({"classes": None}, "expected 'classes' as a list of distinct object names, found None"),

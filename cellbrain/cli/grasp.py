@@ -94,6 +94,30 @@ def cmd_grasp_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _generator(data: str) -> dict[str, Any] | None:
+    """How ``grasp synth`` made the data folder (its ``synth.json``), for the model card; ``None``
+    for recordings. A manifest that is not a JSON object is a one-line ``ConfigError``."""
+    from ..errors import ConfigError, Problem
+    from ..files import utf8_text
+
+    if data == "synthetic":
+        return {"generator": "cellbrain.grasp.synth", "users": 3, "sessions": 4}
+    manifest = Path(data) / SYNTH_MANIFEST
+    if not manifest.is_file():
+        return None
+    try:
+        found = json.loads(utf8_text(manifest.read_bytes(), manifest))
+    except json.JSONDecodeError as exc:
+        raise ConfigError(
+            [Problem(str(manifest), exc.lineno, exc.colno, f"invalid JSON: {exc.msg}")]
+        ) from None
+    if not isinstance(found, dict):
+        raise ConfigError(
+            f"expected a JSON object (how `grasp synth` made the folder), found {found!r}", path=manifest
+        )
+    return found
+
+
 def cmd_grasp_train(args: argparse.Namespace) -> int:
     _need_torch()
     from ..grasp.calibration import METHOD as CALIBRATION
@@ -110,6 +134,7 @@ def cmd_grasp_train(args: argparse.Namespace) -> int:
         raise CellbrainError(f"--window is the gru's; --arch {args.arch} reads one frame at a time")
     ds = _grasp_data(args.data, args.seed, args.layout)
     evals = [_grasp_data(d, args.seed, args.layout, ds.classes) for d in args.eval or ()]
+    generator = _generator(args.data)  # read before training: a broken one must not cost the model
     from ..progress import Progress
 
     tr, va, te = stratified_split(ds.labels, args.seed)
@@ -169,11 +194,8 @@ def cmd_grasp_train(args: argparse.Namespace) -> int:
         },
         "test": test,
     }
-    manifest = Path(args.data) / SYNTH_MANIFEST
-    if args.data == "synthetic":
-        card["data"]["generator"] = {"generator": "cellbrain.grasp.synth", "users": 3, "sessions": 4}
-    elif manifest.is_file():
-        card["data"]["generator"] = json.loads(manifest.read_text())
+    if generator is not None:
+        card["data"]["generator"] = generator
     if args.arch in THESIS_PARAMETERS:
         card["thesis_parameters"] = THESIS_PARAMETERS[args.arch]
     if evals:
