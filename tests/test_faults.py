@@ -469,6 +469,53 @@ def test_an_observation_handed_out_again_is_as_old_as_it_was_made(flags, caplog)
     assert len(said) == 1  # once, not every tick
 
 
+class _BrokenFaultHook(StateMachine):
+    """A plugin machine whose own ``on_enter_fault`` raises."""
+
+    def on_enter_fault(self):
+        raise RuntimeError("hook broken too")
+
+
+def test_a_machine_that_fails_to_enter_fault_still_has_its_arm_stopped(flags):
+    """The cell's last line of defence (untested until now): the machine raising while it
+    enters ``fault`` must not leave the arm moving, nor the cell out of its fault."""
+    cell, arm, op = _cell(flags, extra_rules=[buggy], machine=_BrokenFaultHook)
+    op.hovers = ["red"]
+    _run(cell, arm, 300, until=lambda: cell.fault is not None)
+    assert cell.fault is not None and cell.fault.stage == "engine"
+    assert arm.stop_kinds[-2:] == ["controlled", "controlled"]  # the machine's, then the cell's own
+    _run(cell, arm, 20)
+    assert not arm.status().busy and cell.tick().safety.clear is False
+
+
+class _MuteArm(FakeArm):
+    """An arm that stops answering once told to stop (a controller connection lost)."""
+
+    def status(self):
+        if self.stop_kinds:
+            raise ConnectionError("no answer from the controller")
+        return super().status()
+
+
+def test_a_faulted_cell_whose_arm_does_not_answer_keeps_ticking_and_says_so(flags, caplog):
+    ws = Workspace.grid(flags)
+    arm = _MuteArm(ws)
+    cell = Cell.build(
+        flags=flags,
+        policy=_Raises(None),
+        arm=arm,
+        perception=Operator(flags),
+        clock=ManualClock(),
+        workspace=ws,
+    )
+    cell.setup()
+    assert cell.tick().state == "fault"
+    record = cell.tick()  # a faulted tick: the arm's status raises, the tick does not
+    assert record.state == "fault" and not record.safety.clear
+    said = [r.getMessage() for r in caplog.records if "does not answer in fault" in r.getMessage()]
+    assert said and "ConnectionError: no answer from the controller" in said[0]
+
+
 def test_only_an_explicit_reset_leaves_fault(flags):
     cell, arm, op = _cell(flags)
     op.broken = RuntimeError("camera unplugged")
