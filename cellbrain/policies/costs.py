@@ -92,20 +92,17 @@ class Costs:
         for key in (k for k in OUTCOMES if k in v):
             node = v[key]
             entry = node.value if isinstance(node.value, dict) else None
-            values = [entry.get(k) for k in ("first", "next")] if entry is not None else []
-            nums = [x.value for x in values if x is not None]
-            ok = (
-                entry is not None
-                and set(entry) == {"first", "next"}
-                and all(
-                    isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x >= 0
-                    for x in nums
+            expected = f"expected {key!r} as {{first: seconds, next: seconds}}, both 0 or more"
+            if entry is None:
+                problems.add(node, f"{expected}; found {_yaml.describe(node.value)}")
+            elif set(entry) != {"first", "next"}:
+                problems.add(node, f"{expected}; found the keys {', '.join(sorted(entry)) or 'none'}")
+            elif bad := [k for k in ("first", "next") if not _seconds(entry[k].value)]:
+                problems.add(
+                    entry[bad[0]], f"{expected}; found {bad[0]}: {_yaml.describe(entry[bad[0]].value)}"
                 )
-            )
-            if not ok:
-                problems.add(node, f"expected {key!r} as {{first: seconds, next: seconds}}, both 0 or more")
             else:
-                pairs[key] = (float(nums[0]), float(nums[1]))
+                pairs[key] = (float(entry["first"].value), float(entry["next"].value))
         measured = v["measured"].plain() if "measured" in v else {}
         if not isinstance(measured, dict):
             problems.add(v["measured"], "expected 'measured' as an object")
@@ -114,3 +111,13 @@ class Costs:
 
 
 __all__ = ["FORMAT", "OUTCOMES", "Costs"]
+
+
+def _seconds(value: Any) -> bool:
+    """A number of seconds a cost can be: finite, 0 or more (a truth value is none)."""
+    return (
+        isinstance(value, (int, float))
+        and not isinstance(value, bool)
+        and math.isfinite(value)
+        and value >= 0
+    )

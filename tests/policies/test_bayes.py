@@ -145,8 +145,10 @@ def test_a_bad_costs_file_reports_every_problem_with_its_position(tmp_path):
     assert str(err.value).splitlines() == [
         f"{path}:1:1: the costs file has no 'request_after_wrong'; add it",
         f"{path}:2:12: expected format 'cellbrain-costs', found 'agent'",
-        f"{path}:3:13: expected 'request' as {{first: seconds, next: seconds}}, both 0 or more",
-        f"{path}:6:11: expected 'wrong' as {{first: seconds, next: seconds}}, both 0 or more",
+        f"{path}:3:13: expected 'request' as {{first: seconds, next: seconds}}, both 0 or more; "
+        "found the keys first",
+        f"{path}:7:12: expected 'wrong' as {{first: seconds, next: seconds}}, both 0 or more; "
+        "found first: the number -1",  # at the value, saying what it is (it named neither)
     ]
 
 
