@@ -53,7 +53,7 @@ def describe(value: Any) -> str:
     if isinstance(value, dict):
         return "a mapping" if value else "an empty mapping"
     if isinstance(value, list):
-        return "a list" if value else "an empty list"
+        return f"a list of {len(value)} item{'s' if len(value) != 1 else ''}" if value else "an empty list"
     if isinstance(value, bool):
         return "a boolean"
     if isinstance(value, (int, float)):

@@ -95,7 +95,7 @@ def test_validate_warns_of_rules_the_inventory_never_lets_fetch(capsys, write):
     ("text", "message"),
     [
         ("", f"1:1: file is empty; expected {KINDS}"),
-        ("[1, 2]\n", f"1:1: expected {KINDS}, found a list"),
+        ("[1, 2]\n", f"1:1: expected {KINDS}, found a list of 2 items"),
         ("rules: []\nflags: {}\n", f"1:1: cannot tell the file's kind from its keys; expected {KINDS}"),
         ("a: [\n", "2:1: invalid YAML: expected the node content, but found '<stream end>'"),
     ],

@@ -55,7 +55,7 @@ def test_any_stripe_count_and_new_colours():
         (
             "- a\n",
             [
-                "flags.yaml:1:1: expected a mapping with 'inventory' and 'flags' at the top level, found a list"
+                "flags.yaml:1:1: expected a mapping with 'inventory' and 'flags' at the top level, found a list of 1 item"
             ],
         ),
         (

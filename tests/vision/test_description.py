@@ -74,7 +74,7 @@ def test_every_problem_of_a_camera_file_at_once(tmp_path):
     with pytest.raises(ConfigError) as info:
         load_cameras(path)
     assert [str(p) for p in info.value.problems] == [
-        f"{path}:4:17: expected 'intrinsics' [fx, fy, cx, cy] as a list of 4 finite numbers, found a list",
+        f"{path}:4:17: expected 'intrinsics' [fx, fy, cx, cy] as a list of 4 finite numbers, found a list of 2 items",
         f"{path}:5:17: expected 'distortion' as 4, 5 or 8 numbers (OpenCV's k1, k2, p1, p2, k3...), found 2",
     ]
 
