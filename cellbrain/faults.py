@@ -60,8 +60,8 @@ class FaultSpec:
 
     @property
     def touches_perception(self) -> bool:
-        """True if perception is wrapped at all (hand faults, a crash or a hang)."""
-        return self.touches_hand or self.crash is not None or self.hang_at is not None
+        """True if perception is wrapped at all (hand faults, its crash or its hang)."""
+        return self.touches_hand or self.crashes("perception") or self.hang_at is not None
 
     @property
     def touches_hand(self) -> bool:
@@ -69,19 +69,26 @@ class FaultSpec:
         return bool(self.dropout or self.flicker or self.occlusion or self.noise or self.latency)
 
     def __str__(self) -> str:
+        """The spec as ``--faults`` takes it; ``parse_faults(str(spec)) == spec``."""
         parts = []
         if self.dropout:
-            parts.append(f"dropout:{self.dropout[0]:g}/{self.dropout[1]:g}")
+            parts.append(f"dropout:{_shown(self.dropout[0])}/{_shown(self.dropout[1])}")
         for name in ("flicker", "occlusion", "noise", "latency"):
             if getattr(self, name):
-                parts.append(f"{name}:{getattr(self, name):g}")
+                parts.append(f"{name}:{_shown(getattr(self, name))}")
         if self.crash:
-            parts.append(f"crash:{self.crash[0]}@{self.crash[1]:g}")
+            parts.append(f"crash:{self.crash[0]}@{_shown(self.crash[1])}")
         if self.hang_at is not None:
-            parts.append(f"hang:perception@{self.hang_at:g}")
+            parts.append(f"hang:perception@{_shown(self.hang_at)}")
         if self.arm_fails_at is not None:
-            parts.append(f"arm@{self.arm_fails_at:g}")
+            parts.append(f"arm@{_shown(self.arm_fails_at)}")
         return ",".join(parts)
+
+
+def _shown(value: float) -> str:
+    """``8`` or ``0.033`` where that is the number, else every digit (``0.1234567``, not ``0.123457``)."""
+    short = f"{value:g}"
+    return short if float(short) == value else repr(value)
 
 
 def _number(text: str, what: str, item: str, *, low: float = 0.0, high: float = math.inf) -> float:

@@ -515,3 +515,48 @@ def test_hand_dropouts_of_the_oracle_are_refused_for_the_camera(capsys):
         "cellbrain: error: --noise drops the oracle's hand readings; --perception camera finds the hand "
         "in the rendered frames: give it --realism lighting,noise,occlusion instead\n"
     )
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.text(alphabet=st.sampled_from(list("droputicknshlaymfer:@/,.0123456789-+eNIn ")), max_size=60))
+def test_any_fault_spec_is_parsed_or_refused_in_one_line(text):
+    """An open-ended input: parsed, or one line naming the spec; and what a spec says of itself
+    (``str``) reads back as it (it rounded to 6 digits: ``noise:0.1234567`` said ``0.123457``)."""
+    from cellbrain.faults import parse_faults
+
+    try:
+        spec = parse_faults(text)
+    except CellbrainError as exc:
+        assert "\n" not in str(exc) and str(exc).startswith("--faults: ")
+        return
+    assert parse_faults(str(spec)) == spec  # what it says is what it parsed
+
+
+_FAULT_ITEMS = st.sampled_from(
+    [
+        "dropout:1/2.5",
+        "dropout:0.25/4",
+        "flicker:0.1",
+        "occlusion:0.35",
+        "noise:0.012",
+        "noise:0.1234567",
+        "latency:0.033",
+        "crash:perception@8",
+        "crash:policy@2.5",
+        "arm@10",
+        "hang:perception@4",
+    ]
+)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    st.lists(_FAULT_ITEMS, min_size=1, max_size=5, unique_by=lambda item: item.split(":")[0].split("@")[0])
+)
+def test_a_valid_fault_spec_reads_back_as_itself(items):
+    from cellbrain.faults import parse_faults
+
+    spec = parse_faults(",".join(items))
+    assert parse_faults(str(spec)) == spec and spec.touches_perception == any(
+        not item.startswith("arm@") and not item.startswith("crash:policy") for item in items
+    )
