@@ -227,3 +227,19 @@ def test_the_expected_policy_anticipates_only_when_it_pays(flags):
     for _ in range(60):  # an operator who always builds Peru makes even its first stripe worth it
         policy.completed(("red", "white", "red"))
     assert policy.candidates(delivered=())[0].color == "red"
+
+
+@pytest.mark.parametrize("policy", ["learned", "expected", "bayes"])
+@pytest.mark.parametrize("strength", [float("nan"), float("inf"), -5.0, 0.0, True, "ten"])
+def test_a_prior_strength_that_is_no_count_of_flags_is_refused(flags, policy, strength):
+    """Regression: NaN or infinity made every score NaN (the cell then faulted at its first
+    anticipation), a negative strength a prior that subtracts, 0 a policy that proposes nothing."""
+    from cellbrain.policies.costs import Costs
+
+    costs = Costs((3.0, 4.0), (4.0, 8.0), (3.0, 2.0))
+    with pytest.raises(ValueError) as info:
+        cellbrain.make_policy(policy, flags=flags, prior_strength=strength, costs=costs)
+    assert str(info.value).startswith(
+        "prior_strength must be a finite number above 0 (the flag file's weights count as that many "
+        f"built flags), found {strength!r} ("
+    )

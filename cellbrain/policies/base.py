@@ -68,6 +68,19 @@ def is_number(value: object) -> bool:
     return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
+def prior_strength(options: Mapping[str, Any]) -> float:
+    """The ``prior_strength`` option of the policies that learn (default 10): how many built
+    flags the flag file's weights count as; ``ValueError`` unless a finite number above 0 (NaN
+    or infinity made every score NaN, a negative one a prior that subtracts)."""
+    value = options.get("prior_strength", 10.0)
+    if not is_number(value) or not (0 < float(value) < math.inf):
+        raise ValueError(
+            "prior_strength must be a finite number above 0 (the flag file's weights count as that "
+            f"many built flags), found {described(value)}"
+        )
+    return float(value)
+
+
 def missing_parts(policy: object) -> list[str]:
     """What of the ``Policy`` protocol ``policy`` lacks (empty when it has it all)."""
     out = []

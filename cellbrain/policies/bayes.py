@@ -30,7 +30,7 @@ from typing import Any
 
 from ..counts import FlagCounts
 from ..flags import FlagSet
-from .base import Candidate
+from .base import Candidate, prior_strength
 from .costs import Costs
 from .learned import LearnedPolicy
 
@@ -233,7 +233,7 @@ def make_bayes(flags: FlagSet | None = None, **options: Any) -> BayesPolicy:
         costs,
         store=options.get("store"),
         operator=options.get("operator_id", "default"),
-        strength=float(options.get("prior_strength", 10.0)),
+        strength=prior_strength(options),
         prepare=bool(options.get("prepare", True)),
     )
 

@@ -19,7 +19,7 @@ from typing import Any
 
 from ..counts import FlagCounts
 from ..flags import FlagSet
-from .base import Candidate, eligible, rank
+from .base import Candidate, eligible, prior_strength, rank
 from .learned import LearnedPolicy
 
 
@@ -103,5 +103,5 @@ def make_expected(flags: FlagSet | None = None, **options: Any) -> ExpectedPolic
         timing=timing if isinstance(timing, Timing) else None,
         store=options.get("store"),
         operator=options.get("operator_id", "default"),
-        strength=float(options.get("prior_strength", 10.0)),
+        strength=prior_strength(options),
     )

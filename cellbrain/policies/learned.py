@@ -7,6 +7,7 @@ from typing import Any
 
 from ..counts import FlagCounts, flag_set_id
 from ..flags import FlagSet
+from .base import prior_strength
 from .probability import ProbabilityPolicy, ProbabilityTable
 
 
@@ -64,6 +65,6 @@ def make_learned(flags: FlagSet | None = None, **options: Any) -> LearnedPolicy:
         flags,
         store=options.get("store"),
         operator=options.get("operator_id", "default"),
-        strength=float(options.get("prior_strength", 10.0)),
+        strength=prior_strength(options),
         anticipate_first=options.get("anticipate_first", False),
     )

@@ -9,11 +9,12 @@ from pathlib import Path
 from typing import Any
 
 from .. import _yaml
-from ..errors import ConfigError, UnknownNameError
+from ..errors import ConfigError, UnknownNameError, described
 from ..faults import FaultSpec
 from ..flags import FlagSet
 from ..layout import Layout
 from ..plugins import Plugin, plugin_machine, plugin_rules
+from ..policies.base import is_number
 from ..policies.costs import Costs
 from ..rules import RuleSet
 from ..statemachine import StateMachine
@@ -131,12 +132,34 @@ class SimConfig:
         return out
 
 
+MAX_TIME = 86400.0  # s: the longest episode a simulation runs (a day; `--max-time`'s bound)
+
+
+def check_numbers(config: SimConfig) -> None:
+    """``max_time`` and ``speed_scale`` within what a simulation can run: ``ValueError`` naming
+    each that is not (a negative ``max_time`` ended every episode at once, unfinished)."""
+    wrong = []
+    if not is_number(config.max_time) or not 0 < float(config.max_time) <= MAX_TIME:
+        wrong.append(
+            f"max_time must be seconds above 0 and at most {MAX_TIME:g}, found {described(config.max_time)}"
+        )
+    if not is_number(config.speed_scale) or not 0 < float(config.speed_scale) <= 1:
+        wrong.append(
+            "speed_scale must be a fraction of the UR10e's joint speeds above 0 and at most 1, "
+            f"found {described(config.speed_scale)}"
+        )
+    if wrong:
+        raise ValueError(f"SimConfig: {'; '.join(wrong)}")
+
+
 __all__ = [
     "FIRST_STRIPE_POLICIES",
     "LEARNING_POLICIES",
+    "MAX_TIME",
     "PERCEPTIONS",
     "SimConfig",
     "check_colours",
+    "check_numbers",
     "colour_hint",
     "section_node",
     "simulation_rules",

@@ -26,7 +26,9 @@ from ..faults import FaultyArm, FaultyPerception, faulty_policy
 from ..flags import Flag
 from ..layout import Layout, load_layout
 from ..logs import get_logger
+from ..networks import check_backend
 from ..plugins import activate, deactivate
+from ..policies import GYM_PREFIX, POLICIES
 from ..safety import SafetyParams, SeparationMonitor, approach_speed, protective_separation
 from ..statemachine import StateMachine
 from ..watchdog import LockedPerception
@@ -36,6 +38,7 @@ from .config import (
     PERCEPTIONS,
     SimConfig,
     check_colours,
+    check_numbers,
     section_node,
     with_plugin_palettes,
 )
@@ -110,6 +113,8 @@ class Simulation:
             )
         if config.physics not in PHYSICS_MODES:
             raise UnknownNameError("physics mode", config.physics, PHYSICS_MODES)
+        check_backend(config.engine)
+        check_numbers(config)
         activate(config.plugins)
         self._activated = True
         self.config = config
@@ -165,18 +170,36 @@ class Simulation:
         pose is in reach."""
         cfg = self.config
         self.check_colours()
-        if self._world is None:
-            self._world = SimWorld(self.layout, cfg.flags, gui=cfg.gui, physics=cfg.physics)
-            arm_class = KinematicArm if cfg.physics == "kinematic" else PybulletArm
-            self._arm = arm_class(self._world, speed_scale=cfg.speed_scale)
+        if type(self).make_policy is Simulation.make_policy:  # (a subclass chooses its own)
+            self._check_policy(cfg)
         if cfg.policy in LEARNING_POLICIES:
             self.counts = FlagCounts(cfg.store or MEMORY_STORE)
             self.counts.setup()
             key = flag_set_id(cfg.flags)
             self.learned_from = sum(self.counts.counts(cfg.operator_id, key).values())
+        if self._world is None:
+            self._world = SimWorld(self.layout, cfg.flags, gui=cfg.gui, physics=cfg.physics)
+            arm_class = KinematicArm if cfg.physics == "kinematic" else PybulletArm
+            self._arm = arm_class(self._world, speed_scale=cfg.speed_scale)
         self.world.setup()
         self.arm.setup()
         self.check_reach()
+
+    @staticmethod
+    def _check_policy(config: SimConfig) -> None:
+        """The policy is built per episode; at ``setup()`` (the configuration may be completed
+        after the simulation is made, e.g. rules using a plugin's condition), a name that is
+        none (``UnknownNameError``), a ``gym:FILE`` that cannot be read, or a built-in policy
+        without what it needs (``rules`` without ``rules=``, ``bayes`` without ``costs=``: its
+        factory's ``TypeError``) is said before the scene is built, not at the first episode."""
+        if config.policy.startswith(GYM_PREFIX):
+            make_policy(config.policy, flags=config.flags)  # reads the agent file, and only that
+            return
+        POLICIES.get(config.policy)
+        if (config.policy == "rules" and config.rules is None) or (
+            config.policy == "bayes" and config.costs is None
+        ):
+            make_policy(config.policy, flags=config.flags, rules=config.rules, costs=config.costs)
 
     def _check_operator_flags(self) -> None:
         """The operator's own flag file may only weigh flags the robot's flag set has (its file
@@ -366,7 +389,14 @@ class Simulation:
         """The policy of an episode building ``flag`` (with ``config``'s flags and rules;
         default: this simulation's), with the configured policy faults."""
         cfg = config or self.config
-        policy = make_policy(
+        policy = self._policy_of(flag, cfg)
+        if cfg.faults is not None and cfg.faults.crashes("policy"):
+            policy = faulty_policy(policy, cfg.faults, self.world)
+        return policy
+
+    def _policy_of(self, flag: Flag, cfg: SimConfig) -> Any:
+        """The configured policy for an episode building ``flag`` (no faults)."""
+        return make_policy(
             cfg.policy,
             flags=cfg.flags,
             rules=cfg.rules,
@@ -379,9 +409,6 @@ class Simulation:
             # only when asked: every other run calls the factory as before
             **({"anticipate_first": True} if cfg.anticipate_first else {}),
         )
-        if cfg.faults is not None and cfg.faults.crashes("policy"):
-            policy = faulty_policy(policy, cfg.faults, self.world)
-        return policy
 
     def swap(self, new: Any, episode: Episode | None = None) -> None:
         """Take new flags, rules and plugins (a ``cellbrain.reload.Definition``) into

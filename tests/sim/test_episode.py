@@ -274,15 +274,73 @@ def test_an_unknown_perception_is_named_before_anything_starts(flags, name) -> N
     assert str(info.value).startswith(f"unknown perception {name!r}{hint} (valid: camera, ")
 
 
-def test_the_rules_policy_without_rules_says_what_to_pass(flags) -> None:
-    config = SimConfig(flags=flags, physics="kinematic")  # policy "rules", the default
-    with Simulation(config) as sim, pytest.raises(TypeError) as info:
-        sim.run_episode(0, 1)
+def test_the_rules_policy_without_rules_says_what_to_pass_before_the_scene_is_built(flags) -> None:
+    """It was said at the first episode, after the scene was built."""
+    from cellbrain.errors import CellRuntimeError
+
+    sim = Simulation(SimConfig(flags=flags, physics="kinematic"))  # policy "rules", the default
+    with pytest.raises(TypeError) as info:
+        sim.setup()
+    with pytest.raises(CellRuntimeError):
+        sim.world  # noqa: B018 - nothing was built
     assert str(info.value) == (
         "the rules policy needs rules=, a rule set: cellbrain.load_rules(FILE, flags=flags) "
         "(SimConfig(rules=...) in a simulation; the packaged rules are "
         "cellbrain.default_path('rules')), or choose another policy"
     )
+
+
+@pytest.mark.parametrize(
+    ("policy", "message"),
+    [
+        ("probabilty", "unknown policy 'probabilty'; did you mean 'probability'? (valid: bayes, "),
+        ("bayes", "the bayes policy needs costs= (a cellbrain.policies.costs.Costs)"),
+    ],
+)
+def test_a_policy_that_cannot_be_built_is_said_at_setup(flags, rules, policy, message):
+    sim = Simulation(SimConfig(flags=flags, rules=rules, physics="kinematic", policy=policy))
+    with pytest.raises((TypeError, LookupError)) as info:
+        sim.setup()
+    assert str(info.value).startswith(message)
+    sim.close()
+
+
+def test_the_rules_may_be_given_after_the_simulation_is_made(flags, rules):
+    """As examples/custom_cell.py does: its rules use a condition its plugin registers."""
+    config = SimConfig(flags=flags, physics="kinematic", max_time=5)
+    sim = Simulation(config)
+    config.rules = rules
+    with sim:
+        assert sim.run_episode(0, 1)["makespan_s"] > 0
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (
+            {"max_time": -1},
+            "SimConfig: max_time must be seconds above 0 and at most 86400, found -1 (an int)",
+        ),
+        (
+            {"max_time": float("nan"), "speed_scale": 2.0},
+            "SimConfig: max_time must be seconds above 0 and at most 86400, found nan (a float); "
+            "speed_scale must be a fraction of the UR10e's joint speeds above 0 and at most 1, "
+            "found 2.0 (a float)",
+        ),
+    ],
+)
+def test_numbers_a_simulation_cannot_run_are_refused_when_it_is_made(flags, change, message) -> None:
+    """A negative max_time ended every episode at once, unfinished, without a word."""
+    with pytest.raises(ValueError) as info:
+        Simulation(SimConfig(flags=flags, physics="kinematic", policy="reactive", **change))
+    assert str(info.value) == message
+
+
+def test_an_unknown_rule_backend_is_refused_when_a_simulation_is_made(flags) -> None:
+    from cellbrain.errors import UnknownNameError
+
+    with pytest.raises(UnknownNameError, match=r"unknown rule engine backend 'clip'; did you mean 'clips'\?"):
+        Simulation(SimConfig(flags=flags, physics="kinematic", engine="clip"))
 
 
 def test_an_episode_before_setup_says_to_set_up(flags) -> None:

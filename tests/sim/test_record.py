@@ -124,7 +124,7 @@ def test_rerun_needs_record_and_names_its_extra(tmp_path, flags, monkeypatch):
     assert proc.returncode == 2
     assert proc.stderr == "cellbrain: error: --rerun and --timeline apply to --record DIR or --trace DIR\n"
     monkeypatch.setitem(sys.modules, "rerun", None)
-    with Simulation(SimConfig(flags=flags)) as sim, pytest.raises(CellbrainError) as err:
+    with Simulation(SimConfig(flags=flags, policy="reactive")) as sim, pytest.raises(CellbrainError) as err:
         Recorder(sim, tmp_path / "r", rerun=True)
     assert str(err.value) == "--rerun needs rerun-sdk: pip install 'cellbrain[rerun]'"
     assert not (tmp_path / "r").exists()
