@@ -172,15 +172,15 @@ class Simulation:
         self.check_colours()
         if type(self).make_policy is Simulation.make_policy:  # (a subclass chooses its own)
             self._check_policy(cfg)
+        if self._world is None:
+            self._world = SimWorld(self.layout, cfg.flags, gui=cfg.gui, physics=cfg.physics)
+            arm_class = KinematicArm if cfg.physics == "kinematic" else PybulletArm
+            self._arm = arm_class(self._world, speed_scale=cfg.speed_scale)
         if cfg.policy in LEARNING_POLICIES:
             self.counts = FlagCounts(cfg.store or MEMORY_STORE)
             self.counts.setup()
             key = flag_set_id(cfg.flags)
             self.learned_from = sum(self.counts.counts(cfg.operator_id, key).values())
-        if self._world is None:
-            self._world = SimWorld(self.layout, cfg.flags, gui=cfg.gui, physics=cfg.physics)
-            arm_class = KinematicArm if cfg.physics == "kinematic" else PybulletArm
-            self._arm = arm_class(self._world, speed_scale=cfg.speed_scale)
         self.world.setup()
         self.arm.setup()
         self.check_reach()
@@ -389,14 +389,7 @@ class Simulation:
         """The policy of an episode building ``flag`` (with ``config``'s flags and rules;
         default: this simulation's), with the configured policy faults."""
         cfg = config or self.config
-        policy = self._policy_of(flag, cfg)
-        if cfg.faults is not None and cfg.faults.crashes("policy"):
-            policy = faulty_policy(policy, cfg.faults, self.world)
-        return policy
-
-    def _policy_of(self, flag: Flag, cfg: SimConfig) -> Any:
-        """The configured policy for an episode building ``flag`` (no faults)."""
-        return make_policy(
+        policy = make_policy(
             cfg.policy,
             flags=cfg.flags,
             rules=cfg.rules,
@@ -409,6 +402,9 @@ class Simulation:
             # only when asked: every other run calls the factory as before
             **({"anticipate_first": True} if cfg.anticipate_first else {}),
         )
+        if cfg.faults is not None and cfg.faults.crashes("policy"):
+            policy = faulty_policy(policy, cfg.faults, self.world)
+        return policy
 
     def swap(self, new: Any, episode: Episode | None = None) -> None:
         """Take new flags, rules and plugins (a ``cellbrain.reload.Definition``) into
