@@ -29,6 +29,10 @@ class Pose:
         """Straight-line distance (m) to ``other``."""
         return math.dist((self.x, self.y, self.z), (other.x, other.y, other.z))
 
+    def is_finite(self) -> bool:
+        """True if every coordinate is a finite number (a NaN or infinite pose goes to no arm)."""
+        return all(math.isfinite(v) for v in (self.x, self.y, self.z, self.yaw))
+
 
 @dataclass(frozen=True)
 class ArmStatus:

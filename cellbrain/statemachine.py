@@ -654,7 +654,7 @@ class StateMachine:
         self.current = step
         if isinstance(step, Move):
             pose = step.pose
-            if not all(math.isfinite(v) for v in (pose.x, pose.y, pose.z, pose.yaw)):
+            if not pose.is_finite():
                 # a machine's own arithmetic (a plugin's state) went wrong: no arm gets such a pose
                 raise CellRuntimeError(f"{self.state}: a move to a pose that is not finite, {pose}")
             self._send("move", pose)

@@ -280,7 +280,7 @@ class URArm:
         """Start a joint move to ``pose`` (the controller solves the IK)."""
         control = self._need()
         self.error, self.stopped = None, False
-        if not all(math.isfinite(v) for v in (pose.x, pose.y, pose.z, pose.yaw)):
+        if not pose.is_finite():
             self.error = f"refused a pose that is not finite: {pose}"  # never sent to the controller
             return
         target = to_controller(pose, self.base_yaw)
