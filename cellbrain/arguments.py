@@ -44,4 +44,5 @@ def bounded_float(least: float, most: float, what: str = "a number") -> Callable
 
 
 SEED = whole_number(0, "a seed of 0 or more")
-MAX_TIME = bounded_float(0.0, 86_400.0)  # simulated seconds: a day at most
+MAX_SECONDS = 86_400.0  # the longest episode a simulation runs, in simulated seconds: a day
+MAX_TIME = bounded_float(0.0, MAX_SECONDS)  # --max-time

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from .. import _yaml
+from ..arguments import MAX_SECONDS
 from ..errors import ConfigError, UnknownNameError, described
 from ..faults import FaultSpec
 from ..flags import FlagSet
@@ -132,16 +133,14 @@ class SimConfig:
         return out
 
 
-MAX_TIME = 86400.0  # s: the longest episode a simulation runs (a day; `--max-time`'s bound)
-
-
 def check_numbers(config: SimConfig) -> None:
     """``max_time`` and ``speed_scale`` within what a simulation can run: ``ValueError`` naming
     each that is not (a negative ``max_time`` ended every episode at once, unfinished)."""
     wrong = []
-    if not is_number(config.max_time) or not 0 < float(config.max_time) <= MAX_TIME:
+    if not is_number(config.max_time) or not 0 < float(config.max_time) <= MAX_SECONDS:
         wrong.append(
-            f"max_time must be seconds above 0 and at most {MAX_TIME:g}, found {described(config.max_time)}"
+            f"max_time must be seconds above 0 and at most {MAX_SECONDS:g}, "
+            f"found {described(config.max_time)}"
         )
     if not is_number(config.speed_scale) or not 0 < float(config.speed_scale) <= 1:
         wrong.append(
@@ -155,7 +154,6 @@ def check_numbers(config: SimConfig) -> None:
 __all__ = [
     "FIRST_STRIPE_POLICIES",
     "LEARNING_POLICIES",
-    "MAX_TIME",
     "PERCEPTIONS",
     "SimConfig",
     "check_colours",
