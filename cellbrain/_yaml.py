@@ -179,9 +179,12 @@ class _Builder:
         self.count = 0
         self.duplicates: list[Problem] = []  # duplicate keys: each said, the first one kept
 
-    def fail(self, node: yaml.Node, message: str) -> ConfigError:
+    def problem(self, node: yaml.Node, message: str) -> Problem:
         mark = node.start_mark
-        return ConfigError([Problem(self.path, mark.line + 1, mark.column + 1, message)])
+        return Problem(self.path, mark.line + 1, mark.column + 1, message)
+
+    def fail(self, node: yaml.Node, message: str) -> ConfigError:
+        return ConfigError([self.problem(node, message)])
 
     def build(self, node: yaml.Node, depth: int = 0) -> Node:
         self.count += 1
@@ -204,12 +207,9 @@ class _Builder:
                 key = str(key_node.value)
                 if key in out.value:
                     first = out.key_pos[key]
-                    mark = key_node.start_mark
                     self.duplicates.append(
-                        Problem(
-                            self.path,
-                            mark.line + 1,
-                            mark.column + 1,
+                        self.problem(
+                            key_node,
                             f"duplicate key {key!r} (first defined at line {first[0]}); remove or rename one",
                         )
                     )

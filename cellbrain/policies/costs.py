@@ -31,6 +31,7 @@ from typing import Any
 from .. import _yaml
 from .._validate import Problems
 from ..files import write_atomic
+from .base import is_number
 
 FORMAT = "cellbrain-costs"
 VERSION = 1
@@ -115,9 +116,4 @@ __all__ = ["FORMAT", "OUTCOMES", "Costs"]
 
 def _seconds(value: Any) -> bool:
     """A number of seconds a cost can be: finite, 0 or more (a truth value is none)."""
-    return (
-        isinstance(value, (int, float))
-        and not isinstance(value, bool)
-        and math.isfinite(value)
-        and value >= 0
-    )
+    return is_number(value) and math.isfinite(value) and value >= 0
