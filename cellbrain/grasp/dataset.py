@@ -33,6 +33,9 @@ NAME = re.compile(r"(?P<object>[a-z_]+)_user(?P<user>\d+)_session(?P<session>\d+
 _POINT = re.compile(r"\[([^\[\]]*)\]")
 RIGHT_POSE, LEFT_POSE = (16, 18, 20, 22), (15, 17, 19, 21)
 FRAME_RATE = 30.0  # Hz assumed for a recording without timestamps
+# A landmark coordinate far beyond any camera's normalised image (or metres of a hand) would
+# overflow the features' float32 arithmetic: readers refuse it, the stream takes it as no hand.
+LARGEST_COORDINATE = 1e6
 THESIS_FRAME_RATE = 10.0  # the thesis recorded its keypoints at 10 fps
 
 Array = NDArray[np.float32]

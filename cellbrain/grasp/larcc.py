@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from ..errors import ConfigError, Problem, suggest
 from ..files import utf8_text
 from ..logs import get_logger
-from .dataset import FRAME_RATE, LEFT_POSE, RIGHT_POSE, GraspDataset, normalise
+from .dataset import FRAME_RATE, LARGEST_COORDINATE, LEFT_POSE, RIGHT_POSE, GraspDataset, normalise
 
 log = get_logger("cellbrain.grasp")
 
@@ -196,9 +196,27 @@ def _points(value: Any, n: int | None, what: str) -> NDArray[np.float64]:
     if arr.ndim != 2 or arr.shape[1] != 3 or (n is not None and len(arr) != n):
         shape = "x".join(map(str, arr.shape)) or "a scalar"
         raise _FrameError(f"{what} must be {n or 'N'} points of 3 numbers, found {shape}")
+    if any(isinstance(v, bool) for point in value for v in point):
+        raise _FrameError(f"{what} must be a list of [x, y, z] numbers, found true or false")
     if not np.all(np.isfinite(arr)):
         raise _FrameError(f"{what} has a value that is not a finite number")
+    largest = float(np.abs(arr).max())
+    if largest > LARGEST_COORDINATE:
+        raise _FrameError(
+            f"{what} has a value of {largest:.3g}, far outside MediaPipe's normalised coordinates "
+            f"(expected at most {LARGEST_COORDINATE:.0e} in size)"
+        )
     return arr
+
+
+def _json_type(value: Any) -> str:
+    """A JSON value's kind as a reader of the file knows it: null, true/false, a number, ..."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true or false"
+    names = {str: "a string", dict: "an object", int: "a number", float: "a number"}
+    return names.get(type(value), type(value).__name__)
 
 
 def _found(frame: Any) -> str:
@@ -218,10 +236,12 @@ def _points_frame(frame: Any, skipped: Counter[str]) -> tuple[NDArray[np.float32
 def _raw_frame(
     frame: Any, skipped: Counter[str]
 ) -> tuple[NDArray[np.float32], NDArray[np.float32] | None] | None:
-    if not isinstance(frame, dict) or not isinstance(frame.get("hands"), list):
+    if not isinstance(frame, dict) or "hands" not in frame:
         raise _FrameError(
             f"expected a MediaPipe frame {{'hands': [...], 'pose': {{...}}}}, found {_found(frame)}"
         )
+    if not isinstance(frame["hands"], list):
+        raise _FrameError(f"'hands' must be a list of hands, found {_json_type(frame['hands'])}")
     hands = frame["hands"]
     if not hands:
         skipped["no hand"] += 1

@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..observations import GraspedObject
-from .dataset import FRAME_RATE, GraspDataset, normalise
+from .dataset import FRAME_RATE, LARGEST_COORDINATE, GraspDataset, normalise
 
 # THRESHOLD: the highest commit threshold benchmarks/grasp_real.py's nested protocol chose in
 # any fold (0.8 and 0.4 for the gru): the lowest whose commit precision on the training
@@ -59,9 +59,14 @@ class GraspStream:
         self.frames: deque[NDArray[np.float32]] = deque(maxlen=width)  # a temporal model's input
 
     def update(self, keypoints: NDArray[np.floating] | None) -> GraspedObject | None:
-        """Feed one frame's keypoints (``None``: no hand seen) and get the decision after it."""
+        """Feed one frame's keypoints (``None``: no hand seen) and get the decision after it.
+
+        Keypoints that are not 21 finite points count as no hand seen: what cannot be read is
+        never taken for a grasp."""
         from .train import predict
 
+        if keypoints is not None and not _readable(keypoints):
+            keypoints = None
         if self.frames.maxlen and self.frames.maxlen > 1:
             blank = np.full((21, 3), np.nan, dtype=np.float32)
             self.frames.append(blank if keypoints is None else normalise(keypoints))
@@ -75,7 +80,10 @@ class GraspStream:
         return self.update_probabilities(predict(self.model, normalise(keypoints)[None])[0])
 
     def update_probabilities(self, probabilities: NDArray[np.floating] | None) -> GraspedObject | None:
-        """As :meth:`update`, given the classifier's class probabilities for the frame (or ``None``)."""
+        """As :meth:`update`, given the classifier's class probabilities for the frame (or ``None``;
+        probabilities that are not finite count as ``None``)."""
+        if probabilities is not None and not np.all(np.isfinite(probabilities)):
+            probabilities = None
         if probabilities is None:
             self.missing += 1
             if self.missing > self.hold:
@@ -97,6 +105,14 @@ class GraspStream:
             unsure=self.committed is None,
         )
         return self.current
+
+
+def _readable(keypoints: NDArray[np.floating]) -> bool:
+    """21 points of 3 finite numbers whose size the float32 features can hold."""
+    k = np.asarray(keypoints)
+    if k.shape != (21, 3) or not np.all(np.isfinite(k)):
+        return False
+    return float(np.abs(k).max()) <= LARGEST_COORDINATE
 
 
 def replay(

@@ -126,7 +126,30 @@ def test_a_root_with_both_layouts_reads_preprocessed_unless_asked(tmp_path):
         (
             '[{"hands": [], "pose": {}},\n{"hands": "x"}]',
             True,
-            ":2:1: frame 1: expected a MediaPipe frame {'hands': [...], 'pose': {...}}, found hands",
+            ":2:1: frame 1: 'hands' must be a list of hands, found a string",
+        ),
+        ('[{"hands": null}]', True, ":1:2: frame 0: 'hands' must be a list of hands, found null"),
+        (
+            '[{"pose": {}}]',
+            True,
+            ":1:2: frame 0: expected a MediaPipe frame {'hands': [...], 'pose': {...}}, found pose",
+        ),
+        (
+            "[" + json.dumps({"points": [[0.5, 0.5, 0.5]] * 20 + [[1e308, 0.5, 0.5]]}) + "]",
+            False,
+            ":1:2: frame 0: 'points' has a value of 1e+308, far outside MediaPipe's normalised"
+            " coordinates (expected at most 1e+06 in size)",
+        ),
+        (
+            "[" + json.dumps({"points": [[0.5, 0.5, 0.5]] * 20 + [[0.5, -2.5e7, 0.5]]}) + "]",
+            False,
+            ":1:2: frame 0: 'points' has a value of 2.5e+07, far outside MediaPipe's normalised"
+            " coordinates (expected at most 1e+06 in size)",
+        ),
+        (
+            "[" + json.dumps({"points": [[0.5, 0.5, 0.5]] * 20 + [[0.5, True, 0.5]]}) + "]",
+            False,
+            ":1:2: frame 0: 'points' must be a list of [x, y, z] numbers, found true or false",
         ),
     ],
 )

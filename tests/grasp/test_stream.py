@@ -72,6 +72,35 @@ def test_short_dropouts_do_not_flicker():
     assert [getattr(s.update(None), "object", None) for _ in range(4)] == ["bottle"] * 3 + [None]
 
 
+@pytest.mark.parametrize(
+    "bad",
+    [
+        np.full((21, 3), np.nan),
+        np.where(np.arange(63).reshape(21, 3) == 5, np.inf, FRAME),
+        np.where(np.arange(63).reshape(21, 3) == 5, 1e30, FRAME),
+        FRAME[:20],
+    ],
+    ids=["nan", "inf", "huge", "20 points"],
+)
+def test_keypoints_it_cannot_read_are_no_hand_not_a_grasp(bad):
+    model = Fixed()
+    model.logits = torch.tensor([0.0, 0.0, 0.0, 4.0])
+    s = GraspStream(model, CLASSES, window=4, threshold=0.7, hold=1)
+    seen = s.update(FRAME)
+    assert s.update(bad) == seen  # a dropout: the last decision is kept for `hold` frames
+    assert s.update(bad) is None  # then the hand is gone; never a crash, never a new object
+    frame_model = GraspStream(GraspGRU(window=3), CLASSES, threshold=0.0, hold=0)
+    assert frame_model.update(bad) is None
+
+
+def test_probabilities_that_are_not_finite_count_as_no_frame():
+    s = GraspStream(Fixed(), CLASSES, window=4, threshold=0.7, hold=0)
+    assert s.update_probabilities(np.array([0.0, 0.0, 0.0, 1.0])) == GraspedObject(
+        object="screwdriver", confidence=1.0
+    )
+    assert s.update_probabilities(np.array([np.nan, 0.0, 0.0, 1.0])) is None
+
+
 def test_save_and_load_round_trip(tmp_path):
     model = GraspCNN()
     save_model(model, tmp_path / "m.pt", {"arch": "cnn", "classes": list(CLASSES)})
