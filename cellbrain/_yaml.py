@@ -88,7 +88,7 @@ def read_text(path: str | Path) -> str:
             raise ConfigError(f"{name} text, expected UTF-8: save the file as UTF-8", path=p)
     if b"\x00" in data:
         raise ConfigError("binary file, expected YAML text", path=p)
-    return utf8_text(data, p, encoding="utf-8-sig", fix="save the file as UTF-8")
+    return utf8_text(data, p, fix="save the file as UTF-8")
 
 
 def parse(text: str, path: str | Path) -> Node | None:

@@ -5,21 +5,25 @@ from __future__ import annotations
 
 import os
 import tempfile
+from codecs import BOM_UTF8 as BOM
 from pathlib import Path
 
 
-def utf8_text(data: bytes, path: str | Path, *, encoding: str = "utf-8", fix: str = "") -> str:
-    """``data`` decoded, or a one-line ``ConfigError`` at the line and column of the first byte
-    that is not UTF-8 (``fix``, if given, is said after it)."""
+def utf8_text(data: bytes, path: str | Path, *, fix: str = "") -> str:
+    """``data`` decoded (a leading byte-order mark, as Windows editors write, dropped), or a
+    one-line ``ConfigError`` at the line and column of the first byte that is not UTF-8
+    (``fix``, if given, is said after it)."""
+    mark = len(BOM) if data.startswith(BOM) else 0
+    body = data[mark:]
     try:
-        return data.decode(encoding)
+        return body.decode("utf-8")
     except UnicodeDecodeError as exc:
         from .errors import ConfigError, Problem
 
-        line = data.count(b"\n", 0, exc.start) + 1
-        before = data[data.rfind(b"\n", 0, exc.start) + 1 : exc.start]
+        line = body.count(b"\n", 0, exc.start) + 1
+        before = body[body.rfind(b"\n", 0, exc.start) + 1 : exc.start]
         column = len(before.decode("utf-8", "replace")) + 1
-        message = f"not UTF-8 text (byte {exc.start})" + (f"; {fix}" if fix else "")
+        message = f"not UTF-8 text (byte {mark + exc.start})" + (f"; {fix}" if fix else "")
         raise ConfigError([Problem(str(path), line, column, message)]) from None
 
 

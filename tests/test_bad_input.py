@@ -174,9 +174,20 @@ def test_a_corrupt_model_card_is_bad_input(tmp_path):
 
     path = tmp_path / "m.pt"
     save_model(ARCHITECTURES["mlp"](4), path, {"arch": "mlp", "classes": ["a", "b", "c", "d"]})
-    card_path(path).write_text("{not json")
-    with pytest.raises(ConfigError, match="model card is not readable JSON"):
+    card = card_path(path)
+    card.write_text('{"arch": "mlp",\n  not json}')
+    with pytest.raises(ConfigError) as err:
         load_model(path)
+    assert (
+        str(err.value)
+        == f"{card}:2:3: model card is not valid JSON: Expecting property name enclosed in double quotes"
+    )
+    card.write_bytes(b'{"arch": "ml\xe9p"}')
+    with pytest.raises(ConfigError) as err:
+        load_model(path)
+    assert str(err.value) == f"{card}:1:13: not UTF-8 text (byte 12); a model card is UTF-8 JSON"
+    card.write_bytes(b'\xef\xbb\xbf{"arch": "mlp", "note": "saved by a Windows editor"}')
+    assert load_model(path)[2]["note"] == "saved by a Windows editor"
 
 
 # -- arguments (item 14) -------------------------------------------------------------

@@ -140,6 +140,15 @@ def test_a_byte_that_is_not_utf8_is_placed_at_its_line_and_column(tmp_path):
     assert str(info.value) == f"{path}:2:19: not UTF-8 text (byte 26); save the file as UTF-8"
     with pytest.raises(ConfigError, match="file not found"):
         _yaml.load(tmp_path / "missing.yaml")
+
+
+def test_after_a_byte_order_mark_a_bad_byte_is_counted_in_the_file(tmp_path):
+    """Regression: the mark's 3 bytes were left out of the byte count."""
+    path = tmp_path / "l.yaml"
+    path.write_bytes(b"\xef\xbb\xbfa: caf\xe9\n")
+    with pytest.raises(ConfigError) as info:
+        _yaml.load(path)
+    assert str(info.value) == f"{path}:1:7: not UTF-8 text (byte 9); save the file as UTF-8"
     with pytest.raises(ConfigError, match="is a folder, expected a YAML file"):
         _yaml.load(tmp_path)
 

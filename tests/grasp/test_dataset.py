@@ -85,6 +85,15 @@ def test_pose_lines_pick_the_right_hand(tmp_path):
     assert np.allclose(ds.x[0], normalise(b))
 
 
+def test_a_csv_saved_with_a_byte_order_mark_reads_as_without(tmp_path):
+    rng = np.random.default_rng(3)
+    write_dataset(tmp_path, {("bottle", 1, 1): [hand(0.5, rng), hand(0.4, rng)]})
+    path = tmp_path / "hands_keypoints" / "bottle_user1_session1.csv"
+    before = load_dataset(tmp_path).x
+    path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
+    assert np.array_equal(load_dataset(tmp_path).x, before)
+
+
 def test_writer_and_loader_round_trip(tmp_path):
     rng = np.random.default_rng(3)
     frames = {

@@ -41,6 +41,18 @@ def raw_frame(hands: list[list[list[float]]], body: dict | None) -> dict:
     return {"hands": entries, "pose": body}
 
 
+def test_a_recording_saved_with_a_byte_order_mark_reads_as_without(tmp_path):
+    rng = np.random.default_rng(0)
+    frames = [{"points": normalise(np.array(hand((0.5, 0.5), rng))).tolist()} for _ in range(2)]
+    (tmp_path / "cube_ana_1.json").write_bytes(b"\xef\xbb\xbf" + json.dumps(frames).encode())
+    (tmp_path / "phone_ana_1.json").write_bytes(b"\xef\xbb\xbf[\xff]")
+    with pytest.raises(ConfigError) as info:
+        load_dataset(tmp_path)
+    assert str(info.value) == f"{tmp_path / 'phone_ana_1.json'}:1:2: not UTF-8 text (byte 4)"
+    (tmp_path / "phone_ana_1.json").unlink()
+    assert np.allclose(load_dataset(tmp_path).x[1], np.array(frames[1]["points"]))
+
+
 def test_preprocessed_files_keep_operator_names_and_recording_order(tmp_path):
     rng = np.random.default_rng(0)
     frames = [{"points": normalise(np.array(hand((0.5, 0.5), rng))).tolist()} for _ in range(3)]
