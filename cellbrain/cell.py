@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 from collections import deque
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -33,6 +34,11 @@ class Clock(Protocol):
         """The current time in seconds, never less than the last reading."""
 
 
+def _finite_seconds(value: object) -> bool:
+    """A finite real number (numpy's too; not ``True``)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
+
+
 class ManualClock:
     """A clock that moves only when told to (simulations and tests)."""
 
@@ -44,7 +50,9 @@ class ManualClock:
         return self.t
 
     def advance(self, dt: float) -> None:
-        """Move the clock on by ``dt`` seconds."""
+        """Move the clock on by ``dt`` seconds (a finite number, at least 0: a clock never goes back)."""
+        if not _finite_seconds(dt) or dt < 0:
+            raise ValueError(f"a clock advances by a finite number of seconds, at least 0, found {dt!r}")
         self.t += dt
 
 
@@ -338,7 +346,10 @@ class Cell:
         return record
 
     def run(self, ticks: int, dt: float, step: Sequence[object] = ()) -> None:
-        """Tick ``ticks`` times, advancing a ``ManualClock`` and anything with ``advance(dt)``."""
+        """Tick ``ticks`` times, advancing a ``ManualClock`` and anything with ``advance(dt)``
+        by ``dt`` (s, finite and more than 0) after each tick."""
+        if not _finite_seconds(dt) or dt <= 0:
+            raise ValueError(f"dt must be a finite number of seconds, more than 0, found {dt!r}")
         for _ in range(ticks):
             self.tick()
             for thing in step:

@@ -52,7 +52,7 @@ class Condition:
     kind: str = ""
 
     def __post_init__(self) -> None:
-        if not self.name.isidentifier() or self.name != self.name.lower():
+        if not isinstance(self.name, str) or not self.name.isidentifier() or self.name != self.name.lower():
             raise ValueError(f"a condition name must be a snake_case identifier, found {self.name!r}")
         if not self.kind and self.type not in TYPES:
             names = ", ".join(t.__name__ for t in TYPES)

@@ -40,6 +40,7 @@ from ._experta import Rule
 from .conditions import CONDITIONS, Condition
 from .errors import PluginError
 from .files import why_not_readable
+from .registry import check_name, summary
 
 GROUP = "cellbrain.plugins"
 NAMES = ("rules", "machine", "policies", "conditions", "perception")
@@ -175,6 +176,11 @@ def _collect(module: ModuleType, source: str, path: Path | None) -> Plugin:
             isinstance(k, str) and callable(v) for k, v in value.items()
         ):
             raise wrong(name, "a mapping name -> factory", value)
+        for key in value:
+            try:
+                check_name("policy" if name == "policies" else "perception source", key)
+            except ValueError as exc:
+                raise PluginError(f"{source}{_line_of(path, name)}: '{name}': {exc}") from None
         setattr(plugin, name, dict(value))
     conditions = getattr(module, "conditions", None)
     if conditions is not None:
@@ -234,9 +240,12 @@ def activate(plugins: Iterable[Plugin]) -> list[Plugin]:
                 raise PluginError(
                     f"{plugin.source}: policy {name!r} is already registered (by {POLICY_SOURCES.get(name)})"
                 )
-            POLICIES.register(name)(factory)
+            try:
+                POLICIES.register(name)(factory)
+            except ValueError as exc:
+                raise PluginError(f"{plugin.source}: {exc}") from None
             POLICY_SOURCES[name] = plugin.source
-            POLICY_HELP[name] = (factory.__doc__ or "").strip().splitlines()[0] if factory.__doc__ else ""
+            POLICY_HELP[name] = summary(factory.__doc__)
     return plugins
 
 

@@ -10,6 +10,21 @@ from .errors import UnknownNameError
 T = TypeVar("T")
 
 
+def check_name(kind: str, name: object) -> None:
+    """``ValueError`` unless ``name`` can be written in YAML and after ``--policy`` as it is: a
+    non-empty string without spaces, and without ``:`` (``gym:FILE`` names a file)."""
+    if not isinstance(name, str) or not name or any(c.isspace() or c == ":" for c in name):
+        raise ValueError(
+            f"a {kind} name must be a non-empty string without spaces or ':' (it is written in "
+            f"YAML files and on the command line), found {name!r}"
+        )
+
+
+def summary(doc: str | None) -> str:
+    """The first line of a docstring that says something ('' for none): a registered name's help."""
+    return next((line.strip() for line in (doc or "").splitlines() if line.strip()), "")
+
+
 class Registry(Generic[T]):
     """Maps names to factories; an unknown name lists the valid ones and suggests the closest."""
 
@@ -19,6 +34,8 @@ class Registry(Generic[T]):
 
     def register(self, name: str) -> Callable[[T], T]:
         """Decorator registering ``item`` under ``name`` (a name can be registered once)."""
+
+        check_name(self.kind, name)
 
         def add(item: T) -> T:
             if name in self._items:

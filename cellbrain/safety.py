@@ -12,6 +12,7 @@ verdict as a ``Safety`` fact; no rule file or rule name can remove the monitor.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, replace
 
 from .hand_tracking import HandTracker, Zone, finite
@@ -81,20 +82,54 @@ class SafetyParams:
     zone: Zone | None = None
 
     def problems(self) -> list[tuple[str, str]]:
-        """(term, message) for each term below its plausible minimum (empty when all are fine)."""
+        """(term, message) for each term that is not a finite number within its plausible
+        range (``MINIMUMS``, ``MAXIMUMS``, ``POSITIVE``); empty when all are fine."""
         out = []
         for name, (least, unit, why) in MINIMUMS.items():
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= least):
+            if not (_is_number(value) and value >= least):
                 out.append(
                     (name, f"safety '{name}' must be at least {least:g} {unit} ({why}), found {value!r}")
                 )
+        for name, (most, unit, why) in MAXIMUMS.items():
+            value = getattr(self, name)
+            if _is_number(value) and value > most:
+                out.append(
+                    (name, f"safety '{name}' must be at most {most:g} {unit} ({why}), found {value!r}")
+                )
+        for name, (unit, why) in POSITIVE.items():
+            value = getattr(self, name)
+            if not (_is_number(value) and value > 0):
+                out.append((name, f"safety '{name}' must be more than 0 {unit} ({why}), found {value!r}"))
+        zone = self.zone
+        if zone is not None and not (
+            all(_is_number(v) for v in (*zone.low, *zone.high))
+            and all(a < b for a, b in zip(zone.low, zone.high, strict=True))
+        ):
+            out.append(
+                (
+                    "zone",
+                    "safety 'zone' must be a box of finite corners, each coordinate of 'high' above "
+                    f"that of 'low' (a hand never seen is presumed at its wall), found {zone!r}",
+                )
+            )
         return out
+
+    def check(self) -> None:
+        """Raise ``ValueError`` naming every term :meth:`problems` finds (a monitor built on
+        such terms could take a person for clear)."""
+        found = self.problems()
+        if found:
+            raise ValueError("; ".join(message for _, message in found))
 
     def at_least_standard(self) -> SafetyParams:
         """These terms, none below the defaults (the standard's worked figures)."""
         base = SafetyParams()
         return replace(self, **{k: max(getattr(self, k), getattr(base, k)) for k in STANDARD_TERMS})
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
 
 
 STANDARD_TERMS = ("reaction_time", "stopping_time", "intrusion", "uncertainty", "max_hand_speed")
@@ -109,6 +144,17 @@ MINIMUMS: dict[str, tuple[float, str, str]] = {
     "assumed_hand_speed": (0.3, "m/s", "a resting hand may set off at least this fast"),
     "resume_after": (0.0, "s", "a hold time cannot be negative"),
     "creep_speed": (0.0, "m/s", "a speed cannot be negative"),
+    "hand_lookahead": (0.0, "s", "a time cannot be negative"),
+    "resume_hand_speed": (0.3, "m/s", "a resting hand may set off at least this fast"),
+}
+MAXIMUMS: dict[str, tuple[float, str, str]] = {
+    "creep_speed": (0.05, "m/s", "slower than a tool at rest: it must never carry the arm to a person"),
+}
+POSITIVE: dict[str, tuple[str, str]] = {
+    "resume_speed": ("m/s", "the speed the separation must allow before a resume"),
+    "stopping_speed": ("m/s", "the speed the stopping time is measured from"),
+    "velocity_window": ("s", "a hand's speed is measured over some time"),
+    "overspeed_factor": ("times the limit", "a tool over this times its limit is stopped"),
 }
 
 
@@ -178,6 +224,7 @@ class SeparationMonitor:
 
     def __init__(self, params: SafetyParams | None = None) -> None:
         self.params = params or SafetyParams()
+        self.params.check()
         self.tracker = HandTracker(
             max_hand_speed=self.params.max_hand_speed,
             zone=self.params.zone,

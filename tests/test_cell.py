@@ -213,3 +213,34 @@ def test_a_rule_declines_requests_that_waited_too_long(flags):
     (request,) = cell.memory.history
     assert (request.outcome, request.reason) == ("declined", "nobody could bring it within 30 s")
     assert request.t_end == pytest.approx(30.0)
+
+
+def test_a_manual_clock_never_goes_back_nor_to_nan():
+    clock = ManualClock(1.0)
+    for bad in (-0.1, float("nan"), float("inf"), True, "0.1"):
+        with pytest.raises(ValueError) as err:
+            clock.advance(bad)  # type: ignore[arg-type]
+        assert str(err.value) == f"a clock advances by a finite number of seconds, at least 0, found {bad!r}"
+    clock.advance(0)
+    clock.advance(0.25)
+    assert clock.now() == 1.25
+
+
+def test_run_refuses_a_step_that_is_not_a_time_forward(flags):
+    ws = Workspace.grid(flags)
+    arm = FakeArm(ws)
+    operator = ScriptedOperator(arm, ws, flags.flag("Peru"))
+    cell = Cell.build(
+        flags=flags,
+        policy=cellbrain.make_policy("reactive", flags=flags),
+        arm=arm,
+        perception=operator,
+        clock=ManualClock(),
+        workspace=ws,
+    )
+    cell.setup()
+    for bad in (0.0, -0.1, float("nan")):
+        with pytest.raises(ValueError) as err:
+            cell.run(1, bad, step=[arm])
+        assert str(err.value) == f"dt must be a finite number of seconds, more than 0, found {bad!r}"
+    assert cell.clock.now() == 0.0 and cell.fault is None  # nothing ticked

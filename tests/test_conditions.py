@@ -168,3 +168,5 @@ def test_condition_definitions_are_checked():
         cellbrain.Condition("bad", lambda o, m: 1, list)
     with pytest.raises(ValueError, match="snake_case identifier"):
         cellbrain.Condition("Bad Name", lambda o, m: 1, int)
+    with pytest.raises(ValueError, match=r"^a condition name must be a snake_case identifier, found 3$"):
+        cellbrain.Condition(3, lambda o, m: 1, int)  # type: ignore[arg-type]  # was AttributeError

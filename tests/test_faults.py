@@ -339,7 +339,7 @@ def test_a_clock_that_goes_back_or_is_not_finite_stops_the_arm(flags, jump, deta
     assert cell.clock.now() == pytest.approx(1.5) and arm.velocity != (0.0, 0.0, 0.0)
     cell.clock.t = 1.5  # exactly, for the message
     cell.tick()
-    cell.clock.advance(jump)
+    cell.clock.t += jump  # as a Clock of the user's would (ManualClock.advance refuses it)
     record = cell.tick()
     assert record.state == "fault" and not record.safety.clear
     assert re.fullmatch(

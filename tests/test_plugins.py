@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+import cellbrain
 from cellbrain.conditions import CONDITIONS
 from cellbrain.errors import PluginError
 from cellbrain.plugins import activate, installed_plugins, load_plugin
@@ -56,6 +57,16 @@ def test_the_example_plugin_defines_each_kind(clean_registries):
             "{p}:1: 'rules' must be a list of Experta rules (cellbrain.experta.Rule) or name -> rule, found str",
         ),
         ("raise RuntimeError('boom')\n", "{p}:1: plugin failed on import: RuntimeError: boom"),
+        (
+            "def f(**k):\n    'x'\n\npolicies = {'gym:x': f}\n",
+            "{p}:4: 'policies': a policy name must be a non-empty string without spaces or ':' (it is "
+            "written in YAML files and on the command line), found 'gym:x'",
+        ),
+        (
+            "def f(**k):\n    'x'\n\nperception = {'my camera': f}\n",
+            "{p}:4: 'perception': a perception source name must be a non-empty string without spaces "
+            "or ':' (it is written in YAML files and on the command line), found 'my camera'",
+        ),
     ],
 )
 def test_a_broken_plugin_is_one_line_naming_file_and_line(tmp_path, text, message):
@@ -69,6 +80,42 @@ def test_a_broken_plugin_is_one_line_naming_file_and_line(tmp_path, text, messag
     )
     assert (proc.returncode, proc.stdout) == (2, "")
     assert proc.stderr == f"cellbrain: error: {message.format(p=path)}\n"
+
+
+def test_a_policy_without_a_docstring_is_listed_with_no_help(tmp_path, clean_registries):
+    """Regression: a factory whose docstring was blank (or, from Python, missing) raised IndexError."""
+    path = tmp_path / "blank.py"
+    path.write_text('def f(flags=None, **k):\n    """   """\n\npolicies = {"blank": f}\n')
+    proc = subprocess.run(
+        [sys.executable, "-m", "cellbrain", "policies", "--plugin", str(path)], capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert [line.split() for line in proc.stdout.splitlines() if line.startswith("blank")] == [
+        ["blank", f"[{path}]"]
+    ]
+
+
+def test_register_policy_refuses_names_no_file_or_command_line_can_give():
+    from cellbrain import make_policy, register_policy
+    from cellbrain.policies import POLICY_HELP
+
+    for name in (3, "", "my policy", "gym:agent"):
+        with pytest.raises(
+            ValueError, match=r"^a policy name must be a non-empty string without spaces or ':'"
+        ):
+            register_policy(name)(lambda **k: None)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"^policy 'rules' is already registered$"):
+        register_policy("rules")(lambda **k: None)
+    assert POLICY_HELP["rules"] == "the YAML rules (compiled into Experta rules)"  # not overwritten
+    register_policy("undocumented")(lambda **k: None)
+    try:
+        assert POLICY_HELP["undocumented"] == ""
+        with pytest.raises(cellbrain.UnknownNameError, match="did you mean 'rules'"):
+            make_policy("rulez")  # a number among the names once made this a TypeError
+    finally:
+        POLICIES.unregister("undocumented")
+        POLICY_SOURCES.pop("undocumented", None)
+        POLICY_HELP.pop("undocumented", None)
 
 
 def test_missing_plugins_are_named():

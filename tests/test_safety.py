@@ -425,6 +425,52 @@ def test_a_tool_velocity_not_reported_is_measured_from_the_tools_positions(repor
     assert [s.required for s in measured[1:]] == pytest.approx([s.required for s in told[1:]])
 
 
+TERMS = [f for f in SafetyParams.__dataclass_fields__ if f != "zone"]
+
+
+@pytest.mark.parametrize("term", TERMS)
+def test_a_monitor_is_never_built_on_a_term_that_is_not_a_finite_number(term):
+    """Regression: SafetyParams(stopping_time=nan) made a protective separation of NaN, and a
+    tool closing at 0.5 m/s on a hand 0.5 m away was "clear" (the layout checked its terms,
+    the Python API did not)."""
+    for bad in (float("nan"), float("inf"), -1.0, True, "0.3"):
+        with pytest.raises(ValueError) as err:
+            SeparationMonitor(SafetyParams(**{term: bad}))
+        assert str(err.value).startswith(f"safety '{term}' must be "), (bad, str(err.value))
+        assert str(err.value).endswith(f", found {bad!r}")
+
+
+@pytest.mark.parametrize(
+    ("low", "high"),
+    [
+        ((-math.inf, -1.0, 0.0), (1.0, 1.0, 2.0)),  # a hand never seen, presumed infinitely far
+        ((math.nan, -1.0, 0.0), (1.0, 1.0, 2.0)),
+        ((1.0, -1.0, 0.0), (-1.0, 1.0, 2.0)),
+    ],
+)
+def test_a_monitor_is_never_built_on_a_zone_it_cannot_place_a_hand_by(low, high):
+    zone = Zone(low, high)
+    with pytest.raises(ValueError) as err:
+        SeparationMonitor(SafetyParams(zone=zone))
+    assert str(err.value) == (
+        "safety 'zone' must be a box of finite corners, each coordinate of 'high' above that of "
+        f"'low' (a hand never seen is presumed at its wall), found {zone!r}"
+    )
+
+
+def test_every_term_out_of_range_is_named_at_once():
+    params = SafetyParams(stopping_time=float("nan"), creep_speed=0.5, velocity_window=0.0)
+    with pytest.raises(ValueError) as err:
+        SeparationMonitor(params)
+    assert str(err.value) == (
+        "safety 'stopping_time' must be at least 0.1 s (a UR arm at speed needs 0.16-0.53 s to "
+        "stop), found nan; safety 'creep_speed' must be at most 0.05 m/s (slower than a tool at "
+        "rest: it must never carry the arm to a person), found 0.5; safety 'velocity_window' must "
+        "be more than 0 s (a hand's speed is measured over some time), found 0.0"
+    )
+    assert [term for term, _ in params.problems()] == ["stopping_time", "creep_speed", "velocity_window"]
+
+
 def test_safety_terms_below_plausible_minimums_are_refused():
     """Regression (item 6): a layout at 1e-9 s switched the monitor off."""
     tiny = SafetyParams(reaction_time=1e-9, stopping_time=1e-9, intrusion=1e-9, uncertainty=1e-9)

@@ -7,7 +7,7 @@ from typing import Any, TypeVar
 
 from ..errors import PluginError, defined_at
 from ..flags import FlagSet
-from ..registry import Registry
+from ..registry import Registry, summary
 from ..rules import RuleSet
 from .base import Candidate, Policy, eligible, missing_parts, rank
 from .probability import ProbabilityPolicy, ProbabilityTable
@@ -25,8 +25,8 @@ def register_policy(name: str, help: str = "", source: str = "python") -> Callab
     """Decorator registering a policy factory ``f(flags=..., rules=..., **options)``."""
 
     def add(factory: F) -> F:
-        POLICY_HELP[name] = help or (factory.__doc__ or "").strip().splitlines()[0]
         POLICIES.register(name)(factory)
+        POLICY_HELP[name] = help or summary(factory.__doc__)
         POLICY_SOURCES[name] = source
         return factory
 
