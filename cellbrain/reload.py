@@ -194,6 +194,9 @@ class HotReload:
             swapped = True
         except CellbrainError as exc:
             message = one_line(exc)
+        except Exception as exc:  # the new files' code failed as no check foresaw: not applied
+            message = f"{type(exc).__name__}: {exc}".splitlines()[0]
+            log.error("reload failed", error=message)
         finally:
             if plugins and not swapped:  # put the registrations back as they were
                 deactivate(plugins)
@@ -249,11 +252,22 @@ def swap_into(
         raise
     except (TypeError, ValueError) as exc:  # a policy factory's complaint about its arguments
         raise CellRuntimeError(f"policy {policy_name!r} cannot be built: {exc}") from None
+    except Exception as exc:  # a plugin's factory failing otherwise: its code, not the cell's
+        raise CellRuntimeError(
+            f"policy {policy_name!r} cannot be built: {type(exc).__name__}: {exc}"
+        ) from None
     extra_rules = new.extra_rules
     machine_class: type[StateMachine] = new.machine or StateMachine
     new_machine = None
     if type(cell.machine) is not machine_class:
-        new_machine = machine_class.adopt(cell.machine)  # refuses a state the class lacks
+        try:
+            new_machine = machine_class.adopt(cell.machine)  # refuses a state the class lacks
+        except CellbrainError:
+            raise
+        except Exception as exc:  # the plugin's machine failed to start
+            raise CellRuntimeError(
+                f"machine {machine_class.__name__} cannot take over: {type(exc).__name__}: {exc}"
+            ) from None
     engine = cell.engine
     old_policy, old_rules = engine.policy, engine.extra_rules
     try:

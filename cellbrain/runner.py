@@ -76,6 +76,48 @@ def run_cell(
     waiting at once, with the stop already commanded.
     """
     pacer = Pacer(rate, clock=clock, wait=wait or signals.wait)
+    try:
+        reason = _loop(driver, pacer, duration, rate, signals, reload, on_tick)
+    except Exception as exc:  # a defect: the arm is brought to rest before anything else
+        log.error("run failed: stopping the arm", error=f"{type(exc).__name__}: {exc}")
+        _bring_to_rest(driver, pacer, signals)
+        raise
+    wall = pacer.elapsed()
+    at_rest = _bring_to_rest(driver, pacer, signals)
+    stats = pacer.stats.report()
+    fault = driver.fault()
+    doc: dict[str, Any] = {
+        "ticks": stats["ticks"],
+        "overruns": stats["overruns"],
+        "tick_ms": stats["tick_ms"],
+        "period_ms": stats["period_ms"],
+        "jitter_ms": stats["jitter_ms"],
+        "stops": driver.stops(),
+        "faults": int(fault is not None),
+        "fault": fault,
+        "reloads": reload.stats.report() if reload is not None else {"applied": 0, "rejected": 0},
+        "flags_completed": driver.flags_completed,
+        "exit_reason": reason,
+        "wall_s": round(wall, 3),
+        "rate_hz": rate,
+        "arm_at_rest": at_rest,
+        **driver.report(),
+    }
+    code = {"duration": 0, "fault": 1}.get(reason, signals.exit_code or 1)
+    log.info("run ended", reason=reason, ticks=doc["ticks"], overruns=doc["overruns"], wall_s=doc["wall_s"])
+    return RunResult(doc, code)
+
+
+def _loop(
+    driver: Driver,
+    pacer: Pacer,
+    duration: float | None,
+    rate: float,
+    signals: ShutdownSignals,
+    reload: HotReload | None,
+    on_tick: Callable[[int], None] | None,
+) -> str:
+    """Tick until the duration, a fault or a signal; the reason the loop ended."""
     total = None if duration is None else max(1, round(duration * rate))
     reason = "duration"
     start = pacer.start()
@@ -110,30 +152,7 @@ def run_cell(
             pacer.wait_until(start + duration)  # the last period ends with the duration, not after
             break
         pacer.wait_next()
-    wall = pacer.elapsed()
-    at_rest = _bring_to_rest(driver, pacer, signals)
-    stats = pacer.stats.report()
-    fault = driver.fault()
-    doc: dict[str, Any] = {
-        "ticks": stats["ticks"],
-        "overruns": stats["overruns"],
-        "tick_ms": stats["tick_ms"],
-        "period_ms": stats["period_ms"],
-        "jitter_ms": stats["jitter_ms"],
-        "stops": driver.stops(),
-        "faults": int(fault is not None),
-        "fault": fault,
-        "reloads": reload.stats.report() if reload is not None else {"applied": 0, "rejected": 0},
-        "flags_completed": driver.flags_completed,
-        "exit_reason": reason,
-        "wall_s": round(wall, 3),
-        "rate_hz": rate,
-        "arm_at_rest": at_rest,
-        **driver.report(),
-    }
-    code = {"duration": 0, "fault": 1}.get(reason, signals.exit_code or 1)
-    log.info("run ended", reason=reason, ticks=doc["ticks"], overruns=doc["overruns"], wall_s=doc["wall_s"])
-    return RunResult(doc, code)
+    return reason
 
 
 def _bring_to_rest(driver: Driver, pacer: Pacer, signals: ShutdownSignals) -> bool:

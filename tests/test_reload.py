@@ -274,3 +274,59 @@ def test_a_reload_that_drops_the_policy_in_use_is_rejected_and_the_old_one_kept(
     assert reload.stats.last_error.startswith("unknown policy 'fixed'")
     (answer,) = cellbrain.make_policy("fixed", flags=flags).candidates()
     assert answer.color == "white" and "fixed" in POLICIES
+
+
+MACHINE_THAT_FAILS = """
+from cellbrain import StateMachine
+
+
+class Broken(StateMachine):
+    def __init__(self, *args, **kwargs):
+        raise RuntimeError("no gripper configured")
+
+
+machine = Broken
+"""
+
+
+def test_a_plugin_whose_code_fails_in_the_swap_is_rejected_and_the_cell_goes_on(flags, write):
+    """Regression: `run --watch` ended in a traceback, the arm not brought to rest, when an
+    edited plugin's machine raised in its constructor (only CellbrainError was caught)."""
+    rules_path = write("rules.yaml", AFTER_RED_GREEN)
+    plugin = write("plug.py", PLUGIN_OK)
+    cell, _, _ = rules_cell(flags, rules_path)
+    machine, engine = cell.machine, cell.engine.policy
+    reload = reloader(cell, flags, rules_path, plugins=(str(plugin),))
+    plugin.write_text(MACHINE_THAT_FAILS, encoding="utf-8")
+    assert reload.apply([str(plugin)]) is False
+    assert reload.stats.last_error == "machine Broken cannot take over: RuntimeError: no gripper configured"
+    assert cell.machine is machine and cell.engine.policy is engine
+
+    def factory_that_fails() -> object:
+        raise KeyError("weights")
+
+    with pytest.raises(CellRuntimeError) as err:
+        swap_into(
+            cell,
+            Definition(flags, None),
+            old_flags=flags,
+            policy_name="mine",
+            build_policy=factory_that_fails,
+        )
+    assert str(err.value) == "policy 'mine' cannot be built: KeyError: 'weights'"
+    assert cell.machine is machine and cell.engine.policy is engine
+
+
+def test_a_reload_that_fails_as_no_check_foresaw_is_a_rejection_not_a_crash(flags, write):
+    rules_path = write("rules.yaml", AFTER_RED_GREEN)
+    cell, _, _ = rules_cell(flags, rules_path)
+
+    def load(plugins: Any) -> Definition:
+        raise MemoryError("out of memory while reading the rules")
+
+    reload = HotReload(
+        CellTarget(cell), current=Definition(flags, load_rules(rules_path, flags=flags)), load=load
+    )
+    assert reload.apply([str(rules_path)]) is False
+    assert reload.stats.last_error == "MemoryError: out of memory while reading the rules"
+    assert reload.stats.rejected == 1

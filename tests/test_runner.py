@@ -185,3 +185,19 @@ def test_a_duration_shorter_than_the_period_ends_on_time():
     result = run(driver, clock, ShutdownSignals(), rate=0.1, duration=0.5)
     assert (result.doc["ticks"], result.doc["exit_reason"], result.exit_code) == (1, "duration", 0)
     assert result.doc["wall_s"] == 0.5
+
+
+def test_a_defect_that_escapes_the_loop_stops_the_arm_before_it_is_raised():
+    """Regression: an exception out of a tick or a reload left the loop with the arm moving."""
+    import pytest
+
+    clock = FakeTime()
+    driver = Driver(clock)
+
+    def defect() -> None:
+        raise RuntimeError("a bug in a driver")
+
+    driver.on[4] = defect
+    with pytest.raises(RuntimeError, match=r"^a bug in a driver$"):
+        run(driver, clock, ShutdownSignals(), rate=10, duration=2.0)
+    assert driver.ticks == 4 and driver.stop_calls == 1 and driver.settles == 3  # brought to rest
