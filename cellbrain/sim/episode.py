@@ -130,6 +130,7 @@ class Simulation:
         self._engine: Engine | None = None
         self.counts: FlagCounts | None = None
         self.learned_from: int | None = None  # flags in the store when the run began (learned policy)
+        self._plugin_source: Any = None  # the episode's source from a plugin factory, closed after it
         self._check_operator_flags()
 
     @property
@@ -267,6 +268,7 @@ class Simulation:
     def close(self) -> None:
         """Disconnect from pybullet (and the flag-count store); the plugins it activated are
         deactivated (their policies and conditions are forgotten unless activated elsewhere)."""
+        self._release_plugin_source()
         if self._activated:
             deactivate(self.config.plugins)
             self._activated = False
@@ -274,6 +276,21 @@ class Simulation:
             self._world.close()
         if self.counts is not None:
             self.counts.close()
+
+    def _release_plugin_source(self) -> None:
+        """Close the last episode's plugin perception source (its ``close()``, if it has one):
+        each episode builds its own, and a camera or file it holds must not outlive it."""
+        source, self._plugin_source = self._plugin_source, None
+        close = getattr(source, "close", None)
+        if callable(close):
+            try:
+                close()
+            except Exception as exc:  # the plugin's defect; the run goes on
+                log.warning(
+                    "a perception source failed to close",
+                    source=type(source).__name__,
+                    error=f"{type(exc).__name__}: {exc}",
+                )
 
     def __enter__(self) -> Simulation:
         self.setup()
@@ -329,7 +346,8 @@ class Simulation:
         renderer = score = None
         factories = cfg.perception_factories()
         if cfg.perception in factories:
-            source = factories[cfg.perception](
+            self._release_plugin_source()  # the previous episode's
+            source = self._plugin_source = factories[cfg.perception](
                 world=self.world,
                 operator=operator,
                 oracle=oracle,

@@ -4,6 +4,7 @@ import json
 import shutil
 import subprocess
 import sys
+from typing import Any
 
 import pytest
 
@@ -394,3 +395,36 @@ def test_an_operator_given_by_name_says_how_to_give_a_profile(flags) -> None:
     assert str(info.value) == (
         "SimConfig(operator=...) takes an operator Profile, e.g. cellbrain.sim.profile('hasty'); found 'hasty'"
     )
+
+
+def test_each_episodes_plugin_perception_source_is_closed_after_it(flags, rules, caplog):
+    """Regression: a plugin's source (a camera, a file) was built anew every episode and never
+    closed; one whose close() fails is logged and the run goes on."""
+    from cellbrain.plugins import Plugin
+
+    made: list[Any] = []
+
+    class Source:
+        def __init__(self, oracle: Any, fail: bool) -> None:
+            self.oracle, self.fail, self.closed = oracle, fail, 0
+
+        def observe(self, t: float) -> Any:
+            return self.oracle.observe(t)
+
+        def close(self) -> None:
+            self.closed += 1
+            if self.fail:
+                raise OSError("camera unplugged")
+
+    def factory(*, oracle: Any, **context: Any) -> Source:
+        made.append(Source(oracle, fail=len(made) == 1))
+        return made[-1]
+
+    plugin = Plugin(name="counting", source="test", perception={"counting": factory})
+    cfg = SimConfig(flags=flags, rules=rules, physics="kinematic", perception="counting", plugins=(plugin,))
+    with Simulation(cfg) as sim:
+        for index in range(3):
+            sim.start(index, seed=index, target="Peru")
+            assert [s.closed for s in made] == [1] * index + [0]  # the earlier ones, once each
+    assert [s.closed for s in made] == [1, 1, 1]  # the last one with the simulation
+    assert any("a perception source failed to close" in r.getMessage() for r in caplog.records)
