@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from ._experta import Fact, Rule
-from .arm import Arm
+from .arm import Arm, ArmStatus
 from .engine import Engine
 from .errors import CellRuntimeError, PolicyError, raised_at
 from .flags import WRONG_BLOCK, FlagSet
@@ -133,6 +133,7 @@ class Cell:
         self.records: deque[TickRecord] = deque(maxlen=history)
         self.keep_records = True
         self.fault: Fault | None = None
+        self._mute_said = False  # "the arm does not answer" said in this fault
         self._warned: set[tuple[str, str]] = set()
         self._last_t: float | None = None  # the clock's reading at the last tick
 
@@ -182,6 +183,7 @@ class Cell:
         if self.fault is not None:
             log.info("fault reset", t=round(self.clock.now(), 3), fault=self.fault.message)
         self.fault = None
+        self._mute_said = False
         self.machine.reset()
         self.monitor.reset()
 
@@ -236,6 +238,10 @@ class Cell:
             stage = "arm"
             arm = self.machine.arm
             status = arm.status()
+            if not isinstance(status, ArmStatus):
+                raise TypeError(
+                    f"Arm.status() must return a cellbrain.ArmStatus, found {type(status).__name__}"
+                )
             stage = "safety"
             safety = self.monitor.update(
                 t,
@@ -331,14 +337,27 @@ class Cell:
             )
         self._last_t = t
 
+    def _warn_mute(self, error: str) -> None:
+        """Say once per fault that the arm does not answer (every tick still tries to stop it)."""
+        if not self._mute_said:
+            self._mute_said = True
+            log.error("the arm does not answer in fault; a stop is commanded every tick", error=error)
+
     def _faulted_tick(self, t: float) -> TickRecord:
         """In ``fault``: keep the arm at rest, decide nothing."""
+        arm = self.machine.arm
         try:
-            status = self.machine.arm.status()
-            if status.busy or status.tool_speed > 0.05:
-                self.machine.arm.stop("controlled")
+            status = arm.status()
+            # a status that cannot be read is taken as an arm that may be moving
+            moving = not isinstance(status, ArmStatus) or status.busy or status.tool_speed > 0.05
         except Exception as exc:
-            log.error("the arm does not answer in fault", error=f"{type(exc).__name__}: {exc}")
+            moving = True
+            self._warn_mute(f"{type(exc).__name__}: {exc}")
+        if moving:
+            try:
+                arm.stop("controlled")
+            except Exception as exc:
+                self._warn_mute(f"{type(exc).__name__}: {exc}")
         safety = SafetyStatus(clear=False, reason=f"fault: {self.fault.message if self.fault else ''}")
         record = TickRecord(t, Observation(t=t), (), (), (), self.machine.state, safety)
         if self.keep_records:

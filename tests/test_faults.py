@@ -512,8 +512,40 @@ def test_a_faulted_cell_whose_arm_does_not_answer_keeps_ticking_and_says_so(flag
     assert cell.tick().state == "fault"
     record = cell.tick()  # a faulted tick: the arm's status raises, the tick does not
     assert record.state == "fault" and not record.safety.clear
+    for _ in range(5):
+        cell.tick()
     said = [r.getMessage() for r in caplog.records if "does not answer in fault" in r.getMessage()]
-    assert said and "ConnectionError: no answer from the controller" in said[0]
+    assert len(said) == 1 and "ConnectionError: no answer from the controller" in said[0]  # once
+    # its status cannot be read, so it may be moving: a stop is commanded on every faulted tick
+    assert arm.stop_kinds == ["controlled"] * 7
+
+
+class _StatuslessArm(FakeArm):
+    def status(self):  # a plugin arm that forgot its return
+        super().status()
+
+
+def test_an_arm_whose_status_is_not_an_arm_status_faults_at_the_arm(flags):
+    """Regression: the fault blamed the safety stage ("'NoneType' object has no attribute 'tool'")."""
+    ws = Workspace.grid(flags)
+    arm = _StatuslessArm(ws)
+    cell = Cell.build(
+        flags=flags,
+        policy=cellbrain.make_policy("reactive", flags=flags),
+        arm=arm,
+        perception=Operator(flags),
+        clock=ManualClock(),
+        workspace=ws,
+    )
+    cell.setup()
+    assert cell.tick().state == "fault"
+    assert re.fullmatch(
+        r"fault at t=0\.0 s: arm: TypeError: Arm\.status\(\) must return a cellbrain\.ArmStatus, found "
+        r"NoneType \(cell\.py:\d+\)",
+        cell.fault.message,
+    ), cell.fault.message
+    cell.tick()
+    assert arm.stop_kinds == ["controlled", "controlled"]  # and every faulted tick stops it again
 
 
 def test_only_an_explicit_reset_leaves_fault(flags):
