@@ -223,6 +223,11 @@ class FlagAssemblyEnv(gymnasium.Env[dict[str, Any], np.int64]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, Any], dict[str, Any]]:
+        if options:  # none are read: a silently ignored option would change no experiment
+            raise ValueError(
+                f"FlagAssemblyEnv.reset() takes no options, found {', '.join(map(repr, options))}; "
+                "choose flags, operators and max_time when making the environment"
+            )
         super().reset(seed=seed)
         self._stop()
         index = int(self.np_random.integers(len(self.flag_sets))) if len(self.flag_sets) > 1 else 0

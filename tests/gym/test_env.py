@@ -409,3 +409,15 @@ def test_a_max_time_that_is_no_duration_is_refused_when_built(max_time) -> None:
     with pytest.raises(ValueError) as err:
         FlagAssemblyEnv(max_time=max_time)
     assert str(err.value) == f"max_time must be a number of seconds above 0, found {max_time!r}"
+
+
+def test_reset_refuses_options_it_would_ignore(env) -> None:
+    """Regression: reset(options={"target": "Peru"}) was silently ignored (another flag built)."""
+    with pytest.raises(ValueError) as err:
+        env.reset(seed=1, options={"target": "Peru"})
+    assert str(err.value) == (
+        "FlagAssemblyEnv.reset() takes no options, found 'target'; choose flags, operators and "
+        "max_time when making the environment"
+    )
+    obs, _ = env.reset(seed=1, options={})
+    assert env.observation_space.contains(obs)
