@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._yaml import describe
 from ..errors import ConfigError, Problem, suggest
 from ..files import utf8_text
 from ..logs import get_logger
@@ -209,16 +210,6 @@ def _points(value: Any, n: int | None, what: str) -> NDArray[np.float64]:
     return arr
 
 
-def _json_type(value: Any) -> str:
-    """A JSON value's kind as a reader of the file knows it: null, true/false, a number, ..."""
-    if value is None:
-        return "null"
-    if isinstance(value, bool):
-        return "true or false"
-    names = {str: "a string", dict: "an object", int: "a number", float: "a number"}
-    return names.get(type(value), type(value).__name__)
-
-
 def _found(frame: Any) -> str:
     """What a frame that is not the expected mapping holds, for the message: its keys or its type."""
     return ", ".join(frame) if isinstance(frame, dict) else type(frame).__name__
@@ -241,7 +232,7 @@ def _raw_frame(
             f"expected a MediaPipe frame {{'hands': [...], 'pose': {{...}}}}, found {_found(frame)}"
         )
     if not isinstance(frame["hands"], list):
-        raise _FrameError(f"'hands' must be a list of hands, found {_json_type(frame['hands'])}")
+        raise _FrameError(f"'hands' must be a list of hands, found {describe(frame['hands'])}")
     hands = frame["hands"]
     if not hands:
         skipped["no hand"] += 1

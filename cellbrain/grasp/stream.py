@@ -109,7 +109,10 @@ class GraspStream:
 
 def _readable(keypoints: NDArray[np.floating]) -> bool:
     """21 points of 3 finite numbers whose size the float32 features can hold."""
-    k = np.asarray(keypoints)
+    try:
+        k = np.asarray(keypoints, dtype=np.float64)
+    except (TypeError, ValueError):
+        return False
     if k.shape != (21, 3) or not np.all(np.isfinite(k)):
         return False
     return float(np.abs(k).max()) <= LARGEST_COORDINATE

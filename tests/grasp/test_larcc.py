@@ -138,9 +138,9 @@ def test_a_root_with_both_layouts_reads_preprocessed_unless_asked(tmp_path):
         (
             '[{"hands": [], "pose": {}},\n{"hands": "x"}]',
             True,
-            ":2:1: frame 1: 'hands' must be a list of hands, found a string",
+            ":2:1: frame 1: 'hands' must be a list of hands, found the string 'x'",
         ),
-        ('[{"hands": null}]', True, ":1:2: frame 0: 'hands' must be a list of hands, found null"),
+        ('[{"hands": null}]', True, ":1:2: frame 0: 'hands' must be a list of hands, found nothing (null)"),
         (
             '[{"pose": {}}]',
             True,

@@ -79,8 +79,9 @@ def test_short_dropouts_do_not_flicker():
         np.where(np.arange(63).reshape(21, 3) == 5, np.inf, FRAME),
         np.where(np.arange(63).reshape(21, 3) == 5, 1e30, FRAME),
         FRAME[:20],
+        [["a", "b", "c"]] * 21,
     ],
-    ids=["nan", "inf", "huge", "20 points"],
+    ids=["nan", "inf", "huge", "20 points", "not numbers"],
 )
 def test_keypoints_it_cannot_read_are_no_hand_not_a_grasp(bad):
     model = Fixed()
