@@ -17,7 +17,7 @@ from .flags import WRONG_BLOCK, FlagSet
 from .logs import get_logger
 from .memory import TaskMemory
 from .observations import Observation, PerceptionSource, checked
-from .policies.base import Policy
+from .policies.base import Policy, missing_parts
 from .safety import SafetyParams, SafetyStatus, SeparationMonitor
 from .statemachine import Event, StateMachine, TickInput, Transition
 from .workspace import Workspace
@@ -37,6 +37,33 @@ class Clock(Protocol):
 def _finite_seconds(value: object) -> bool:
     """A finite real number (numpy's too; not ``True``)."""
     return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
+
+
+# what the cell calls on each part (their Protocols' methods), for a wiring mistake said at once
+PARTS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "arm": ("a cellbrain.Arm", ("move", "grasp", "release", "stop", "limit_speed", "status")),
+    "perception": ("a cellbrain.PerceptionSource", ("observe",)),
+    "clock": ("a Clock (an object with now(); time.monotonic is a function: wrap it)", ("now",)),
+}
+
+
+def check_parts(policy: object, arm: object, perception: object, clock: object) -> None:
+    """``TypeError`` naming every part that lacks what the cell uses of it (``PARTS``; a policy:
+    ``cellbrain.policies.base.missing_parts``), all at once; a policy of ``None`` (an engine
+    without one) is not checked."""
+    found = []
+    lacks = missing_parts(policy) if policy is not None else []
+    if lacks:
+        found.append(
+            f"the policy must be a cellbrain.Policy; {type(policy).__name__} lacks {', '.join(lacks)}"
+        )
+    for role, part in (("arm", arm), ("perception", perception), ("clock", clock)):
+        what, methods = PARTS[role]
+        missing = [f"{m}()" for m in methods if not callable(getattr(part, m, None))]
+        if missing:
+            found.append(f"the {role} must be {what}; {type(part).__name__} lacks {', '.join(missing)}")
+    if found:
+        raise TypeError("; ".join(found))
 
 
 class ManualClock:
@@ -124,6 +151,7 @@ class Cell:
         monitor: SeparationMonitor | None = None,
         history: int | None = 600,
     ) -> None:
+        check_parts(engine.policy, machine.arm, perception, clock)
         self.engine = engine
         self.machine = machine
         self.perception = perception

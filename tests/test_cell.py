@@ -244,3 +244,38 @@ def test_run_refuses_a_step_that_is_not_a_time_forward(flags):
             cell.run(1, bad, step=[arm])
         assert str(err.value) == f"dt must be a finite number of seconds, more than 0, found {bad!r}"
     assert cell.clock.now() == 0.0 and cell.fault is None  # nothing ticked
+
+
+def test_a_wiring_mistake_is_said_at_build_for_every_part_at_once(flags):
+    """Regression: a wrong part faulted at the first tick (or, for a clock, raised AttributeError
+    from it), one part at a time."""
+    import time
+
+    ws = Workspace.grid(flags)
+    with pytest.raises(TypeError) as err:
+        Cell.build(
+            flags=flags,
+            policy=object(),
+            arm=object(),
+            perception=object(),
+            clock=time.monotonic,
+            workspace=ws,
+        )
+    assert str(err.value) == (
+        "the policy must be a cellbrain.Policy; object lacks a str 'name', a bool 'anticipates_first' "
+        "(may it propose a flag's first stripe?), a candidates(*, delivered, rejected, stock, **context) "
+        "method; the arm must be a cellbrain.Arm; object lacks move(), grasp(), release(), stop(), "
+        "limit_speed(), status(); the perception must be a cellbrain.PerceptionSource; object lacks "
+        "observe(); the clock must be a Clock (an object with now(); time.monotonic is a function: wrap "
+        "it); builtin_function_or_method lacks now()"
+    )
+    arm = FakeArm(ws)
+    cell = Cell.build(
+        flags=flags,
+        policy=cellbrain.make_policy("reactive", flags=flags),
+        arm=arm,
+        perception=ScriptedOperator(arm, ws, flags.flag("Peru")),
+        clock=ManualClock(),
+        workspace=ws,
+    )
+    assert cell.fault is None
