@@ -14,7 +14,7 @@ from typing import Any
 
 import yaml
 
-from .errors import ConfigError, Problem
+from .errors import ConfigError, Problem, shown
 from .files import utf8_text
 
 MAX_VALUES = 100_000
@@ -60,7 +60,7 @@ def describe(value: Any) -> str:
         return f"the number {value!r}"
     if value is None:
         return "nothing (null)"
-    return f"the string {value!r}"
+    return f"the string {shown(value, 60)}"  # a whole file read as one string is cut
 
 
 # byte-order marks of the text encodings a YAML file must not be in (UTF-32's before UTF-16's)

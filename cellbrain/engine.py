@@ -7,7 +7,7 @@ from typing import Any
 
 from ._experta import Fact, Rule, build_engine, freeze
 from .conditions import CONDITIONS, Condition
-from .errors import PolicyError
+from .errors import PolicyError, described
 from .events import RobotSnapshot
 from .facts import (
     Accepted,
@@ -86,6 +86,22 @@ def reads_tick(pattern: object) -> bool:
     return False
 
 
+def _rules_by_name(extra_rules: object) -> dict[str, Rule]:
+    """``extra_rules`` (a mapping name -> rule, or rules) by name; ``TypeError`` naming what is
+    not an Experta rule (a rule the engine was given but never ran would be a silent no-op)."""
+    what = "extra_rules must be Experta rules (cellbrain.experta.Rule), in a list or by name"
+    if isinstance(extra_rules, Mapping):
+        items = [(str(k), r) for k, r in extra_rules.items()]
+    elif isinstance(extra_rules, Iterable) and not isinstance(extra_rules, (str, bytes)):
+        items = [(getattr(r, "__name__", f"extra_{i}"), r) for i, r in enumerate(extra_rules)]
+    else:
+        raise TypeError(f"{what}, found {described(extra_rules)}")
+    bad = [f"{name!r} is {described(rule)}" for name, rule in items if not isinstance(rule, Rule)]
+    if bad:
+        raise TypeError(f"{what}: {'; '.join(bad)}")
+    return dict(items)
+
+
 class Engine:
     """Wraps an Experta engine: syncs facts from snapshots, runs rules, returns decisions.
 
@@ -111,10 +127,7 @@ class Engine:
     ) -> None:
         self.policy = policy
         self.backend = check_backend(backend)
-        if isinstance(extra_rules, Mapping):
-            self.extra_rules = dict(extra_rules)
-        else:
-            self.extra_rules = {getattr(r, "__name__", f"extra_{i}"): r for i, r in enumerate(extra_rules)}
+        self.extra_rules = _rules_by_name(extra_rules)
         self.builtin_rules = builtin_rules
         self.skip_unchanged = skip_unchanged
         self.conditions = list(conditions) if conditions is not None else None  # None: the registry's

@@ -397,3 +397,20 @@ def test_a_policy_colour_the_stock_does_not_have_is_ignored_and_said_once(flags,
         "policy proposed a colour the stock does not have (ignored) color='dark-blue' policy='typo' "
         "stock='dark_blue, green, light_blue, orange, red, white, yellow'"
     ]
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        ("abc", ", found 'abc' (a str)"),
+        ([1], ": 'extra_0' is 1 (an int)"),
+        ({"mine": "not a rule"}, ": 'mine' is 'not a rule' (a str)"),
+    ],
+)
+def test_extra_rules_that_are_not_rules_are_refused_when_the_engine_is_made(extra, message):
+    """Regression: they were taken, and never ran (a user's rules silently did nothing)."""
+    with pytest.raises(TypeError) as err:
+        Engine(None, extra_rules=extra)
+    assert str(err.value) == (
+        "extra_rules must be Experta rules (cellbrain.experta.Rule), in a list or by name" + message
+    )

@@ -217,3 +217,12 @@ def test_the_project_files_read_as_the_two_passes_did():
         assert _tree_or_problems(lambda t: _yaml.parse(t, "f.yaml"), text) == _tree_or_problems(
             _two_passes, text
         )
+
+
+def test_a_long_string_is_cut_in_a_message(tmp_path):
+    """Regression: a text file given as a layout was quoted whole in a one-line message."""
+    path = tmp_path / "passwd.yaml"
+    path.write_text("root:x:0:0:root:/root:/bin/bash daemon:x:1:1:daemon:/usr/sbin:/usr/sbin/nologin\n")
+    assert _yaml.describe(_yaml.load(path).value) == (
+        "the string 'root:x:0:0:root:/root:/bin/bash daemon:x:1:1:daemon:/usr..."
+    )
