@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any, TypeVar
 
-from ..errors import PluginError, defined_at
+from ..errors import PluginError, defined_at, unknown_message
 from ..flags import FlagSet
 from ..registry import Registry, summary
 from ..rules import RuleSet
@@ -101,6 +101,21 @@ def _oracle(flags: FlagSet | None = None, **options: Any) -> OraclePolicy:
 GYM_PREFIX = "gym:"  # ``gym:FILE``: an agent trained on cellbrain/FlagAssembly-v0 (cellbrain.gym)
 
 
+# every option a built-in policy reads (and the context the simulator and `run` pass to any)
+BUILTIN_OPTIONS = (
+    "anticipate_first",
+    "costs",
+    "flags",
+    "operator_id",
+    "prepare",
+    "prior_strength",
+    "rules",
+    "store",
+    "target",
+    "timing",
+)
+
+
 def make_policy(name: str, **kwargs: Any) -> Policy:
     """Build the policy registered as ``name`` (``reactive``, ``probability``, ``rules``,
     ``oracle``, ...), or the trained agent of ``gym:FILE`` (``cellbrain.gym``)."""
@@ -113,6 +128,10 @@ def make_policy(name: str, **kwargs: Any) -> Policy:
         agent: Policy = load_agent_policy(name[len(GYM_PREFIX) :], flags)
         return agent
     factory = POLICIES.get(name)
+    if POLICY_SOURCES.get(name) == "built-in":  # a plugin's factory may read options of its own
+        unknown = sorted(set(kwargs) - set(BUILTIN_OPTIONS))
+        if unknown:
+            raise TypeError(f"policy {name!r}: {unknown_message('option', unknown[0], BUILTIN_OPTIONS)}")
     policy: Policy = factory(**kwargs)
     missing = missing_parts(policy)
     if missing:

@@ -98,3 +98,16 @@ def test_reactive_and_oracle(flags):
     assert oracle.candidates(delivered=("green",)) == []
     assert oracle.candidates(delivered=("red", "white", "red")) == []
     assert oracle.anticipates_first
+
+
+def test_an_option_no_built_in_policy_reads_is_refused_with_a_suggestion(flags):
+    """Regression: make_policy("probability", anticipate_frist=True) built a policy that never
+    anticipated the first stripe, without a word."""
+    with pytest.raises(TypeError) as info:
+        cellbrain.make_policy("probability", flags=flags, anticipate_frist=True)
+    assert str(info.value) == (
+        "policy 'probability': unknown option 'anticipate_frist'; did you mean 'anticipate_first'? "
+        "(valid: anticipate_first, costs, flags, operator_id, prepare, prior_strength, rules, store, "
+        "target, timing)"
+    )
+    assert cellbrain.make_policy("probability", flags=flags, anticipate_first=True).anticipates_first
