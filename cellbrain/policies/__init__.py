@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any, TypeVar
 
-from ..errors import PluginError, defined_at, unknown_message
+from ..errors import PluginError, defined_at, described, unknown_message
 from ..flags import FlagSet
 from ..registry import Registry, summary
 from ..rules import RuleSet
@@ -119,6 +119,10 @@ BUILTIN_OPTIONS = (
 def make_policy(name: str, **kwargs: Any) -> Policy:
     """Build the policy registered as ``name`` (``reactive``, ``probability``, ``rules``,
     ``oracle``, ...), or the trained agent of ``gym:FILE`` (``cellbrain.gym``)."""
+    if not isinstance(name, str):
+        raise TypeError(
+            f"a policy name is a string (registered: {', '.join(POLICIES.names())}), found {described(name)}"
+        )
     if name.startswith(GYM_PREFIX):
         from ..gym.agent import load_agent_policy
 

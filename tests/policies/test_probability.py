@@ -111,3 +111,7 @@ def test_an_option_no_built_in_policy_reads_is_refused_with_a_suggestion(flags):
         "target, timing)"
     )
     assert cellbrain.make_policy("probability", flags=flags, anticipate_first=True).anticipates_first
+    with pytest.raises(
+        TypeError, match=r"^a policy name is a string \(registered: bayes, .*\), found None \(a NoneType\)$"
+    ):
+        cellbrain.make_policy(None)  # type: ignore[arg-type]  # was AttributeError: no 'startswith'
