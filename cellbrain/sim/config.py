@@ -133,6 +133,48 @@ class SimConfig:
         return out
 
 
+# field -> (the types it takes, what it is and how a script makes one); the names checked against
+# their registries (perception, physics, engine) are said with the valid ones instead
+FIELD_TYPES: dict[str, tuple[tuple[type, ...], str]] = {
+    "flags": ((FlagSet,), "a FlagSet: cellbrain.load_flags(PATH)"),
+    "rules": ((RuleSet, type(None)), "a RuleSet or None: cellbrain.load_rules(PATH, flags=flags)"),
+    "policy": ((str,), "a policy name (cellbrain.policies.POLICIES) or 'gym:FILE'"),
+    "layout": ((Layout, type(None)), "a Layout or None: cellbrain.layout.load_layout(PATH)"),
+    "noise": ((bool,), "True or False"),
+    "gui": ((bool,), "True or False"),
+    "realism": ((str, type(None)), "None or a string such as 'lighting,noise'"),
+    "store": ((str, type(None)), "None or an SQLAlchemy URL"),
+    "operator_id": ((str,), "a string"),
+    "anticipate_first": ((bool,), "True or False"),
+    "operator_flags": ((FlagSet, type(None)), "a FlagSet or None: cellbrain.load_flags(PATH)"),
+    "faults": ((FaultSpec, type(None)), "a FaultSpec or None: cellbrain.faults.parse_faults('noise:0.01')"),
+    "costs": ((Costs, type(None)), "Costs or None: cellbrain.policies.costs.Costs.load(PATH)"),
+}
+
+
+def check_types(config: SimConfig) -> None:
+    """``TypeError`` naming every field of ``config`` that is not of its type (``FIELD_TYPES``;
+    ``plugins`` a sequence of ``Plugin``), all at once: a string where a parsed value belongs
+    (``faults="noise:0.01"``) failed later with an ``AttributeError``, or not at all."""
+    wrong = []
+    for name, (types, what) in FIELD_TYPES.items():
+        value = getattr(config, name)
+        if not isinstance(value, types):
+            wrong.append(f"{name} must be {what}, found {described(value)}")
+    plugins = config.plugins
+    if (
+        isinstance(plugins, (str, bytes))
+        or not isinstance(plugins, Sequence)
+        or not all(isinstance(p, Plugin) for p in plugins)
+    ):
+        wrong.append(
+            "plugins must be a sequence of Plugin: (cellbrain.plugins.load_plugin(PATH),), "
+            f"found {described(plugins)}"
+        )
+    if wrong:
+        raise TypeError(f"SimConfig: {'; '.join(wrong)}")
+
+
 def check_numbers(config: SimConfig) -> None:
     """``max_time`` and ``speed_scale`` within what a simulation can run: ``ValueError`` naming
     each that is not (a negative ``max_time`` ended every episode at once, unfinished)."""
@@ -158,6 +200,7 @@ __all__ = [
     "SimConfig",
     "check_colours",
     "check_numbers",
+    "check_types",
     "colour_hint",
     "section_node",
     "simulation_rules",

@@ -39,6 +39,7 @@ from .config import (
     SimConfig,
     check_colours,
     check_numbers,
+    check_types,
     section_node,
     with_plugin_palettes,
 )
@@ -103,6 +104,7 @@ class Simulation:
     def __init__(self, config: SimConfig) -> None:
         """Check the configuration's names, types and operator flags; no file is read (but to
         place a problem) and nothing is built before ``setup()``."""
+        check_types(config)
         known = (*PERCEPTIONS, *config.perception_factories())
         if config.perception not in known:
             raise UnknownNameError("perception", config.perception, known)

@@ -337,6 +337,23 @@ def test_numbers_a_simulation_cannot_run_are_refused_when_it_is_made(flags, chan
     assert str(info.value) == message
 
 
+def test_fields_of_the_wrong_type_are_refused_when_a_simulation_is_made_all_at_once(flags) -> None:
+    """Regression: faults="noise:0.01", plugins="x.py" or layout="my.yaml" (strings where parsed
+    values belong) failed later with an AttributeError, or ran without them (noise="yes")."""
+    config = SimConfig(flags=flags, physics="kinematic", faults="noise:0.01", plugins="x.py", noise="yes")  # type: ignore[arg-type]
+    with pytest.raises(TypeError) as info:
+        Simulation(config)
+    assert str(info.value) == (
+        "SimConfig: noise must be True or False, found 'yes' (a str); faults must be a FaultSpec or "
+        "None: cellbrain.faults.parse_faults('noise:0.01'), found 'noise:0.01' (a str); plugins must "
+        "be a sequence of Plugin: (cellbrain.plugins.load_plugin(PATH),), found 'x.py' (a str)"
+    )
+    with pytest.raises(
+        TypeError, match=r"^SimConfig: flags must be a FlagSet: cellbrain.load_flags\(PATH\), found"
+    ):
+        Simulation(SimConfig(flags="flags.yaml", physics="kinematic"))  # type: ignore[arg-type]
+
+
 def test_an_unknown_rule_backend_is_refused_when_a_simulation_is_made(flags) -> None:
     from cellbrain.errors import UnknownNameError
 
