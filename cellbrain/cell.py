@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import numbers
 from collections import deque
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -18,7 +17,7 @@ from .logs import get_logger
 from .memory import TaskMemory
 from .observations import Observation, PerceptionSource, checked
 from .policies.base import Policy, missing_parts
-from .safety import SafetyParams, SafetyStatus, SeparationMonitor
+from .safety import SafetyParams, SafetyStatus, SeparationMonitor, is_finite_number
 from .statemachine import Event, StateMachine, TickInput, Transition
 from .workspace import Workspace
 
@@ -32,11 +31,6 @@ class Clock(Protocol):
 
     def now(self) -> float:
         """The current time in seconds, never less than the last reading."""
-
-
-def _finite_seconds(value: object) -> bool:
-    """A finite real number (numpy's too; not ``True``)."""
-    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
 
 
 # what the cell calls on each part (their Protocols' methods), for a wiring mistake said at once
@@ -78,7 +72,7 @@ class ManualClock:
 
     def advance(self, dt: float) -> None:
         """Move the clock on by ``dt`` seconds (a finite number, at least 0: a clock never goes back)."""
-        if not _finite_seconds(dt) or dt < 0:
+        if not is_finite_number(dt) or dt < 0:
             raise ValueError(f"a clock advances by a finite number of seconds, at least 0, found {dt!r}")
         self.t += dt
 
@@ -395,7 +389,7 @@ class Cell:
     def run(self, ticks: int, dt: float, step: Sequence[object] = ()) -> None:
         """Tick ``ticks`` times, advancing a ``ManualClock`` and anything with ``advance(dt)``
         by ``dt`` (s, finite and more than 0) after each tick."""
-        if not _finite_seconds(dt) or dt <= 0:
+        if not is_finite_number(dt) or dt <= 0:
             raise ValueError(f"dt must be a finite number of seconds, more than 0, found {dt!r}")
         for _ in range(ticks):
             self.tick()

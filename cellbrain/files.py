@@ -7,6 +7,7 @@ import os
 import tempfile
 from codecs import BOM_UTF8 as BOM
 from pathlib import Path
+from typing import Any
 
 
 def utf8_text(data: bytes, path: str | Path, *, fix: str = "") -> str:
@@ -25,6 +26,20 @@ def utf8_text(data: bytes, path: str | Path, *, fix: str = "") -> str:
         column = len(before.decode("utf-8", "replace")) + 1
         message = f"not UTF-8 text (byte {mark + exc.start})" + (f"; {fix}" if fix else "")
         raise ConfigError([Problem(str(path), line, column, message)]) from None
+
+
+def json_document(path: Path, *, invalid: str = "invalid JSON", fix: str = "") -> Any:
+    """The JSON value in the file ``path`` (read by :func:`utf8_text`), or a one-line
+    ``ConfigError`` at the line and column where it is not JSON (``invalid``: what the message
+    calls that; ``fix`` as in ``utf8_text``). ``OSError`` if the file cannot be read."""
+    import json
+
+    from .errors import ConfigError, Problem
+
+    try:
+        return json.loads(utf8_text(path.read_bytes(), path, fix=fix))
+    except json.JSONDecodeError as exc:
+        raise ConfigError([Problem(str(path), exc.lineno, exc.colno, f"{invalid}: {exc.msg}")]) from None
 
 
 def write_atomic(path: Path, data: str | bytes) -> None:

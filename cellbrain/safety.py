@@ -87,23 +87,23 @@ class SafetyParams:
         out = []
         for name, (least, unit, why) in MINIMUMS.items():
             value = getattr(self, name)
-            if not (_is_number(value) and value >= least):
+            if not (is_finite_number(value) and value >= least):
                 out.append(
                     (name, f"safety '{name}' must be at least {least:g} {unit} ({why}), found {value!r}")
                 )
         for name, (most, unit, why) in MAXIMUMS.items():
             value = getattr(self, name)
-            if _is_number(value) and value > most:
+            if is_finite_number(value) and value > most:
                 out.append(
                     (name, f"safety '{name}' must be at most {most:g} {unit} ({why}), found {value!r}")
                 )
         for name, (unit, why) in POSITIVE.items():
             value = getattr(self, name)
-            if not (_is_number(value) and value > 0):
+            if not (is_finite_number(value) and value > 0):
                 out.append((name, f"safety '{name}' must be more than 0 {unit} ({why}), found {value!r}"))
         zone = self.zone
         if zone is not None and not (
-            all(_is_number(v) for v in (*zone.low, *zone.high))
+            all(is_finite_number(v) for v in (*zone.low, *zone.high))
             and all(a < b for a, b in zip(zone.low, zone.high, strict=True))
         ):
             out.append(
@@ -128,7 +128,8 @@ class SafetyParams:
         return replace(self, **{k: max(getattr(self, k), getattr(base, k)) for k in STANDARD_TERMS})
 
 
-def _is_number(value: object) -> bool:
+def is_finite_number(value: object) -> bool:
+    """A finite real number (numpy's too; not ``True``): what a safety term, or a time, must be."""
     return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
 
 

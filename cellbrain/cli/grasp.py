@@ -97,20 +97,15 @@ def cmd_grasp_evaluate(args: argparse.Namespace) -> int:
 def _generator(data: str) -> dict[str, Any] | None:
     """How ``grasp synth`` made the data folder (its ``synth.json``), for the model card; ``None``
     for recordings. A manifest that is not a JSON object is a one-line ``ConfigError``."""
-    from ..errors import ConfigError, Problem
-    from ..files import utf8_text
+    from ..errors import ConfigError
+    from ..files import json_document
 
     if data == "synthetic":
         return {"generator": "cellbrain.grasp.synth", "users": 3, "sessions": 4}
     manifest = Path(data) / SYNTH_MANIFEST
     if not manifest.is_file():
         return None
-    try:
-        found = json.loads(utf8_text(manifest.read_bytes(), manifest))
-    except json.JSONDecodeError as exc:
-        raise ConfigError(
-            [Problem(str(manifest), exc.lineno, exc.colno, f"invalid JSON: {exc.msg}")]
-        ) from None
+    found = json_document(manifest)
     if not isinstance(found, dict):
         raise ConfigError(
             f"expected a JSON object (how `grasp synth` made the folder), found {found!r}", path=manifest

@@ -7,8 +7,8 @@ import platform
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError, Problem
-from ..files import utf8_text, write_atomic
+from ..errors import ConfigError
+from ..files import json_document, write_atomic
 from .models import ARCHITECTURES, parameters
 
 
@@ -94,10 +94,9 @@ def load_model(path: str | Path) -> tuple[Any, tuple[str, ...], dict[str, Any]]:
     if card_path(path).is_file():
         where = card_path(path)
         try:
-            card = json.loads(utf8_text(where.read_bytes(), where, fix="a model card is UTF-8 JSON"))
-        except json.JSONDecodeError as exc:
-            problem = Problem(str(where), exc.lineno, exc.colno, f"model card is not valid JSON: {exc.msg}")
-            raise ConfigError([problem]) from None
+            card = json_document(
+                where, invalid="model card is not valid JSON", fix="a model card is UTF-8 JSON"
+            )
         except OSError as exc:
             raise ConfigError(f"model card cannot be read: {exc.strerror or exc}", path=where) from None
         if not isinstance(card, dict):
