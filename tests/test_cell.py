@@ -10,7 +10,8 @@ from cellbrain.testing import FakeArm, ScriptedOperator
 from cellbrain.workspace import Workspace
 
 
-def build(flags, policy_name: str, flag: str, rules=None, side="right"):
+def wired(flags, policy_name: str, flag: str, rules=None, side="right"):
+    """A set-up cell with a fake arm and a scripted operator building ``flag``: (cell, operator, arm)."""
     ws = Workspace.grid(flags)
     arm = FakeArm(ws)
     operator = ScriptedOperator(arm, ws, flags.flag(flag), side=side)
@@ -20,6 +21,11 @@ def build(flags, policy_name: str, flag: str, rules=None, side="right"):
     )
     operator.machine = cell.machine
     cell.setup()
+    return cell, operator, arm
+
+
+def build(flags, policy_name: str, flag: str, rules=None, side="right"):
+    cell, operator, arm = wired(flags, policy_name, flag, rules, side)
     for _ in range(4000):
         if operator.done:
             break
@@ -227,18 +233,7 @@ def test_a_manual_clock_never_goes_back_nor_to_nan():
 
 
 def test_run_refuses_a_step_that_is_not_a_time_forward(flags):
-    ws = Workspace.grid(flags)
-    arm = FakeArm(ws)
-    operator = ScriptedOperator(arm, ws, flags.flag("Peru"))
-    cell = Cell.build(
-        flags=flags,
-        policy=cellbrain.make_policy("reactive", flags=flags),
-        arm=arm,
-        perception=operator,
-        clock=ManualClock(),
-        workspace=ws,
-    )
-    cell.setup()
+    cell, _, arm = wired(flags, "reactive", "Peru")
     for bad in (0.0, -0.1, float("nan")):
         with pytest.raises(ValueError) as err:
             cell.run(1, bad, step=[arm])
@@ -269,13 +264,5 @@ def test_a_wiring_mistake_is_said_at_build_for_every_part_at_once(flags):
         "observe(); the clock must be a Clock (an object with now(); time.monotonic is a function: wrap "
         "it); builtin_function_or_method lacks now()"
     )
-    arm = FakeArm(ws)
-    cell = Cell.build(
-        flags=flags,
-        policy=cellbrain.make_policy("reactive", flags=flags),
-        arm=arm,
-        perception=ScriptedOperator(arm, ws, flags.flag("Peru")),
-        clock=ManualClock(),
-        workspace=ws,
-    )
+    cell, _, _ = wired(flags, "reactive", "Peru")  # the same parts, as they should be: built
     assert cell.fault is None

@@ -47,13 +47,16 @@ class Operator:
         )
 
 
-def _cell(flags, extra_rules=(), machine=StateMachine, policy="reactive"):
+def _cell(flags, extra_rules=(), machine=StateMachine, policy="reactive", arm_class=FakeArm):
+    """A set-up cell on the thesis grid: ``policy`` a registered name (for Peru) or a policy."""
     ws = Workspace.grid(flags)
-    arm = FakeArm(ws)
+    arm = arm_class(ws)
     op = Operator(flags)
     cell = Cell.build(
         flags=flags,
-        policy=cellbrain.make_policy(policy, flags=flags, target="Peru"),
+        policy=cellbrain.make_policy(policy, flags=flags, target="Peru")
+        if isinstance(policy, str)
+        else policy,
         arm=arm,
         perception=op,
         clock=ManualClock(),
@@ -498,17 +501,7 @@ class _MuteArm(FakeArm):
 
 
 def test_a_faulted_cell_whose_arm_does_not_answer_keeps_ticking_and_says_so(flags, caplog):
-    ws = Workspace.grid(flags)
-    arm = _MuteArm(ws)
-    cell = Cell.build(
-        flags=flags,
-        policy=_Raises(None),
-        arm=arm,
-        perception=Operator(flags),
-        clock=ManualClock(),
-        workspace=ws,
-    )
-    cell.setup()
+    cell, arm, _ = _cell(flags, policy=_Raises(None), arm_class=_MuteArm)
     assert cell.tick().state == "fault"
     record = cell.tick()  # a faulted tick: the arm's status raises, the tick does not
     assert record.state == "fault" and not record.safety.clear
@@ -527,17 +520,7 @@ class _StatuslessArm(FakeArm):
 
 def test_an_arm_whose_status_is_not_an_arm_status_faults_at_the_arm(flags):
     """Regression: the fault blamed the safety stage ("'NoneType' object has no attribute 'tool'")."""
-    ws = Workspace.grid(flags)
-    arm = _StatuslessArm(ws)
-    cell = Cell.build(
-        flags=flags,
-        policy=cellbrain.make_policy("reactive", flags=flags),
-        arm=arm,
-        perception=Operator(flags),
-        clock=ManualClock(),
-        workspace=ws,
-    )
-    cell.setup()
+    cell, arm, _ = _cell(flags, arm_class=_StatuslessArm)
     assert cell.tick().state == "fault"
     assert re.fullmatch(
         r"fault at t=0\.0 s: arm: TypeError: Arm\.status\(\) must return a cellbrain\.ArmStatus, found "
